@@ -1,0 +1,213 @@
+"""Seeded random problem instances that satisfy the standing assumptions.
+
+Every generator takes a :class:`numpy.random.Generator` (or an integer
+seed), so the same seed gives the same instance on any machine with the
+same numpy version. The instances satisfy the paper's assumptions by
+construction (``D1 E^T = 0``, ``D2^T C2 = 0``, ``R1, R2 > 0``) and are
+re-validated by the model classes (stabilizability and detectability are
+generic; failing draws are redrawn).
+"""
+
+from __future__ import annotations
+
+import numpy as np
+import scipy.linalg as sla
+
+from .errors import AssumptionError, ParameterError
+from .graph import Graph
+from .model import Agent, HeterogeneousProblem, HomogeneousProblem, Leader
+
+__all__ = ["random_agent", "random_graph", "random_leader",
+           "random_follower", "random_homogeneous", "random_heterogeneous"]
+
+_MAX_TRIES = 200
+
+
+def _rng(seed):
+    return seed if isinstance(seed, np.random.Generator) else np.random.default_rng(seed)
+
+
+def _orth(rng, k):
+    if k == 0:
+        return np.zeros((0, 0))
+    Q, R = np.linalg.qr(rng.standard_normal((k, k)))
+    return Q * np.sign(np.diag(R))
+
+
+def _invertible(rng, k, general):
+    if not general:
+        return np.eye(k)
+    # well-conditioned: singular values in [0.5, 2]
+    return _orth(rng, k) @ np.diag(rng.uniform(0.5, 2.0, k)) @ _orth(rng, k)
+
+
+def _noise(rng, n, r, q_process, scale, general):
+    E0 = rng.uniform(-scale, scale, (n, q_process))
+    D1p = _invertible(rng, r, general)
+    E = np.hstack([E0, np.zeros((n, r))])
+    D1 = np.hstack([np.zeros((r, q_process)), D1p])
+    V = _orth(rng, q_process + r)
+    return E @ V, D1 @ V
+
+
+def random_agent(seed=None, *, n=3, m=1, r=1, p_state=1, q_process=None,
+                 scale=1.0, general_weights=True, name="agent"):
+    """A random agent satisfying the standing assumptions.
+
+    Parameters
+    ----------
+    seed : int or numpy.random.Generator
+    n, m, r : int
+        State, input and measured-output dimensions.
+    p_state : int
+        Rows of the state part of the performance output (``p = p_state + m``).
+    q_process : int, optional
+        Process-noise channels (default ``n``); ``q = q_process + r``.
+    scale : float
+        Entries of ``A``, ``B``, ``C1``, ``C2`` and ``E`` are uniform in
+        ``[-scale, scale]`` (``A`` is usually unstable).
+    general_weights : bool
+        Random well-conditioned ``D1 D1^T`` and ``D2^T D2`` instead of ``I``.
+    """
+    rng = _rng(seed)
+    q_process = n if q_process is None else q_process
+    for _ in range(_MAX_TRIES):
+        A = rng.uniform(-scale, scale, (n, n))
+        B = rng.uniform(-scale, scale, (n, m))
+        C1 = rng.uniform(-scale, scale, (r, n))
+        E, D1 = _noise(rng, n, r, q_process, scale, general_weights)
+        U = _orth(rng, p_state + m)
+        C2 = U[:, :p_state] @ rng.uniform(-scale, scale, (p_state, n))
+        D2 = U[:, p_state:] @ _invertible(rng, m, general_weights)
+        try:
+            return Agent(A, B, E, C1, D1, C2, D2, name=name)
+        except AssumptionError:
+            continue
+    raise ParameterError("could not draw a stabilizable and detectable agent")
+
+
+def random_graph(seed=None, *, followers=5, leaders=2, extra_edges=0.3):
+    """A random graph satisfying Assumption 1.
+
+    A random spanning tree on the followers (each follower attaches to a
+    random earlier one) plus each remaining pair with probability
+    ``extra_edges``; every leader talks to one to three random followers.
+    """
+    rng = _rng(seed)
+    M, K = int(followers), int(leaders)
+    if M < 1 or K < 1:
+        raise ParameterError("need at least one follower and one leader")
+    edges = [(int(rng.integers(0, i)), i) for i in range(1, M)]
+    if extra_edges > 0 and M > 2:
+        iu, ju = np.triu_indices(M, 1)
+        pick = rng.random(iu.size) < extra_edges
+        edges += list(zip(iu[pick].tolist(), ju[pick].tolist()))
+    for k in range(K):
+        for f in rng.choice(M, size=min(M, int(rng.integers(1, 4))), replace=False):
+            edges.append((M + k, int(f)))
+    return Graph.from_edges(np.array(edges) if edges else np.zeros((0, 2)), M, K,
+                            base=0)
+
+
+def random_leader(seed=None, *, dim=2, p=2, scale=1.0):
+    """A leader ``(S, R)``: ``S`` with eigenvalues on the imaginary axis
+    (rotation blocks, plus a double integrator block when ``dim`` is odd or
+    by chance) and a random ``R`` with ``(R, S)`` observable."""
+    rng = _rng(seed)
+    for _ in range(_MAX_TRIES):
+        blocks = []
+        left = dim
+        if left % 2 == 1:
+            blocks.append(np.zeros((1, 1)))
+            left -= 1
+        while left >= 2:
+            if rng.random() < 0.3:
+                blocks.append(np.array([[0.0, 1.0], [0.0, 0.0]]))
+            else:
+                w = rng.uniform(0.2, 2.0) * scale
+                blocks.append(np.array([[0.0, w], [-w, 0.0]]))
+            left -= 2
+        S = sla.block_diag(*blocks)
+        T = _orth(rng, dim)
+        S = T @ S @ T.T
+        R = rng.uniform(-scale, scale, (p, dim))
+        try:
+            return Leader(S, R)
+        except AssumptionError:
+            continue
+    raise ParameterError("could not draw an observable leader")
+
+
+def random_follower(seed, leader, *, n=3, m=1, r=1, q_process=None, scale=1.0,
+                    general_weights=True, name="follower"):
+    """A random follower whose regulator equations with ``leader`` are solvable.
+
+    The performance output has ``p = leader.p`` rows, so ``m <= p`` and
+    ``leader.dim <= n`` are needed. Construction: ``Gamma`` from the input
+    part of ``R``, ``Pi`` from the Sylvester equation
+    ``A Pi - Pi S = -B Gamma``, then ``C2`` so that ``C2 Pi = R`` on the
+    state part of the output.
+    """
+    rng = _rng(seed)
+    p, nl = leader.p, leader.dim
+    if m > p or nl > n:
+        raise ParameterError(f"need m <= p ({m} > {p}?) and leader dimension "
+                             f"<= n ({nl} > {n}?)")
+    q_process = n if q_process is None else q_process
+    p1 = p - m
+    for _ in range(_MAX_TRIES):
+        A = rng.uniform(-scale, scale, (n, n))
+        B = rng.uniform(-scale, scale, (n, m))
+        C1 = rng.uniform(-scale, scale, (r, n))
+        E, D1 = _noise(rng, n, r, q_process, scale, general_weights)
+        U = _orth(rng, p)
+        U1, U2 = U[:, :p1], U[:, p1:]
+        D2p = _invertible(rng, m, general_weights)
+        Gamma = np.linalg.solve(D2p, U2.T @ leader.R)
+        try:
+            Pi = sla.solve_sylvester(A, -leader.S, -B @ Gamma)
+        except (np.linalg.LinAlgError, ValueError):
+            continue
+        if np.linalg.matrix_rank(Pi) < nl or np.linalg.cond(Pi) > 1e6:
+            continue
+        Pinv = np.linalg.pinv(Pi)
+        Z = rng.uniform(-scale, scale, (p1, n))
+        C20 = U1.T @ leader.R @ Pinv + Z @ (np.eye(n) - Pi @ Pinv)
+        C2 = U1 @ C20
+        D2 = U2 @ D2p
+        try:
+            return Agent(A, B, E, C1, D1, C2, D2, name=name)
+        except AssumptionError:
+            continue
+    raise ParameterError("could not draw a follower with solvable regulator "
+                         "equations")
+
+
+def random_homogeneous(seed=None, *, n=3, m=1, r=1, p_state=1, followers=5,
+                       leaders=2, scale=1.0, general_weights=True):
+    """A random :class:`~h2lmi.model.HomogeneousProblem`."""
+    rng = _rng(seed)
+    agent = random_agent(rng, n=n, m=m, r=r, p_state=p_state, scale=scale,
+                         general_weights=general_weights)
+    graph = random_graph(rng, followers=followers, leaders=leaders)
+    return HomogeneousProblem(agent, graph, name="random")
+
+
+def random_heterogeneous(seed=None, *, dims=((3, 1, 1),), leader_dim=2, p=2,
+                         followers=4, leaders=2, scale=1.0,
+                         general_weights=True):
+    """A random :class:`~h2lmi.model.HeterogeneousProblem`.
+
+    ``dims`` lists ``(n, m, r)`` choices; follower ``i`` takes
+    ``dims[i % len(dims)]``.
+    """
+    rng = _rng(seed)
+    leader = random_leader(rng, dim=leader_dim, p=p, scale=scale)
+    fol = []
+    for i in range(followers):
+        n, m, r = dims[i % len(dims)]
+        fol.append(random_follower(rng, leader, n=n, m=m, r=r, scale=scale,
+                                   general_weights=general_weights,
+                                   name=f"follower {i + 1}"))
+    graph = random_graph(rng, followers=followers, leaders=leaders)
+    return HeterogeneousProblem(leader, tuple(fol), graph, name="random")

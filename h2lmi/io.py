@@ -1,0 +1,259 @@
+"""Problem files (JSON and TOML, one schema) and the built-in examples.
+
+Schema (JSON shown; TOML is the same tree, heterogeneous followers as an
+array of tables ``[[followers]]``)::
+
+    {"kind": "homogeneous", "name": "...", "description": "...",
+     "agent": {"A": [[...]], "B": ..., "E": ..., "C1": ..., "D1": ...,
+               "C2": ..., "D2": ...},
+     "graph": GRAPH}
+
+    {"kind": "heterogeneous", "name": "...",
+     "leader": {"S": [[...]], "R": [[...]]},
+     "followers": [{"A": ..., ...}, ...],
+     "graph": GRAPH}
+
+where ``GRAPH`` is one of
+
+* ``{"laplacian": [[...]], "followers": M}`` -- the full ``N x N`` Laplacian;
+* ``{"adjacency": [[...]], "followers": M}`` -- ``a_ij = 1`` when node i
+  receives from node j;
+* ``{"followers": M, "leaders": K, "edges": [[i, j], ...]}`` -- 1-based,
+  followers first; follower-follower edges are undirected, leader-follower
+  edges point from the leader to the follower whichever way they are
+  written; ``[i, j, w]`` gives a weight;
+* ``{"L1": [[...]], "L2": [[...]]}`` -- the Laplacian blocks (``L2``
+  optional: H2 quantities need only ``L1``).
+
+``"followers"`` may be omitted in the matrix forms: the trailing all-zero
+rows are then the leaders (for heterogeneous problems it defaults to the
+number of follower models).
+"""
+
+from __future__ import annotations
+
+import json
+import tomllib
+from importlib import resources
+from pathlib import Path
+
+from .errors import ProblemFileError
+from .graph import Graph
+from .model import Agent, HeterogeneousProblem, HomogeneousProblem, Leader
+
+__all__ = ["load_problem", "problem_from_dict", "save_problem",
+           "graph_from_dict", "builtin_problem", "BUILTIN_PROBLEMS", "dumps"]
+
+#: Built-in problem names and the data files that define them.
+BUILTIN_PROBLEMS = {
+    "paper-homogeneous": "paper_homogeneous.json",
+    "paper-heterogeneous": "paper_heterogeneous.json",
+}
+
+_AGENT_KEYS = ("A", "B", "E", "C1", "D1", "C2", "D2")
+_TOP_KEYS = {
+    "homogeneous": {"kind", "name", "description", "agent", "graph"},
+    "heterogeneous": {"kind", "name", "description", "leader", "followers",
+                      "graph"},
+}
+
+
+def _require_mapping(where, obj):
+    if not isinstance(obj, dict):
+        raise ProblemFileError(f"{where} must be a table/object, got "
+                               f"{type(obj).__name__}")
+    return obj
+
+
+def _check_keys(where, obj, allowed, required=()):
+    unknown = sorted(set(obj) - set(allowed))
+    if unknown:
+        raise ProblemFileError(f"{where}: unknown key(s) {', '.join(unknown)} "
+                               f"(allowed: {', '.join(sorted(allowed))})")
+    missing = [k for k in required if k not in obj]
+    if missing:
+        raise ProblemFileError(f"{where}: missing key(s) {', '.join(missing)}")
+
+
+def _agent(where, obj):
+    _require_mapping(where, obj)
+    _check_keys(where, obj, _AGENT_KEYS, _AGENT_KEYS)
+    return Agent(**{k: obj[k] for k in _AGENT_KEYS}, name=where)
+
+
+def graph_from_dict(obj, *, n_followers=None):
+    """Build a :class:`~h2lmi.graph.Graph` from its schema representation.
+
+    Parameters
+    ----------
+    obj : dict
+        One of the four graph forms (see the module docstring).
+    n_followers : int, optional
+        Number of followers implied by the rest of the problem
+        (heterogeneous problems), checked against ``obj["followers"]``.
+    """
+    _require_mapping("graph", obj)
+    forms = [k for k in ("laplacian", "adjacency", "edges", "L1") if k in obj]
+    if len(forms) != 1:
+        raise ProblemFileError("graph: give exactly one of 'laplacian', "
+                               "'adjacency', 'edges' or 'L1'"
+                               + (f" (found {', '.join(forms)})" if forms else ""))
+    form = forms[0]
+    M = obj.get("followers")
+    if M is not None and n_followers is not None and M != n_followers:
+        raise ProblemFileError(f"graph: 'followers' is {M} but the problem has "
+                               f"{n_followers} follower models")
+    if M is None:
+        M = n_followers
+    if form == "laplacian":
+        _check_keys("graph", obj, {"laplacian", "followers"})
+        return Graph.from_laplacian(obj["laplacian"], n_followers=M)
+    if form == "adjacency":
+        _check_keys("graph", obj, {"adjacency", "followers"})
+        return Graph.from_adjacency(obj["adjacency"], n_followers=M)
+    if form == "edges":
+        _check_keys("graph", obj, {"edges", "followers", "leaders"},
+                    ("edges", "leaders"))
+        if M is None:
+            raise ProblemFileError("graph: the edge form needs 'followers'")
+        return Graph.from_edges(obj["edges"], M, obj["leaders"], base=1)
+    _check_keys("graph", obj, {"L1", "L2", "followers"})
+    g = Graph.from_blocks(obj["L1"], obj.get("L2"))
+    if M is not None and g.n_followers != M:
+        raise ProblemFileError(f"graph: L1 is {g.n_followers} x "
+                               f"{g.n_followers} but 'followers' is {M}")
+    return g
+
+
+def problem_from_dict(obj):
+    """Build a validated problem from its schema representation.
+
+    Returns
+    -------
+    HomogeneousProblem or HeterogeneousProblem
+
+    Raises
+    ------
+    ProblemFileError
+        Schema violations (unknown or missing keys, wrong kinds).
+    InputError
+        Any validation error of the data itself (shapes, assumptions, graph).
+    """
+    _require_mapping("problem", obj)
+    kind = obj.get("kind")
+    if kind not in _TOP_KEYS:
+        raise ProblemFileError(f"'kind' must be 'homogeneous' or "
+                               f"'heterogeneous', got {kind!r}")
+    req = ("agent", "graph") if kind == "homogeneous" else ("leader", "followers",
+                                                             "graph")
+    _check_keys("problem", obj, _TOP_KEYS[kind], req)
+    name = obj.get("name", "")
+    if not isinstance(name, str):
+        raise ProblemFileError("'name' must be a string")
+    if kind == "homogeneous":
+        agent = _agent("agent", obj["agent"])
+        return HomogeneousProblem(agent, graph_from_dict(obj["graph"]), name=name)
+    lead = _require_mapping("leader", obj["leader"])
+    _check_keys("leader", lead, {"S", "R"}, ("S", "R"))
+    leader = Leader(lead["S"], lead["R"])
+    fl = obj["followers"]
+    if not isinstance(fl, list) or not fl:
+        raise ProblemFileError("'followers' must be a non-empty list of agent "
+                               "tables")
+    followers = tuple(_agent(f"follower {i + 1}", f) for i, f in enumerate(fl))
+    graph = graph_from_dict(obj["graph"], n_followers=len(followers))
+    return HeterogeneousProblem(leader, followers, graph, name=name)
+
+
+def load_problem(source):
+    """Load a problem from a JSON/TOML file, a built-in name or a dict.
+
+    Parameters
+    ----------
+    source : str, Path or dict
+        A path ending in ``.json`` or ``.toml``, one of
+        :data:`BUILTIN_PROBLEMS` (``"paper-homogeneous"``,
+        ``"paper-heterogeneous"``), or an already parsed dict.
+
+    Raises
+    ------
+    ProblemFileError
+        Unreadable file, syntax errors, unknown extension, schema errors.
+    InputError
+        Invalid data in a well-formed file.
+    """
+    if isinstance(source, dict):
+        return problem_from_dict(source)
+    if isinstance(source, str) and source in BUILTIN_PROBLEMS:
+        return builtin_problem(source)
+    path = Path(source)
+    suffix = path.suffix.lower()
+    if suffix not in (".json", ".toml"):
+        raise ProblemFileError(f"{path}: unknown problem file type (use .json "
+                               f"or .toml, or one of "
+                               f"{', '.join(BUILTIN_PROBLEMS)})")
+    try:
+        data = path.read_bytes()
+    except OSError as exc:
+        raise ProblemFileError(f"cannot read {path}: {exc.strerror}") from None
+    return problem_from_dict(_parse(data, suffix, str(path)))
+
+
+def _parse(data, suffix, where):
+    try:
+        if suffix == ".json":
+            return json.loads(data)
+        return tomllib.loads(data.decode("utf-8"))
+    except json.JSONDecodeError as exc:
+        raise ProblemFileError(f"{where}: invalid JSON at line {exc.lineno}, "
+                               f"column {exc.colno}: {exc.msg}") from None
+    except tomllib.TOMLDecodeError as exc:
+        raise ProblemFileError(f"{where}: invalid TOML: {exc}") from None
+    except UnicodeDecodeError:
+        raise ProblemFileError(f"{where}: not UTF-8 text") from None
+
+
+def builtin_problem(name):
+    """One of the built-in problems (the paper's Section 5 examples).
+
+    Parameters
+    ----------
+    name : {"paper-homogeneous", "paper-heterogeneous"}
+    """
+    try:
+        fname = BUILTIN_PROBLEMS[name]
+    except KeyError:
+        raise ProblemFileError(f"unknown built-in problem {name!r} (known: "
+                               f"{', '.join(BUILTIN_PROBLEMS)})") from None
+    data = resources.files("h2lmi.data").joinpath(fname).read_bytes()
+    return problem_from_dict(_parse(data, Path(fname).suffix, fname))
+
+
+def save_problem(problem, path):
+    """Write ``problem`` as a JSON problem file (graph in edge form when the
+    leader block is known)."""
+    path = Path(path)
+    if path.suffix.lower() != ".json":
+        raise ProblemFileError(f"{path}: problems are written as .json")
+    path.write_text(dumps(problem.to_dict()) + "\n")
+
+
+def dumps(obj, indent=0):
+    """JSON text with matrices written one row per line (readable files)."""
+    pad = " " * indent
+    if isinstance(obj, dict):
+        if not obj:
+            return "{}"
+        items = [f'{pad}  {json.dumps(k)}: {dumps(v, indent + 2).lstrip()}'
+                 for k, v in obj.items()]
+        return "{\n" + ",\n".join(items) + f"\n{pad}}}"
+    if isinstance(obj, list) and obj and all(isinstance(r, list) for r in obj) \
+            and all(not isinstance(x, (list, dict)) for r in obj for x in r):
+        rows = [json.dumps(r) for r in obj]
+        if sum(len(r) for r in rows) < 70:
+            return "[" + ", ".join(rows) + "]"
+        return "[\n" + ",\n".join(f"{pad}  {r}" for r in rows) + f"\n{pad}]"
+    if isinstance(obj, list) and any(isinstance(x, dict) for x in obj):
+        return "[\n" + ",\n".join(pad + "  " + dumps(x, indent + 2).lstrip()
+                                   for x in obj) + f"\n{pad}]"
+    return json.dumps(obj)

@@ -1,0 +1,38 @@
+"""Hypothesis strategies for random problems satisfying every assumption."""
+
+from hypothesis import strategies as st
+
+from h2lmi.generate import random_heterogeneous, random_homogeneous
+
+seeds = st.integers(min_value=0, max_value=2**32 - 1)
+
+
+@st.composite
+def homogeneous_problems(draw, max_followers=8):
+    """Random stabilizable/detectable agents (general R1, R2, unstable A
+    allowed) on random graphs satisfying Assumption 1."""
+    n = draw(st.integers(1, 4))
+    m = draw(st.integers(1, 2))
+    r = draw(st.integers(1, 2))
+    p_state = draw(st.integers(0, 2))
+    M = draw(st.integers(1, max_followers))
+    K = draw(st.integers(1, 3))
+    general = draw(st.booleans())
+    return random_homogeneous(draw(seeds), n=n, m=m, r=r, p_state=p_state,
+                              followers=M, leaders=K, general_weights=general)
+
+
+@st.composite
+def heterogeneous_problems(draw, max_followers=6):
+    """Random heterogeneous followers (different n_i, m_i, r_i) with solvable
+    regulator equations, a random leader and a random graph."""
+    leader_dim = draw(st.integers(1, 2))
+    p = draw(st.integers(1, 3))
+    dims = draw(st.lists(st.tuples(st.integers(max(leader_dim, 1), 4),
+                                   st.integers(1, p), st.integers(1, 2)),
+                         min_size=1, max_size=3))
+    M = draw(st.integers(1, max_followers))
+    K = draw(st.integers(1, 3))
+    return random_heterogeneous(draw(seeds), dims=tuple(dims),
+                                leader_dim=leader_dim, p=p, followers=M,
+                                leaders=K, general_weights=draw(st.booleans()))
