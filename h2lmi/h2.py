@@ -1,0 +1,245 @@
+"""Exact H2 cost of a protocol, computed from the problem's structure.
+
+Homogeneous problems (math.md section 1): with ``L1 = U diag(l_i) U^T`` the
+error system (compact_containment_dynamic) is orthogonally equivalent to
+``M`` decoupled mode systems, and each mode is a Lemma-1 observer loop with
+scaled data (math.md section 2). In the coordinates ``(l x, e = l x - w)``
+every mode loop is block triangular,
+
+    x' = (A + l B F) x - l B F e + l^2 E d
+    e' = (A + G C1) e + l^2 (E + G D1) d
+    z  = (C2 / l + D2 F) x - D2 F e,
+
+so the observer-error Gramian is shared by all modes and each mode costs one
+``n x n`` Sylvester and one ``n x n`` Lyapunov solve (batched over modes).
+
+Heterogeneous problems (math.md section 4): ``J = sum_i (L1^2)_ii J_i`` with
+``J_i`` the cost of follower i's own observer loop.
+
+The independent check through the full error system and python-control is
+:mod:`h2lmi.fullsystem`; :func:`h2_cost` switches between the two.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+
+import numpy as np
+
+from .checks import spectral_abscissa
+from .errors import NumericalError, ShapeError
+from .lyap import solve_lyapunov_batched, solve_sylvester_batched
+
+__all__ = ["H2Cost", "h2_cost", "homogeneous_cost", "heterogeneous_cost",
+           "observer_loop_costs", "STABILITY_RTOL"]
+
+#: A closed loop counts as stable when its spectral abscissa is below
+#: ``-STABILITY_RTOL * (1 + ||A_cl||)``.
+STABILITY_RTOL = 1e-12
+
+
+@dataclass(frozen=True, eq=False)
+class H2Cost:
+    """The exact H2 cost ``J = ||T||_H2^2`` of a protocol.
+
+    Attributes
+    ----------
+    J : float
+        The cost; ``inf`` when the closed loop is not internally stable
+        (as MATLAB's ``norm(sys, 2)``), never a finite wrong number.
+    stable : bool
+        Internal stability of the error system.
+    method : str
+        ``"modes"``, ``"followers"`` or ``"full"``.
+    contributions : ndarray or None
+        Per-mode costs ``J_i`` (homogeneous, in the order of the eigenvalues
+        of ``L1``) or weighted per-follower costs ``(L1^2)_ii J_i``
+        (heterogeneous); ``None`` for ``"full"``.
+    detail : str
+        Where instability was found, or solver notes.
+    """
+
+    J: float
+    stable: bool
+    method: str
+    contributions: np.ndarray | None = None
+    detail: str = ""
+
+    @property
+    def h2_norm(self):
+        """``||T||_H2 = sqrt(J)``."""
+        return float(np.sqrt(self.J))
+
+
+def _unstable(alpha, A):
+    norms = np.linalg.norm(A, axis=(-2, -1))
+    return np.atleast_1d(alpha >= -STABILITY_RTOL * (1.0 + norms))
+
+
+def observer_loop_costs(Ac, K, Ae, E1, E2, Cx, Ce, *, method="auto"):
+    """H2 costs of a stack of block-triangular observer loops.
+
+    Each loop is ``x' = Ac x + K e + E1 d``, ``e' = Ae e + E2 d``,
+    ``z = Cx x + Ce e`` (all arrays batched over a leading axis; ``Ae``,
+    ``E2`` and ``Ce`` may have a leading axis of length one and are then
+    shared, so the observer-error Gramian is solved once).
+
+    Returns
+    -------
+    J : (k,) ndarray
+        ``tr(C X C^T)`` with ``X`` the controllability Gramian. The loops
+        must be stable (not checked here).
+    """
+    Xee = solve_lyapunov_batched(Ae, E2 @ np.swapaxes(E2, -1, -2), method=method)
+    AeT = np.swapaxes(Ae, -1, -2)
+    Xxe = solve_sylvester_batched(Ac, AeT, K @ Xee + E1 @ np.swapaxes(E2, -1, -2),
+                                  method=method)
+    KXt = K @ np.swapaxes(Xxe, -1, -2)
+    W = KXt + np.swapaxes(KXt, -1, -2) + E1 @ np.swapaxes(E1, -1, -2)
+    Xxx = solve_lyapunov_batched(Ac, W, method=method)
+    tr = lambda X: np.einsum("...ii->...", X)  # noqa: E731
+    J = (tr(Cx @ Xxx @ np.swapaxes(Cx, -1, -2))
+         + 2 * tr(Cx @ Xxe @ np.swapaxes(Ce, -1, -2))
+         + tr(Ce @ Xee @ np.swapaxes(Ce, -1, -2)))
+    J = np.broadcast_to(J, (np.broadcast_shapes(Ac.shape[:-2], Ae.shape[:-2])))
+    # residual check of the x-block Lyapunov equation (the largest solve)
+    res = Ac @ Xxx + Xxx @ np.swapaxes(Ac, -1, -2) + W
+    scale = (2 * np.linalg.norm(Ac, axis=(-2, -1)) * np.linalg.norm(Xxx, axis=(-2, -1))
+             + np.linalg.norm(W, axis=(-2, -1)) + np.finfo(float).tiny)
+    rel = np.linalg.norm(res, axis=(-2, -1)) / scale
+    if np.any(rel > 1e-8) or np.any(J < -1e-12 * np.abs(J).max(initial=1.0)):
+        raise NumericalError(f"the Lyapunov equations of the H2 evaluation are "
+                             f"too ill-conditioned (relative residual "
+                             f"{rel.max():.1e}); the closed loop is close to "
+                             f"instability")
+    return np.maximum(np.array(J, dtype=float), 0.0)
+
+
+def _check_gain(name, X, shape):
+    X = np.asarray(X, dtype=float)
+    if X.shape != shape:
+        raise ShapeError(f"{name} must have shape {shape}, got {X.shape}")
+    if not np.all(np.isfinite(X)):
+        raise ShapeError(f"{name} contains NaN or Inf")
+    return X
+
+
+def homogeneous_cost(problem, F, G, *, solver="auto"):
+    """Exact ``J(F, G)`` of protocol (containment_dynamicprotocol), by modes.
+
+    Parameters
+    ----------
+    problem : HomogeneousProblem
+    F : (m, n) array_like
+    G : (n, r) array_like
+    solver : {"auto", "kron", "schur"}
+        Passed to the batched Sylvester solver.
+
+    Returns
+    -------
+    H2Cost
+        ``contributions[i]`` is the cost of mode ``i`` (eigenvalue
+        ``problem.graph.eigenvalues[i]``).
+    """
+    ag = problem.agent
+    F = _check_gain("F", F, (ag.m, ag.n))
+    G = _check_gain("G", G, (ag.n, ag.r))
+    lam = np.asarray(problem.graph.eigenvalues)
+    A, B, E, C1, D1, C2, D2 = ag.A, ag.B, ag.E, ag.C1, ag.D1, ag.C2, ag.D2
+    Ae = A + G @ C1
+    BF = B @ F
+    Ac = A[None] + lam[:, None, None] * BF[None]
+    alpha_e = spectral_abscissa(Ae)
+    if _unstable(alpha_e, Ae)[0]:
+        return H2Cost(np.inf, False, "modes",
+                      detail=f"A + G C1 is not Hurwitz (spectral abscissa "
+                             f"{float(alpha_e):.3g})")
+    alpha = spectral_abscissa(Ac)
+    bad = _unstable(alpha, Ac)
+    if np.any(bad):
+        i = int(np.flatnonzero(bad)[0])
+        return H2Cost(np.inf, False, "modes",
+                      detail=f"A + l_i B F is not Hurwitz for l_i = {lam[i]:.6g} "
+                             f"(spectral abscissa {alpha[i]:.3g})")
+    J = observer_loop_costs(Ac, -lam[:, None, None] * BF[None], Ae[None],
+                            E[None], (E + G @ D1)[None],
+                            C2[None] / lam[:, None, None] + (D2 @ F)[None],
+                            -(D2 @ F)[None], method=solver)
+    J = lam**4 * J
+    return H2Cost(float(J.sum()), True, "modes", contributions=J)
+
+
+def heterogeneous_cost(problem, F, G, *, solver="auto"):
+    """Exact ``J(F, G)`` of protocol (heter_dynamicprotocol), by followers.
+
+    Parameters
+    ----------
+    problem : HeterogeneousProblem
+    F, G : sequences of arrays
+        ``F[i]`` of shape ``(m_i, n_i)``, ``G[i]`` of shape ``(n_i, r_i)``.
+
+    Returns
+    -------
+    H2Cost
+        ``contributions[i] = (L1^2)_ii J_i(F_i, G_i)``.
+    """
+    fol = problem.followers
+    M = len(fol)
+    if len(F) != M or len(G) != M:
+        raise ShapeError(f"need one F and one G per follower ({M}), got "
+                         f"{len(F)} and {len(G)}")
+    F = [_check_gain(f"F[{i}]", F[i], (a.m, a.n)) for i, a in enumerate(fol)]
+    G = [_check_gain(f"G[{i}]", G[i], (a.n, a.r)) for i, a in enumerate(fol)]
+    w = np.asarray(problem.graph.diag_L1_squared)
+    out = np.empty(M)
+    groups = {}
+    for i, a in enumerate(fol):
+        groups.setdefault((a.n, a.m, a.q, a.r, a.p), []).append(i)
+    for idx in groups.values():
+        ags = [fol[i] for i in idx]
+        st = lambda f: np.stack([f(a, F[i], G[i]) for a, i in zip(ags, idx)])  # noqa: E731
+        Ac = st(lambda a, f, g: a.A + a.B @ f)
+        Ae = st(lambda a, f, g: a.A + g @ a.C1)
+        for name, mats in (("A_i + B_i F_i", Ac), ("A_i + G_i C1_i", Ae)):
+            alpha = spectral_abscissa(mats)
+            bad = _unstable(alpha, mats)
+            if np.any(bad):
+                k = int(np.flatnonzero(bad)[0])
+                return H2Cost(np.inf, False, "followers",
+                              detail=f"{name} is not Hurwitz for follower "
+                                     f"{idx[k] + 1} (spectral abscissa "
+                                     f"{alpha[k]:.3g})")
+        J = observer_loop_costs(
+            Ac, st(lambda a, f, g: -a.B @ f), Ae,
+            st(lambda a, f, g: a.E), st(lambda a, f, g: a.E + g @ a.D1),
+            st(lambda a, f, g: a.C2 + a.D2 @ f), st(lambda a, f, g: -a.D2 @ f),
+            method=solver)
+        out[idx] = w[idx] * J
+    return H2Cost(float(out.sum()), True, "followers", contributions=out)
+
+
+def h2_cost(problem, F, G, *, method="structured"):
+    """Exact H2 cost ``J(F, G)`` of the paper's protocol on ``problem``.
+
+    Parameters
+    ----------
+    problem : HomogeneousProblem or HeterogeneousProblem
+    F, G : gains
+        Matrices (homogeneous) or one matrix per follower (heterogeneous).
+    method : {"structured", "full"}
+        ``"structured"``: per mode / per follower (fast, default);
+        ``"full"``: the complete error system through python-control's
+        ``system_norm(..., method="scipy")`` (independent reference).
+
+    Returns
+    -------
+    H2Cost
+    """
+    if method == "structured":
+        if problem.kind == "homogeneous":
+            return homogeneous_cost(problem, F, G)
+        return heterogeneous_cost(problem, F, G)
+    if method == "full":
+        from .fullsystem import full_cost
+        return full_cost(problem, F, G)
+    raise ValueError(f"unknown method {method!r} (use 'structured' or 'full')")

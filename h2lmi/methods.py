@@ -1,0 +1,112 @@
+"""Named design methods sharing one signature, and :func:`design`.
+
+Each method is a function ``f(problem, **options) -> Design`` registered
+under a name with the problem kinds it supports. Later methods are added by
+registering them here; the command line and :func:`design` pick them up.
+"""
+
+from __future__ import annotations
+
+import inspect
+import time
+from dataclasses import dataclass
+
+from .design import Result
+from .errors import ParameterError
+from .h2 import h2_cost
+from .riccati import paper_heterogeneous_design, paper_homogeneous_design
+
+__all__ = ["Method", "METHODS", "available_methods", "get_method", "design",
+           "evaluate"]
+
+
+@dataclass(frozen=True)
+class Method:
+    """A registered design method."""
+
+    name: str
+    kinds: tuple
+    summary: str
+    homogeneous: object = None
+    heterogeneous: object = None
+
+    def function(self, kind):
+        """The design function for a problem kind."""
+        return getattr(self, kind)
+
+    def options(self, kind):
+        """Keyword options accepted for ``kind``."""
+        sig = inspect.signature(self.function(kind))
+        return tuple(p.name for p in list(sig.parameters.values())[1:])
+
+
+#: Registry of design methods (name -> :class:`Method`), in display order.
+METHODS = {
+    "riccati": Method(
+        "riccati", ("homogeneous", "heterogeneous"),
+        "the paper's recipe: Theorem 8 + Remark 4 / Theorem 2 + Remark 1",
+        homogeneous=paper_homogeneous_design,
+        heterogeneous=paper_heterogeneous_design),
+}
+
+
+def available_methods(kind=None):
+    """Names of the registered methods (supporting ``kind`` if given)."""
+    return tuple(n for n, m in METHODS.items() if kind is None or kind in m.kinds)
+
+
+def get_method(name, kind):
+    """Look up a method, raising :class:`ParameterError` with the choices."""
+    try:
+        m = METHODS[name]
+    except KeyError:
+        raise ParameterError(f"unknown method {name!r} (available: "
+                             f"{', '.join(METHODS)})") from None
+    if kind not in m.kinds:
+        raise ParameterError(f"method {name!r} does not support {kind} "
+                             f"problems (it supports {', '.join(m.kinds)})")
+    return m
+
+
+def evaluate(problem, des, *, seconds=0.0, lower_bound=None):
+    """Evaluate a :class:`~h2lmi.design.Design` exactly and wrap it."""
+    t0 = time.perf_counter()
+    cost = h2_cost(problem, des.F, des.G)
+    return Result(des, cost, seconds, time.perf_counter() - t0, lower_bound)
+
+
+def design(problem, method="riccati", **options):
+    """Design a protocol with a named method and evaluate it exactly.
+
+    Parameters
+    ----------
+    problem : HomogeneousProblem or HeterogeneousProblem
+    method : str
+        One of :func:`available_methods`.
+    **options
+        Method options (e.g. ``delta``, ``eta``, ``c_p`` for ``"riccati"``);
+        ``None`` values are dropped so callers can pass optional settings
+        through.
+
+    Returns
+    -------
+    Result
+
+    Raises
+    ------
+    ParameterError
+        Unknown method or option.
+    NumericalError
+        The method failed numerically.
+    """
+    m = get_method(method, problem.kind)
+    options = {k: v for k, v in options.items() if v is not None}
+    allowed = m.options(problem.kind)
+    unknown = sorted(set(options) - set(allowed))
+    if unknown:
+        raise ParameterError(f"method {method!r} ({problem.kind}) does not take "
+                             f"option(s) {', '.join(unknown)} (it takes: "
+                             f"{', '.join(allowed) or 'none'})")
+    t0 = time.perf_counter()
+    des = m.function(problem.kind)(problem, **options)
+    return evaluate(problem, des, seconds=time.perf_counter() - t0)

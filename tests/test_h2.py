@@ -1,0 +1,205 @@
+"""Exact H2 cost: structured (modes / followers) against the full error
+system through python-control, against 50-digit arithmetic, and on
+unstable loops."""
+
+import mpmath as mp
+import numpy as np
+import pytest
+from hypothesis import assume, given
+from hypothesis import strategies as st
+
+from h2lmi import design, h2_cost
+from h2lmi.errors import NumericalError, ShapeError
+from h2lmi.fullsystem import homogeneous_error_system
+from h2lmi.generate import random_homogeneous
+from h2lmi.h2 import heterogeneous_cost, homogeneous_cost
+from h2lmi.lyap import solve_lyapunov_batched, solve_sylvester_batched
+
+from .strategies import heterogeneous_problems, homogeneous_problems
+
+RTOL = 1e-9
+
+
+def rel(a, b):
+    return abs(a - b) / abs(b)
+
+
+def test_paper_examples_structured_equals_full(hom, het):
+    for p in (hom, het):
+        r = design(p, "riccati")
+        full = h2_cost(p, r.F, r.G, method="full")
+        assert full.method == "full" and r.cost.method in ("modes", "followers")
+        assert rel(r.J, full.J) < RTOL
+        assert r.cost.contributions.sum() == pytest.approx(r.J, rel=1e-14)
+
+
+def moderate(F, G):
+    """Gains small enough that the python-control reference (one dense
+    2Mn Bartels-Stewart solve) is itself accurate to ~1e-10; with huge
+    gains it loses digits first (see test_structured_matches_mpmath)."""
+    Fs = F if isinstance(F, tuple) else (F,)
+    Gs = G if isinstance(G, tuple) else (G,)
+    return max(np.linalg.norm(x) for x in Fs + Gs) < 100
+
+
+@given(homogeneous_problems(), st.floats(0.5, 2.0))
+def test_homogeneous_structured_equals_full(problem, scale):
+    try:
+        r = design(problem, "riccati")
+    except NumericalError:
+        assume(False)
+    F, G = scale * r.F, r.G
+    assume(moderate(F, G))
+    a = h2_cost(problem, F, G)
+    b = h2_cost(problem, F, G, method="full")
+    assert a.stable == b.stable
+    if a.stable:
+        assert rel(a.J, b.J) < RTOL
+    else:
+        assert a.J == b.J == np.inf
+
+
+@given(heterogeneous_problems())
+def test_heterogeneous_structured_equals_full(problem):
+    try:
+        r = design(problem, "riccati")
+    except NumericalError:
+        assume(False)
+    assume(moderate(r.F, r.G))
+    b = h2_cost(problem, r.F, r.G, method="full")
+    assert b.stable and r.stable
+    assert rel(r.J, b.J) < RTOL
+
+
+def test_unstable_loops_give_inf_both_ways(hom, het):
+    r = design(hom, "riccati")
+    for F, G, where in ((-r.F, r.G, "A + l_i B F"), (r.F, -r.G, "A + G C1")):
+        a, b = h2_cost(hom, F, G), h2_cost(hom, F, G, method="full")
+        assert (a.J, a.stable, b.J, b.stable) == (np.inf, False, np.inf, False)
+        assert where in a.detail and np.isinf(a.h2_norm)
+    r = design(het, "riccati")
+    F = list(r.F)
+    F[3] = -F[3]
+    a, b = h2_cost(het, F, r.G), h2_cost(het, F, r.G, method="full")
+    assert (a.J, b.J, a.stable, b.stable) == (np.inf, np.inf, False, False)
+    assert "follower 4" in a.detail
+
+
+def test_marginally_stable_counts_as_unstable(hom):
+    # G = 0 leaves A + G C1 = A, whose eigenvalues sit near the imaginary axis
+    # and partly right of it: never a finite number
+    a = homogeneous_cost(hom, np.zeros((1, 3)), np.zeros((3, 1)))
+    assert a.J == np.inf and not a.stable
+
+
+def mp_mode_cost(A, E, C):
+    """tr(C X C^T), A X + X A^T + E E^T = 0, in 50-digit arithmetic."""
+    N = A.shape[0]
+    mp.mp.dps = 50
+    A_ = mp.matrix(A.tolist())
+    W = mp.matrix((E @ E.T).tolist())
+    K = mp.zeros(N * N, N * N)
+    for i in range(N):
+        for j in range(N):
+            for k in range(N):
+                K[i * N + j, k * N + j] += A_[i, k]
+                K[i * N + j, i * N + k] += A_[j, k]
+    x = mp.lu_solve(K, mp.matrix([-W[i, j] for i in range(N) for j in range(N)]))
+    C_ = mp.matrix(C.tolist())
+    X = mp.matrix(N, N)
+    for i in range(N):
+        for j in range(N):
+            X[i, j] = x[i * N + j]
+    Y = C_ * X * C_.T
+    return sum(Y[i, i] for i in range(C.shape[0]))
+
+
+def test_structured_matches_mpmath_on_a_badly_conditioned_design():
+    """Seed 6 gives ||G|| ~ 6e3 and J ~ 5e12: the structured evaluation stays
+    within 1e-9 of a 50-digit reference built from math.md's mode systems,
+    where the python-control full system drifts by ~3e-8."""
+    p = random_homogeneous(6, n=3, m=1, r=1, followers=7, leaders=1)
+    r = design(p, "riccati")
+    assert np.linalg.norm(r.G) > 1e3
+    a = p.agent
+    J = mp.mpf(0)
+    for li in p.graph.eigenvalues:
+        Am = np.block([[a.A, a.B @ r.F],
+                       [-li * r.G @ a.C1, a.A + r.G @ a.C1 + li * a.B @ r.F]])
+        Em = np.vstack([li * a.E, -li**2 * r.G @ a.D1])
+        J += mp_mode_cost(Am, Em, np.hstack([a.C2, a.D2 @ r.F]))
+    assert rel(r.J, float(J)) < 1e-9
+    for solver in ("kron", "schur"):
+        assert rel(homogeneous_cost(p, r.F, r.G, solver=solver).J, float(J)) < 1e-9
+
+
+def test_mode_systems_of_math_md_section_1(hom):
+    """Each mode of math.md section 1 (a 2n system) costs exactly the
+    contribution reported for it, and U^T reproduces the full system."""
+    r = design(hom, "riccati")
+    a, F, G = hom.agent, r.F, r.G
+    lam = hom.graph.eigenvalues
+    import scipy.linalg as sla
+    for li, Ji in zip(lam, r.cost.contributions):
+        Am = np.block([[a.A, a.B @ F],
+                       [-li * G @ a.C1, a.A + G @ a.C1 + li * a.B @ F]])
+        Em = np.vstack([li * a.E, -li**2 * G @ a.D1])
+        Cm = np.hstack([a.C2, a.D2 @ F])
+        X = sla.solve_continuous_lyapunov(Am, -Em @ Em.T)
+        assert rel(np.trace(Cm @ X @ Cm.T), Ji) < 1e-11
+    # the orthogonal transformation block-diagonalises the full system
+    Ao, Eo, Co = homogeneous_error_system(hom, F, G)
+    _, U = np.linalg.eigh(hom.graph.L1_dense())
+    T = np.kron(np.eye(2), np.kron(U.T, np.eye(3)))
+    At = T @ Ao @ T.T
+    n, M = 3, 6
+    for i in range(M):
+        for j in range(M):
+            if i != j:
+                blk = At[np.ix_([i * n + k for k in range(n)] +
+                                [M * n + i * n + k for k in range(n)],
+                                [j * n + k for k in range(n)] +
+                                [M * n + j * n + k for k in range(n)])]
+                assert np.abs(blk).max() < 1e-12
+
+
+def test_heterogeneous_decomposition_weights(het):
+    """math.md section 4: J = sum_i (L1^2)_ii J_i."""
+    r = design(het, "riccati")
+    w = het.graph.diag_L1_squared
+    # (L1^2)_ii = L_ii^2 + (number of follower neighbours), by hand
+    np.testing.assert_array_equal(w, [16 + 4, 9 + 2, 16 + 3, 16 + 2, 9 + 3, 9 + 2])
+    import scipy.linalg as sla
+    for i, (ag, F, G) in enumerate(zip(het.followers, r.F, r.G)):
+        Aa = np.block([[ag.A, ag.B @ F], [-G @ ag.C1, ag.A + ag.B @ F + G @ ag.C1]])
+        Ea = np.vstack([ag.E, -G @ ag.D1])
+        Ca = np.hstack([ag.C2, ag.D2 @ F])
+        X = sla.solve_continuous_lyapunov(Aa, -Ea @ Ea.T)
+        assert rel(w[i] * np.trace(Ca @ X @ Ca.T), r.cost.contributions[i]) < 1e-11
+
+
+def test_gain_shapes_are_checked(hom, het):
+    with pytest.raises(ShapeError, match="F must have shape"):
+        h2_cost(hom, np.zeros((2, 3)), np.zeros((3, 1)))
+    with pytest.raises(ShapeError, match="one F and one G per follower"):
+        heterogeneous_cost(het, [np.zeros((1, 3))], [np.zeros((3, 1))])
+    with pytest.raises(ValueError, match="unknown method"):
+        h2_cost(hom, np.zeros((1, 3)), np.zeros((3, 1)), method="fast")
+
+
+@given(st.integers(1, 5), st.integers(1, 5), st.integers(0, 2**31))
+def test_batched_sylvester_residuals(n, m, seed):
+    rng = np.random.default_rng(seed)
+    k = 7
+    A = rng.standard_normal((k, n, n)) - 3 * n * np.eye(n)
+    B = rng.standard_normal((k, m, m)) - 3 * m * np.eye(m)
+    C = rng.standard_normal((k, n, m))
+    for method in ("kron", "schur"):
+        X = solve_sylvester_batched(A, B, C, method=method)
+        res = A @ X + X @ B + C
+        assert np.abs(res).max() < 1e-10 * (1 + np.abs(C).max())
+    W = rng.standard_normal((k, n, n))
+    W = W @ np.swapaxes(W, 1, 2)
+    X = solve_lyapunov_batched(A, W)
+    assert np.abs(A @ X + X @ np.swapaxes(A, 1, 2) + W).max() < 1e-10 * (1 + np.abs(W).max())
+    np.testing.assert_array_equal(X, np.swapaxes(X, 1, 2))
