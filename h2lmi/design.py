@@ -29,8 +29,19 @@ from .h2 import H2Cost
 __all__ = ["Design", "Result", "bound_status", "jsonable"]
 
 
+def _freeze(x):
+    """Read-only copies of arrays (recursively through tuples)."""
+    if isinstance(x, np.ndarray):
+        x = x.copy()
+        x.setflags(write=False)
+        return x
+    if isinstance(x, (tuple, list)) and any(isinstance(v, np.ndarray) for v in x):
+        return tuple(_freeze(v) for v in x)
+    return x
+
+
 def _ro(mapping):
-    return MappingProxyType(dict(mapping or {}))
+    return MappingProxyType({k: _freeze(v) for k, v in dict(mapping or {}).items()})
 
 
 @dataclass(frozen=True, eq=False)
@@ -70,6 +81,8 @@ class Design:
         if self.bound not in ("certified", "claimed"):
             raise ValueError(f"bound must be 'certified' or 'claimed', got "
                              f"{self.bound!r}")
+        object.__setattr__(self, "F", _freeze(self.F))
+        object.__setattr__(self, "G", _freeze(self.G))
         object.__setattr__(self, "bounds", _ro(self.bounds))
         object.__setattr__(self, "data", _ro(self.data))
         if self.bound == "certified" and not self.certificate.passed:

@@ -96,8 +96,11 @@ def full_cost(problem, F, G):
     Raises
     ------
     NumericalError
-        python-control returns ``inf`` for a Hurwitz ``A_o`` (a singular
-        Gramian from uncontrollable modes); never reported as a cost.
+        The Gramian computed by python-control is indefinite beyond rounding
+        (python-control's own ``system_norm`` returns ``inf`` on any negative
+        Gramian eigenvalue; when the negativity is at rounding level, ``J``
+        is taken from ``control.lyap`` exactly as ``system_norm`` computes
+        it, and ``detail`` says so).
     """
     import control
 
@@ -118,8 +121,19 @@ def full_cost(problem, F, G):
     with warnings.catch_warnings():
         warnings.simplefilter("ignore")
         nrm = control.system_norm(sys, p=2, method="scipy", print_warning=False)
-    if not np.isfinite(nrm):
-        raise NumericalError("python-control returned an infinite H2 norm for "
-                             "a Hurwitz error system (its Gramian test failed: "
-                             "uncontrollable modes)")
-    return H2Cost(float(nrm) ** 2, True, "full")
+    if np.isfinite(nrm):
+        return H2Cost(float(nrm) ** 2, True, "full")
+    # system_norm rejects a Gramian with any negative eigenvalue, which
+    # rounding produces whenever the Gramian is (nearly) singular. Redo its
+    # computation and accept only rounding-level negativity.
+    X = control.lyap(A, E @ E.T, method="scipy")
+    ev = np.linalg.eigvalsh((X + X.T) / 2)
+    if ev[0] < -1e-12 * max(ev[-1], np.finfo(float).tiny):
+        raise NumericalError(f"python-control's Gramian of the error system is "
+                             f"indefinite (eigenvalues {ev[0]:.3g} ... "
+                             f"{ev[-1]:.3g}); the reference H2 norm is unreliable")
+    return H2Cost(float(np.trace(C @ X @ C.T)), True, "full",
+                  detail=f"system_norm returned inf on rounding-level negative "
+                         f"Gramian eigenvalues ({ev[0]:.2e} vs {ev[-1]:.2e}); "
+                         f"J from control.lyap(method='scipy') as system_norm "
+                         f"computes it")

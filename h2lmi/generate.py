@@ -184,12 +184,15 @@ def random_follower(seed, leader, *, n=3, m=1, r=1, q_process=None, scale=1.0,
 
 
 def random_homogeneous(seed=None, *, n=3, m=1, r=1, p_state=1, followers=5,
-                       leaders=2, scale=1.0, general_weights=True):
-    """A random :class:`~h2lmi.model.HomogeneousProblem`."""
+                       leaders=2, scale=1.0, general_weights=True,
+                       extra_edges=0.3):
+    """A random :class:`~h2lmi.model.HomogeneousProblem` (see
+    :func:`random_agent` and :func:`random_graph` for the arguments)."""
     rng = _rng(seed)
     agent = random_agent(rng, n=n, m=m, r=r, p_state=p_state, scale=scale,
                          general_weights=general_weights)
-    graph = random_graph(rng, followers=followers, leaders=leaders)
+    graph = random_graph(rng, followers=followers, leaders=leaders,
+                         extra_edges=extra_edges)
     return HomogeneousProblem(agent, graph, name="random")
 
 

@@ -37,7 +37,7 @@ import tomllib
 from importlib import resources
 from pathlib import Path
 
-from .errors import ProblemFileError
+from .errors import InputError, ProblemFileError
 from .graph import Graph
 from .model import Agent, HeterogeneousProblem, HomogeneousProblem, Leader
 
@@ -196,7 +196,12 @@ def load_problem(source):
         data = path.read_bytes()
     except OSError as exc:
         raise ProblemFileError(f"cannot read {path}: {exc.strerror}") from None
-    return problem_from_dict(_parse(data, suffix, str(path)))
+    parsed = _parse(data, suffix, str(path))
+    try:
+        return problem_from_dict(parsed)
+    except InputError as exc:
+        exc.args = (f"{path}: {exc}",)  # keep the specific type, add the file
+        raise
 
 
 def _parse(data, suffix, where):

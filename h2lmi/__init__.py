@@ -1,0 +1,34 @@
+"""h2lmi: H2-suboptimal distributed containment protocols.
+
+Design protocols for containment control of multi-agent systems (the
+paper's Riccati recipes as baselines), certify H2 bounds, and check every
+bound against the exact H2 cost.
+
+Quick start
+-----------
+>>> import h2lmi
+>>> problem = h2lmi.builtin_problem("paper-homogeneous")
+>>> result = h2lmi.design(problem, method="riccati")
+>>> round(result.gamma, 4), round(result.h2_norm, 4), result.status
+(288.2621, 3.2966, 'claimed')
+"""
+
+from . import errors
+from .design import Design, Result
+from .graph import Graph
+from .h2 import H2Cost, h2_cost
+from .io import builtin_problem, load_problem, problem_from_dict, save_problem
+from .methods import available_methods, design
+from .model import (Agent, HeterogeneousProblem, HomogeneousProblem, Leader,
+                    solve_regulator_equations)
+from .riccati import paper_heterogeneous_design, paper_homogeneous_design
+
+__version__ = "0.1.0"
+
+__all__ = [
+    "errors", "Agent", "Leader", "Graph", "HomogeneousProblem",
+    "HeterogeneousProblem", "solve_regulator_equations", "load_problem",
+    "save_problem", "problem_from_dict", "builtin_problem", "design",
+    "available_methods", "h2_cost", "H2Cost", "Design", "Result",
+    "paper_homogeneous_design", "paper_heterogeneous_design", "__version__",
+]

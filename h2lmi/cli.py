@@ -1,0 +1,192 @@
+"""Command-line interface: ``h2lmi paper``, ``h2lmi tune``, ``h2lmi check``.
+
+Exit codes: 0 success; 2 bad input (malformed file, violated assumption,
+bad option); 3 numerical failure (no stabilizing Riccati solution, solver
+failure, failed certificate). Errors are one line on stderr, never a
+traceback.
+"""
+
+from __future__ import annotations
+
+import argparse
+import sys
+from pathlib import Path
+
+import numpy as np
+
+from . import __version__
+from .errors import H2LMIError, ProblemFileError
+from .io import BUILTIN_PROBLEMS, dumps, load_problem
+from .methods import METHODS, design
+
+__all__ = ["main"]
+
+DEFAULT_PROBLEM = "paper-homogeneous"
+
+
+class _Parser(argparse.ArgumentParser):
+    """ArgumentParser whose errors are one line and exit code 2."""
+
+    def error(self, message):
+        self.exit(2, f"{self.prog}: error: {message} (see {self.prog} --help)\n")
+
+
+def _fmt_matrix(X, indent):
+    X = np.atleast_2d(np.asarray(X, float))
+    rows = ["[" + " ".join(f"{v: .6g}" for v in r) + "]" for r in X]
+    return ("\n" + " " * indent).join(rows)
+
+
+def _describe(problem, label):
+    if problem.kind == "homogeneous":
+        a = problem.agent
+        return (f"{label} (homogeneous, M = {problem.n_followers} followers, "
+                f"n = {a.n}, m = {a.m}, r = {a.r}, p = {a.p})")
+    dims = sorted({f.n for f in problem.followers})
+    return (f"{label} (heterogeneous, M = {problem.n_followers} followers, "
+            f"n_i in {dims}, leader dimension {problem.leader.dim})")
+
+
+_STATUS_TEXT = {
+    "certified": "certified: a valid theorem, re-verified in floating point",
+    "claimed": "claimed: the paper's Theorem 7/8 reduction, not valid in "
+               "general (math.md s. 3); holds here",
+    "violated": "VIOLATED: the exact J exceeds the paper's claimed bound",
+}
+
+
+def _print_result(res, label, out):
+    p = lambda k, v: print(f"{k:<10}{v}", file=out)  # noqa: E731
+    p("problem", label)
+    p("method", res.method)
+    p("gamma", f"{res.gamma:.6g}   ({_STATUS_TEXT[res.status]})")
+    for name, val in res.design.bounds.items():
+        if val != res.gamma:
+            p("", f"{name} bound: {val:.6g}")
+    if res.stable:
+        p("J", f"{res.J:.6g}   (exact; ||T||_H2 = {res.h2_norm:.6g})")
+    else:
+        p("J", f"inf   (closed loop not internally stable: {res.cost.detail})")
+    if res.kind == "homogeneous":
+        p("F", _fmt_matrix(res.F, 10))
+        p("G", _fmt_matrix(res.G, 10))
+    else:
+        for i, (F, G) in enumerate(zip(res.F, res.G)):
+            p(f"F_{i + 1}", _fmt_matrix(F, 10))
+            p(f"G_{i + 1}", _fmt_matrix(G, 10))
+    ncheck = len(res.design.certificate.checks)
+    p("checks", f"{ncheck} floating-point checks passed")
+    p("seconds", f"{res.seconds:.4f} design + {res.eval_seconds:.4f} exact "
+                 f"evaluation")
+
+
+def _label(source):
+    return source if source in BUILTIN_PROBLEMS else str(source)
+
+
+def cmd_paper(args, out):
+    """Reproduce Section 5."""
+    from .paper import reproduce
+
+    rep = reproduce()
+    if args.json:
+        print(dumps(rep.to_dict()), file=out)
+    else:
+        print("Section 5 of Gao, Jiao, Li, Hirche, 'H2 suboptimal containment "
+              "control', recomputed (delta = eta = 1e-3)\n", file=out)
+        print(rep.table(), file=out)
+        ho, he = rep.homogeneous, rep.heterogeneous
+        print(f"\nNot printed by the paper: exact J = {ho.J:.6g} (homogeneous, "
+              f"bound {ho.status}), J = {he.J:.6g} (heterogeneous, bound "
+              f"{he.status}).", file=out)
+        print("All printed numbers reproduced." if rep.all_agree else
+              "SOME PRINTED NUMBERS WERE NOT REPRODUCED.", file=out)
+    return 0 if rep.all_agree else 1
+
+
+def cmd_tune(args, out):
+    """One design."""
+    source = args.file or DEFAULT_PROBLEM
+    problem = load_problem(source)
+    opts = {"delta": args.delta, "eta": args.eta, "c_p": args.c_p}
+    res = design(problem, args.method, **opts)
+    doc = res.to_dict(checks=args.checks)
+    if args.output:
+        try:
+            Path(args.output).write_text(dumps(doc) + "\n")
+        except OSError as exc:
+            raise ProblemFileError(f"cannot write {args.output}: "
+                                   f"{exc.strerror}") from None
+    if args.json:
+        print(dumps(doc), file=out)
+    else:
+        _print_result(res, _describe(problem, _label(source)), out)
+    return 0
+
+
+def cmd_check(args, out):
+    """Validate a problem file."""
+    problem = load_problem(args.file)
+    g = problem.graph
+    print(f"{_describe(problem, _label(args.file))}: valid", file=out)
+    print(f"graph: {g.n_followers} followers, "
+          f"{'?' if g.n_leaders is None else g.n_leaders} leaders, "
+          f"l_1 = {g.lambda_min:.6g}, l_M = {g.lambda_max:.6g}; "
+          f"Assumption 1 holds", file=out)
+    return 0
+
+
+def build_parser():
+    """The argument parser (exposed for documentation and tests)."""
+    parser = _Parser(prog="h2lmi", description="H2-suboptimal containment "
+                     "protocols: design, certified bounds, exact H2 costs.")
+    parser.add_argument("--version", action="version", version=__version__)
+    sub = parser.add_subparsers(dest="command", required=True,
+                                parser_class=_Parser)
+
+    p = sub.add_parser("paper", help="recompute every number of the paper's "
+                       "Section 5 next to the printed value")
+    p.add_argument("--json", action="store_true", help="print JSON")
+    p.set_defaults(func=cmd_paper)
+
+    p = sub.add_parser("tune", help="design a protocol for a problem")
+    p.add_argument("file", nargs="?", help="problem file (.json/.toml) or "
+                   f"{' / '.join(BUILTIN_PROBLEMS)} (default: {DEFAULT_PROBLEM})")
+    p.add_argument("--method", default="riccati", choices=list(METHODS),
+                   help="design method (default: riccati)")
+    p.add_argument("--delta", type=float, help="Riccati regularisation of P "
+                   "(default 1e-3)")
+    p.add_argument("--eta", type=float, help="Riccati regularisation of Q "
+                   "(default 1e-3)")
+    p.add_argument("--c-p", dest="c_p", type=float, help="coupling gain c_p "
+                   "(homogeneous; default c_p* of Remark 4)")
+    p.add_argument("--json", action="store_true", help="print JSON")
+    p.add_argument("--checks", action="store_true", help="include every "
+                   "floating-point check in the JSON")
+    p.add_argument("-o", "--output", help="also write the JSON result here")
+    p.set_defaults(func=cmd_tune)
+
+    p = sub.add_parser("check", help="validate a problem file")
+    p.add_argument("file", help="problem file (.json/.toml) or a built-in name")
+    p.set_defaults(func=cmd_check)
+    return parser
+
+
+def main(argv=None, out=None):
+    """Entry point of the ``h2lmi`` console script; returns the exit code."""
+    out = out or sys.stdout
+    parser = build_parser()
+    args = parser.parse_args(argv)
+    try:
+        return args.func(args, out)
+    except H2LMIError as exc:
+        msg = " ".join(str(exc).split())
+        print(f"h2lmi: error: {msg}", file=sys.stderr)
+        return exc.exit_code
+    except KeyboardInterrupt:  # pragma: no cover
+        print("h2lmi: interrupted", file=sys.stderr)
+        return 130
+
+
+if __name__ == "__main__":  # pragma: no cover
+    sys.exit(main())

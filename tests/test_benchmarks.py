@@ -1,0 +1,19 @@
+"""Benchmarks run in a small form so they cannot rot; full size is slow."""
+
+import pytest
+
+from benchmarks import exact_h2
+
+
+def test_exact_h2_benchmark_small():
+    rows = exact_h2.run(sizes=(4, 8), structured_only=(20,), repeat=1,
+                        out=lambda *a: None)
+    assert [r["M"] for r in rows] == [4, 8, 20]
+    for r in rows[:2]:
+        assert r["rel_diff"] < 1e-9 and r["full_s"] > 0
+
+
+@pytest.mark.slow
+def test_exact_h2_benchmark_full_size():
+    rows = exact_h2.run(sizes=(50, 200), structured_only=(2000,), repeat=1)
+    assert all(r.get("rel_diff", 0) < 1e-9 for r in rows)

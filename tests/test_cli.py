@@ -1,0 +1,229 @@
+"""The command line: outputs, JSON documents, and one-line errors with the
+right exit code for every class of bad input."""
+
+import json
+import subprocess
+import sys
+from importlib import resources
+
+import numpy as np
+import pytest
+
+from h2lmi.cli import main
+
+DATA = resources.files("h2lmi.data")
+
+
+def run(argv, capsys):
+    rc = main(argv)
+    out, err = capsys.readouterr()
+    return rc, out, err
+
+
+def test_paper_table(capsys):
+    rc, out, err = run(["paper"], capsys)
+    assert rc == 0 and err == ""
+    for printed in ("0.6856", "5.8245", "288.2621", "3.2966", "6.2937",
+                    "0.5630", "0.3917", "0.3350", "[-1.0005 -1.7329 -0.7326]"):
+        assert printed in out
+    assert "All printed numbers reproduced." in out
+    assert " NO" not in out
+
+
+def test_paper_json(capsys):
+    rc, out, _ = run(["paper", "--json"], capsys)
+    assert rc == 0
+    doc = json.loads(out)
+    ho, he = doc["homogeneous"], doc["heterogeneous"]
+    assert set(ho) >= {"lambda_min", "lambda_max", "c_p", "F", "G", "gamma", "J",
+                       "h2_norm"}
+    assert set(he) >= {"lambda_max", "F", "G", "S", "gamma", "J", "h2_norm"}
+    assert round(ho["gamma"], 4) == 288.2621 and round(ho["h2_norm"], 4) == 3.2966
+    assert np.shape(ho["F"]) == (1, 3) and np.shape(ho["G"]) == (3, 1)
+    assert len(he["F"]) == 6 and np.shape(he["F"][0]) == (1, 3)
+    assert round(he["h2_norm"], 4) == 6.2937 and len(he["S"]) == 6
+    assert all(row["agrees"] for row in doc["comparison"])
+
+
+@pytest.mark.parametrize("source", [None, "paper-homogeneous",
+                                    "paper-heterogeneous",
+                                    str(DATA / "paper_homogeneous.toml")])
+def test_tune_json(source, capsys, tmp_path):
+    out_file = tmp_path / "gains.json"
+    argv = ["tune"] + ([source] if source else []) + ["--json", "-o", str(out_file)]
+    rc, out, err = run(argv, capsys)
+    assert rc == 0 and err == ""
+    doc = json.loads(out)
+    assert set(doc) >= {"kind", "method", "gamma", "J", "h2_norm", "stable", "F",
+                        "G", "seconds"}
+    assert doc["method"] == "riccati" and doc["stable"] is True
+    assert json.loads(out_file.read_text()) == doc
+    if doc["kind"] == "heterogeneous":
+        assert len(doc["F"]) == 6 and doc["status"] == "certified"
+    else:
+        assert round(doc["gamma"], 4) == 288.2621 and doc["status"] == "claimed"
+
+
+def test_tune_options_change_the_design(capsys):
+    _, out1, _ = run(["tune", "--json"], capsys)
+    _, out2, _ = run(["tune", "--json", "--delta", "1e-2", "--eta", "1e-2",
+                      "--c-p", "0.005"], capsys)
+    assert json.loads(out1)["gamma"] != json.loads(out2)["gamma"]
+
+
+def test_tune_human_output(capsys):
+    rc, out, _ = run(["tune", "paper-homogeneous"], capsys)
+    assert rc == 0
+    assert "claimed" in out and "||T||_H2 = 3.29658" in out
+    rc, out, _ = run(["tune", "paper-heterogeneous"], capsys)
+    assert "certified" in out and "F_6" in out
+
+
+def test_check_command(capsys):
+    rc, out, _ = run(["check", "paper-heterogeneous"], capsys)
+    assert rc == 0 and "Assumption 1 holds" in out
+
+
+def base(kind="homogeneous"):
+    name = "paper_homogeneous.json" if kind == "homogeneous" else \
+        "paper_heterogeneous.json"
+    return json.loads((DATA / name).read_text())
+
+
+def set_in(d, path, value):
+    for k in path[:-1]:
+        d = d[k]
+    d[path[-1]] = value
+
+
+A_UNCTRL = [[1, 0, 0], [0, -1, 0], [0, 0, -2]]
+
+BAD_INPUTS = [
+    # (id, kind, path, value, exit code, message fragment)
+    ("shape", "homogeneous", ("agent", "B"), [[1], [2]], 2,
+     "agent: B must have 3 rows"),
+    ("one-d", "homogeneous", ("agent", "C1"), [1, 1, 0], 2, "2-D matrix"),
+    ("non-numeric", "homogeneous", ("agent", "A"),
+     [[0, 0, -1], [0, 0, 2], [1, 0, "x"]], 2, "numeric"),
+    ("nan", "homogeneous", ("agent", "A"),  # json writes the literal NaN
+     [[0, 0, -1], [0, 0, 2], [1, 0, float("nan")]], 2,
+     "agent: A contains NaN or Inf (first at entry (3, 3)"),
+    ("inf", "homogeneous", ("agent", "E"),
+     [[0.1, 0, 0], [float("inf"), 0, 0], [0, 0, 0.1]], 2, "E contains NaN or Inf"),
+    ("cross-D1E", "homogeneous", ("agent", "D1"), [[0.1, 1, 0]], 2,
+     r"D1 E^T != 0"),
+    ("cross-D2C2", "homogeneous", ("agent", "D2"), [[1], [0], [1]], 2,
+     r"D2^T C2 != 0"),
+    ("regularity", "homogeneous", ("agent", "D2"), [[0], [0], [0]], 2,
+     r"D2^T D2 is not positive definite"),
+    ("stabilizable", "homogeneous", ("agent",),
+     {**base()["agent"], "A": A_UNCTRL, "B": [[0], [1], [1]]}, 2,
+     "not stabilizable: uncontrollable mode(s) at 1"),
+    ("graph-leader-leader", "homogeneous", ("graph",),
+     {"followers": 2, "leaders": 2, "edges": [[1, 2], [3, 1], [3, 4]]}, 2,
+     "joins two leaders"),
+    ("graph-self-loop", "homogeneous", ("graph",),
+     {"followers": 2, "leaders": 1, "edges": [[1, 2], [2, 2], [3, 1]]}, 2,
+     "self-loop"),
+    ("graph-disconnected", "homogeneous", ("graph",),
+     {"followers": 3, "leaders": 1, "edges": [[1, 2], [4, 1], [4, 3]]}, 2,
+     "disconnected"),
+    ("graph-isolated-leader", "homogeneous", ("graph",),
+     {"followers": 2, "leaders": 2, "edges": [[1, 2], [3, 1]]}, 2,
+     "leader 4 talks to no follower"),
+    ("graph-directed", "homogeneous", ("graph",),
+     {"L1": [[2, -1], [0, 1]]}, 2, "directed"),
+    ("graph-leader-receives", "homogeneous", ("graph",),
+     {"followers": 1, "adjacency": [[0, 1], [1, 0]]}, 2, "leader 2 receives"),
+    ("schema", "homogeneous", ("agent", "F"), [[1]], 2, "unknown key"),
+    ("leader-axis", "heterogeneous", ("leader", "S"), [[-1, 1], [0, 0]], 2,
+     "imaginary axis"),
+    ("leader-observable", "heterogeneous", ("leader", "R"), [[0, 1], [0, 1]], 2,
+     "not observable"),
+    ("regulator", "heterogeneous", ("followers", 1, "B"), [[0], [0], [1]], 2,
+     "follower 2: the regulator equations"),
+    ("detectable", "heterogeneous", ("followers", 0, "C1"), [[0, 0, 1]], 2,
+     None),  # message checked below: detectability or regulator equations
+]
+
+
+@pytest.mark.parametrize("case", BAD_INPUTS, ids=[c[0] for c in BAD_INPUTS])
+def test_bad_input_one_line_and_exit_code(case, tmp_path, capsys):
+    _, kind, path, value, code, fragment = case
+    d = base(kind)
+    set_in(d, path, value)
+    f = tmp_path / "bad.json"
+    f.write_text(json.dumps(d))
+    rc, out, err = run(["tune", str(f)], capsys)
+    assert rc == code
+    assert out == ""
+    assert err.count("\n") == 1 and err.startswith("h2lmi: error: ")
+    assert "Traceback" not in err
+    if fragment:
+        assert fragment in err
+    assert f"error: {f}: " in err  # the file is named
+
+
+def test_detectability_error_message(tmp_path, capsys):
+    d = base()
+    set_in(d, ("agent", "A"), A_UNCTRL)
+    set_in(d, ("agent", "B"), [[1], [1], [1]])
+    set_in(d, ("agent", "C1"), [[0, 1, 1]])
+    set_in(d, ("agent", "D1"), [[0, 1, 0]])
+    f = tmp_path / "undetectable.json"
+    f.write_text(json.dumps(d))
+    rc, _, err = run(["tune", str(f)], capsys)
+    assert rc == 2 and "not detectable" in err
+
+
+@pytest.mark.parametrize("argv,fragment", [
+    (["tune", "missing.json"], "cannot read missing.json"),
+    (["tune", "problem.yaml"], "unknown problem file type"),
+    (["tune", "--delta", "0"], "delta must be > 0"),
+    (["tune", "--c-p", "1"], "c_p must be <"),
+    (["tune", "paper-heterogeneous", "--c-p", "0.01"], "does not take option"),
+    (["tune", "--method", "magic"], "invalid choice"),
+    (["tune", "--delta", "abc"], "invalid float value"),
+    (["frobnicate"], "invalid choice"),
+])
+def test_bad_arguments(argv, fragment, capsys):
+    with pytest.raises(SystemExit) as info:
+        rc = main(argv)
+        raise SystemExit(rc)
+    _, err = capsys.readouterr()
+    assert info.value.code == 2
+    assert fragment in err and err.count("\n") == 1
+
+
+def test_syntax_errors_in_files(tmp_path, capsys):
+    f = tmp_path / "broken.toml"
+    f.write_text("kind = \n")
+    rc, _, err = run(["tune", str(f)], capsys)
+    assert rc == 2 and "invalid TOML" in err and err.count("\n") == 1
+
+
+def test_numerical_failure_exit_code_3(tmp_path, capsys):
+    """An unstable mode barely seen by C1 (detectable, but Q ~ 1e8): the
+    recipe's solution cannot be re-verified in double precision."""
+    d = {"kind": "homogeneous",
+         "agent": {"A": [[1, 0], [0, -1]], "B": [[1], [1]], "E": [[1, 0], [0, 0]],
+                   "C1": [[1e-4, 1]], "D1": [[0, 1]], "C2": [[1, 0], [0, 0]],
+                   "D2": [[0], [1]]},
+         "graph": {"followers": 1, "leaders": 1, "edges": [[2, 1]]}}
+    f = tmp_path / "fragile.json"
+    f.write_text(json.dumps(d))
+    rc, out, err = run(["tune", str(f)], capsys)
+    assert rc == 3 and out == ""
+    assert "fails re-verification" in err and err.count("\n") == 1
+
+
+def test_console_entry_point_runs_without_traceback(tmp_path):
+    f = tmp_path / "bad.json"
+    f.write_text("{}")
+    proc = subprocess.run([sys.executable, "-m", "h2lmi", "tune", str(f)],
+                          capture_output=True, text=True)
+    assert proc.returncode == 2
+    assert "Traceback" not in proc.stderr and proc.stderr.count("\n") == 1
+    proc = subprocess.run([sys.executable, "-m", "h2lmi", "paper", "--json"],
+                          capture_output=True, text=True)
+    assert proc.returncode == 0 and json.loads(proc.stdout)["homogeneous"]

@@ -1,0 +1,88 @@
+"""Every number printed in the paper's Section 5, at the printed precision."""
+
+import numpy as np
+import pytest
+
+from h2lmi import design
+from h2lmi.paper import reproduce
+
+
+def r4(x):
+    return np.round(np.asarray(x, float), 4) + 0.0
+
+
+@pytest.fixture(scope="module")
+def hom_result(hom):
+    return design(hom, "riccati")
+
+
+@pytest.fixture(scope="module")
+def het_result(het):
+    return design(het, "riccati")
+
+
+def test_homogeneous_numbers(hom_result):
+    d = hom_result.design.data
+    assert r4(d["lambda_min"]) == 0.6856
+    assert r4(d["lambda_max"]) == 5.8245
+    assert r4(d["c_p"]) == 0.0089
+    assert abs(d["c_p"] - 0.0089318) < 1e-7  # value quoted in math.md
+    assert d["case"] == 2  # c_p = c_p* falls in the paper's case 2
+    np.testing.assert_array_equal(r4(hom_result.F), [[-0.9439, -0.7750, -0.6738]])
+    np.testing.assert_array_equal(r4(hom_result.G).ravel(),
+                                  [-0.0502, -0.3429, -0.0337])
+    assert r4(hom_result.gamma) == 288.2621
+    assert r4(hom_result.h2_norm) == 3.2966
+    assert abs(hom_result.J - 10.867) < 5e-4  # math.md section 6
+    assert hom_result.status == "claimed"
+
+
+def test_heterogeneous_numbers(het, het_result):
+    F_printed = {0: [-1.0005, -1.7329, -0.7326], 1: [-1.0005, -1.2345, -0.4951],
+                 2: [-1.0005, -1.0327, -0.3982]}
+    G_printed = {0: [0.3051, 0.0433, 0.0157], 1: [0.2712, 0.0265, 0.0121],
+                 2: [0.2534, 0.0187, 0.0111]}
+    S_printed = [0.5630, 0.3917, 0.3350]
+    S = het_result.design.data["S"]
+    for i in range(6):
+        k = i % 3
+        np.testing.assert_array_equal(r4(het_result.F[i]).ravel(), F_printed[k])
+        # printed with the wrong sign (math.md section 8): G_i = -Q_i C1i^T
+        np.testing.assert_array_equal(r4(het_result.G[i]).ravel(),
+                                      -np.array(G_printed[k]))
+        assert r4(S[i]) == S_printed[k]
+    lM = het.graph.lambda_max
+    assert r4(lM) == 5.8245
+    assert r4(115 / (6 * lM**2)) == 0.5650
+    assert S.max() < 115 / (6 * lM**2)
+    assert r4(het_result.h2_norm) == 6.2937
+    # not printed, from math.md section 4
+    assert abs(het_result.J - 39.611) < 5e-4
+    assert abs(het_result.gamma - 114.59) < 5e-3
+    assert abs(het_result.design.bounds["theorem1"] - 87.51) < 5e-3
+    assert het_result.status == "certified"
+
+
+def test_regulator_solution(het):
+    for Pi, Gamma in het.regulation:
+        np.testing.assert_allclose(Pi, [[1, 0], [0, 1], [0, 0]], atol=1e-12)
+        # the paper prints [1 0], which does not satisfy (regulation)
+        np.testing.assert_allclose(Gamma, [[0, 1]], atol=1e-12)
+
+
+def test_printed_gamma_below_paper_targets(hom_result, het_result):
+    assert hom_result.gamma < 289 and hom_result.h2_norm < 17
+    assert het_result.gamma < 115 and het_result.h2_norm < np.sqrt(115)
+
+
+def test_reproduction_table_agrees_and_detects_mismatch():
+    rep = reproduce()
+    assert rep.all_agree
+    assert len(rep.rows) >= 25
+    # the comparison must be able to fail: perturb one value
+    row = rep.rows[0]
+    bad = type(row)(row.example, row.quantity, row.printed, row.ours + 1e-3,
+                    row.expected)
+    assert not bad.agrees
+    # a different delta changes printed quantities, so the table notices
+    assert not reproduce(delta=1e-1).all_agree
