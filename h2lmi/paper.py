@@ -72,7 +72,9 @@ class Row:
             return fmt.format(float(a))
         reps = ""
         if self.repeated and np.all(a == a[:1]):
-            reps, a = f"  (same for all {a.shape[0]})", a[0]
+            k = a.shape[0]
+            reps, a = ("  (both identical)" if k == 2
+                       else f"  (identical for all {k})"), a[0]
 
         def fmt_arr(x):
             if x.ndim == 0:
