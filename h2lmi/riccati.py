@@ -29,28 +29,15 @@ import numpy as np
 
 from ._validation import positive_scalar
 from .are import control_are, filter_are
-from .checks import (Certificate, check_hurwitz, check_negative_definite,
-                     check_positive_definite)
+from .certify import (check_filter, check_lemma1, check_modes,
+                      check_theorem8_P, lemma1_trace, mode_eigenvalues,
+                      paper_bound, require)
+from .checks import check_hurwitz
 from .design import Design
-from .errors import CertificateError
 from .graph import DENSE_EIG_LIMIT
 
 __all__ = ["cp_star", "paper_homogeneous_design", "paper_heterogeneous_design",
-           "follower_riccati", "strictness_margin",
-           "MARGIN_FACTOR"]
-
-#: Strict inequalities are verified as ``lambda_max < -margin`` with
-#: ``margin = MARGIN_FACTOR * n * eps * scale`` and ``scale`` the sum of the
-#: 2-norms of the terms of the inequality: a hundred times the rounding error
-#: of forming the sum and of the symmetric eigensolver (about ``n eps scale``).
-MARGIN_FACTOR = 100.0
-
-
-def strictness_margin(terms):
-    """The margin used to verify ``sum(terms) < 0`` (see :data:`MARGIN_FACTOR`)."""
-    n = terms[0].shape[0]
-    scale = sum(np.linalg.norm(t, 2) for t in terms)
-    return MARGIN_FACTOR * n * np.finfo(float).eps * scale
+           "follower_riccati", "theorem2_bounds"]
 
 
 def cp_star(l1, lM):
@@ -58,14 +45,34 @@ def cp_star(l1, lM):
     return 2.0 / ((l1 + lM) * (l1**2 + lM**2))
 
 
-def _ineq_check(name, terms):
-    """Check ``sum(terms) < 0`` with a margin relative to the terms' size."""
-    return check_negative_definite(name, sum(terms),
-                                   margin=strictness_margin(terms))
+def theorem8_gains(agent, P, Q, c_p):
+    """``F = -c_p R2^{-1} B^T P`` and ``G = -Q C1^T R1^{-1}``."""
+    F = -c_p * np.linalg.solve(agent.R2, agent.B.T @ P)
+    G = -Q @ agent.C1.T @ np.linalg.inv(agent.R1)
+    return F, G
 
 
-def _tr(X):
-    return float(np.trace(X))
+def theorem8_certificate(problem, P, Q, F, G, c_p, method):
+    """Every hypothesis of Theorem 8 / Lemma 9 re-verified (raises if one fails)."""
+    ag, gr = problem.agent, problem.graph
+    l1, lM = gr.lambda_min, gr.lambda_max
+    lams = mode_eigenvalues(gr)
+    return require(method, "the Theorem 8 solution", [
+        *check_theorem8_P(ag, P, c_p, l1, lM),
+        *check_filter(ag, Q, E_scale=1 / l1, name="(thm8_c1_q)"),
+        *check_modes(ag, P, F, lams, reduction="paper"),
+        check_hurwitz("A + G C1 Hurwitz", ag.A + G @ ag.C1),
+    ])
+
+
+def lemma9_sum(problem, P, Q):
+    """Lemma 9's sum with ``P_i = P`` (``None`` for huge graphs)."""
+    a, g = problem.agent, problem.graph
+    if g.n_followers > DENSE_EIG_LIMIT:
+        return None
+    lam = np.asarray(g.eigenvalues)
+    trPQ = np.trace(a.C1 @ Q @ P @ Q @ a.C1.T @ np.linalg.inv(a.R1))
+    return float(np.sum(trPQ + lam**4 * np.trace(a.C2 @ Q @ a.C2.T)))
 
 
 def paper_homogeneous_design(problem, *, c_p=None, delta=1e-3, eta=1e-3):
@@ -98,8 +105,6 @@ def paper_homogeneous_design(problem, *, c_p=None, delta=1e-3, eta=1e-3):
     """
     ag, gr = problem.agent, problem.graph
     A, B, E, C1, C2 = ag.A, ag.B, ag.E, ag.C1, ag.C2
-    R1, R2 = ag.R1, ag.R2
-    n, M = ag.n, gr.n_followers
     l1, lM = gr.lambda_min, gr.lambda_max
     cstar = cp_star(l1, lM)
     c = cstar if c_p is None else positive_scalar("c_p", c_p, upper=2 / lM**3)
@@ -108,52 +113,15 @@ def paper_homogeneous_design(problem, *, c_p=None, delta=1e-3, eta=1e-3):
     case = 1 if c < cstar else 2
     l_case = l1 if case == 1 else lM
     r_p = 2 * c * l_case - c**2 * l_case**4
-    I = np.eye(n)
-    P = control_are(A, B, lM**4 * C2.T @ C2 + delta * I, R2 / r_p, name="P")
-    Q = filter_are(A, C1, E @ E.T / l1**2 + eta * I, R1, name="Q")
-    F = -c * np.linalg.solve(R2, B.T @ P)
-    G = -Q @ C1.T @ np.linalg.inv(R1)
-    trPQ = _tr(C1 @ Q @ P @ Q @ C1.T @ np.linalg.inv(R1))
-    trQ = _tr(C2 @ Q @ C2.T)
-    gamma = M * (trPQ + lM**4 * trQ)
-    lam = np.asarray(gr.eigenvalues) if M <= DENSE_EIG_LIMIT else np.array([l1, lM])
-    lemma9 = float(np.sum(trPQ + lam**4 * trQ)) if M <= DENSE_EIG_LIMIT else None
-
-    PBRBP = P @ B @ np.linalg.solve(R2, B.T @ P)
-    coef = c**2 * l_case**4 - 2 * c * l_case
-    checks = [
-        check_positive_definite("P > 0", P),
-        check_positive_definite("Q > 0", Q),
-        _ineq_check(f"(thm8_c{2 if case == 1 else 1}_p) at l = "
-                    f"{'l_1' if case == 1 else 'l_M'}",
-                    [A.T @ P, P @ A, coef * PBRBP, lM**4 * C2.T @ C2]),
-        _ineq_check("(thm8_c1_q)", [A @ Q, Q @ A.T,
-                                   -Q @ C1.T @ np.linalg.solve(R1, C1 @ Q),
-                                   E @ E.T / l1**2]),
-    ]
-    # Lemma 9's mode inequalities with P_i = P (all modes, or the endpoints
-    # for huge graphs: the left side is convex in l there, see math.md s. 5)
-    worst = None
-    for li in lam:
-        Acl = A + li * B @ F
-        Cz = li**2 * (C2 + ag.D2 @ F)
-        chk = _ineq_check("(Lemma9_P), all modes", [Acl.T @ P, P @ Acl,
-                                                    Cz.T @ Cz])
-        if worst is None or chk.value - chk.threshold > worst.value - worst.threshold:
-            worst = chk
-    checks.append(worst)
-    checks.append(check_hurwitz("A + G C1 Hurwitz", A + G @ C1))
-    checks.append(check_hurwitz("A + l_i B F Hurwitz, all modes",
-                                A[None] + lam[:, None, None] * (B @ F)[None]))
-    cert = Certificate(tuple(checks))
-    if not cert.passed:
-        failed = ", ".join(f"{c.name} ({c.value:.3g} !< {c.threshold:.3g})"
-                           for c in cert.failed())
-        raise CertificateError(f"riccati: the Theorem 8 solution fails "
-                               f"re-verification: {failed}")
+    I = np.eye(ag.n)
+    P = control_are(A, B, lM**4 * C2.T @ C2 + delta * I, ag.R2 / r_p, name="P")
+    Q = filter_are(A, C1, E @ E.T / l1**2 + eta * I, ag.R1, name="Q")
+    F, G = theorem8_gains(ag, P, Q, c)
+    cert = theorem8_certificate(problem, P, Q, F, G, c, "riccati")
+    gamma = paper_bound(problem, P, Q)
     bounds = {"paper": gamma}
-    if lemma9 is not None:
-        bounds["lemma9"] = lemma9
+    if (s := lemma9_sum(problem, P, Q)) is not None:
+        bounds["lemma9"] = s
     return Design(
         method="riccati", kind="homogeneous", F=F, G=G, gamma=gamma,
         bound="claimed", certificate=cert, bounds=bounds,
@@ -171,28 +139,26 @@ def follower_riccati(agent, *, delta=1e-3, eta=1e-3, name="follower"):
     S : float
         ``tr(C1 Q P Q C1^T R1^{-1}) + tr(C2 Q C2^T)`` (Lemma 1's bound).
     checks : list of Check
+        Lemma 1's hypotheses, re-verified (not yet required to pass).
     """
     A, B, E, C1, C2 = agent.A, agent.B, agent.E, agent.C1, agent.C2
-    R1, R2 = agent.R1, agent.R2
     I = np.eye(agent.n)
-    P = control_are(A, B, C2.T @ C2 + delta * I, R2, name=f"{name}: P")
-    Q = filter_are(A, C1, E @ E.T + eta * I, R1, name=f"{name}: Q")
-    F = -np.linalg.solve(R2, B.T @ P)
-    G = -Q @ C1.T @ np.linalg.inv(R1)
-    S = _tr(C1 @ Q @ P @ Q @ C1.T @ np.linalg.inv(R1)) + _tr(C2 @ Q @ C2.T)
-    Acl = A + B @ F
-    checks = [
-        check_positive_definite(f"{name}: P > 0", P),
-        check_positive_definite(f"{name}: Q > 0", Q),
-        _ineq_check(f"{name}: (riccati_F)", [Acl.T @ P, P @ Acl, C2.T @ C2,
-                                            F.T @ R2 @ F]),
-        _ineq_check(f"{name}: (thm2_q)", [A @ Q, Q @ A.T,
-                                         -Q @ C1.T @ np.linalg.solve(R1, C1 @ Q),
-                                         E @ E.T]),
-        check_hurwitz(f"{name}: A + B F Hurwitz", Acl),
-        check_hurwitz(f"{name}: A + G C1 Hurwitz", A + G @ C1),
-    ]
-    return F, G, P, Q, S, checks
+    P = control_are(A, B, C2.T @ C2 + delta * I, agent.R2, name=f"{name}: P")
+    Q = filter_are(A, C1, E @ E.T + eta * I, agent.R1, name=f"{name}: Q")
+    F = -np.linalg.solve(agent.R2, B.T @ P)
+    G = -Q @ C1.T @ np.linalg.inv(agent.R1)
+    return F, G, P, Q, lemma1_trace(agent, P, Q), check_lemma1(agent, P, Q, F, G,
+                                                               name=name)
+
+
+def theorem2_bounds(graph, S):
+    """Theorem 2 (``M l_M^2 max S_i``), Theorem 1 (``l_M^2 sum S_i``) and the
+    exact weighting of math.md section 4 (``sum (L1^2)_ii S_i``)."""
+    S = np.asarray(S, float)
+    lM = graph.lambda_max
+    return {"theorem2": graph.n_followers * lM**2 * float(S.max()),
+            "theorem1": lM**2 * float(S.sum()),
+            "weighted": float(np.dot(graph.diag_L1_squared, S))}
 
 
 def paper_heterogeneous_design(problem, *, delta=1e-3, eta=1e-3):
@@ -214,25 +180,17 @@ def paper_heterogeneous_design(problem, *, delta=1e-3, eta=1e-3):
     """
     delta = positive_scalar("delta", delta)
     eta = positive_scalar("eta", eta)
-    gr = problem.graph
-    M, lM = gr.n_followers, gr.lambda_max
     Fs, Gs, Ps, Qs, Ss, checks = [], [], [], [], [], []
     for i, ag in enumerate(problem.followers):
         F, G, P, Q, S, chk = follower_riccati(ag, delta=delta, eta=eta,
                                               name=f"follower {i + 1}")
         Fs.append(F), Gs.append(G), Ps.append(P), Qs.append(Q), Ss.append(S)
         checks += chk
-    cert = Certificate(tuple(checks))
-    if not cert.passed:
-        failed = ", ".join(c.name for c in cert.failed())
-        raise CertificateError(f"riccati: the Theorem 2 solution fails "
-                               f"re-verification: {failed}")
-    S = np.array(Ss)
-    gamma = M * lM**2 * float(S.max())
-    bounds = {"theorem2": gamma, "theorem1": lM**2 * float(S.sum()),
-              "weighted": float(np.dot(gr.diag_L1_squared, S))}
+    cert = require("riccati", "the Theorem 2 solution", checks)
+    bounds = theorem2_bounds(problem.graph, Ss)
     return Design(
         method="riccati", kind="heterogeneous", F=tuple(Fs), G=tuple(Gs),
-        gamma=gamma, bound="certified", certificate=cert, bounds=bounds,
-        data={"P": tuple(Ps), "Q": tuple(Qs), "S": S, "delta": delta,
-              "eta": eta, "lambda_max": lM})
+        gamma=bounds["theorem2"], bound="certified", certificate=cert,
+        bounds=bounds,
+        data={"P": tuple(Ps), "Q": tuple(Qs), "S": np.array(Ss), "delta": delta,
+              "eta": eta, "lambda_max": problem.graph.lambda_max})

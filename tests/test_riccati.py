@@ -6,8 +6,9 @@ from hypothesis import assume, given
 
 from h2lmi import HomogeneousProblem, design
 from h2lmi.errors import CertificateError, NumericalError, ParameterError
+from h2lmi.certify import strictness_margin
 from h2lmi.riccati import (cp_star, paper_heterogeneous_design,
-                           paper_homogeneous_design, strictness_margin)
+                           paper_homogeneous_design)
 
 from .strategies import homogeneous_problems
 
@@ -35,8 +36,7 @@ def test_both_cp_cases(hom, factor, case):
     assert d.data["r_p"] <= min(2 * c * x - c**2 * x**4 for x in (l1, lM)) * (1 + 1e-12)
     np.testing.assert_allclose(d.F, -c * hom.agent.B.T @ d.data["P"])
     assert d.certificate.passed
-    assert any(ch.name.startswith(f"(thm8_c{2 if case == 1 else 1}_p)")
-               for ch in d.certificate.checks)
+    assert any(ch.name == "(thm8_p)" for ch in d.certificate.checks)
     assert design(hom, c_p=c).J < np.inf
 
 
@@ -86,7 +86,8 @@ def test_general_weights_match_a_rescaled_identity_problem(hom):
 def test_checks_recorded_with_margins(hom, het):
     d = paper_homogeneous_design(hom)
     names = [c.name for c in d.certificate.checks]
-    assert "P > 0" in names and "Q > 0" in names and "(thm8_c1_q)" in names
+    assert "P > 0" in names and "(thm8_c1_q): Q > 0" in names
+    assert "(thm8_p)" in names and "(thm8_c1_q)" in names
     assert "A + l_i B F Hurwitz, all modes" in names
     for c in d.certificate.checks:
         assert c.passed and c.value < c.threshold <= 0
