@@ -14,6 +14,7 @@ Quick start
 """
 
 from . import errors
+from .compare import Comparison, compare
 from .design import Design, Result
 from .graph import Graph
 from .h2 import H2Cost, h2_cost
@@ -21,7 +22,10 @@ from .io import builtin_problem, load_problem, problem_from_dict, save_problem
 from .methods import available_methods, design
 from .model import (Agent, HeterogeneousProblem, HomogeneousProblem, Leader,
                     solve_regulator_equations)
+from .lmi import SolverSettings
+from .optimal import lower_bound
 from .riccati import paper_heterogeneous_design, paper_homogeneous_design
+from .tuners import lemma1_lmi
 
 __version__ = "0.1.0"
 
@@ -29,6 +33,7 @@ __all__ = [
     "errors", "Agent", "Leader", "Graph", "HomogeneousProblem",
     "HeterogeneousProblem", "solve_regulator_equations", "load_problem",
     "save_problem", "problem_from_dict", "builtin_problem", "design",
-    "available_methods", "h2_cost", "H2Cost", "Design", "Result",
+    "available_methods", "compare", "Comparison", "lower_bound", "lemma1_lmi",
+    "SolverSettings", "h2_cost", "H2Cost", "Design", "Result",
     "paper_homogeneous_design", "paper_heterogeneous_design", "__version__",
 ]

@@ -1,4 +1,4 @@
-"""Command-line interface: ``h2lmi paper``, ``h2lmi tune``, ``h2lmi check``.
+"""Command-line interface: ``h2lmi paper | tune | compare | check``.
 
 Exit codes: 0 success; 2 bad input (malformed file, violated assumption,
 bad option); 3 numerical failure (no stabilizing Riccati solution, solver
@@ -15,7 +15,7 @@ from pathlib import Path
 import numpy as np
 
 from . import __version__
-from .errors import H2LMIError, ProblemFileError
+from .errors import H2LMIError, ParameterError, ProblemFileError
 from .io import BUILTIN_PROBLEMS, dumps, load_problem
 from .methods import METHODS, design
 
@@ -104,11 +104,22 @@ def cmd_paper(args, out):
     return 0 if rep.all_agree else 1
 
 
+def _solver_options(args):
+    return {"solver": args.solver, "tol_feas": args.tol, "tol_gap_abs": args.tol,
+            "tol_gap_rel": args.tol, "rel_margin": args.rel_margin,
+            "max_alternations": args.max_alternations}
+
+
 def cmd_tune(args, out):
     """One design."""
     source = args.file or DEFAULT_PROBLEM
     problem = load_problem(source)
     opts = {"delta": args.delta, "eta": args.eta, "c_p": args.c_p}
+    if args.method != "riccati":
+        opts.update(_solver_options(args))
+    elif any(v is not None for v in _solver_options(args).values()):
+        raise ParameterError("solver options apply to the LMI methods, not to "
+                             "--method riccati")
     res = design(problem, args.method, **opts)
     doc = res.to_dict(checks=args.checks)
     if args.output:
@@ -124,6 +135,26 @@ def cmd_tune(args, out):
     return 0
 
 
+def cmd_compare(args, out):
+    """Every method on one problem."""
+    from .compare import compare
+
+    source = args.file or DEFAULT_PROBLEM
+    problem = load_problem(source)
+    methods = args.methods.split(",") if args.methods else None
+    progress = None
+    if not args.json and sys.stderr.isatty():
+        progress = lambda m: print(f"  running {m} ...", file=sys.stderr)  # noqa: E731
+    comp = compare(problem, methods, progress=progress, delta=args.delta,
+                   eta=args.eta, **_solver_options(args))
+    if args.json:
+        print(dumps(comp.to_dict()), file=out)
+    else:
+        print(_describe(problem, _label(source)) + "\n", file=out)
+        print(comp.table(), file=out)
+    return 0
+
+
 def cmd_check(args, out):
     """Validate a problem file."""
     problem = load_problem(args.file)
@@ -134,6 +165,18 @@ def cmd_check(args, out):
           f"l_1 = {g.lambda_min:.6g}, l_M = {g.lambda_max:.6g}; "
           f"Assumption 1 holds", file=out)
     return 0
+
+
+def _add_solver_arguments(p):
+    g = p.add_argument_group("LMI solver (methods lmi, lmi-free, certified)")
+    g.add_argument("--solver", help="cvxpy solver (default CLARABEL; SCS as a "
+                   "cross-check)")
+    g.add_argument("--tol", type=float, help="solver feasibility and gap "
+                   "tolerances (default 1e-8)")
+    g.add_argument("--rel-margin", dest="rel_margin", type=float,
+                   help="LMI strictness relative to the LMI's scale (default 1e-7)")
+    g.add_argument("--max-alternations", dest="max_alternations", type=int,
+                   help="limit on P/Q alternations (default 50)")
 
 
 def build_parser():
@@ -153,7 +196,8 @@ def build_parser():
     p.add_argument("file", nargs="?", help="problem file (.json/.toml) or "
                    f"{' / '.join(BUILTIN_PROBLEMS)} (default: {DEFAULT_PROBLEM})")
     p.add_argument("--method", default="riccati", choices=list(METHODS),
-                   help="design method (default: riccati)")
+                   help="design method (default: riccati): "
+                   + "; ".join(f"{k}: {m.summary}" for k, m in METHODS.items()))
     p.add_argument("--delta", type=float, help="Riccati regularisation of P "
                    "(default 1e-3)")
     p.add_argument("--eta", type=float, help="Riccati regularisation of Q "
@@ -164,7 +208,20 @@ def build_parser():
     p.add_argument("--checks", action="store_true", help="include every "
                    "floating-point check in the JSON")
     p.add_argument("-o", "--output", help="also write the JSON result here")
+    _add_solver_arguments(p)
     p.set_defaults(func=cmd_tune)
+
+    p = sub.add_parser("compare", help="every method on one problem: gamma, "
+                       "status, exact J, J / lower bound")
+    p.add_argument("file", nargs="?", help="problem file or built-in name "
+                   f"(default: {DEFAULT_PROBLEM})")
+    p.add_argument("--methods", help="comma-separated subset of "
+                   f"{','.join(METHODS)}")
+    p.add_argument("--delta", type=float, help="Riccati regularisation of P")
+    p.add_argument("--eta", type=float, help="Riccati regularisation of Q")
+    p.add_argument("--json", action="store_true", help="print JSON")
+    _add_solver_arguments(p)
+    p.set_defaults(func=cmd_compare)
 
     p = sub.add_parser("check", help="validate a problem file")
     p.add_argument("file", help="problem file (.json/.toml) or a built-in name")
@@ -186,6 +243,10 @@ def main(argv=None, out=None):
     except KeyboardInterrupt:  # pragma: no cover
         print("h2lmi: interrupted", file=sys.stderr)
         return 130
+    except BrokenPipeError:  # pragma: no cover  (output piped into head)
+        import os
+        os.dup2(os.open(os.devnull, os.O_WRONLY), sys.stdout.fileno())
+        return 0
 
 
 if __name__ == "__main__":  # pragma: no cover

@@ -14,6 +14,7 @@ from dataclasses import dataclass
 from .design import Result
 from .errors import ParameterError
 from .h2 import h2_cost
+from . import tuners
 from .riccati import paper_heterogeneous_design, paper_homogeneous_design
 
 __all__ = ["Method", "METHODS", "available_methods", "get_method", "design",
@@ -35,9 +36,16 @@ class Method:
         return getattr(self, kind)
 
     def options(self, kind):
-        """Keyword options accepted for ``kind``."""
-        sig = inspect.signature(self.function(kind))
-        return tuple(p.name for p in list(sig.parameters.values())[1:])
+        """Keyword options accepted for ``kind`` (solver settings included
+        for the LMI methods)."""
+        params = list(inspect.signature(self.function(kind)).parameters.values())[1:]
+        names = [p.name for p in params if p.kind is not p.VAR_KEYWORD]
+        if any(p.kind is p.VAR_KEYWORD for p in params):
+            from dataclasses import fields
+
+            from .lmi import SolverSettings
+            names += [f.name for f in fields(SolverSettings)]
+        return tuple(names)
 
 
 #: Registry of design methods (name -> :class:`Method`), in display order.
@@ -47,6 +55,21 @@ METHODS = {
         "the paper's recipe: Theorem 8 + Remark 4 / Theorem 2 + Remark 1",
         homogeneous=paper_homogeneous_design,
         heterogeneous=paper_heterogeneous_design),
+    "lmi": Method(
+        "lmi", ("homogeneous", "heterogeneous"),
+        "the paper's inequalities as LMIs, bound minimised over P, Q (and c_p)",
+        homogeneous=tuners.lmi_homogeneous_design,
+        heterogeneous=tuners.lmi_heterogeneous_design),
+    "lmi-free": Method(
+        "lmi-free", ("homogeneous", "heterogeneous"),
+        "the paper's bound with a free gain F = Z X^-1",
+        homogeneous=tuners.lmi_free_homogeneous_design,
+        heterogeneous=tuners.lmi_free_heterogeneous_design),
+    "certified": Method(
+        "certified", ("homogeneous", "heterogeneous"),
+        "the valid bound (math.md s. 2 / s. 4), a re-verified theorem",
+        homogeneous=tuners.certified_homogeneous_design,
+        heterogeneous=tuners.certified_heterogeneous_design),
 }
 
 

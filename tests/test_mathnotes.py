@@ -181,3 +181,28 @@ def test_section_8_corrected_P_equation_reproduces_printed_gains(het):
     a = het.followers[0]
     P = control_are(a.A, a.B, a.C2.T @ a.C2 + 1e-3 * np.eye(3), a.R2)
     assert np.allclose(np.round(-a.B.T @ P, 4), [[-1.0005, -1.7329, -0.7326]])
+
+
+def test_section_5_free_gain_valid_bound_one_shot(hom):
+    """math.md section 5: with Qt the filter Riccati solution (E, eta = 0)
+    the free-gain LMI of the valid reduction gives 34.46, and its gains have
+    J = 4.570. Solved here directly with tight strictness."""
+    import cvxpy as cp
+
+    from h2lmi.certify import valid_bound
+    a, g = hom.agent, hom.graph
+    Qt = filter_are(a.A, a.C1, a.E @ a.E.T, a.R1)
+    n, eps = a.n, 1e-9
+    X = cp.Variable((n, n), symmetric=True)
+    Z = cp.Variable((a.m, n))
+    W = cp.Variable((a.r, a.r), symmetric=True)
+    cons = [X >> eps * np.eye(n), cp.bmat([[W, a.C1 @ Qt], [Qt @ a.C1.T, X]]) >> 0]
+    for ell in (g.lambda_min, g.lambda_max):
+        Cz = a.C2 @ X / ell + a.D2 @ Z
+        L = cp.bmat([[a.A @ X + X @ a.A.T + ell * (a.B @ Z + Z.T @ a.B.T), Cz.T],
+                     [Cz, -np.eye(a.p)]])
+        cons.append((L + L.T) / 2 << -eps * np.eye(n + a.p))
+    cp.Problem(cp.Minimize(cp.trace(W)), cons).solve(solver="CLARABEL")
+    P = np.linalg.inv(X.value)
+    assert valid_bound(hom, P, Qt) == pytest.approx(34.46, rel=5e-4)
+    assert round(h2_cost(hom, Z.value @ P, -Qt @ a.C1.T).J, 3) == 4.570

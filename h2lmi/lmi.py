@@ -1,0 +1,479 @@
+"""LMI tuners (cvxpy + Clarabel): minimise a trace bound over P, Q (and c_p).
+
+All bounds of the paper have the shape ``wP tr(C1 Q P Q C1^T R1^{-1}) +
+wQ tr(C2 Q C2^T)`` subject to Riccati inequalities in ``P`` (with the gain
+structure of the method) and a filter inequality in ``Q``. With
+``X = P^{-1}`` the ``P`` inequalities are LMIs (math.md section 5) and, for
+fixed ``Q``, the trace term is an LMI in ``(W, X)``; for fixed ``P`` the
+objective is a convex quadratic in ``Q`` and the filter inequality becomes
+an LMI after linearising ``-Q C1^T R1^{-1} C1 Q`` around the current
+``Q_k`` (the linearisation bounds the true left side from above, so every
+iterate stays feasible). :class:`Alternation` alternates the two convex
+steps from a verified starting point until the bound stops decreasing.
+
+Nothing a solver returns is trusted: every iterate is re-verified in
+floating point with :mod:`h2lmi.certify` (original, non-Schur inequalities,
+Cholesky tests, Hurwitz tests, the bound recomputed from ``P`` and ``Q``)
+and the best *verified* iterate is returned. Clarabel statuses other than
+``optimal`` -- and ``optimal_inaccurate`` solutions that fail
+re-verification -- end the alternation; when not a single LMI step
+succeeded a :class:`~h2lmi.errors.SolverError` is raised.
+"""
+
+from __future__ import annotations
+
+import time
+import warnings
+from dataclasses import dataclass, field, replace
+
+import numpy as np
+
+from .errors import NumericalError, ParameterError, SolverError
+
+__all__ = ["SolverSettings", "Alternation", "AlternationResult", "Step",
+           "AgentView", "solve", "sym_psd_sqrt"]
+
+
+@dataclass(frozen=True)
+class SolverSettings:
+    """Conic solver and alternation settings.
+
+    Attributes
+    ----------
+    solver : str
+        cvxpy solver name (``"CLARABEL"``; ``"SCS"`` for cross-checks).
+    tol_gap_abs, tol_gap_rel, tol_feas : float
+        Clarabel's termination tolerances.
+    max_iter : int
+        Clarabel's iteration limit per solve.
+    rel_margin : float
+        Strictness of the LMIs: ``LMI <= -rel_margin * scale * I`` with
+        ``scale`` the 2-norm of the LMI at the starting point.
+    max_alternations : int
+        Limit on P/Q alternations.
+    rtol : float
+        Stop when an alternation decreases the bound by less than
+        ``rtol`` relative.
+    """
+
+    solver: str = "CLARABEL"
+    tol_gap_abs: float = 1e-8
+    tol_gap_rel: float = 1e-8
+    tol_feas: float = 1e-8
+    max_iter: int = 200
+    rel_margin: float = 1e-7
+    max_alternations: int = 50
+    rtol: float = 1e-6
+
+    def solver_options(self):
+        """Keyword options for ``Problem.solve``."""
+        if self.solver == "CLARABEL":
+            return {"tol_gap_abs": self.tol_gap_abs, "tol_gap_rel": self.tol_gap_rel,
+                    "tol_feas": self.tol_feas, "max_iter": self.max_iter}
+        if self.solver == "SCS":
+            return {"eps": self.tol_feas, "max_iters": 100 * self.max_iter}
+        return {}
+
+    @classmethod
+    def from_options(cls, settings=None, **overrides):
+        """Settings from an existing object and keyword overrides."""
+        base = settings if settings is not None else cls()
+        if not isinstance(base, cls):
+            raise ParameterError("settings must be an h2lmi.lmi.SolverSettings")
+        overrides = {k: v for k, v in overrides.items() if v is not None}
+        try:
+            return replace(base, **overrides)
+        except TypeError as exc:
+            raise ParameterError(str(exc)) from None
+
+
+def solve(problem, settings, what):
+    """Solve a cvxpy problem and return its status.
+
+    Raises
+    ------
+    SolverError
+        The solver raised, or returned a status other than ``optimal`` /
+        ``optimal_inaccurate`` (the latter is only usable after
+        re-verification, which the caller does).
+    """
+    import cvxpy as cp
+
+    try:
+        with warnings.catch_warnings():
+            # the status is handled (and the solution re-verified) by callers
+            warnings.filterwarnings("ignore", message="Solution may be inaccurate")
+            problem.solve(solver=settings.solver, **settings.solver_options())
+    except cp.error.SolverError as exc:
+        raise SolverError(f"{what}: {settings.solver} failed ({exc})") from None
+    status = problem.status
+    if status not in (cp.OPTIMAL, cp.OPTIMAL_INACCURATE):
+        raise SolverError(f"{what}: {settings.solver} returned status "
+                          f"'{status}'")
+    return status
+
+
+def _sym(X):
+    return (X + X.T) / 2
+
+
+@dataclass(frozen=True, eq=False)
+class AgentView:
+    """An agent's matrices in balanced state coordinates ``x = T xt``.
+
+    ``A_t = T^{-1} A T``, ``B_t = T^{-1} B``, ``E_t = T^{-1} E``,
+    ``C1_t = C1 T``, ``C2_t = C2 T`` (``D1``, ``D2``, ``R1``, ``R2``
+    unchanged). ``P = T^{-T} P_t T^{-1}``, ``Q = T Q_t T^T``,
+    ``F = F_t T^{-1}``, ``G = T G_t``.
+    """
+
+    A: np.ndarray
+    B: np.ndarray
+    E: np.ndarray
+    C1: np.ndarray
+    D1: np.ndarray
+    C2: np.ndarray
+    D2: np.ndarray
+    R1: np.ndarray
+    R2: np.ndarray
+    T: np.ndarray
+    Tinv: np.ndarray
+
+    n = property(lambda self: self.A.shape[0])
+    m = property(lambda self: self.B.shape[1])
+    r = property(lambda self: self.C1.shape[0])
+    p = property(lambda self: self.C2.shape[0])
+
+    @classmethod
+    def balanced(cls, agent, X0, Q0):
+        """Coordinates in which ``X0 = P0^{-1}`` and ``Q0`` are diagonal and
+        balanced (``X_t0 = diag(mu^{-1/2})``, ``Q_t0 = diag(mu^{1/2})``), the
+        analogue of a balanced realisation for the two Gramian-like
+        matrices of the problem."""
+        L = np.linalg.cholesky(_sym(X0))
+        Li = np.linalg.inv(L)
+        mu, V = np.linalg.eigh(_sym(Li @ Q0 @ Li.T))
+        if mu[0] <= 0:
+            raise NumericalError("Q is not positive definite")
+        T = L @ V * mu**0.25
+        Ti = np.linalg.inv(T)
+        return cls(Ti @ agent.A @ T, Ti @ agent.B, Ti @ agent.E, agent.C1 @ T,
+                   agent.D1, agent.C2 @ T, agent.D2, agent.R1, agent.R2, T, Ti)
+
+    def to_t(self, P, Q, F):
+        """``(P, Q, F)`` in the balanced coordinates."""
+        T, Ti = self.T, self.Tinv
+        return _sym(T.T @ P @ T), _sym(Ti @ Q @ Ti.T), F @ T
+
+    def from_t(self, Pt, Qt, Ft):
+        """Back to the original coordinates."""
+        T, Ti = self.T, self.Tinv
+        return _sym(Ti.T @ Pt @ Ti), _sym(T @ Qt @ T.T), Ft @ Ti
+
+
+def sym_psd_sqrt(P):
+    """Symmetric square root of a symmetric positive definite matrix."""
+    w, V = np.linalg.eigh((P + P.T) / 2)
+    if w[0] <= 0:
+        raise NumericalError("P is not positive definite")
+    return (V * np.sqrt(w)) @ V.T
+
+
+@dataclass(frozen=True, eq=False)
+class Step:
+    """One verified iterate of an alternation: ``label`` is ``"start"``,
+    ``"P k"`` or ``"Q k"``; ``gamma`` the recomputed bound; ``F``, ``G`` the
+    gains of that iterate."""
+
+    label: str
+    gamma: float
+    F: np.ndarray
+    G: np.ndarray
+
+
+@dataclass(frozen=True, eq=False)
+class AlternationResult:
+    """Best verified iterate of an :class:`Alternation`.
+
+    Attributes
+    ----------
+    P, Q, F, G : ndarray
+    gamma : float
+        The bound recomputed in floating point from ``P`` and ``Q``.
+    extra : dict
+        Method-specific values of the best iterate (e.g. ``c_p``).
+    certificate : Certificate
+        The re-verification of the best iterate.
+    steps : tuple of Step
+        The start and every verified step, in order.
+    iterations : int
+        Completed P/Q alternations.
+    stop_reason : str
+    statuses : tuple of str
+        Solver statuses of every solve.
+    margins : dict
+        The LMI strictness margins used.
+    seconds : float
+    """
+
+    P: np.ndarray
+    Q: np.ndarray
+    F: np.ndarray
+    G: np.ndarray
+    gamma: float
+    extra: dict
+    certificate: object
+    steps: tuple
+    iterations: int
+    stop_reason: str
+    statuses: tuple
+    margins: dict
+    seconds: float = 0.0
+
+    @property
+    def history(self):
+        """The bound after the start and after every verified step."""
+        return tuple(s.gamma for s in self.steps)
+
+    @property
+    def decrease(self):
+        """Relative decrease of the bound from the starting point."""
+        return (self.history[0] - self.gamma) / self.history[0]
+
+    def info(self):
+        """A JSON-friendly summary for a Design's ``data``."""
+        return {"iterations": self.iterations, "history": list(self.history),
+                "decrease": self.decrease, "stop_reason": self.stop_reason,
+                "solver_statuses": list(self.statuses), "margins": dict(self.margins),
+                "lmi_seconds": self.seconds}
+
+
+@dataclass(eq=False)
+class Alternation:
+    """Alternate a convex P step and a convex Q step for one bound.
+
+    Parameters
+    ----------
+    agent : Agent
+        Supplies ``A, C1, E, C2, R1`` for the Q step.
+    build_p_step : callable
+        ``build_p_step(cp, ag, X, x, extra0) -> (extra_exprs, lmis,
+        constraints)``: the P-step LMIs (symmetric cvxpy expressions required
+        to be negative definite, in the order of ``start_lmis``), further
+        constraints, and a dict of extra cvxpy expressions. ``ag`` is an
+        :class:`AgentView` (balanced coordinates: build everything from its
+        matrices), ``X`` the (scaled) expression standing for ``P^{-1}``,
+        ``x`` its scale, ``extra0`` the start's extra values (to scale
+        further variables with).
+    recover : callable
+        ``recover(ag, X_value, extra_values, Q) -> (P, F, extra)``, in the
+        coordinates of ``ag``.
+    start_lmis : callable
+        ``start_lmis(ag, X0, extra0) -> list of ndarrays``: the P-step LMIs
+        at the starting point (sets the margins' scale).
+    start : tuple
+        ``(P0, Q0, F0, extra0)``: a verified starting point.
+    verify : callable
+        ``verify(P, Q, F, G, extra) -> list of Check``, in the original
+        coordinates (every iterate is mapped back before it is verified).
+    bound : callable
+        ``bound(P, Q) -> float``, the bound being minimised.
+    wP, wQ : float
+        Weights of the trace terms in ``bound``.
+    E_scale : float
+        The filter inequality uses ``E_scale^2 E E^T``.
+    settings : SolverSettings
+    what : str
+        Name used in messages.
+    """
+
+    agent: object
+    build_p_step: object
+    recover: object
+    start_lmis: object
+    start: tuple
+    verify: object
+    bound: object
+    wP: float
+    wQ: float
+    E_scale: float
+    settings: SolverSettings = field(default_factory=SolverSettings)
+    what: str = "LMI"
+
+    def _build(self, cp, ag, start_t):
+        """Both convex problems, in balanced coordinates and scaled variables.
+
+        ``ag`` is the :class:`AgentView` in balanced coordinates and
+        ``start_t`` the start in them. ``X = x Xh``, ``W = w Wh`` and
+        ``Q = q Qh`` with ``x, w, q`` the norms at the start, every LMI
+        divided by its norm at the start and both objectives by their start
+        values, so that the solver works on O(1) numbers whatever the
+        problem's scale. Margins are relative to those scales, capped at half
+        the start's own slack (the start stays strictly feasible).
+        """
+        n, r = ag.n, ag.r
+        A, C1, C2, E = ag.A, ag.C1, ag.C2, ag.E
+        R1h = np.linalg.inv(sym_psd_sqrt(ag.R1))  # R1^{-1/2}
+        S = C1.T @ np.linalg.solve(ag.R1, C1)
+        P0, Q0, F0, extra0 = start_t
+        X0 = _sym(np.linalg.inv(P0))
+        rel = self.settings.rel_margin
+        x = np.linalg.norm(X0, 2)
+        q = np.linalg.norm(Q0, 2)
+        W0 = R1h @ C1 @ Q0 @ P0 @ Q0 @ C1.T @ R1h
+        w = max(np.linalg.norm(W0, 2), np.finfo(float).tiny)
+        g0 = max(self.wP * np.trace(W0) + self.wQ * np.trace(C2 @ Q0 @ C2.T),
+                 np.finfo(float).tiny)
+
+        def margin(M0, what):
+            s = max(np.linalg.norm(M0, 2), np.finfo(float).tiny)
+            slack = -np.linalg.eigvalsh(_sym(M0))[-1] / s
+            if not slack > 0:
+                raise NumericalError(f"{self.what}: the starting point is not "
+                                     f"strictly feasible for the {what} "
+                                     f"(relative slack {slack:.3g})")
+            return s, min(rel, slack / 2)
+
+        # ---- P step: min tr(Wh) s.t. P-LMIs, [[Wh, C1Qs], [., Xh]] >= 0
+        Xh = cp.Variable((n, n), symmetric=True)
+        Wh = cp.Variable((r, r), symmetric=True)
+        C1Qs = cp.Parameter((r, n))
+        extra, lmis, cons = self.build_p_step(cp, ag, x * Xh, x, extra0)
+        cons = list(cons)
+        margins = []
+        for L, L0 in zip(lmis, self.start_lmis(ag, X0, extra0)):
+            sL, mL = margin(L0, "P inequalities")
+            cons.append(L / sL << -mL * np.eye(L.shape[0]))
+            margins.append(mL * sL)
+        _, mX = margin(-X0, "P > 0 constraint")
+        cons.append(Xh >> mX * np.eye(n))
+        cons.append(cp.bmat([[Wh, C1Qs], [C1Qs.T, Xh]]) >> 0)
+        self._p = cp.Problem(cp.Minimize(cp.trace(Wh)), cons)
+        self._pvars = (Xh, x, C1Qs, np.sqrt(w * x), extra)
+
+        # ---- Q step: min wP ||R1h C1 Q P^1/2||^2 + wQ tr(C2 Q C2^T)
+        Qh = cp.Variable((n, n), symmetric=True)
+        Qv = q * Qh
+        Ph = cp.Parameter((n, n))
+        QkS = cp.Parameter((n, n))
+        QkSQk = cp.Parameter((n, n), symmetric=True)
+        lin = (A @ Qv + Qv @ A.T - QkS @ Qv - Qv @ QkS.T + QkSQk
+               + self.E_scale**2 * E @ E.T)
+        lin0 = A @ Q0 + Q0 @ A.T - Q0 @ S @ Q0 + self.E_scale**2 * E @ E.T
+        sQ, mQ = margin(lin0, "filter inequality")
+        _, mQp = margin(-Q0, "Q > 0 constraint")
+        obj = (self.wP * cp.sum_squares(R1h @ C1 @ Qv @ Ph)
+               + self.wQ * cp.trace(C2 @ Qv @ C2.T)) / g0
+        self._q = cp.Problem(cp.Minimize(obj),
+                             [(lin + lin.T) / (2 * sQ) << -mQ * np.eye(n),
+                              Qh >> mQp * np.eye(n)])
+        self._qvars = (Qh, q, Ph, QkS, QkSQk)
+        self.margins = {"P_step_relative": float(min(margins) / max(
+            np.linalg.norm(L0, 2) for L0 in self.start_lmis(ag, X0, extra0))),
+            "Q_step_relative": float(mQ)}
+        self._R1h, self._S = R1h, S
+
+    def run(self):
+        """Alternate until the bound stops decreasing.
+
+        Returns
+        -------
+        AlternationResult
+
+        Raises
+        ------
+        SolverError
+            The very first LMI solve failed (no LMI iterate at all).
+        CertificateError
+            The starting point itself fails re-verification.
+        NumericalError
+            The starting point is not strictly feasible for the LMIs.
+        """
+        import cvxpy as cp
+
+        from .certify import require
+        from .checks import Certificate
+
+        t0 = time.perf_counter()
+        ag0 = self.agent
+        R1inv = np.linalg.inv(ag0.R1)
+        P, Q, F, extra = self.start
+        G = -Q @ ag0.C1.T @ R1inv
+        cert = require(self.what, "the starting point",
+                       self.verify(P, Q, F, G, extra))
+        view = AgentView.balanced(ag0, np.linalg.inv(P), Q)
+        Pt, Qt, Ft = view.to_t(P, Q, F)
+        self._build(cp, view, (Pt, Qt, Ft, extra))
+        Xh, x, C1Qs, c1scale, xvars = self._pvars
+        Qh, q, Ph, QkS, QkSQk = self._qvars
+        best = (self.bound(P, Q), P, Q, F, G, dict(extra), cert)
+        steps = [Step("start", best[0], F, G)]
+        statuses = []
+        stop = "max_alternations"
+        it = 0
+        prev = best[0]
+
+        def failed(checks):
+            return not all(c.passed for c in checks)
+
+        for it in range(1, self.settings.max_alternations + 1):
+            # P step (Q fixed)
+            C1Qs.value = self._R1h @ view.C1 @ Qt / c1scale
+            try:
+                statuses.append(solve(self._p, self.settings, f"{self.what}: P step"))
+            except SolverError as exc:
+                if len(steps) == 1:
+                    raise
+                stop = f"P step {it}: {exc}"
+                break
+            try:
+                Pt_n, Ft_n, extra_n = self.recover(
+                    view, x * _sym(Xh.value),
+                    {k: v.value for k, v in xvars.items()}, Qt)
+                Pn, _, Fn = view.from_t(Pt_n, Qt, Ft_n)
+            except (np.linalg.LinAlgError, NumericalError) as exc:
+                stop = f"P step {it}: unusable solution ({exc})"
+                break
+            checks = self.verify(Pn, Q, Fn, G, extra_n)
+            if failed(checks):
+                if len(steps) == 1 and statuses[-1] != cp.OPTIMAL:
+                    raise SolverError(f"{self.what}: P step returned "
+                                      f"'{statuses[-1]}' and the solution fails "
+                                      f"re-verification")
+                stop = f"P step {it}: solution fails re-verification"
+                break
+            P, F, extra, Pt = Pn, Fn, extra_n, Pt_n
+            g = self.bound(P, Q)
+            steps.append(Step(f"P {it}", g, F, G))
+            if g < best[0]:
+                best = (g, P, Q, F, G, dict(extra), checks)
+            # Q step (P fixed)
+            Ph.value = sym_psd_sqrt(Pt)
+            QkS.value = Qt @ self._S
+            QkSQk.value = _sym(Qt @ self._S @ Qt)
+            try:
+                statuses.append(solve(self._q, self.settings, f"{self.what}: Q step"))
+            except SolverError as exc:
+                stop = f"Q step {it}: {exc}"
+                break
+            Qt_n = q * _sym(Qh.value)
+            _, Qn, _ = view.from_t(Pt, Qt_n, Ft_n)
+            Gn = -Qn @ ag0.C1.T @ R1inv
+            checks = self.verify(P, Qn, F, Gn, extra)
+            if failed(checks):
+                stop = f"Q step {it}: solution fails re-verification"
+                break
+            Q, G, Qt = Qn, Gn, Qt_n
+            g = self.bound(P, Q)
+            steps.append(Step(f"Q {it}", g, F, G))
+            if g < best[0]:
+                best = (g, P, Q, F, G, dict(extra), checks)
+            if prev - g <= self.settings.rtol * abs(prev):
+                stop = "converged" if g <= prev else "bound stopped decreasing"
+                break
+            prev = g
+        g, P, Q, F, G, extra, checks = best
+        cert = checks if isinstance(checks, Certificate) else Certificate(tuple(checks))
+        return AlternationResult(P, Q, F, G, g, extra, cert, tuple(steps), it,
+                                 stop, tuple(statuses), self.margins,
+                                 time.perf_counter() - t0)

@@ -1,0 +1,219 @@
+"""LMI methods: the numbers of issue 3, certificates, statuses, failures."""
+
+import numpy as np
+import pytest
+from hypothesis import assume, given, settings
+
+import h2lmi
+from h2lmi import SolverSettings, compare, design, h2_cost, lemma1_lmi
+from h2lmi.errors import (CertificateError, NumericalError, ParameterError,
+                          SolverError)
+from h2lmi.lmi import solve
+from h2lmi.optimal import lower_bound
+
+from .strategies import heterogeneous_problems, homogeneous_problems
+from .test_mathnotes import regression_problem
+
+
+@pytest.fixture(scope="module")
+def hom_cmp(hom):
+    return compare(hom)
+
+
+@pytest.fixture(scope="module")
+def het_cmp(het):
+    return compare(het)
+
+
+def test_lmi_improves_the_paper_bound(hom_cmp):
+    r = hom_cmp["lmi"]
+    assert r.gamma <= 283.9 and r.gamma == pytest.approx(283.81, abs=0.01)
+    assert abs(r.design.data["c_p"] - 0.0089318) < 1e-4
+    assert r.status == "claimed"
+    d = r.design.data
+    assert d["iterations"] >= 1 and d["decrease"] > 0.015
+    assert d["history"][0] == pytest.approx(288.2621, abs=1e-4)  # Riccati start
+    assert all(b <= a * (1 + 1e-9) for a, b in zip(d["history"], d["history"][1:3]))
+    # the bound is recomputed from the returned P and Q
+    from h2lmi.certify import paper_bound
+    assert paper_bound(h2lmi.builtin_problem("paper-homogeneous"), d["P"], d["Q"]) \
+        == pytest.approx(r.gamma, rel=1e-14)
+
+
+def test_certified_on_paper_example(hom, hom_cmp):
+    r = hom_cmp["certified"]
+    assert r.status == "certified" and r.gamma <= 35
+    assert r.J < r.gamma
+    b = r.design.bounds
+    # first P step with the filter Riccati Qt: math.md section 5 (34.46, J 4.570)
+    assert b["first_step"] == pytest.approx(34.46, rel=1e-3)
+    first = r.design.data["steps"][1]
+    assert first.label == "P 1"
+    assert round(h2_cost(hom, first.F, first.G).J, 2) == 4.57  # math.md: 4.570
+    # the alternation then improves both the bound and the design
+    assert r.gamma < b["first_step"] and r.J < 4.570
+
+
+def test_lower_bound_on_paper_examples(hom_cmp, het_cmp):
+    assert round(hom_cmp.lower_bound, 4) == 2.9427
+    assert round(np.sqrt(hom_cmp.lower_bound), 4) == 1.7154
+    assert round(het_cmp.lower_bound, 3) == 39.607
+    for c in (hom_cmp, het_cmp):
+        for row in c.rows:
+            assert row.result.J >= c.lower_bound * (1 - 1e-9)
+
+
+def test_heterogeneous_certified_is_tight(het_cmp):
+    r = het_cmp["certified"]
+    assert r.status == "certified"
+    assert r.J < r.gamma < r.J * 1.001
+    for m in ("riccati", "lmi", "lmi-free"):
+        assert het_cmp[m].status == "certified"
+    assert het_cmp["lmi"].gamma < het_cmp["riccati"].gamma
+
+
+def test_regression_instance_statuses():
+    c = compare(regression_problem(), delta=1e-6, eta=1e-6)
+    assert c["riccati"].status == "violated"
+    assert round(c["riccati"].gamma, 3) == 2.828 and round(c["riccati"].J, 3) == 4.205
+    assert c["lmi"].status == "violated" and c["lmi"].gamma < c["lmi"].J
+    cert = c["certified"]
+    assert cert.status == "certified" and cert.J < cert.gamma
+    assert c.lower_bound <= cert.J
+
+
+def test_every_certificate_was_rechecked(hom_cmp):
+    for row in hom_cmp.rows:
+        checks = row.result.design.certificate.checks
+        names = " ".join(c.name for c in checks)
+        assert all(c.passed and c.value < c.threshold for c in checks)
+        assert "P > 0" in names and "Q > 0" in names and "Hurwitz" in names
+
+
+@settings(max_examples=12)
+@given(homogeneous_problems(max_followers=6))
+def test_bounds_ladder_homogeneous(problem):
+    """lower bound <= J(any method); J < gamma for every certified result;
+    'violated' exactly when a claimed gamma < J."""
+    lb = lower_bound(problem)
+    try:
+        c = compare(problem)
+    except NumericalError:
+        assume(False)
+    ok = [r.result for r in c.rows if r.result is not None]
+    assume(any(r.method == "certified" for r in ok))
+    for r in ok:
+        assert lb <= r.J * (1 + 1e-8)
+        if r.design.bound == "certified":
+            assert r.status == "certified" and r.J < r.gamma
+        else:
+            assert (r.status == "violated") == (r.gamma < r.J)
+
+
+@settings(max_examples=8)
+@given(heterogeneous_problems(max_followers=4))
+def test_bounds_ladder_heterogeneous(problem):
+    try:
+        c = compare(problem)
+    except NumericalError:
+        assume(False)
+    for row in c.rows:
+        if row.result is None:
+            continue
+        r = row.result
+        assert r.status == "certified" and c.lower_bound <= r.J * (1 + 1e-8) < r.gamma
+
+
+def test_lemma1_lmi_single_system(het):
+    ag = het.followers[0]
+    d = lemma1_lmi(ag)
+    assert d.certificate.passed and d.info["iterations"] >= 1
+    from h2lmi.optimal import agent_optimum
+    opt = agent_optimum(ag).J
+    J = h2_cost(h2lmi.HeterogeneousProblem(het.leader, (ag,) * 6, het.graph),
+                [d.F] * 6, [d.G] * 6).J / het.graph.diag_L1_squared.sum()
+    assert opt <= J < d.S < opt * 1.001
+    r = lemma1_lmi(ag, gain="riccati")  # Theorem 2's structure: same optimum
+    assert r.certificate.passed and abs(r.S - d.S) < 1e-3 * d.S
+    with pytest.raises(ValueError):
+        lemma1_lmi(ag, gain="static")
+
+
+def test_solver_settings_are_validated_and_used(hom):
+    with pytest.raises(ParameterError, match="does not take option.*tolerance"):
+        design(hom, "lmi", tolerance=1e-3)
+    r = design(hom, "lmi", max_alternations=1)
+    assert r.design.data["iterations"] == 1
+    loose = design(hom, "certified", tol_feas=1e-5, tol_gap_abs=1e-5, tol_gap_rel=1e-5)
+    assert loose.status == "certified"
+    with pytest.raises(ParameterError):
+        SolverSettings.from_options(object())
+
+
+def test_solver_failure_is_a_specific_error(hom, monkeypatch):
+    import cvxpy as cp
+
+    def broken(self, *a, **k):
+        raise cp.error.SolverError("simulated crash")
+    monkeypatch.setattr(cp.Problem, "solve", broken)
+    with pytest.raises(SolverError, match="simulated crash"):
+        design(hom, "certified")
+    c = compare(hom)  # a failing method is a row with its error, not a crash
+    assert c["riccati"].status == "claimed"
+    failed = [r for r in c.rows if r.result is None]
+    assert {r.method for r in failed} == {"lmi", "lmi-free", "certified"}
+    assert all("simulated crash" in r.error for r in failed)
+
+
+def test_bad_status_raises(hom, monkeypatch):
+    import cvxpy as cp
+
+    def infeasible(self, *a, **k):
+        self._status = cp.INFEASIBLE
+    monkeypatch.setattr(cp.Problem, "solve", infeasible)
+    monkeypatch.setattr(cp.Problem, "status", property(lambda self: self._status))
+    with pytest.raises(SolverError, match="status 'infeasible'"):
+        design(hom, "lmi")
+
+
+def test_inaccurate_solution_failing_reverification_is_rejected(hom, monkeypatch):
+    """An optimal_inaccurate status whose solution fails the floating-point
+    checks must not be reported: the very first step raises."""
+    import cvxpy as cp
+    real = cp.Problem.solve
+
+    def inaccurate(self, *a, **k):
+        real(self, *a, **k)
+        for v in self.variables():
+            if v.value is not None and v.ndim == 2 and v.shape[0] == v.shape[1]:
+                v.value = -np.eye(v.shape[0])  # garbage, not positive definite
+        self._status = cp.OPTIMAL_INACCURATE
+    monkeypatch.setattr(cp.Problem, "solve", inaccurate)
+    monkeypatch.setattr(cp.Problem, "status", property(lambda self: self._status))
+    with pytest.raises((SolverError, CertificateError, NumericalError)):
+        design(hom, "certified")
+
+
+def test_solve_helper_passes_on_good_problems():
+    import cvxpy as cp
+    x = cp.Variable()
+    prob = cp.Problem(cp.Minimize(x), [x >= 1])
+    assert solve(prob, SolverSettings(), "toy") == "optimal"
+    prob = cp.Problem(cp.Minimize(x), [x >= 1, x <= 0])
+    with pytest.raises(SolverError, match="infeasible"):
+        solve(prob, SolverSettings(), "toy")
+
+
+def test_scs_cross_check(hom):
+    """Another conic solver reaches the same certified bound (a check that
+    the Clarabel result is not an artefact)."""
+    import cvxpy as cp
+    if "SCS" not in cp.installed_solvers():
+        pytest.skip("SCS not installed")
+    a = design(hom, "certified", max_alternations=1)
+    b = design(hom, "certified", solver="SCS", tol_feas=1e-6, max_alternations=1)
+    assert b.status == "certified" and b.J < b.gamma
+    assert b.design.data["solver_statuses"][0] in ("optimal", "optimal_inaccurate")
+    # the first P step is one convex problem: both solvers agree on it
+    assert b.design.bounds["first_step"] == pytest.approx(
+        a.design.bounds["first_step"], rel=0.01)
