@@ -212,8 +212,12 @@ class AlternationResult:
     statuses : tuple of str
         Solver statuses of every solve.
     margins : dict
-        The LMI strictness margins used.
+        The LMI strictness margins used (relative to the LMIs' scale).
     seconds : float
+        Wall time of the whole alternation (problem construction included).
+    solve_seconds : tuple of float
+        Wall time of each conic solve (the first one includes cvxpy's
+        compilation of the parametrised problem).
     """
 
     P: np.ndarray
@@ -229,6 +233,7 @@ class AlternationResult:
     statuses: tuple
     margins: dict
     seconds: float = 0.0
+    solve_seconds: tuple = ()
 
     @property
     def history(self):
@@ -245,7 +250,7 @@ class AlternationResult:
         return {"iterations": self.iterations, "history": list(self.history),
                 "decrease": self.decrease, "stop_reason": self.stop_reason,
                 "solver_statuses": list(self.statuses), "margins": dict(self.margins),
-                "lmi_seconds": self.seconds}
+                "lmi_seconds": self.seconds, "solve_seconds": list(self.solve_seconds)}
 
 
 @dataclass(eq=False)
@@ -408,7 +413,7 @@ class Alternation:
         Qh, q, Ph, QkS, QkSQk = self._qvars
         best = (self.bound(P, Q), P, Q, F, G, dict(extra), cert)
         steps = [Step("start", best[0], F, G)]
-        statuses = []
+        statuses, solve_times = [], []
         stop = "max_alternations"
         it = 0
         prev = best[0]
@@ -419,8 +424,10 @@ class Alternation:
         for it in range(1, self.settings.max_alternations + 1):
             # P step (Q fixed)
             C1Qs.value = self._R1h @ view.C1 @ Qt / c1scale
+            ts = time.perf_counter()
             try:
                 statuses.append(solve(self._p, self.settings, f"{self.what}: P step"))
+                solve_times.append(time.perf_counter() - ts)
             except SolverError as exc:
                 if len(steps) == 1:
                     raise
@@ -451,8 +458,10 @@ class Alternation:
             Ph.value = sym_psd_sqrt(Pt)
             QkS.value = Qt @ self._S
             QkSQk.value = _sym(Qt @ self._S @ Qt)
+            ts = time.perf_counter()
             try:
                 statuses.append(solve(self._q, self.settings, f"{self.what}: Q step"))
+                solve_times.append(time.perf_counter() - ts)
             except SolverError as exc:
                 stop = f"Q step {it}: {exc}"
                 break
@@ -476,4 +485,4 @@ class Alternation:
         cert = checks if isinstance(checks, Certificate) else Certificate(tuple(checks))
         return AlternationResult(P, Q, F, G, g, extra, cert, tuple(steps), it,
                                  stop, tuple(statuses), self.margins,
-                                 time.perf_counter() - t0)
+                                 time.perf_counter() - t0, tuple(solve_times))

@@ -2,7 +2,7 @@
 
 import pytest
 
-from benchmarks import exact_h2
+from benchmarks import exact_h2, lmi_time
 
 
 def test_exact_h2_benchmark_small():
@@ -17,3 +17,10 @@ def test_exact_h2_benchmark_small():
 def test_exact_h2_benchmark_full_size():
     rows = exact_h2.run(sizes=(50, 200), structured_only=(2000,), repeat=1)
     assert all(r.get("rel_diff", 0) < 1e-9 for r in rows)
+
+
+def test_lmi_time_benchmark_small():
+    rows = lmi_time.run(repeat=1, problems=("paper-homogeneous",),
+                        methods=("certified",), out=lambda *a: None)
+    assert rows[0]["method"] == "certified" and rows[0]["solves"] >= 1
+    assert rows[0]["gamma"] <= 35

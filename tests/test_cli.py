@@ -237,3 +237,55 @@ def test_console_entry_point_runs_without_traceback(tmp_path):
     proc = subprocess.run([sys.executable, "-m", "h2lmi", "paper", "--json"],
                           capture_output=True, text=True)
     assert proc.returncode == 0 and json.loads(proc.stdout)["homogeneous"]
+
+
+def test_compare_table_and_json(capsys):
+    rc, out, err = run(["compare"], capsys)
+    assert rc == 0
+    for m in ("riccati", "lmi", "lmi-free", "certified"):
+        assert m in out
+    assert "lower bound" in out and "2.94267" in out and "certified" in out
+    rc, out, _ = run(["compare", "paper-heterogeneous", "--json",
+                      "--methods", "riccati,certified"], capsys)
+    doc = json.loads(out)
+    assert doc["kind"] == "heterogeneous" and round(doc["lower_bound"], 3) == 39.607
+    assert [m["method"] for m in doc["methods"]] == ["riccati", "certified"]
+    for m in doc["methods"]:
+        assert set(m) >= {"method", "gamma", "status", "J", "h2_norm", "stable",
+                          "F", "G", "seconds", "J_over_lower_bound"}
+        assert m["status"] == "certified" and len(m["F"]) == 6
+
+
+@pytest.mark.parametrize("method,status", [("lmi", "claimed"),
+                                           ("lmi-free", "claimed"),
+                                           ("certified", "certified")])
+def test_tune_lmi_methods(method, status, capsys, tmp_path):
+    f = tmp_path / "g.json"
+    rc, out, _ = run(["tune", "--method", method, "--json", "-o", str(f)], capsys)
+    doc = json.loads(out)
+    assert rc == 0 and doc["status"] == status and doc["method"] == method
+    assert json.loads(f.read_text())["gamma"] == doc["gamma"]
+
+
+def test_solver_options_on_the_command_line(capsys):
+    rc, out, _ = run(["tune", "--method", "certified", "--json",
+                      "--max-alternations", "1", "--tol", "1e-9",
+                      "--rel-margin", "1e-6"], capsys)
+    assert rc == 0 and json.loads(out)["status"] == "certified"
+    with pytest.raises(SystemExit) as info:
+        raise SystemExit(main(["tune", "--tol", "1e-9"]))
+    _, err = capsys.readouterr()
+    assert info.value.code == 2 and "apply to the LMI methods" in err
+    rc, _, err = run(["compare", "--methods", "riccati,magic"], capsys)
+    assert rc == 2 and "unknown method 'magic'" in err
+
+
+def test_solver_failure_exit_code_3(capsys, monkeypatch):
+    import cvxpy as cp
+
+    def broken(self, *a, **k):
+        raise cp.error.SolverError("simulated crash")
+    monkeypatch.setattr(cp.Problem, "solve", broken)
+    rc, out, err = run(["tune", "--method", "certified"], capsys)
+    assert rc == 3 and out == "" and "simulated crash" in err
+    assert err.count("\n") == 1

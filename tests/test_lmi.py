@@ -217,3 +217,31 @@ def test_scs_cross_check(hom):
     # the first P step is one convex problem: both solvers agree on it
     assert b.design.bounds["first_step"] == pytest.approx(
         a.design.bounds["first_step"], rel=0.01)
+
+
+def test_comparison_views(hom_cmp, monkeypatch):
+    text = hom_cmp.table()
+    assert "J / LB" in text and "lower bound" in text
+    html = hom_cmp._repr_html_()
+    assert html.startswith("<table>") and "certified" in html
+    recs = hom_cmp.records()
+    assert [r["method"] for r in recs] == ["riccati", "lmi", "lmi-free", "certified"]
+    assert all(r["J_over_lower_bound"] >= 1 - 1e-9 for r in recs)
+    with pytest.raises(KeyError):
+        hom_cmp["descent"]
+    import builtins
+    real_import = builtins.__import__
+
+    def no_pandas(name, *args, **kwargs):
+        if name == "pandas":
+            raise ImportError("no pandas here")
+        return real_import(name, *args, **kwargs)
+    monkeypatch.setattr(builtins, "__import__", no_pandas)
+    with pytest.raises(ImportError, match="needs pandas"):
+        hom_cmp.to_frame()
+
+
+def test_to_frame_with_pandas(hom_cmp):
+    pd = pytest.importorskip("pandas")
+    df = hom_cmp.to_frame()
+    assert isinstance(df, pd.DataFrame) and df.loc["certified", "status"] == "certified"
