@@ -20,8 +20,8 @@ from .graph import DENSE_EIG_LIMIT
 __all__ = [
     "MARGIN_FACTOR", "strictness_margin", "inequality_check",
     "mode_eigenvalues", "check_filter", "check_theorem8_P", "check_modes",
-    "check_lemma1", "lemma1_trace", "paper_bound", "valid_bound",
-    "require",
+    "check_lemma1", "trace_bound", "lemma1_weights", "paper_weights",
+    "valid_weights", "lemma1_trace", "paper_bound", "valid_bound", "require",
 ]
 
 #: Strict inequalities are verified as ``lambda_max < -margin`` with
@@ -117,27 +117,43 @@ def check_lemma1(agent, P, Q, F, G, *, name="follower"):
             check_hurwitz(f"{name}: A + G C1 Hurwitz", A + G @ C1)]
 
 
-def lemma1_trace(agent, P, Q):
-    """``S = tr(C1 Q P Q C1^T R1^{-1}) + tr(C2 Q C2^T)`` (Lemma 1's bound)."""
+def trace_bound(agent, P, Q, wP, wQ):
+    """``wP tr(C1 Q P Q C1^T R1^{-1}) + wQ tr(C2 Q C2^T)``: the shape of every
+    bound here (the weights below), recomputed from ``P`` and ``Q``."""
     C1, C2 = agent.C1, agent.C2
-    return float(np.trace(C1 @ Q @ P @ Q @ C1.T @ _R1inv(agent))
-                 + np.trace(C2 @ Q @ C2.T))
+    return float(wP * np.trace(C1 @ Q @ P @ Q @ C1.T @ _R1inv(agent))
+                 + wQ * np.trace(C2 @ Q @ C2.T))
+
+
+def lemma1_weights():
+    """Lemma 1: ``S = tr(C1 Q P Q C1^T R1^{-1}) + tr(C2 Q C2^T)``."""
+    return 1.0, 1.0
+
+
+def paper_weights(graph):
+    """Theorem 8: ``M (tr(C1 Q P Q C1^T R1^{-1}) + l_M^4 tr(C2 Q C2^T))``."""
+    return float(graph.n_followers), graph.n_followers * graph.lambda_max**4
+
+
+def valid_weights(graph):
+    """math.md section 2 with ``P_i = P``:
+    ``tr(L1^4) tr(C1 Q P Q C1^T R1^{-1}) + tr(L1^2) tr(C2 Q C2^T)``."""
+    return graph.trace_L1_fourth, graph.trace_L1_squared
+
+
+def lemma1_trace(agent, P, Q):
+    """Lemma 1's bound ``S`` (see :func:`lemma1_weights`)."""
+    return trace_bound(agent, P, Q, *lemma1_weights())
 
 
 def paper_bound(problem, P, Q):
-    """Theorem 8: ``M (tr(C1 Q P Q C1^T R1^{-1}) + l_M^4 tr(C2 Q C2^T))``."""
-    a, g = problem.agent, problem.graph
-    return float(g.n_followers * (
-        np.trace(a.C1 @ Q @ P @ Q @ a.C1.T @ _R1inv(a))
-        + g.lambda_max**4 * np.trace(a.C2 @ Q @ a.C2.T)))
+    """Theorem 8's bound (see :func:`paper_weights`)."""
+    return trace_bound(problem.agent, P, Q, *paper_weights(problem.graph))
 
 
 def valid_bound(problem, P, Q):
-    """math.md section 2 with ``P_i = P``:
-    ``tr(L1^4) tr(C1 Q P Q C1^T R1^{-1}) + tr(L1^2) tr(C2 Q C2^T)``."""
-    a, g = problem.agent, problem.graph
-    return float(g.trace_L1_fourth * np.trace(a.C1 @ Q @ P @ Q @ a.C1.T @ _R1inv(a))
-                 + g.trace_L1_squared * np.trace(a.C2 @ Q @ a.C2.T))
+    """The valid homogeneous bound (see :func:`valid_weights`)."""
+    return trace_bound(problem.agent, P, Q, *valid_weights(problem.graph))
 
 
 def require(method, what, checks):

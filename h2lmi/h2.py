@@ -71,9 +71,14 @@ class H2Cost:
         return float(np.sqrt(self.J))
 
 
-def _unstable(alpha, A):
-    norms = np.linalg.norm(A, axis=(-2, -1))
-    return np.atleast_1d(alpha >= -STABILITY_RTOL * (1.0 + norms))
+def _first_unstable(A):
+    """``(index, spectral abscissa)`` of the first non-Hurwitz matrix in the
+    stack ``A`` (within rounding of the imaginary axis), or ``None``."""
+    A = np.asarray(A)
+    alpha = np.atleast_1d(spectral_abscissa(A))
+    norms = np.atleast_1d(np.linalg.norm(A, axis=(-2, -1)))
+    bad = np.flatnonzero(alpha >= -STABILITY_RTOL * (1.0 + norms))
+    return None if bad.size == 0 else (int(bad[0]), float(alpha[bad[0]]))
 
 
 def observer_loop_costs(Ac, K, Ae, E1, E2, Cx, Ce, *, method="auto"):
@@ -149,18 +154,14 @@ def homogeneous_cost(problem, F, G, *, solver="auto"):
     Ae = A + G @ C1
     BF = B @ F
     Ac = A[None] + lam[:, None, None] * BF[None]
-    alpha_e = spectral_abscissa(Ae)
-    if _unstable(alpha_e, Ae)[0]:
+    if (bad := _first_unstable(Ae)) is not None:
         return H2Cost(np.inf, False, "modes",
                       detail=f"A + G C1 is not Hurwitz (spectral abscissa "
-                             f"{float(alpha_e):.3g})")
-    alpha = spectral_abscissa(Ac)
-    bad = _unstable(alpha, Ac)
-    if np.any(bad):
-        i = int(np.flatnonzero(bad)[0])
+                             f"{bad[1]:.3g})")
+    if (bad := _first_unstable(Ac)) is not None:
         return H2Cost(np.inf, False, "modes",
-                      detail=f"A + l_i B F is not Hurwitz for l_i = {lam[i]:.6g} "
-                             f"(spectral abscissa {alpha[i]:.3g})")
+                      detail=f"A + l_i B F is not Hurwitz for l_i = "
+                             f"{lam[bad[0]]:.6g} (spectral abscissa {bad[1]:.3g})")
     J = observer_loop_costs(Ac, -lam[:, None, None] * BF[None], Ae[None],
                             E[None], (E + G @ D1)[None],
                             C2[None] / lam[:, None, None] + (D2 @ F)[None],
@@ -201,14 +202,11 @@ def heterogeneous_cost(problem, F, G, *, solver="auto"):
         Ac = st(lambda a, f, g: a.A + a.B @ f)
         Ae = st(lambda a, f, g: a.A + g @ a.C1)
         for name, mats in (("A_i + B_i F_i", Ac), ("A_i + G_i C1_i", Ae)):
-            alpha = spectral_abscissa(mats)
-            bad = _unstable(alpha, mats)
-            if np.any(bad):
-                k = int(np.flatnonzero(bad)[0])
+            if (bad := _first_unstable(mats)) is not None:
                 return H2Cost(np.inf, False, "followers",
                               detail=f"{name} is not Hurwitz for follower "
-                                     f"{idx[k] + 1} (spectral abscissa "
-                                     f"{alpha[k]:.3g})")
+                                     f"{idx[bad[0]] + 1} (spectral abscissa "
+                                     f"{bad[1]:.3g})")
         J = observer_loop_costs(
             Ac, st(lambda a, f, g: -a.B @ f), Ae,
             st(lambda a, f, g: a.E), st(lambda a, f, g: a.E + g @ a.D1),

@@ -28,6 +28,7 @@ from dataclasses import dataclass, field, replace
 
 import numpy as np
 
+from .certify import trace_bound
 from .errors import NumericalError, ParameterError, SolverError
 
 __all__ = ["SolverSettings", "Alternation", "AlternationResult", "Step",
@@ -281,10 +282,10 @@ class Alternation:
     verify : callable
         ``verify(P, Q, F, G, extra) -> list of Check``, in the original
         coordinates (every iterate is mapped back before it is verified).
-    bound : callable
-        ``bound(P, Q) -> float``, the bound being minimised.
     wP, wQ : float
-        Weights of the trace terms in ``bound``.
+        The bound minimised is ``wP tr(C1 Q P Q C1^T R1^{-1}) +
+        wQ tr(C2 Q C2^T)`` (:func:`h2lmi.certify.trace_bound`), recomputed
+        in the original coordinates for every iterate.
     E_scale : float
         The filter inequality uses ``E_scale^2 E E^T``.
     settings : SolverSettings
@@ -298,7 +299,6 @@ class Alternation:
     start_lmis: object
     start: tuple
     verify: object
-    bound: object
     wP: float
     wQ: float
     E_scale: float
@@ -327,8 +327,7 @@ class Alternation:
         q = np.linalg.norm(Q0, 2)
         W0 = R1h @ C1 @ Q0 @ P0 @ Q0 @ C1.T @ R1h
         w = max(np.linalg.norm(W0, 2), np.finfo(float).tiny)
-        g0 = max(self.wP * np.trace(W0) + self.wQ * np.trace(C2 @ Q0 @ C2.T),
-                 np.finfo(float).tiny)
+        g0 = max(trace_bound(ag, P0, Q0, self.wP, self.wQ), np.finfo(float).tiny)
 
         def margin(M0, what):
             s = max(np.linalg.norm(M0, 2), np.finfo(float).tiny)
@@ -399,6 +398,9 @@ class Alternation:
         from .certify import require
         from .checks import Certificate
 
+        def bound(P, Q):
+            return trace_bound(ag0, P, Q, self.wP, self.wQ)
+
         t0 = time.perf_counter()
         ag0 = self.agent
         R1inv = np.linalg.inv(ag0.R1)
@@ -411,7 +413,7 @@ class Alternation:
         self._build(cp, view, (Pt, Qt, Ft, extra))
         Xh, x, C1Qs, c1scale, xvars = self._pvars
         Qh, q, Ph, QkS, QkSQk = self._qvars
-        best = (self.bound(P, Q), P, Q, F, G, dict(extra), cert)
+        best = (bound(P, Q), P, Q, F, G, dict(extra), cert)
         steps = [Step("start", best[0], F, G)]
         statuses, solve_times = [], []
         stop = "max_alternations"
@@ -450,7 +452,7 @@ class Alternation:
                 stop = f"P step {it}: solution fails re-verification"
                 break
             P, F, extra, Pt = Pn, Fn, extra_n, Pt_n
-            g = self.bound(P, Q)
+            g = bound(P, Q)
             steps.append(Step(f"P {it}", g, F, G))
             if g < best[0]:
                 best = (g, P, Q, F, G, dict(extra), checks)
@@ -473,7 +475,7 @@ class Alternation:
                 stop = f"Q step {it}: solution fails re-verification"
                 break
             Q, G, Qt = Qn, Gn, Qt_n
-            g = self.bound(P, Q)
+            g = bound(P, Q)
             steps.append(Step(f"Q {it}", g, F, G))
             if g < best[0]:
                 best = (g, P, Q, F, G, dict(extra), checks)

@@ -39,8 +39,8 @@ import numpy as np
 from ._validation import positive_scalar
 from .are import control_are, filter_are
 from .certify import (check_filter, check_lemma1, check_modes,
-                      check_theorem8_P, lemma1_trace, mode_eigenvalues,
-                      paper_bound, require, valid_bound)
+                      check_theorem8_P, lemma1_weights, mode_eigenvalues,
+                      paper_weights, require, valid_weights)
 from .checks import Certificate, check_hurwitz
 from .design import Design
 from .lmi import Alternation, SolverSettings
@@ -155,8 +155,7 @@ def lmi_homogeneous_design(problem, *, delta=1e-3, eta=1e-3, settings=None,
     alt = Alternation(
         ag, build, recover, start_lmis,
         (d0["P"], d0["Q"], start.F, {"c_p": d0["c_p"], "r_p": d0["r_p"]}),
-        _theorem8_verify(problem), lambda P, Q: paper_bound(problem, P, Q),
-        wP=gr.n_followers, wQ=gr.n_followers * lM**4, E_scale=1 / l1,
+        _theorem8_verify(problem), *paper_weights(gr), E_scale=1 / l1,
         settings=st, what="lmi")
     res = alt.run()
     bounds = {"paper": res.gamma, "riccati_start": start.gamma}
@@ -220,12 +219,9 @@ def _free_homogeneous(problem, reduction, start, settings, method):
         P = _inv_sym(Xv)
         return P, ev["Z"] @ P, {}
 
-    bound = ((lambda P, Q: paper_bound(problem, P, Q)) if paper else
-             (lambda P, Q: valid_bound(problem, P, Q)))
-    wP = gr.n_followers if paper else gr.trace_L1_fourth
-    wQ = gr.n_followers * lM**4 if paper else gr.trace_L1_squared
+    weights = paper_weights(gr) if paper else valid_weights(gr)
     alt = Alternation(ag, build, recover, start_lmis, (*start, {}),
-                      _free_verify(problem, reduction), bound, wP=wP, wQ=wQ,
+                      _free_verify(problem, reduction), *weights,
                       E_scale=1 / l1 if paper else 1.0, settings=settings,
                       what=method)
     return alt.run()
@@ -359,8 +355,8 @@ def lemma1_lmi(agent, *, gain="free", start=None, delta=1e-3, eta=1e-3,
         return check_lemma1(agent, P, Q, F, G, name=name)
 
     alt = Alternation(agent, build, recover, start_lmis, (P0, Q0, F0, {}), verify,
-                      lambda P, Q: lemma1_trace(agent, P, Q), wP=1.0, wQ=1.0,
-                      E_scale=1.0, settings=st, what=f"{name} (Lemma 1 LMI)")
+                      *lemma1_weights(), E_scale=1.0, settings=st,
+                      what=f"{name} (Lemma 1 LMI)")
     res = alt.run()
     return Lemma1Design(res.F, res.G, res.P, res.Q, res.gamma, res.certificate,
                         res.info())
