@@ -49,18 +49,18 @@ def run(sizes=(10, 50, 100), structured_only=(), repeat=3, seed=0, out=print):
     import control  # noqa: F401  (import once, outside the timings)
 
     rows = []
-    out(f"# exact H2, homogeneous, n = 3; {platform.processor() or platform.machine()}, "
-        f"numpy {np.__version__}")
+    machine = platform.processor() or platform.machine()
+    out(f"# exact H2, homogeneous, n = 3; {machine}, numpy {np.__version__}")
     out(f"{'M':>7} {'eig(L1) s':>10} {'structured s':>13} {'full s':>10} "
         f"{'ratio':>8} {'rel diff':>9}")
     for M in list(sizes) + list(structured_only):
         p, r = _instance(seed, M)
-        te, _ = _best(lambda: np.linalg.eigvalsh(p.graph.L1_dense()), repeat)
+        te, _ = _best(lambda p=p: np.linalg.eigvalsh(p.graph.L1_dense()), repeat)
         _ = p.graph.eigenvalues  # the problem caches its spectrum
-        ts, a = _best(lambda: h2_cost(p, r.F, r.G), repeat)
+        ts, a = _best(lambda p=p, r=r: h2_cost(p, r.F, r.G), repeat)
         row = {"M": M, "eig_s": te, "structured_s": ts, "J": a.J}
         if M in sizes:
-            tf, b = _best(lambda: h2_cost(p, r.F, r.G, method="full"), 1)
+            tf, b = _best(lambda p=p, r=r: h2_cost(p, r.F, r.G, method="full"), 1)
             row.update(full_s=tf, ratio=tf / ts, rel_diff=abs(a.J - b.J) / b.J)
             out(f"{M:>7} {te:>10.5f} {ts:>13.5f} {tf:>10.4f} {tf / ts:>8.0f} "
                 f"{row['rel_diff']:>9.1e}")

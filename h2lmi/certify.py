@@ -20,6 +20,7 @@ from .graph import DENSE_EIG_LIMIT
 __all__ = [
     "MARGIN_FACTOR", "strictness_margin", "inequality_check",
     "mode_eigenvalues", "check_filter", "check_theorem8_P", "check_modes",
+    "theorem8_checks", "common_P_checks",
     "check_lemma1", "trace_bound", "lemma1_weights", "paper_weights",
     "valid_weights", "lemma1_trace", "paper_bound", "valid_bound", "require",
 ]
@@ -103,6 +104,31 @@ def check_modes(agent, P, F, lams, *, reduction, name=None):
     hur = check_hurwitz("A + l_i B F Hurwitz, all modes",
                         A[None] + np.asarray(lams)[:, None, None] * (B @ F)[None])
     return [worst, hur]
+
+
+def theorem8_checks(problem, P, Q, F, G, c_p):
+    """Every hypothesis of Theorem 8 / Lemma 9 for gains ``F``, ``G``:
+    the ``P`` inequality at the worse endpoint, the filter inequality with
+    ``E / l_1``, the mode inequalities with ``P_i = P`` and Hurwitz tests."""
+    ag, gr = problem.agent, problem.graph
+    l1, lM = gr.lambda_min, gr.lambda_max
+    return [*check_theorem8_P(ag, P, c_p, l1, lM),
+            *check_filter(ag, Q, E_scale=1 / l1, name="(thm8_c1_q)"),
+            *check_modes(ag, P, F, mode_eigenvalues(gr), reduction="paper"),
+            check_hurwitz("A + G C1 Hurwitz", ag.A + G @ ag.C1)]
+
+
+def common_P_checks(problem, P, Q, F, G, *, reduction):
+    """The hypotheses of a common-``P`` design with a free gain: ``P > 0``,
+    the filter inequality (``E / l_1`` for the paper's reduction, ``E`` for
+    the valid one), the mode inequalities and Hurwitz tests."""
+    ag, gr = problem.agent, problem.graph
+    paper = reduction == "paper"
+    return [check_positive_definite("P > 0", P),
+            *check_filter(ag, Q, E_scale=1 / gr.lambda_min if paper else 1.0,
+                          name="(thm8_c1_q)" if paper else "(filter, E)"),
+            *check_modes(ag, P, F, mode_eigenvalues(gr), reduction=reduction),
+            check_hurwitz("A + G C1 Hurwitz", ag.A + G @ ag.C1)]
 
 
 def check_lemma1(agent, P, Q, F, G, *, name="follower"):

@@ -171,7 +171,9 @@ def compare(problem, methods=None, *, progress=None, **options):
         A method that fails numerically appears as a row with its error;
         bad input still raises.
     """
-    names = list(methods) if methods is not None else list(available_methods(problem.kind))
+    if methods is None:
+        methods = available_methods(problem.kind)
+    names = list(methods)
     ms = [get_method(n, problem.kind) for n in names]
     options = {k: v for k, v in options.items() if v is not None}
     accepted = set().union(*(m.options(problem.kind) for m in ms)) if ms else set()

@@ -198,7 +198,8 @@ def heterogeneous_cost(problem, F, G, *, solver="auto"):
         groups.setdefault((a.n, a.m, a.q, a.r, a.p), []).append(i)
     for idx in groups.values():
         ags = [fol[i] for i in idx]
-        st = lambda f: np.stack([f(a, F[i], G[i]) for a, i in zip(ags, idx)])  # noqa: E731
+        def st(f, ags=ags, idx=idx):
+            return np.stack([f(a, F[i], G[i]) for a, i in zip(ags, idx)])
         Ac = st(lambda a, f, g: a.A + a.B @ f)
         Ae = st(lambda a, f, g: a.A + g @ a.C1)
         for name, mats in (("A_i + B_i F_i", Ac), ("A_i + G_i C1_i", Ae)):

@@ -29,10 +29,8 @@ import numpy as np
 
 from ._validation import positive_scalar
 from .are import control_are, filter_are
-from .certify import (check_filter, check_lemma1, check_modes,
-                      check_theorem8_P, lemma1_trace, mode_eigenvalues,
-                      paper_bound, require)
-from .checks import check_hurwitz
+from .certify import (check_lemma1, lemma1_trace, paper_bound, require,
+                      theorem8_checks)
 from .design import Design
 from .graph import DENSE_EIG_LIMIT
 
@@ -54,15 +52,8 @@ def theorem8_gains(agent, P, Q, c_p):
 
 def theorem8_certificate(problem, P, Q, F, G, c_p, method):
     """Every hypothesis of Theorem 8 / Lemma 9 re-verified (raises if one fails)."""
-    ag, gr = problem.agent, problem.graph
-    l1, lM = gr.lambda_min, gr.lambda_max
-    lams = mode_eigenvalues(gr)
-    return require(method, "the Theorem 8 solution", [
-        *check_theorem8_P(ag, P, c_p, l1, lM),
-        *check_filter(ag, Q, E_scale=1 / l1, name="(thm8_c1_q)"),
-        *check_modes(ag, P, F, lams, reduction="paper"),
-        check_hurwitz("A + G C1 Hurwitz", ag.A + G @ ag.C1),
-    ])
+    return require(method, "the Theorem 8 solution",
+                   theorem8_checks(problem, P, Q, F, G, c_p))
 
 
 def lemma9_sum(problem, P, Q):

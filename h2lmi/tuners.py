@@ -38,10 +38,9 @@ import numpy as np
 
 from ._validation import positive_scalar
 from .are import control_are, filter_are
-from .certify import (check_filter, check_lemma1, check_modes,
-                      check_theorem8_P, lemma1_weights, mode_eigenvalues,
-                      paper_weights, require, valid_weights)
-from .checks import Certificate, check_hurwitz
+from .certify import (check_lemma1, common_P_checks, lemma1_weights,
+                      paper_weights, require, theorem8_checks, valid_weights)
+from .checks import Certificate
 from .design import Design
 from .lmi import Alternation, SolverSettings
 from .riccati import (follower_riccati, lemma9_sum, paper_homogeneous_design,
@@ -61,36 +60,16 @@ def _inv_sym(X):
     return _sym(np.linalg.inv(_sym(X)))
 
 
-def _observer(agent, Q):
-    return -Q @ agent.C1.T @ np.linalg.inv(agent.R1)
-
-
 # ------------------------------------------------------------- homogeneous
 def _theorem8_verify(problem):
-    ag, gr = problem.agent, problem.graph
-    l1, lM = gr.lambda_min, gr.lambda_max
-    lams = mode_eigenvalues(gr)
-
     def verify(P, Q, F, G, extra):
-        return [*check_theorem8_P(ag, P, extra["c_p"], l1, lM),
-                *check_filter(ag, Q, E_scale=1 / l1, name="(thm8_c1_q)"),
-                *check_modes(ag, P, F, lams, reduction="paper"),
-                check_hurwitz("A + G C1 Hurwitz", ag.A + G @ ag.C1)]
+        return theorem8_checks(problem, P, Q, F, G, extra["c_p"])
     return verify
 
 
 def _free_verify(problem, reduction):
-    ag, gr = problem.agent, problem.graph
-    lams = mode_eigenvalues(gr)
-    E_scale = 1 / gr.lambda_min if reduction == "paper" else 1.0
-    qname = "(thm8_c1_q)" if reduction == "paper" else "(filter, E)"
-
     def verify(P, Q, F, G, extra):
-        from .checks import check_positive_definite
-        return [check_positive_definite("P > 0", P),
-                *check_filter(ag, Q, E_scale=E_scale, name=qname),
-                *check_modes(ag, P, F, lams, reduction=reduction),
-                check_hurwitz("A + G C1 Hurwitz", ag.A + G @ ag.C1)]
+        return common_P_checks(problem, P, Q, F, G, reduction=reduction)
     return verify
 
 
@@ -118,8 +97,6 @@ def lmi_homogeneous_design(problem, *, delta=1e-3, eta=1e-3, settings=None,
         ``bound = "claimed"``; ``data`` holds ``P, Q, c_p, r_p`` and the
         alternation record (``iterations``, ``history``, ``decrease``...).
     """
-    import cvxpy as cp  # noqa: F401  (fail early if missing)
-
     st = _settings(settings, solver)
     ag, gr = problem.agent, problem.graph
     l1, lM = gr.lambda_min, gr.lambda_max

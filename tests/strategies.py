@@ -1,5 +1,6 @@
 """Hypothesis strategies for random problems satisfying every assumption."""
 
+import numpy as np
 from hypothesis import strategies as st
 
 from h2lmi.generate import random_heterogeneous, random_homogeneous
@@ -36,3 +37,14 @@ def heterogeneous_problems(draw, max_followers=6):
     return random_heterogeneous(draw(seeds), dims=tuple(dims),
                                 leader_dim=leader_dim, p=p, followers=M,
                                 leaders=K, general_weights=draw(st.booleans()))
+
+
+def moderate(F, G, limit=100.0):
+    """Gains small enough for double-precision references to be accurate to
+    ~1e-10. Random draws include nearly uncontrollable or unobservable modes;
+    their optimal gains are huge and every dense reference (python-control's
+    2Mn Bartels-Stewart solve, Riccati-based trace formulas) loses digits
+    first (see tests/test_h2.py::test_structured_matches_mpmath...)."""
+    Fs = F if isinstance(F, (tuple, list)) else (F,)
+    Gs = G if isinstance(G, (tuple, list)) else (G,)
+    return max(np.linalg.norm(x) for x in tuple(Fs) + tuple(Gs)) < limit

@@ -15,7 +15,7 @@ from h2lmi.generate import random_homogeneous
 from h2lmi.h2 import heterogeneous_cost, homogeneous_cost
 from h2lmi.lyap import solve_lyapunov_batched, solve_sylvester_batched
 
-from .strategies import heterogeneous_problems, homogeneous_problems
+from .strategies import heterogeneous_problems, homogeneous_problems, moderate
 
 RTOL = 1e-9
 
@@ -31,15 +31,6 @@ def test_paper_examples_structured_equals_full(hom, het):
         assert full.method == "full" and r.cost.method in ("modes", "followers")
         assert rel(r.J, full.J) < RTOL
         assert r.cost.contributions.sum() == pytest.approx(r.J, rel=1e-14)
-
-
-def moderate(F, G):
-    """Gains small enough that the python-control reference (one dense
-    2Mn Bartels-Stewart solve) is itself accurate to ~1e-10; with huge
-    gains it loses digits first (see test_structured_matches_mpmath)."""
-    Fs = F if isinstance(F, tuple) else (F,)
-    Gs = G if isinstance(G, tuple) else (G,)
-    return max(np.linalg.norm(x) for x in Fs + Gs) < 100
 
 
 @given(homogeneous_problems(), st.floats(0.5, 2.0))
@@ -201,5 +192,6 @@ def test_batched_sylvester_residuals(n, m, seed):
     W = rng.standard_normal((k, n, n))
     W = W @ np.swapaxes(W, 1, 2)
     X = solve_lyapunov_batched(A, W)
-    assert np.abs(A @ X + X @ np.swapaxes(A, 1, 2) + W).max() < 1e-10 * (1 + np.abs(W).max())
+    res = A @ X + X @ np.swapaxes(A, 1, 2) + W
+    assert np.abs(res).max() < 1e-10 * (1 + np.abs(W).max())
     np.testing.assert_array_equal(X, np.swapaxes(X, 1, 2))

@@ -103,7 +103,8 @@ def test_bounds_ladder_homogeneous(problem):
     ok = [r.result for r in c.rows if r.result is not None]
     assume(any(r.method == "certified" for r in ok))
     for r in ok:
-        assert lb <= r.J * (1 + 1e-8)
+        # both sides carry rounding ~ cond * eps; draws can be ill-conditioned
+        assert lb <= r.J * (1 + 1e-7)
         if r.design.bound == "certified":
             assert r.status == "certified" and r.J < r.gamma
         else:
@@ -121,7 +122,7 @@ def test_bounds_ladder_heterogeneous(problem):
         if row.result is None:
             continue
         r = row.result
-        assert r.status == "certified" and c.lower_bound <= r.J * (1 + 1e-8) < r.gamma
+        assert r.status == "certified" and c.lower_bound <= r.J * (1 + 1e-7) < r.gamma
 
 
 def test_lemma1_lmi_single_system(het):

@@ -12,7 +12,7 @@ from h2lmi.are import control_are, filter_are
 from h2lmi.errors import NumericalError
 from h2lmi.optimal import agent_optimum, lower_bound
 
-from .strategies import heterogeneous_problems, homogeneous_problems
+from .strategies import heterogeneous_problems, homogeneous_problems, moderate
 
 
 def obs_gramian(A, C):
@@ -49,6 +49,7 @@ def test_separation_formula_and_lower_bound(problem):
         lb = lower_bound(problem)
     except NumericalError:
         assume(False)
+    assume(moderate(r.F, G))
     J = h2_cost(problem, r.F, G).J
     assert J == pytest.approx(rhs, rel=1e-8)
     assert lb <= J * (1 + 1e-9) and lb <= r.J * (1 + 1e-9)
@@ -111,11 +112,14 @@ def test_section_4_optimal_gains_attain_the_bound(problem):
         r = design(problem, "riccati")
     except NumericalError:
         assume(False)
-    J = h2_cost(problem, [o.F for o in opts], [o.G for o in opts]).J
+    Fs, Gs = [o.F for o in opts], [o.G for o in opts]
+    assume(moderate(Fs, Gs))
+    J = h2_cost(problem, Fs, Gs).J
     assert J == pytest.approx(lb, rel=1e-8)
     assert lb <= r.J * (1 + 1e-9)
     assert r.J < r.gamma  # Theorem 2's bound is valid (certified)
-    assert r.J < r.design.bounds["weighted"] <= r.design.bounds["theorem1"] * (1 + 1e-12)
+    b = r.design.bounds
+    assert r.J < b["weighted"] <= b["theorem1"] * (1 + 1e-12)
 
 
 @given(homogeneous_problems(), st.floats(1.0, 20.0))
