@@ -95,8 +95,8 @@ def test_every_certificate_was_rechecked(hom_cmp):
 def test_bounds_ladder_homogeneous(problem):
     """lower bound <= J(any method); J < gamma for every certified result;
     'violated' exactly when a claimed gamma < J."""
-    lb = lower_bound(problem)
     try:
+        lb = lower_bound(problem)
         c = compare(problem)
     except NumericalError:
         assume(False)
@@ -122,7 +122,9 @@ def test_bounds_ladder_heterogeneous(problem):
         if row.result is None:
             continue
         r = row.result
-        assert r.status == "certified" and c.lower_bound <= r.J * (1 + 1e-7) < r.gamma
+        assert r.status == "certified" and r.J < r.gamma
+        if c.lower_bound is not None:  # None: the optimum is not attained
+            assert c.lower_bound <= r.J * (1 + 1e-7)
 
 
 def test_lemma1_lmi_single_system(het):
