@@ -132,6 +132,8 @@ def follower_riccati(agent, *, delta=1e-3, eta=1e-3, name="follower"):
     checks : list of Check
         Lemma 1's hypotheses, re-verified (not yet required to pass).
     """
+    delta = positive_scalar("delta", delta)
+    eta = positive_scalar("eta", eta)
     A, B, E, C1, C2 = agent.A, agent.B, agent.E, agent.C1, agent.C2
     I = np.eye(agent.n)
     P = control_are(A, B, C2.T @ C2 + delta * I, agent.R2, name=f"{name}: P")
@@ -169,8 +171,6 @@ def paper_heterogeneous_design(problem, *, delta=1e-3, eta=1e-3):
         ``"weighted" = sum_i (L1^2)_ii S_i``; ``data`` holds the tuples
         ``P, Q, S`` and ``delta, eta, lambda_max``.
     """
-    delta = positive_scalar("delta", delta)
-    eta = positive_scalar("eta", eta)
     Fs, Gs, Ps, Qs, Ss, checks = [], [], [], [], [], []
     for i, ag in enumerate(problem.followers):
         F, G, P, Q, S, chk = follower_riccati(ag, delta=delta, eta=eta,
@@ -183,5 +183,6 @@ def paper_heterogeneous_design(problem, *, delta=1e-3, eta=1e-3):
         method="riccati", kind="heterogeneous", F=tuple(Fs), G=tuple(Gs),
         gamma=bounds["theorem2"], bound="certified", certificate=cert,
         bounds=bounds,
-        data={"P": tuple(Ps), "Q": tuple(Qs), "S": np.array(Ss), "delta": delta,
-              "eta": eta, "lambda_max": problem.graph.lambda_max})
+        data={"P": tuple(Ps), "Q": tuple(Qs), "S": np.array(Ss),
+              "delta": float(delta), "eta": float(eta),
+              "lambda_max": problem.graph.lambda_max})

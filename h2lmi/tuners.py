@@ -36,7 +36,6 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from ._validation import positive_scalar
 from .are import control_are, filter_are
 from .certify import (check_lemma1, common_P_checks, lemma1_weights,
                       paper_weights, require, theorem8_checks, valid_weights)
@@ -126,8 +125,9 @@ def lmi_homogeneous_design(problem, *, delta=1e-3, eta=1e-3, settings=None,
     def recover(v, Xv, ev, Q):
         P = _inv_sym(Xv)
         c = float(ev["c"])
-        return P, -c * np.linalg.solve(v.R2, v.B.T @ P), {"c_p": c,
-                                                          "r_p": float(ev["r"])}
+        # report the r that c guarantees (what the certificate checks)
+        r_p = min(2 * c * ell - c**2 * ell**4 for ell in (l1, lM))
+        return P, -c * np.linalg.solve(v.R2, v.B.T @ P), {"c_p": c, "r_p": r_p}
 
     alt = Alternation(
         ag, build, recover, start_lmis,
@@ -388,7 +388,5 @@ def certified_heterogeneous_design(problem, *, delta=1e-3, eta=1e-3,
     """Method ``certified`` (heterogeneous): ``gamma = sum_i (L1^2)_ii S_i``
     (math.md section 4) with free ``F_i``, each ``S_i`` minimised from the
     Riccati solutions (``delta``, ``eta``)."""
-    st = _settings(settings, solver)
-    delta = positive_scalar("delta", delta)
-    eta = positive_scalar("eta", eta)
-    return _het_design(problem, "certified", "free", "weighted", delta, eta, st)
+    return _het_design(problem, "certified", "free", "weighted", delta, eta,
+                       _settings(settings, solver))
