@@ -24,6 +24,7 @@ from .model import (Agent, HeterogeneousProblem, HomogeneousProblem, Leader,
                     solve_regulator_equations)
 from .lmi import SolverSettings
 from .optimal import lower_bound
+from .posteriori import a_posteriori_certificate
 from .riccati import paper_heterogeneous_design, paper_homogeneous_design
 from .tuners import lemma1_lmi
 
@@ -34,6 +35,7 @@ __all__ = [
     "HeterogeneousProblem", "solve_regulator_equations", "load_problem",
     "save_problem", "problem_from_dict", "builtin_problem", "design",
     "available_methods", "compare", "Comparison", "lower_bound", "lemma1_lmi",
-    "SolverSettings", "h2_cost", "H2Cost", "Design", "Result",
+    "SolverSettings", "a_posteriori_certificate", "h2_cost", "H2Cost",
+    "Design", "Result",
     "paper_homogeneous_design", "paper_heterogeneous_design", "__version__",
 ]

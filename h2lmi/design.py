@@ -101,7 +101,7 @@ def bound_status(bound, gamma, J):
         must never be reported as a number.
     """
     if bound == "certified":
-        if not J < gamma:
+        if not J <= gamma:
             raise CertificateError(f"certified bound {gamma:.6g} is not above "
                                    f"the exact cost {J:.6g}")
         return "certified"
@@ -156,7 +156,9 @@ class Result:
         """``J / lower_bound`` (``None`` when no lower bound was computed)."""
         if self.lower_bound is None:
             return None
-        return self.J / self.lower_bound
+        if self.lower_bound > 0:
+            return self.J / self.lower_bound
+        return 1.0 if self.J == 0 else float("inf")
 
     def to_dict(self, *, matrices=True, checks=False):
         """JSON-friendly dict (``inf`` becomes ``None``)."""

@@ -14,7 +14,7 @@ from dataclasses import dataclass
 from .design import Result
 from .errors import ParameterError
 from .h2 import h2_cost
-from . import tuners
+from . import descent, tuners
 from .riccati import paper_heterogeneous_design, paper_homogeneous_design
 
 __all__ = ["Method", "METHODS", "available_methods", "get_method", "design",
@@ -70,6 +70,11 @@ METHODS = {
         "the valid bound (math.md s. 2 / s. 4), a re-verified theorem",
         homogeneous=tuners.certified_homogeneous_design,
         heterogeneous=tuners.certified_heterogeneous_design),
+    "descent": Method(
+        "descent", ("homogeneous", "heterogeneous"),
+        "BFGS on the exact J(F, G) from the other designs; a-posteriori certificate",
+        homogeneous=descent.descent_homogeneous,
+        heterogeneous=descent.descent_heterogeneous),
 }
 
 
@@ -92,9 +97,12 @@ def get_method(name, kind):
 
 
 def evaluate(problem, des, *, seconds=0.0, lower_bound=None):
-    """Evaluate a :class:`~h2lmi.design.Design` exactly and wrap it."""
+    """Evaluate a :class:`~h2lmi.design.Design` exactly and wrap it (the
+    lower bound defaults to the one the method computed, if any)."""
     t0 = time.perf_counter()
     cost = h2_cost(problem, des.F, des.G)
+    if lower_bound is None:
+        lower_bound = des.data.get("lower_bound")
     return Result(des, cost, seconds, time.perf_counter() - t0, lower_bound)
 
 

@@ -24,3 +24,9 @@ def test_lmi_time_benchmark_small():
                         methods=("certified",), out=lambda *a: None)
     assert rows[0]["method"] == "certified" and rows[0]["solves"] >= 1
     assert rows[0]["gamma"] <= 35
+
+
+def test_descent_benchmark_small():
+    from benchmarks import descent_time
+    row = descent_time.run(repeat=1, out=lambda *a: None)
+    assert row["ratio"] <= 1.01 and row["grad_s"] > 0

@@ -87,7 +87,10 @@ def test_every_certificate_was_rechecked(hom_cmp):
         checks = row.result.design.certificate.checks
         names = " ".join(c.name for c in checks)
         assert all(c.passed and c.value < c.threshold for c in checks)
-        assert "P > 0" in names and "Q > 0" in names and "Hurwitz" in names
+        if row.method == "descent":  # a-posteriori: X_i > 0, Lyapunov, Hurwitz
+            assert "X_i > 0" in names and "Hurwitz" in names
+        else:
+            assert "P > 0" in names and "Q > 0" in names and "Hurwitz" in names
 
 
 @settings(max_examples=12)
@@ -122,7 +125,7 @@ def test_bounds_ladder_heterogeneous(problem):
         if row.result is None:
             continue
         r = row.result
-        assert r.status == "certified" and r.J < r.gamma
+        assert r.status == "certified" and r.J <= r.gamma  # = only when J = 0
         if c.lower_bound is not None:  # None: the optimum is not attained
             assert c.lower_bound <= r.J * (1 + 1e-7)
 
@@ -228,10 +231,11 @@ def test_comparison_views(hom_cmp, monkeypatch):
     html = hom_cmp._repr_html_()
     assert html.startswith("<table>") and "certified" in html
     recs = hom_cmp.records()
-    assert [r["method"] for r in recs] == ["riccati", "lmi", "lmi-free", "certified"]
+    assert [r["method"] for r in recs] == ["riccati", "lmi", "lmi-free", "certified",
+                                           "descent"]
     assert all(r["J_over_lower_bound"] >= 1 - 1e-9 for r in recs)
     with pytest.raises(KeyError):
-        hom_cmp["descent"]
+        hom_cmp["no-such-method"]
     import builtins
     real_import = builtins.__import__
 

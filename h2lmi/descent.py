@@ -1,0 +1,312 @@
+"""Method ``descent``: minimise the exact H2 cost ``J(F, G)`` itself.
+
+Homogeneous problems: ``J = sum_i J_i`` over the mode systems of math.md
+section 1, and each ``J_i = tr(C X_i C^T)`` has the Levine-Athans gradient
+``dJ_i = <2 Y_i X_i, dA_i> + <2 Y_i E_i, dE_i> + <2 C X_i, dC>`` with
+``X_i`` the controllability Gramian and ``Y_i`` the observability Gramian
+(adjoint) of mode ``i``: two Lyapunov solves per mode, batched over the
+modes. A BFGS iteration with an Armijo backtracking line search descends
+on ``J``; steps that make any mode unstable (``J = inf``) or push a gain
+beyond the gain-norm cap are rejected by backtracking. The infimum can need
+growing gains, so the result says when the cap is active.
+
+Heterogeneous problems: ``J = sum_i (L1^2)_ii J_i(F_i, G_i)`` and each
+follower's observer-based H2-optimal gains minimise their own term, so they
+are globally optimal (math.md section 4): ``descent`` returns them and says
+so.
+
+Either way the reported ``gamma`` is an a-posteriori certificate
+(:mod:`h2lmi.posteriori`): re-verified, within about 1e-7 of ``J``.
+"""
+
+from __future__ import annotations
+
+import time
+
+import numpy as np
+
+from ._validation import positive_scalar
+from .checks import spectral_abscissa
+from .design import Design
+from .errors import H2LMIError, NumericalError, ParameterError
+from .h2 import STABILITY_RTOL, h2_cost
+from .lyap import solve_lyapunov_batched
+from .optimal import agent_optimum, lower_bound
+from .posteriori import a_posteriori_certificate, mode_systems
+
+__all__ = ["cost_and_gradient", "descent_design", "descent_homogeneous",
+           "descent_heterogeneous", "bfgs"]
+
+#: Methods whose designs seed the descent (plus Riccati-based scalings).
+DEFAULT_STARTS = ("certified", "lmi-free", "riccati", "lmi")
+
+
+def _ratio(J, lb):
+    """``J / lb``; 1 when both vanish (nothing to control), inf for J > lb = 0."""
+    if lb > 0:
+        return J / lb
+    return 1.0 if J == 0 else np.inf
+
+
+def cost_and_gradient(problem, F, G):
+    """Exact ``J(F, G)`` and its gradient (homogeneous problems).
+
+    Returns
+    -------
+    J : float
+        ``inf`` when a mode is unstable (the gradient is then ``None``).
+    dF : (m, n) ndarray
+    dG : (n, r) ndarray
+    """
+    ag = problem.agent
+    n = ag.n
+    F, G = np.asarray(F, float), np.asarray(G, float)
+    A, E, C = mode_systems(problem, F, G)
+    norms = np.linalg.norm(A, axis=(-2, -1))
+    if np.any(spectral_abscissa(A) >= -STABILITY_RTOL * (1 + norms)):
+        return np.inf, None, None
+    lam = np.asarray(problem.graph.eigenvalues)
+    X = solve_lyapunov_batched(A, E @ np.swapaxes(E, -1, -2))
+    Y = solve_lyapunov_batched(np.swapaxes(A, -1, -2),
+                               np.broadcast_to(C.T @ C, A.shape))
+    J = float(np.einsum("kii->", C @ X @ C.T))
+    Gam = 2 * Y @ X                       # d J / d A_i
+    YE = 2 * Y @ E                        # d J / d E_i
+    CX = 2 * C @ X                        # d J / d C (per mode)
+    B, C1, D1, D2 = ag.B, ag.C1, ag.D1, ag.D2
+    l = lam[:, None, None]
+    dF = (B.T @ (Gam[:, :n, n:] + l * Gam[:, n:, n:])).sum(axis=0) \
+        + D2.T @ CX[:, :, n:].sum(axis=0)
+    dG = ((Gam[:, n:, n:] - l * Gam[:, n:, :n]) @ C1.T
+          - l**2 * YE[:, n:, :] @ D1.T).sum(axis=0)
+    return J, dF, dG
+
+
+def bfgs(fg, x0, *, cap=np.inf, norms=None, maxiter=1000, ftol=1e-12, gtol=1e-9):
+    """BFGS with an Armijo backtracking line search and step rejection.
+
+    Parameters
+    ----------
+    fg : callable
+        ``fg(x) -> (f, g)``; ``f = inf`` marks an inadmissible point
+        (unstable loop), which the line search backtracks from.
+    x0 : ndarray
+        An admissible starting point.
+    cap : float
+        Admissible points satisfy ``max(norms(x)) <= cap``.
+    norms : callable
+        ``norms(x) -> sequence of floats`` (the gain norms).
+
+    Returns
+    -------
+    dict
+        ``x, f, g, iterations, history, stop_reason, cap_hit``.
+    """
+    x = np.asarray(x0, float).copy()
+    f, g = fg(x)
+    if not np.isfinite(f):
+        raise NumericalError("descent: the starting point is not stabilizing")
+    H = np.eye(x.size) / max(np.linalg.norm(g), 1e-300) * max(np.linalg.norm(x), 1.0)
+    history = [f]
+    stop, cap_hit, small = "maxiter", False, 0
+    it = 0
+    for it in range(1, maxiter + 1):
+        p = -H @ g
+        slope = g @ p
+        if not slope < 0:  # lost descent direction: restart from steepest descent
+            H = (np.eye(x.size) * max(np.linalg.norm(x), 1.0)
+                 / max(np.linalg.norm(g), 1e-300))
+            p = -H @ g
+            slope = g @ p
+        t, accepted, capped = 1.0, False, False
+        while t > 1e-14:
+            xn = x + t * p
+            if norms is not None and max(norms(xn)) > cap:
+                capped = True
+                t *= 0.5
+                continue
+            fn, gn = fg(xn)
+            if np.isfinite(fn) and fn <= f + 1e-4 * t * slope:
+                accepted = True
+                break
+            t *= 0.5
+        if not accepted:
+            stop = "gain cap reached" if capped else "line search failed"
+            cap_hit = capped
+            break
+        cap_hit = cap_hit or capped
+        s, y = xn - x, gn - g
+        sy = s @ y
+        if sy > 1e-300:
+            if it == 1:
+                H = np.eye(x.size) * sy / (y @ y)
+            rho = 1.0 / sy
+            V = np.eye(x.size) - rho * np.outer(s, y)
+            H = V @ H @ V.T + rho * np.outer(s, s)
+        decrease = f - fn
+        x, f, g = xn, fn, gn
+        history.append(f)
+        small = small + 1 if decrease <= ftol * abs(f) else 0
+        if small >= 3:
+            stop = "converged (no decrease)"
+            break
+        if np.linalg.norm(g) * max(np.linalg.norm(x), 1.0) <= gtol * abs(f):
+            stop = "converged (gradient)"
+            break
+    return {"x": x, "f": f, "g": g, "iterations": it, "history": history,
+            "stop_reason": stop, "cap_hit": cap_hit}
+
+
+def _starts(problem, methods, settings, initial):
+    """Candidate (name, F, G) starting points; unusable ones are skipped."""
+    from .methods import design
+
+    ag, gr = problem.agent, problem.graph
+    out = [(name, np.asarray(F, float), np.asarray(G, float))
+           for name, F, G in (initial or ())]
+    for m in methods if initial is None else ():
+        opts = {"settings": settings} if settings is not None and m != "riccati" else {}
+        try:
+            r = design(problem, m, **opts)
+        except H2LMIError:
+            continue
+        out.append((m, np.asarray(r.F), np.asarray(r.G)))
+    try:
+        opt = agent_optimum(ag)
+        F0, G0 = opt.F, opt.G
+    except H2LMIError:
+        F0 = G0 = None
+    if F0 is not None:
+        lam = np.asarray(gr.eigenvalues)
+        ells = sorted(set(np.geomspace(gr.lambda_min, gr.lambda_max, 4).tolist()
+                          + [float(np.sqrt(np.mean(lam**2)))]))
+        for ell in ells:
+            out.append((f"are/l={ell:.4g}", F0 / ell, G0))
+    return out
+
+
+def descent_homogeneous(problem, *, starts=DEFAULT_STARTS, initial=None,
+                        max_starts=None, gain_cap=1e4, maxiter=1000, rel_gap=1e-7,
+                        settings=None):
+    """Method ``descent`` for homogeneous problems (see module docstring).
+
+    Parameters
+    ----------
+    problem : HomogeneousProblem
+    starts : sequence of str
+        Methods whose designs seed the descent; Riccati-based starts
+        ``F = -R2^{-1} B^T P0 / l`` (``l`` from ``l_1`` to ``l_M`` and
+        ``sqrt(mean l_i^2)``), ``G = -Q0 C1^T R1^{-1}`` are always added.
+    initial : sequence of (name, F, G), optional
+        Ready-made starting gains used instead of running ``starts``
+        (:func:`h2lmi.compare` passes the designs it already has).
+    max_starts : int, optional
+        Run from only this many of the lowest-cost candidates (default: all;
+        the lowest starting cost is a poor predictor of the final one).
+    gain_cap : float
+        Bound on ``||F||_F`` and ``||G||_F``.
+    maxiter : int
+        BFGS iterations per start.
+    rel_gap : float
+        Target gap of the a-posteriori certificate.
+    settings : SolverSettings, optional
+        For the LMI starting designs.
+
+    Returns
+    -------
+    Design
+        ``gamma`` the a-posteriori certificate (``bound = "certified"``);
+        ``data`` holds ``iterations``, ``history``, ``stop_reason``,
+        ``best_start``, ``starts`` (each start's J before and after),
+        ``cap_active``, ``gain_cap``, ``gradient_norm``, ``lower_bound`` and
+        ``J_over_lower_bound``.
+    """
+    gain_cap = positive_scalar("gain_cap", gain_cap)
+    if isinstance(starts, str):
+        starts = (starts,)
+    unknown = set(starts) - set(DEFAULT_STARTS)
+    if unknown:
+        raise ParameterError(f"descent: unknown start method(s) "
+                             f"{', '.join(sorted(unknown))} (choose from "
+                             f"{', '.join(DEFAULT_STARTS)})")
+    ag = problem.agent
+    m, n, r = ag.m, ag.n, ag.r
+    split = m * n
+
+    def unpack(x):
+        return x[:split].reshape(m, n), x[split:].reshape(n, r)
+
+    def fg(x):
+        F, G = unpack(x)
+        J, dF, dG = cost_and_gradient(problem, F, G)
+        if not np.isfinite(J):
+            return np.inf, None
+        return J, np.concatenate([dF.ravel(), dG.ravel()])
+
+    def norms(x):
+        F, G = unpack(x)
+        return (np.linalg.norm(F), np.linalg.norm(G))
+
+    t0 = time.perf_counter()
+    cands = []
+    for name, F0, G0 in _starts(problem, starts, settings, initial):
+        x0 = np.concatenate([F0.ravel(), G0.ravel()])
+        if max(norms(x0)) > gain_cap:
+            continue
+        J0 = fg(x0)[0]
+        if np.isfinite(J0):
+            cands.append((J0, name, x0))
+    cands.sort(key=lambda c: c[0])
+    runs, best = [], None
+    for _, name, x0 in cands[:None if max_starts is None else max(1, int(max_starts))]:
+        res = bfgs(fg, x0, cap=gain_cap, norms=norms, maxiter=maxiter)
+        runs.append({"start": name, "J_start": res["history"][0], "J": res["f"],
+                     "iterations": res["iterations"],
+                     "stop_reason": res["stop_reason"]})
+        if best is None or res["f"] < best[1]["f"]:
+            best = (name, res)
+    if best is None:
+        raise NumericalError("descent: no stabilizing starting point (every "
+                             "starting design failed or is unstable)")
+    name, res = best
+    F, G = unpack(res["x"])
+    post = a_posteriori_certificate(problem, F, G, rel_gap=rel_gap)
+    lb = lower_bound(problem)
+    J = h2_cost(problem, F, G).J
+    cap_active = bool(res["cap_hit"] or max(norms(res["x"])) >= 0.999 * gain_cap)
+    return Design(
+        "descent", "homogeneous", F, G, post.gamma, "certified", post.certificate,
+        {"a_posteriori": post.gamma},
+        {"iterations": res["iterations"], "history": res["history"],
+         "stop_reason": res["stop_reason"], "best_start": name, "starts": runs,
+         "cap_active": cap_active, "gain_cap": gain_cap,
+         "gradient_norm": float(np.linalg.norm(res["g"])),
+         "lower_bound": lb, "J_over_lower_bound": _ratio(J, lb),
+         "certificate_rel_gap": post.rel_gap,
+         "descent_seconds": time.perf_counter() - t0})
+
+
+def descent_heterogeneous(problem, *, rel_gap=1e-7):
+    """Method ``descent`` for heterogeneous problems: the per-follower
+    observer-based H2-optimal gains, which are globally optimal (math.md
+    section 4), with an a-posteriori certificate."""
+    opts = [agent_optimum(a, name=a.name) for a in problem.followers]
+    F, G = tuple(o.F for o in opts), tuple(o.G for o in opts)
+    post = a_posteriori_certificate(problem, F, G, rel_gap=rel_gap)
+    lb = lower_bound(problem)
+    J = h2_cost(problem, F, G).J
+    return Design(
+        "descent", "heterogeneous", F, G, post.gamma, "certified", post.certificate,
+        {"a_posteriori": post.gamma},
+        {"optimal": True, "iterations": 0,
+         "note": "per-follower H2-optimal gains are globally optimal for this "
+                 "protocol (J = sum_i (L1^2)_ii J_i); no descent needed",
+         "lower_bound": lb, "J_over_lower_bound": _ratio(J, lb),
+         "certificate_rel_gap": post.rel_gap})
+
+
+def descent_design(problem, **options):
+    """Dispatch on the problem kind."""
+    if problem.kind == "homogeneous":
+        return descent_homogeneous(problem, **options)
+    return descent_heterogeneous(problem, **options)

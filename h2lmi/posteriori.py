@@ -1,0 +1,190 @@
+"""A-posteriori H2 certificates for any gains.
+
+For a stable loop ``x' = A x + E d, z = C x`` and any ``X > 0`` with
+``A X + X A^T + E E^T < 0``, the controllability Gramian ``X_c`` satisfies
+``X_c < X``, hence ``||T||_2^2 = tr(C X_c C^T) <= tr(C X C^T)``. Taking
+``X`` the Gramian of a slightly inflated input, ``E E^T + eps I``, makes the
+bound tight (within ``rel_gap`` of the exact cost) and the inequality
+strict by ``eps``; both are re-verified in floating point. Applied mode by
+mode (homogeneous, math.md section 1) or follower by follower
+(heterogeneous, with the weights ``(L1^2)_ii``), this certifies a bound
+for any protocol gains, whatever method produced them.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+
+import numpy as np
+
+from .certify import strictness_margin
+from .checks import Certificate, Check, check_hurwitz, spectral_abscissa
+from .errors import CertificateError
+from .h2 import STABILITY_RTOL
+from .lyap import solve_lyapunov_batched
+
+__all__ = ["Posteriori", "mode_systems", "follower_systems",
+           "a_posteriori_certificate"]
+
+
+@dataclass(frozen=True, eq=False)
+class Posteriori:
+    """An a-posteriori certificate ``J <= gamma``.
+
+    Attributes
+    ----------
+    gamma : float
+        The certified bound ``sum_i w_i tr(C_i X_i C_i^T)``.
+    J : float
+        The exact cost, from the same mode / follower systems.
+    eps : float
+        The inflation ``eps`` relative to ``max_i ||E_i E_i^T||``.
+    certificate : Certificate
+        ``X_i > 0`` (Cholesky), the strict Lyapunov inequalities (worst
+        mode), Hurwitz tests.
+    """
+
+    gamma: float
+    J: float
+    eps: float
+    certificate: Certificate
+
+    @property
+    def rel_gap(self):
+        """``gamma / J - 1`` (0 when both vanish)."""
+        if self.J > 0:
+            return self.gamma / self.J - 1.0
+        return 0.0 if self.gamma == 0 else float("inf")
+
+
+def mode_systems(problem, F, G):
+    """The ``M`` mode systems of math.md section 1 as stacked arrays.
+
+    Returns
+    -------
+    A : (M, 2n, 2n), E : (M, 2n, q), C : (p, 2n)
+        Mode ``i`` is ``x' = A_i x + E_i d``, ``z = C x`` with eigenvalue
+        ``l_i`` of ``L1`` (in ascending order).
+    """
+    ag = problem.agent
+    lam = np.asarray(problem.graph.eigenvalues)[:, None, None]
+    F, G = np.asarray(F, float), np.asarray(G, float)
+    A, B, E, C1, D1, C2, D2 = ag.A, ag.B, ag.E, ag.C1, ag.D1, ag.C2, ag.D2
+    n = ag.n
+    M = lam.shape[0]
+    Am = np.empty((M, 2 * n, 2 * n))
+    Am[:, :n, :n] = A
+    Am[:, :n, n:] = B @ F
+    Am[:, n:, :n] = -lam * (G @ C1)
+    Am[:, n:, n:] = A + G @ C1 + lam * (B @ F)
+    Em = np.concatenate([lam * E, -lam**2 * (G @ D1)], axis=1)
+    Cm = np.hstack([C2, D2 @ F])
+    return Am, Em, Cm
+
+
+def follower_systems(problem, F, G):
+    """Each follower's observer loop (decoupled_containment_dynamic).
+
+    Returns
+    -------
+    list of (A_i, E_i, C_i)
+    """
+    out = []
+    for a, f, g in zip(problem.followers, F, G):
+        f, g = np.asarray(f, float), np.asarray(g, float)
+        out.append((np.block([[a.A, a.B @ f], [-g @ a.C1, a.A + a.B @ f + g @ a.C1]]),
+                    np.vstack([a.E, -g @ a.D1]), np.hstack([a.C2, a.D2 @ f])))
+    return out
+
+
+def _certify_stack(A, E, C, weights, rel_gap, what):
+    """Certificate for a stack of loops with common shapes; returns
+    (gamma, J, eps, checks)."""
+    if C.ndim == 2:
+        C = np.broadcast_to(C, (A.shape[0],) + C.shape)
+    Ct = np.swapaxes(C, -1, -2)
+    EE = E @ np.swapaxes(E, -1, -2)
+    n = A.shape[-1]
+    X = solve_lyapunov_batched(A, EE)
+    J_i = np.einsum("kii->k", C @ X @ Ct)
+    XI = solve_lyapunov_batched(A, np.broadcast_to(np.eye(n), A.shape))
+    JI_i = np.einsum("kii->k", C @ XI @ Ct)
+    J = float(weights @ J_i)
+    scale = max(float(np.linalg.norm(EE, 2, axis=(-2, -1)).max()), 1e-300)
+    # eps relative to ||E E^T||: gamma - J = eps * scale * sum w_i tr(C XI C^T)
+    eps = rel_gap * J / max(scale * float(weights @ JI_i), 1e-300) if J > 0 else rel_gap
+    for _ in range(8):
+        Xe = X + eps * scale * XI
+        worst = None
+        pd_ok = True
+        for k in range(A.shape[0]):
+            terms = [A[k] @ Xe[k], Xe[k] @ A[k].T, EE[k]]
+            lhs = sum(terms)
+            lam = float(np.linalg.eigvalsh((lhs + lhs.T) / 2)[-1])
+            margin = strictness_margin(terms)
+            val = (lam, -margin)
+            if worst is None or val[0] - val[1] > worst[0] - worst[1]:
+                worst = val
+            try:
+                np.linalg.cholesky((Xe[k] + Xe[k].T) / 2)
+            except np.linalg.LinAlgError:
+                pd_ok = False
+        if worst[0] < worst[1] and pd_ok:
+            break
+        eps *= 10
+    gamma = float(weights @ np.einsum("kii->k", C @ Xe @ Ct))
+    checks = [Check(f"{what}: X_i > 0 (Cholesky), all", 0.0 if pd_ok else 1.0,
+                    0.5, pd_ok, "Cholesky of every X_i"),
+              Check(f"{what}: A_i X_i + X_i A_i^T + E_i E_i^T < 0, all", worst[0],
+                    worst[1], worst[0] < worst[1], "largest eigenvalue, worst loop"),
+              check_hurwitz(f"{what}: A_i Hurwitz, all", A)]
+    return gamma, J, eps, checks
+
+
+def a_posteriori_certificate(problem, F, G, *, rel_gap=1e-7):
+    """Certify ``J(F, G) <= gamma`` for any gains, mode by mode.
+
+    Parameters
+    ----------
+    problem : HomogeneousProblem or HeterogeneousProblem
+    F, G : gains (one per follower for heterogeneous problems)
+    rel_gap : float
+        Target ``gamma / J - 1``; the inflation grows tenfold (up to eight
+        times) when the strict inequality cannot be verified at that size.
+
+    Returns
+    -------
+    Posteriori
+
+    Raises
+    ------
+    CertificateError
+        The closed loop is not stable (no finite bound exists), or the
+        inequalities cannot be verified.
+    """
+    if problem.kind == "homogeneous":
+        A, E, C = mode_systems(problem, F, G)
+        if np.any(spectral_abscissa(A) >= -STABILITY_RTOL * (1 + np.linalg.norm(
+                A, axis=(-2, -1)))):
+            raise CertificateError("a-posteriori certificate: the closed loop is "
+                                   "not stable, J = inf")
+        gamma, J, eps, checks = _certify_stack(A, E, C, np.ones(A.shape[0]),
+                                               rel_gap, "modes")
+    else:
+        w = np.asarray(problem.graph.diag_L1_squared)
+        gamma = J = 0.0
+        eps = 0.0
+        checks = []
+        for i, (A, E, C) in enumerate(follower_systems(problem, F, G)):
+            if spectral_abscissa(A) >= -STABILITY_RTOL * (1 + np.linalg.norm(A)):
+                raise CertificateError(f"a-posteriori certificate: follower "
+                                       f"{i + 1}'s loop is not stable, J = inf")
+            g, j, e, chk = _certify_stack(A[None], E[None], C, w[i:i + 1], rel_gap,
+                                          f"follower {i + 1}")
+            gamma, J, eps, checks = gamma + g, J + j, max(eps, e), checks + chk
+    cert = Certificate(tuple(checks))
+    if not cert.passed:
+        failed = ", ".join(c.name for c in cert.failed())
+        raise CertificateError(f"a-posteriori certificate fails re-verification: "
+                               f"{failed}")
+    return Posteriori(gamma, J, eps, cert)

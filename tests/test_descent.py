@@ -1,0 +1,196 @@
+"""Method descent: exact gradient, the paper example near the lower bound,
+a-posteriori certificates for any gains."""
+
+import numpy as np
+import pytest
+from hypothesis import assume, given, settings
+
+import h2lmi
+from h2lmi import compare, design, h2_cost
+from h2lmi.descent import bfgs, cost_and_gradient
+from h2lmi.errors import CertificateError, NumericalError, ParameterError
+from h2lmi.posteriori import a_posteriori_certificate, mode_systems
+
+from .strategies import heterogeneous_problems, homogeneous_problems, moderate
+
+
+def fd_gradient(problem, F, G, h=1e-6):
+    out = []
+    for X, which in ((F, 0), (G, 1)):
+        for k in range(X.size):
+            d = np.zeros(X.size)
+            d[k] = h * max(1.0, abs(X.ravel()[k]))
+            d = d.reshape(X.shape)
+            args_p = (F + d, G) if which == 0 else (F, G + d)
+            args_m = (F - d, G) if which == 0 else (F, G - d)
+            Jp = cost_and_gradient(problem, *args_p)[0]
+            Jm = cost_and_gradient(problem, *args_m)[0]
+            out.append((Jp - Jm) / (2 * d.ravel()[k]))
+    return np.array(out)
+
+
+def test_gradient_matches_finite_differences_on_paper_example(hom):
+    r = design(hom, "riccati")
+    J, dF, dG = cost_and_gradient(hom, r.F, r.G)
+    assert J == pytest.approx(r.J, rel=1e-12)  # same cost as the structured path
+    an = np.concatenate([dF.ravel(), dG.ravel()])
+    num = fd_gradient(hom, np.array(r.F), np.array(r.G))
+    assert np.linalg.norm(an - num) / np.linalg.norm(num) < 1e-5
+
+
+@settings(max_examples=15)
+@given(homogeneous_problems(max_followers=5))
+def test_gradient_matches_finite_differences(problem):
+    try:
+        r = design(problem, "riccati")
+    except NumericalError:
+        assume(False)
+    assume(moderate(r.F, r.G, limit=20) and r.J < 1e4)
+    F, G = np.array(r.F), np.array(r.G)
+    J, dF, dG = cost_and_gradient(problem, F, G)
+    an = np.concatenate([dF.ravel(), dG.ravel()])
+    num = fd_gradient(problem, F, G)
+    assert np.linalg.norm(an - num) <= 1e-5 * np.linalg.norm(num) + 1e-9 * J
+
+
+def test_unstable_gains_have_no_gradient(hom):
+    r = design(hom, "riccati")
+    assert cost_and_gradient(hom, -np.array(r.F), r.G) == (np.inf, None, None)
+
+
+@pytest.fixture(scope="module")
+def hom_descent(hom):
+    return design(hom, "descent")
+
+
+def test_paper_example_within_one_percent_of_the_lower_bound(hom_descent):
+    r = hom_descent
+    d = r.design.data
+    assert round(d["lower_bound"], 4) == 2.9427
+    assert r.J <= 1.01 * d["lower_bound"] and r.J <= 2.972
+    assert r.J >= d["lower_bound"]
+    assert r.ratio_to_lower_bound == pytest.approx(d["J_over_lower_bound"])
+    assert r.status == "certified" and r.J <= r.gamma <= r.J * (1 + 1e-6)
+    assert d["iterations"] > 0 and d["cap_active"] is False
+    assert d["history"][0] > d["history"][-1]
+    assert all(b <= a for a, b in zip(d["history"], d["history"][1:]))
+    assert len(d["starts"]) >= 5
+
+
+def test_descent_beats_every_other_design_on_paper_example(hom):
+    c = compare(hom)
+    Js = {row.method: row.result.J for row in c.rows}
+    assert Js["descent"] <= min(v for k, v in Js.items() if k != "descent")
+    assert c["descent"].status == "certified"
+
+
+def test_heterogeneous_descent_is_the_optimum(het):
+    r = design(het, "descent")
+    d = r.design.data
+    assert d["optimal"] is True and "globally optimal" in d["note"]
+    assert r.ratio_to_lower_bound == pytest.approx(1.0, abs=1e-9)
+    assert r.status == "certified" and r.J <= r.gamma <= r.J * (1 + 1e-6)
+    assert r.design.data["iterations"] == 0
+
+
+def test_gain_cap_is_reported(hom):
+    start = design(hom, "certified")
+    cap = 1.05 * max(np.linalg.norm(start.F), np.linalg.norm(start.G))
+    r = design(hom, "descent", gain_cap=cap, starts=("certified",))
+    d = r.design.data
+    assert d["gain_cap"] == cap and d["cap_active"] is True
+    assert max(np.linalg.norm(r.F), np.linalg.norm(r.G)) <= cap
+    assert r.J <= start.J
+
+
+def test_descent_parameters(hom):
+    with pytest.raises(ParameterError, match="unknown start"):
+        design(hom, "descent", starts=("magic",))
+    with pytest.raises(ParameterError, match="gain_cap"):
+        design(hom, "descent", gain_cap=-1)
+    r = design(hom, "descent", starts=(), maxiter=5)
+    assert all(s["start"].startswith("are/") for s in r.design.data["starts"])
+
+
+@settings(max_examples=8)
+@given(homogeneous_problems(max_followers=5))
+def test_descent_is_best_and_above_lower_bound(problem):
+    try:
+        c = compare(problem)
+    except NumericalError:
+        assume(False)
+    assume(c.lower_bound is not None)
+    d = c["descent"] if "descent" in [r.method for r in c.rows if r.result] else None
+    assume(d is not None)
+    for row in c.rows:
+        if row.result is not None:
+            assert d.J <= row.result.J * (1 + 1e-9)
+    assert d.J >= c.lower_bound * (1 - 1e-7)
+    assert d.status == "certified" and d.J <= d.gamma
+
+
+@settings(max_examples=8)
+@given(heterogeneous_problems(max_followers=4))
+def test_heterogeneous_descent_attains_the_bound(problem):
+    try:
+        r = design(problem, "descent")
+    except NumericalError:
+        assume(False)
+    assume(moderate(r.F, r.G))
+    assert r.ratio_to_lower_bound == pytest.approx(1.0, rel=1e-8)
+
+
+@pytest.mark.parametrize("method", ["riccati", "lmi", "lmi-free", "certified"])
+def test_a_posteriori_certificate_for_any_design(hom, het, method):
+    for p in (hom, het):
+        r = design(p, method)
+        post = a_posteriori_certificate(p, r.F, r.G)
+        assert post.certificate.passed
+        assert post.J == pytest.approx(r.J, rel=1e-9)
+        assert r.J <= post.gamma <= r.J * (1 + 1e-6)
+        # tighter than (or equal to) the method's own certified bound
+        if r.status == "certified":
+            assert post.gamma <= r.gamma * (1 + 1e-9)
+
+
+def test_a_posteriori_refuses_unstable_gains(hom, het):
+    r = design(hom, "riccati")
+    with pytest.raises(CertificateError, match="not stable"):
+        a_posteriori_certificate(hom, -np.array(r.F), r.G)
+    rh = design(het, "riccati")
+    F = list(rh.F)
+    F[2] = -F[2]
+    with pytest.raises(CertificateError, match="follower 3"):
+        a_posteriori_certificate(het, F, rh.G)
+
+
+def test_mode_systems_cost_equals_structured_cost(hom):
+    r = design(hom, "certified")
+    A, E, C = mode_systems(hom, r.F, r.G)
+    import scipy.linalg as sla
+    J = sum(np.trace(C @ sla.solve_continuous_lyapunov(A[k], -E[k] @ E[k].T) @ C.T)
+            for k in range(A.shape[0]))
+    assert J == pytest.approx(h2_cost(hom, r.F, r.G).J, rel=1e-11)
+
+
+def test_bfgs_on_a_quadratic_with_a_forbidden_region():
+    Q = np.diag([1.0, 10.0])
+
+    def fg(x):
+        if x[0] < -0.5:  # inadmissible, like an unstable loop
+            return np.inf, None
+        return 0.5 * x @ Q @ x, Q @ x
+    res = bfgs(fg, np.array([3.0, 1.0]))
+    assert res["f"] < 1e-12 and res["stop_reason"].startswith("converged")
+    with pytest.raises(NumericalError, match="starting point"):
+        bfgs(fg, np.array([-1.0, 0.0]))
+
+
+def test_descent_in_the_command_line(capsys):
+    import json
+
+    from h2lmi.cli import main
+    assert main(["tune", "--method", "descent", "--json"]) == 0
+    doc = json.loads(capsys.readouterr().out)
+    assert doc["status"] == "certified" and doc["J_over_lower_bound"] < 1.01
+    assert h2lmi.available_methods("heterogeneous")[-1] == "descent"
