@@ -74,6 +74,12 @@ def _print_result(res, label, out):
         for i, (F, G) in enumerate(zip(res.F, res.G)):
             p(f"F_{i + 1}", _fmt_matrix(F, 10))
             p(f"G_{i + 1}", _fmt_matrix(G, 10))
+    data = res.design.data
+    if "lmi_steps" in data:
+        p("lmi", f"{data['lmi_steps']} verified LMI steps in "
+                 f"{data['iterations']} alternations; {data['stop_reason']}")
+    if "J_over_lower_bound" in data:
+        p("", f"J / lower bound = {data['J_over_lower_bound']:.6g}")
     ncheck = len(res.design.certificate.checks)
     p("checks", f"{ncheck} floating-point checks passed")
     p("seconds", f"{res.seconds:.4f} design + {res.eval_seconds:.4f} exact "
@@ -107,7 +113,7 @@ def cmd_paper(args, out):
 def _solver_options(args):
     return {"solver": args.solver, "tol_feas": args.tol, "tol_gap_abs": args.tol,
             "tol_gap_rel": args.tol, "rel_margin": args.rel_margin,
-            "max_alternations": args.max_alternations}
+            "max_alternations": args.max_alternations, "fallback": args.fallback}
 
 
 def cmd_tune(args, out):
@@ -177,6 +183,9 @@ def _add_solver_arguments(p):
                    help="LMI strictness relative to the LMI's scale (default 1e-7)")
     g.add_argument("--max-alternations", dest="max_alternations", type=int,
                    help="limit on P/Q alternations (default 50)")
+    g.add_argument("--fallback", choices=("start", "raise"),
+                   help="when no LMI step can be verified: return the verified "
+                   "starting point (default) or fail with exit code 3")
 
 
 def build_parser():

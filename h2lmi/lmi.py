@@ -55,6 +55,16 @@ class SolverSettings:
     rtol : float
         Stop when an alternation decreases the bound by less than
         ``rtol`` relative.
+    retry : bool
+        When a step's solution fails (solver error, bad status, or a
+        solution that fails re-verification), retry it down a ladder:
+        tighter tolerances, margins x10 and x100, SCS, then feasibility
+        problems at decreasing objective levels (a bisection on the bound).
+    fallback : {"start", "raise"}
+        When no LMI step at all can be verified: return the verified
+        starting point (a certificate never worse than the constructive or
+        Riccati one; ``data["lmi_steps"] == 0`` and ``stop_reason`` lists
+        what was tried), or raise :class:`~h2lmi.errors.SolverError`.
     """
 
     solver: str = "CLARABEL"
@@ -65,6 +75,39 @@ class SolverSettings:
     rel_margin: float = 1e-7
     max_alternations: int = 50
     rtol: float = 1e-6
+    retry: bool = True
+    fallback: str = "start"
+
+    def __post_init__(self):
+        if self.fallback not in ("start", "raise"):
+            raise ParameterError("fallback must be 'start' or 'raise'")
+        for name in ("tol_gap_abs", "tol_gap_rel", "tol_feas", "rel_margin", "rtol"):
+            v = getattr(self, name)
+            if not (isinstance(v, (int, float)) and np.isfinite(v) and v > 0):
+                raise ParameterError(f"{name} must be a positive number, got {v!r}")
+        for name in ("max_iter", "max_alternations"):
+            v = getattr(self, name)
+            if isinstance(v, bool) or not isinstance(v, (int, np.integer)) or v < 1:
+                raise ParameterError(f"{name} must be a positive integer, got {v!r}")
+
+    def ladder(self):
+        """The retry ladder: ``(label, settings, margin factor, mode)`` rungs,
+        mode ``"min"`` (minimise) or ``"feasibility"`` (bisection levels)."""
+        rungs = [(self.solver.lower(), self, 1.0, "min")]
+        if not self.retry:
+            return rungs
+        tight = replace(self, tol_gap_abs=min(self.tol_gap_abs, 1e-10),
+                        tol_gap_rel=min(self.tol_gap_rel, 1e-10),
+                        tol_feas=min(self.tol_feas, 1e-10),
+                        max_iter=max(self.max_iter, 1000))
+        rungs += [(f"{self.solver.lower()}, tolerances 1e-10", tight, 1.0, "min"),
+                  ("margins x10", self, 10.0, "min"),
+                  ("margins x100", self, 100.0, "min")]
+        if self.solver != "SCS" and _has_scs():
+            scs = replace(self, solver="SCS", tol_feas=1e-9)
+            rungs.append(("scs", scs, 1.0, "min"))
+        rungs.append(("bisection on the bound", self, 10.0, "feasibility"))
+        return rungs
 
     def solver_options(self):
         """Keyword options for ``Problem.solve``."""
@@ -86,6 +129,11 @@ class SolverSettings:
             return replace(base, **overrides)
         except TypeError as exc:
             raise ParameterError(str(exc)) from None
+
+
+def _has_scs():
+    import cvxpy as cp
+    return "SCS" in cp.installed_solvers()
 
 
 def solve(problem, settings, what):
@@ -219,6 +267,8 @@ class AlternationResult:
     solve_seconds : tuple of float
         Wall time of each conic solve (the first one includes cvxpy's
         compilation of the parametrised problem).
+    log : tuple of str
+        Per step, what the retry ladder tried and what was verified.
     """
 
     P: np.ndarray
@@ -235,6 +285,7 @@ class AlternationResult:
     margins: dict
     seconds: float = 0.0
     solve_seconds: tuple = ()
+    log: tuple = ()
 
     @property
     def history(self):
@@ -251,7 +302,8 @@ class AlternationResult:
         return {"iterations": self.iterations, "history": list(self.history),
                 "decrease": self.decrease, "stop_reason": self.stop_reason,
                 "solver_statuses": list(self.statuses), "margins": dict(self.margins),
-                "lmi_seconds": self.seconds, "solve_seconds": list(self.solve_seconds)}
+                "lmi_seconds": self.seconds, "solve_seconds": list(self.solve_seconds),
+                "lmi_steps": len(self.steps) - 1, "ladder_log": list(self.log)}
 
 
 @dataclass(eq=False)
@@ -278,7 +330,8 @@ class Alternation:
         ``start_lmis(ag, X0, extra0) -> list of ndarrays``: the P-step LMIs
         at the starting point (sets the margins' scale).
     start : tuple
-        ``(P0, Q0, F0, extra0)``: a verified starting point.
+        ``(P0, Q0, F0, extra0)``: a starting point satisfying the method's
+        inequalities strictly (verified before anything else).
     verify : callable
         ``verify(P, Q, F, G, extra) -> list of Check``, in the original
         coordinates (every iterate is mapped back before it is verified).
@@ -311,10 +364,11 @@ class Alternation:
         ``ag`` is the :class:`AgentView` in balanced coordinates and
         ``start_t`` the start in them. ``X = x Xh``, ``W = w Wh`` and
         ``Q = q Qh`` with ``x, w, q`` the norms at the start, every LMI
-        divided by its norm at the start and both objectives by their start
-        values, so that the solver works on O(1) numbers whatever the
-        problem's scale. Margins are relative to those scales, capped at half
-        the start's own slack (the start stays strictly feasible).
+        divided by its norm at the start and the Q objective by its start
+        value, so that the solver works on O(1) numbers whatever the
+        problem's scale. Margins (cvxpy parameters, so the retry ladder can
+        change them without rebuilding) are relative to those scales and by
+        default capped at half the start's own slack.
         """
         n, r = ag.n, ag.r
         A, C1, C2, E = ag.A, ag.C1, ag.C2, ag.E
@@ -338,22 +392,31 @@ class Alternation:
                                      f"(relative slack {slack:.3g})")
             return s, min(rel, slack / 2)
 
+        self._margins = []  # (parameter, base value)
+
+        def mparam(value):
+            par = cp.Parameter(nonneg=True, value=value)
+            self._margins.append((par, value))
+            return par
+
         # ---- P step: min tr(Wh) s.t. P-LMIs, [[Wh, C1Qs], [., Xh]] >= 0
         Xh = cp.Variable((n, n), symmetric=True)
         Wh = cp.Variable((r, r), symmetric=True)
         C1Qs = cp.Parameter((r, n))
         extra, lmis, cons = self.build_p_step(cp, ag, x * Xh, x, extra0)
         cons = list(cons)
-        margins = []
+        rel_margins = []
         for L, L0 in zip(lmis, self.start_lmis(ag, X0, extra0)):
             sL, mL = margin(L0, "P inequalities")
-            cons.append(L / sL << -mL * np.eye(L.shape[0]))
-            margins.append(mL * sL)
+            cons.append(L / sL << -mparam(mL) * np.eye(L.shape[0]))
+            rel_margins.append(mL)
         _, mX = margin(-X0, "P > 0 constraint")
-        cons.append(Xh >> mX * np.eye(n))
+        cons.append(Xh >> mparam(mX) * np.eye(n))
         cons.append(cp.bmat([[Wh, C1Qs], [C1Qs.T, Xh]]) >> 0)
+        tP = cp.Parameter(nonneg=True)
         self._p = cp.Problem(cp.Minimize(cp.trace(Wh)), cons)
-        self._pvars = (Xh, x, C1Qs, np.sqrt(w * x), extra)
+        self._p_feas = cp.Problem(cp.Minimize(0), cons + [cp.trace(Wh) <= tP])
+        self._pvars = (Xh, x, C1Qs, np.sqrt(w * x), extra, w, tP)
 
         # ---- Q step: min wP ||R1h C1 Q P^1/2||^2 + wQ tr(C2 Q C2^T)
         Qh = cp.Variable((n, n), symmetric=True)
@@ -368,14 +431,57 @@ class Alternation:
         _, mQp = margin(-Q0, "Q > 0 constraint")
         obj = (self.wP * cp.sum_squares(R1h @ C1 @ Qv @ Ph)
                + self.wQ * cp.trace(C2 @ Qv @ C2.T)) / g0
-        self._q = cp.Problem(cp.Minimize(obj),
-                             [(lin + lin.T) / (2 * sQ) << -mQ * np.eye(n),
-                              Qh >> mQp * np.eye(n)])
-        self._qvars = (Qh, q, Ph, QkS, QkSQk)
-        self.margins = {"P_step_relative": float(min(margins) / max(
-            np.linalg.norm(L0, 2) for L0 in self.start_lmis(ag, X0, extra0))),
-            "Q_step_relative": float(mQ)}
+        qcons = [(lin + lin.T) / (2 * sQ) << -mparam(mQ) * np.eye(n),
+                 Qh >> mparam(mQp) * np.eye(n)]
+        tQ = cp.Parameter(nonneg=True)
+        self._q = cp.Problem(cp.Minimize(obj), qcons)
+        self._q_feas = cp.Problem(cp.Minimize(0), qcons + [obj <= tQ])
+        self._qvars = (Qh, q, Ph, QkS, QkSQk, g0, tQ)
+        self.margins = {"P_step_relative": float(min(rel_margins)),
+                        "Q_step_relative": float(mQ)}
         self._R1h, self._S = R1h, S
+
+    def _set_margins(self, factor):
+        for par, base in self._margins:
+            par.value = base * factor
+
+    def _ladder(self, step, problems, level, candidate):
+        """Solve one step down the retry ladder.
+
+        ``problems = (minimisation, feasibility)``, ``level(frac)`` sets the
+        feasibility problem's objective bound to ``(1 - frac)`` times the
+        current value, ``candidate(status)`` maps the solution to the
+        original coordinates and re-verifies it, returning ``(ok, value,
+        detail)``. Returns ``(value or None, statuses, tries)``.
+        """
+        statuses, tries = [], []
+        for label, st, factor, mode in self.settings.ladder():
+            self._set_margins(factor)
+            fracs = (None,) if mode == "min" else (0.5, 0.2, 0.05, 0.01)
+            for frac in fracs:
+                prob = problems[0] if frac is None else problems[1]
+                if frac is not None:
+                    level(frac)
+                tag = label if frac is None else f"{label} ({frac:.0%} lower)"
+                ts = time.perf_counter()
+                try:
+                    status = solve(prob, st, f"{self.what}: {step}")
+                except SolverError as exc:
+                    tries.append(f"{tag}: {str(exc).split(': ', 2)[-1]}")
+                    continue
+                finally:
+                    self._solve_times.append(time.perf_counter() - ts)
+                statuses.append(status)
+                try:
+                    ok, value, detail = candidate(status)
+                except (np.linalg.LinAlgError, NumericalError) as exc:
+                    ok, value, detail = False, None, f"unusable solution ({exc})"
+                if ok:
+                    self._set_margins(1.0)
+                    return value, statuses, tries + [f"{tag}: verified"]
+                tries.append(f"{tag}: '{status}', {detail}")
+        self._set_margins(1.0)
+        return None, statuses, tries
 
     def run(self):
         """Alternate until the bound stops decreasing.
@@ -386,23 +492,28 @@ class Alternation:
 
         Raises
         ------
-        SolverError
-            The very first LMI solve failed (no LMI iterate at all).
         CertificateError
             The starting point itself fails re-verification.
         NumericalError
             The starting point is not strictly feasible for the LMIs.
+        SolverError
+            No LMI step could be verified and ``settings.fallback == "raise"``.
         """
         import cvxpy as cp
 
         from .certify import require
         from .checks import Certificate
 
+        ag0 = self.agent
+
         def bound(P, Q):
             return trace_bound(ag0, P, Q, self.wP, self.wQ)
 
+        def failed_names(checks):
+            return ", ".join(c.name for c in checks if not c.passed)
+
         t0 = time.perf_counter()
-        ag0 = self.agent
+        self._solve_times = []
         R1inv = np.linalg.inv(ag0.R1)
         P, Q, F, extra = self.start
         G = -Q @ ag0.C1.T @ R1inv
@@ -411,70 +522,71 @@ class Alternation:
         view = AgentView.balanced(ag0, np.linalg.inv(P), Q)
         Pt, Qt, Ft = view.to_t(P, Q, F)
         self._build(cp, view, (Pt, Qt, Ft, extra))
-        Xh, x, C1Qs, c1scale, xvars = self._pvars
-        Qh, q, Ph, QkS, QkSQk = self._qvars
+        Xh, x, C1Qs, c1scale, xvars, w, tP = self._pvars
+        Qh, q, Ph, QkS, QkSQk, g0, tQ = self._qvars
         best = (bound(P, Q), P, Q, F, G, dict(extra), cert)
         steps = [Step("start", best[0], F, G)]
-        statuses, solve_times = [], []
+        statuses, log = [], []
         stop = "max_alternations"
         it = 0
         prev = best[0]
-
-        def failed(checks):
-            return not all(c.passed for c in checks)
-
         for it in range(1, self.settings.max_alternations + 1):
-            # P step (Q fixed)
+            # ---------------- P step (Q fixed)
             C1Qs.value = self._R1h @ view.C1 @ Qt / c1scale
-            ts = time.perf_counter()
-            try:
-                statuses.append(solve(self._p, self.settings, f"{self.what}: P step"))
-                solve_times.append(time.perf_counter() - ts)
-            except SolverError as exc:
-                if len(steps) == 1:
-                    raise
-                stop = f"P step {it}: {exc}"
-                break
-            try:
+            trW = float(np.trace(self._R1h @ view.C1 @ Qt @ Pt @ Qt @ view.C1.T
+                                 @ self._R1h)) / w
+
+            def p_level(frac, trW=trW):
+                tP.value = (1 - frac) * trW
+
+            def p_candidate(status, Q=Q, G=G, Qt=Qt):
                 Pt_n, Ft_n, extra_n = self.recover(
                     view, x * _sym(Xh.value),
                     {k: v.value for k, v in xvars.items()}, Qt)
                 Pn, _, Fn = view.from_t(Pt_n, Qt, Ft_n)
-            except (np.linalg.LinAlgError, NumericalError) as exc:
-                stop = f"P step {it}: unusable solution ({exc})"
+                checks = self.verify(Pn, Q, Fn, G, extra_n)
+                if all(c.passed for c in checks):
+                    return True, (Pt_n, Pn, Fn, extra_n, checks), ""
+                return False, None, f"fails re-verification ({failed_names(checks)})"
+
+            value, st, tries = self._ladder("P step", (self._p, self._p_feas),
+                                            p_level, p_candidate)
+            statuses += st
+            log.append(f"P {it}: " + "; ".join(tries))
+            if value is None:
+                stop = f"P step {it}: no verified solution"
                 break
-            checks = self.verify(Pn, Q, Fn, G, extra_n)
-            if failed(checks):
-                if len(steps) == 1 and statuses[-1] != cp.OPTIMAL:
-                    raise SolverError(f"{self.what}: P step returned "
-                                      f"'{statuses[-1]}' and the solution fails "
-                                      f"re-verification")
-                stop = f"P step {it}: solution fails re-verification"
-                break
-            P, F, extra, Pt = Pn, Fn, extra_n, Pt_n
+            Pt, P, F, extra, checks = value
             g = bound(P, Q)
             steps.append(Step(f"P {it}", g, F, G))
             if g < best[0]:
                 best = (g, P, Q, F, G, dict(extra), checks)
-            # Q step (P fixed)
+            # ---------------- Q step (P fixed)
             Ph.value = sym_psd_sqrt(Pt)
             QkS.value = Qt @ self._S
             QkSQk.value = _sym(Qt @ self._S @ Qt)
-            ts = time.perf_counter()
-            try:
-                statuses.append(solve(self._q, self.settings, f"{self.what}: Q step"))
-                solve_times.append(time.perf_counter() - ts)
-            except SolverError as exc:
-                stop = f"Q step {it}: {exc}"
+            objQ = bound(P, Q) / g0
+
+            def q_level(frac, objQ=objQ):
+                tQ.value = (1 - frac) * objQ
+
+            def q_candidate(status, P=P, F=F, extra=extra, Pt=Pt):
+                Qt_n = q * _sym(Qh.value)
+                _, Qn, _ = view.from_t(Pt, Qt_n, F @ view.T)
+                Gn = -Qn @ ag0.C1.T @ R1inv
+                checks = self.verify(P, Qn, F, Gn, extra)
+                if all(c.passed for c in checks):
+                    return True, (Qt_n, Qn, Gn, checks), ""
+                return False, None, f"fails re-verification ({failed_names(checks)})"
+
+            value, st, tries = self._ladder("Q step", (self._q, self._q_feas),
+                                            q_level, q_candidate)
+            statuses += st
+            log.append(f"Q {it}: " + "; ".join(tries))
+            if value is None:
+                stop = f"Q step {it}: no verified solution"
                 break
-            Qt_n = q * _sym(Qh.value)
-            _, Qn, _ = view.from_t(Pt, Qt_n, Ft_n)
-            Gn = -Qn @ ag0.C1.T @ R1inv
-            checks = self.verify(P, Qn, F, Gn, extra)
-            if failed(checks):
-                stop = f"Q step {it}: solution fails re-verification"
-                break
-            Q, G, Qt = Qn, Gn, Qt_n
+            Qt, Q, G, checks = value
             g = bound(P, Q)
             steps.append(Step(f"Q {it}", g, F, G))
             if g < best[0]:
@@ -483,8 +595,16 @@ class Alternation:
                 stop = "converged" if g <= prev else "bound stopped decreasing"
                 break
             prev = g
+        if len(steps) == 1:
+            msg = (f"{self.what}: no LMI step could be verified; tried "
+                   + " | ".join(log))
+            if self.settings.fallback == "raise":
+                raise SolverError(msg)
+            stop = "no LMI step could be verified: the design is the verified " \
+                   "starting point"
         g, P, Q, F, G, extra, checks = best
         cert = checks if isinstance(checks, Certificate) else Certificate(tuple(checks))
         return AlternationResult(P, Q, F, G, g, extra, cert, tuple(steps), it,
                                  stop, tuple(statuses), self.margins,
-                                 time.perf_counter() - t0, tuple(solve_times))
+                                 time.perf_counter() - t0, tuple(self._solve_times),
+                                 tuple(log))

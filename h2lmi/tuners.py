@@ -41,6 +41,7 @@ from .certify import (check_lemma1, common_P_checks, lemma1_weights,
                       paper_weights, require, theorem8_checks, valid_weights)
 from .checks import Certificate
 from .design import Design
+from .errors import CertificateError, RiccatiError
 from .lmi import Alternation, SolverSettings
 from .riccati import (follower_riccati, lemma9_sum, paper_homogeneous_design,
                       theorem2_bounds)
@@ -48,7 +49,8 @@ from .riccati import (follower_riccati, lemma9_sum, paper_homogeneous_design,
 __all__ = ["lmi_homogeneous_design", "lmi_free_homogeneous_design",
            "certified_homogeneous_design", "lmi_heterogeneous_design",
            "lmi_free_heterogeneous_design", "certified_heterogeneous_design",
-           "lemma1_lmi", "Lemma1Design", "constructive_start"]
+           "lemma1_lmi", "Lemma1Design", "constructive_start",
+           "verified_constructive_start", "verified_riccati_start"]
 
 
 def _sym(X):
@@ -76,6 +78,39 @@ def _settings(settings, solver):
     return SolverSettings.from_options(settings, **solver)
 
 
+#: Growth of the Riccati regularisation when the paper's recipe cannot be
+#: re-verified as a starting point (its slack is delta, which can be below
+#: what double precision resolves on badly scaled problems).
+START_LADDER = (1.0, 10.0, 100.0, 1e3, 1e4, 1e5)
+
+
+def verified_riccati_start(problem, delta, eta, method):
+    """The paper's recipe as a starting point, re-verified.
+
+    Tries ``delta, eta`` and then ten, a hundred, ... times larger values
+    (:data:`START_LADDER`) until the Theorem 8 solution passes every check.
+
+    Returns
+    -------
+    Design
+        The Riccati design used (``data["delta"]``, ``data["eta"]`` say which).
+
+    Raises
+    ------
+    CertificateError or RiccatiError
+        Naming the values tried, when none of them can be verified.
+    """
+    last = None
+    for f in START_LADDER:
+        try:
+            return paper_homogeneous_design(problem, delta=delta * f, eta=eta * f)
+        except (CertificateError, RiccatiError) as exc:
+            last = exc
+    tried = ", ".join(f"{delta * f:.0e}" for f in START_LADDER)
+    raise type(last)(f"{method}: no verifiable Riccati starting point (delta = eta "
+                     f"x {tried}); last: {last}")
+
+
 def lmi_homogeneous_design(problem, *, delta=1e-3, eta=1e-3, settings=None,
                            **solver):
     """Method ``lmi`` (homogeneous): Theorem 8 minimised over P, Q and c_p.
@@ -99,7 +134,7 @@ def lmi_homogeneous_design(problem, *, delta=1e-3, eta=1e-3, settings=None,
     st = _settings(settings, solver)
     ag, gr = problem.agent, problem.graph
     l1, lM = gr.lambda_min, gr.lambda_max
-    start = paper_homogeneous_design(problem, delta=delta, eta=eta)
+    start = verified_riccati_start(problem, delta, eta, "lmi")
     d0 = start.data
 
     def lmi(bmat, v, X, r):
@@ -141,7 +176,9 @@ def lmi_homogeneous_design(problem, *, delta=1e-3, eta=1e-3, settings=None,
     return Design("lmi", "homogeneous", res.F, res.G, res.gamma, "claimed",
                   res.certificate, bounds,
                   {"P": res.P, "Q": res.Q, **res.extra, **res.info(),
-                   "steps": res.steps, "lambda_min": l1, "lambda_max": lM})
+                   "steps": res.steps, "lambda_min": l1, "lambda_max": lM,
+                   "start_delta": start.data["delta"],
+                   "start_eta": start.data["eta"]})
 
 
 def constructive_start(problem, *, alpha_factor=2.0, eta=None):
@@ -167,6 +204,37 @@ def constructive_start(problem, *, alpha_factor=2.0, eta=None):
         eta = 1e-6 * max(np.linalg.norm(EE, 2), 1e-12)
     Qt = filter_are(ag.A, ag.C1, EE + eta * np.eye(ag.n), ag.R1, name="Qt")
     return alpha * P0, Qt, F
+
+
+def verified_constructive_start(problem):
+    """:func:`constructive_start`, re-verified; the filter regularisation
+    (1e-6 to 1 relative to ``||E E^T||``) and ``alpha`` (x2 to x100) grow
+    until the valid reduction's inequalities pass in floating point.
+
+    Raises
+    ------
+    CertificateError
+        Naming what was tried, when nothing passes.
+    """
+    EE = np.linalg.norm(problem.agent.E @ problem.agent.E.T, 2)
+    last = None
+    for eta_rel in (1e-6, 1e-4, 1e-2, 1.0):
+        for af in (2.0, 10.0, 100.0):
+            try:
+                P, Qt, F = constructive_start(problem, alpha_factor=af,
+                                              eta=eta_rel * max(EE, 1e-12))
+            except RiccatiError as exc:
+                last = exc
+                continue
+            G = -Qt @ problem.agent.C1.T @ np.linalg.inv(problem.agent.R1)
+            checks = common_P_checks(problem, P, Qt, F, G, reduction="valid")
+            if all(c.passed for c in checks):
+                return P, Qt, F
+            last = CertificateError(", ".join(c.name for c in checks
+                                              if not c.passed))
+    raise CertificateError(f"certified: no verifiable constructive start (filter "
+                           f"regularisation 1e-6 ... 1 x ||E E^T||, alpha x2 ... "
+                           f"x100); last failure: {last}")
 
 
 def _free_homogeneous(problem, reduction, start, settings, method):
@@ -213,7 +281,7 @@ def lmi_free_homogeneous_design(problem, *, delta=1e-3, eta=1e-3, settings=None,
     "claimed"`` (the paper's reduction).
     """
     st = _settings(settings, solver)
-    s = paper_homogeneous_design(problem, delta=delta, eta=eta)
+    s = verified_riccati_start(problem, delta, eta, "lmi-free")
     res = _free_homogeneous(problem, "paper", (s.data["P"], s.data["Q"], s.F),
                             st, "lmi-free")
     bounds = {"paper": res.gamma, "riccati_start": s.gamma}
@@ -223,7 +291,8 @@ def lmi_free_homogeneous_design(problem, *, delta=1e-3, eta=1e-3, settings=None,
     return Design("lmi-free", "homogeneous", res.F, res.G, res.gamma, "claimed",
                   res.certificate, bounds,
                   {"P": res.P, "Q": res.Q, **res.info(), "steps": res.steps,
-                   "lambda_min": gr.lambda_min, "lambda_max": gr.lambda_max})
+                   "lambda_min": gr.lambda_min, "lambda_max": gr.lambda_max,
+                   "start_delta": s.data["delta"], "start_eta": s.data["eta"]})
 
 
 def certified_homogeneous_design(problem, *, settings=None, **solver):
@@ -238,7 +307,7 @@ def certified_homogeneous_design(problem, *, settings=None, **solver):
     """
     st = _settings(settings, solver)
     gr = problem.graph
-    start = constructive_start(problem)
+    start = verified_constructive_start(problem)
     res = _free_homogeneous(problem, "valid", start, st, "certified")
     bounds = {"valid": res.gamma, "constructive_start": res.history[0]}
     if len(res.history) > 1:

@@ -286,6 +286,12 @@ def test_solver_failure_exit_code_3(capsys, monkeypatch):
     def broken(self, *a, **k):
         raise cp.error.SolverError("simulated crash")
     monkeypatch.setattr(cp.Problem, "solve", broken)
+    # default: the verified constructive start is returned, and said so
     rc, out, err = run(["tune", "--method", "certified"], capsys)
+    assert rc == 0 and "0 verified LMI steps" in out and "starting point" in out
+    # --fallback raise gives up explicitly, naming what was tried
+    rc, out, err = run(["tune", "--method", "certified", "--fallback", "raise"],
+                       capsys)
     assert rc == 3 and out == "" and "simulated crash" in err
+    assert "no LMI step could be verified" in err and "margins x100" in err
     assert err.count("\n") == 1

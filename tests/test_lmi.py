@@ -162,9 +162,16 @@ def test_solver_failure_is_a_specific_error(hom, monkeypatch):
     def broken(self, *a, **k):
         raise cp.error.SolverError("simulated crash")
     monkeypatch.setattr(cp.Problem, "solve", broken)
-    with pytest.raises(SolverError, match="simulated crash"):
-        design(hom, "certified")
-    c = compare(hom)  # a failing method is a row with its error, not a crash
+    with pytest.raises(SolverError, match="simulated crash") as info:
+        design(hom, "certified", fallback="raise")
+    for rung in ("clarabel", "tolerances 1e-10", "margins x10", "bisection"):
+        assert rung in str(info.value)  # says what was tried
+    # default: the verified starting point, flagged as such
+    r = design(hom, "certified")
+    assert r.design.data["lmi_steps"] == 0 and r.status == "certified"
+    assert "verified starting point" in r.design.data["stop_reason"]
+    assert r.gamma == pytest.approx(r.design.bounds["constructive_start"])
+    c = compare(hom, fallback="raise")  # a failing method is a row, not a crash
     assert c["riccati"].status == "claimed"
     failed = [r for r in c.rows if r.result is None]
     assert {r.method for r in failed} == {"lmi", "lmi-free", "certified"}
@@ -179,7 +186,7 @@ def test_bad_status_raises(hom, monkeypatch):
     monkeypatch.setattr(cp.Problem, "solve", infeasible)
     monkeypatch.setattr(cp.Problem, "status", property(lambda self: self._status))
     with pytest.raises(SolverError, match="status 'infeasible'"):
-        design(hom, "lmi")
+        design(hom, "lmi", fallback="raise")
 
 
 def test_inaccurate_solution_failing_reverification_is_rejected(hom, monkeypatch):
@@ -196,8 +203,10 @@ def test_inaccurate_solution_failing_reverification_is_rejected(hom, monkeypatch
         self._status = cp.OPTIMAL_INACCURATE
     monkeypatch.setattr(cp.Problem, "solve", inaccurate)
     monkeypatch.setattr(cp.Problem, "status", property(lambda self: self._status))
-    with pytest.raises((SolverError, CertificateError, NumericalError)):
-        design(hom, "certified")
+    with pytest.raises(SolverError, match="fails re-verification"):
+        design(hom, "certified", fallback="raise")
+    r = design(hom, "certified")  # never reported: the verified start is used
+    assert r.design.data["lmi_steps"] == 0 and r.J <= r.gamma
 
 
 def test_solve_helper_passes_on_good_problems():
@@ -252,3 +261,56 @@ def test_to_frame_with_pandas(hom_cmp):
     pd = pytest.importorskip("pandas")
     df = hom_cmp.to_frame()
     assert isinstance(df, pd.DataFrame) and df.loc["certified", "status"] == "certified"
+
+
+def fragile_problem():
+    """An unstable mode barely seen by C1: the paper's recipe with
+    delta = eta = 1e-3 cannot be re-verified in double precision."""
+    return h2lmi.problem_from_dict({
+        "kind": "homogeneous",
+        "agent": {"A": [[1, 0], [0, -1]], "B": [[1], [1]], "E": [[1, 0], [0, 0]],
+                  "C1": [[1e-4, 1]], "D1": [[0, 1]], "C2": [[1, 0], [0, 0]],
+                  "D2": [[0], [1]]},
+        "graph": {"followers": 1, "leaders": 1, "edges": [[2, 1]]}})
+
+
+def test_start_ladder_rescues_an_unverifiable_recipe():
+    p = fragile_problem()
+    with pytest.raises(CertificateError):
+        design(p, "riccati")
+    for m in ("lmi", "lmi-free"):
+        r = design(p, m)
+        assert r.design.data["start_delta"] > 1e-3  # a larger delta was needed
+        assert r.design.certificate.passed and np.isfinite(r.J)
+    assert design(p, "certified").status == "certified"
+
+
+def test_solver_settings_validation():
+    with pytest.raises(ParameterError, match="fallback"):
+        SolverSettings(fallback="ignore")
+    with pytest.raises(ParameterError, match="tol_feas"):
+        SolverSettings(tol_feas=-1)
+    with pytest.raises(ParameterError, match="max_alternations"):
+        SolverSettings(max_alternations=0)
+    labels = [r[0] for r in SolverSettings().ladder()]
+    assert labels[0] == "clarabel" and labels[-1] == "bisection on the bound"
+    assert len(SolverSettings(retry=False).ladder()) == 1
+
+
+def test_robustness_benchmark_small():
+    from benchmarks import lmi_robustness
+    s = lmi_robustness.run(count=4, out=lambda *a: None)
+    assert s["wrong_numbers"] == []
+    for v in s["methods"].values():
+        assert v["ok"] + v["errors"] == 4
+        assert v["success_rate"] >= 0.75
+
+
+@pytest.mark.slow
+def test_robustness_benchmark_full():
+    """Issue 7's suite: 500 instances; >= 99% success, no wrong numbers."""
+    from benchmarks import lmi_robustness
+    s = lmi_robustness.run(count=500)
+    assert s["wrong_numbers"] == []
+    for v in s["methods"].values():
+        assert v["success_rate"] >= 0.99
