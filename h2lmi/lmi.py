@@ -59,7 +59,9 @@ class SolverSettings:
         When a step's solution fails (solver error, bad status, or a
         solution that fails re-verification), retry it down a ladder:
         tighter tolerances, margins x10 and x100, SCS, then feasibility
-        problems at decreasing objective levels (a bisection on the bound).
+        problems with the objective bounded 50, 20, 5 and 1 % below its
+        current value (a coarse bisection on the bound: interior solutions
+        verify where boundary optima do not).
     fallback : {"start", "raise"}
         When no LMI step at all can be verified: return the verified
         starting point (a certificate never worse than the constructive or
@@ -106,7 +108,7 @@ class SolverSettings:
         if self.solver != "SCS" and _has_scs():
             scs = replace(self, solver="SCS", tol_feas=1e-9)
             rungs.append(("scs", scs, 1.0, "min"))
-        rungs.append(("bisection on the bound", self, 10.0, "feasibility"))
+        rungs.append(("feasibility below the bound", self, 10.0, "feasibility"))
         return rungs
 
     def solver_options(self):

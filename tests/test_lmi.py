@@ -164,7 +164,7 @@ def test_solver_failure_is_a_specific_error(hom, monkeypatch):
     monkeypatch.setattr(cp.Problem, "solve", broken)
     with pytest.raises(SolverError, match="simulated crash") as info:
         design(hom, "certified", fallback="raise")
-    for rung in ("clarabel", "tolerances 1e-10", "margins x10", "bisection"):
+    for rung in ("clarabel", "tolerances 1e-10", "margins x10", "feasibility below"):
         assert rung in str(info.value)  # says what was tried
     # default: the verified starting point, flagged as such
     r = design(hom, "certified")
@@ -293,7 +293,7 @@ def test_solver_settings_validation():
     with pytest.raises(ParameterError, match="max_alternations"):
         SolverSettings(max_alternations=0)
     labels = [r[0] for r in SolverSettings().ladder()]
-    assert labels[0] == "clarabel" and labels[-1] == "bisection on the bound"
+    assert labels[0] == "clarabel" and labels[-1] == "feasibility below the bound"
     assert len(SolverSettings(retry=False).ladder()) == 1
 
 
