@@ -1,4 +1,4 @@
-"""Command-line interface: ``h2lmi paper | tune | compare | check``.
+"""Command-line interface: ``h2lmi paper | tune | compare | simulate | check``.
 
 Exit codes: 0 success; 2 bad input (malformed file, violated assumption,
 bad option); 3 numerical failure (no stabilizing Riccati solution, solver
@@ -15,6 +15,7 @@ from pathlib import Path
 import numpy as np
 
 from . import __version__
+from .design import jsonable
 from .errors import H2LMIError, ParameterError, ProblemFileError
 from .io import BUILTIN_PROBLEMS, dumps, load_problem
 from .methods import METHODS, design
@@ -94,6 +95,17 @@ def cmd_paper(args, out):
     """Reproduce Section 5."""
     from .paper import reproduce
 
+    if args.figures:
+        from .figures import paper_figures
+        progress = (lambda msg: print(f"  {msg} ...", file=sys.stderr)  # noqa: E731
+                    if sys.stderr.isatty() else None)
+        try:
+            paths = paper_figures(args.figures, samples=args.samples,
+                                  progress=progress)
+        except OSError as exc:
+            raise ProblemFileError(f"cannot write figures to {args.figures}: "
+                                   f"{exc.strerror}") from None
+        print(f"wrote {len(paths)} files to {args.figures}", file=sys.stderr)
     rep = reproduce()
     if args.json:
         print(dumps(rep.to_dict()), file=out)
@@ -161,6 +173,67 @@ def cmd_compare(args, out):
     return 0
 
 
+def cmd_simulate(args, out):
+    """Simulate a design; containment check without noise."""
+    from .simulate import simulate
+
+    source = args.file or DEFAULT_PROBLEM
+    problem = load_problem(source)
+    res = design(problem, args.method)
+    kw = dict(protocol=res.design.protocol, t_final=args.t_final,
+              sample_time=args.sample_time, noise_amplitude=args.noise_amplitude,
+              seed=args.seed)
+    quiet = simulate(problem, res.F, res.G, noise=False, **kw)
+    noisy = None if args.no_noise else simulate(problem, res.F, res.G, **kw)
+    d0 = float(quiet.hull_distance[0].max())
+    doc = {"kind": problem.kind, "method": res.method,
+           "protocol": res.design.protocol, "J": res.J, "h2_norm": res.h2_norm,
+           "t_final": float(quiet.t[-1]), "sample_time": float(quiet.t[1] - quiet.t[0]),
+           "containment": {"initial_hull_distance": d0,
+                           "final_hull_distance": quiet.final_hull_distance,
+                           "converged": bool(quiet.final_hull_distance
+                                             <= 1e-2 * max(d0, 1e-300))}}
+    if noisy is not None:
+        doc["with_noise"] = {
+            "noise_amplitude": noisy.noise_amplitude,
+            "final_hull_distance": noisy.final_hull_distance,
+            "max_abs_eps_second_half": float(np.abs(
+                noisy.outputs["eps"][len(noisy.t) // 2:]).max()),
+            "rms_eps_second_half": float(np.sqrt(np.mean(
+                noisy.outputs["eps"][len(noisy.t) // 2:] ** 2)))}
+    if args.figures:
+        from .figures import save, trajectory_figure
+        stem = Path(args.figures) / f"{problem.name or 'problem'}_{res.method}"
+        try:
+            for tr, tag in ((quiet, "containment"), (noisy, "noise")):
+                if tr is None:
+                    continue
+                save(trajectory_figure([tr], [f"{res.method} ({tag})"]),
+                     f"{stem}_{tag}")
+                save(trajectory_figure([tr], [f"{res.method} ({tag})"], what="eps"),
+                     f"{stem}_{tag}_eps")
+        except OSError as exc:
+            raise ProblemFileError(f"cannot write figures to {args.figures}: "
+                                   f"{exc.strerror}") from None
+        doc["figures"] = str(args.figures)
+    if args.json:
+        print(dumps(jsonable(doc)), file=out)
+        return 0
+    c_ = doc["containment"]
+    print(f"{_describe(problem, _label(source))}", file=out)
+    print(f"method {res.method} ({res.design.protocol} protocol), "
+          f"||T||_H2 = {res.h2_norm:.6g}", file=out)
+    print(f"without noise: hull distance {c_['initial_hull_distance']:.4g} at t = 0 "
+          f"-> {c_['final_hull_distance']:.3g} at t = {doc['t_final']:g} "
+          f"({'containment reached' if c_['converged'] else 'NOT converged'})",
+          file=out)
+    if noisy is not None:
+        w = doc["with_noise"]
+        print(f"with noise: final hull distance {w['final_hull_distance']:.4g}, "
+              f"rms eps over the second half {w['rms_eps_second_half']:.4g}", file=out)
+    return 0
+
+
 def cmd_check(args, out):
     """Validate a problem file."""
     problem = load_problem(args.file)
@@ -199,7 +272,26 @@ def build_parser():
     p = sub.add_parser("paper", help="recompute every number of the paper's "
                        "Section 5 next to the printed value")
     p.add_argument("--json", action="store_true", help="print JSON")
+    p.add_argument("--figures", metavar="DIR", help="also write the figures "
+                   "(trajectories, Monte Carlo, bound ladders) as PNG and PDF")
+    p.add_argument("--samples", type=int, default=100,
+                   help="Monte Carlo samples for --figures (default 100)")
     p.set_defaults(func=cmd_paper)
+
+    p = sub.add_parser("simulate", help="simulate a design with and without "
+                       "noise; containment check")
+    p.add_argument("file", nargs="?", help="problem file or built-in name "
+                   f"(default: {DEFAULT_PROBLEM})")
+    p.add_argument("--method", default="riccati", choices=list(METHODS))
+    p.add_argument("--t-final", dest="t_final", type=float)
+    p.add_argument("--sample-time", dest="sample_time", type=float,
+                   help="zero-order-hold sample time of the noise (default 0.01)")
+    p.add_argument("--noise-amplitude", dest="noise_amplitude", type=float)
+    p.add_argument("--seed", type=int, default=0)
+    p.add_argument("--no-noise", action="store_true")
+    p.add_argument("--figures", metavar="DIR", help="write trajectory figures")
+    p.add_argument("--json", action="store_true", help="print JSON")
+    p.set_defaults(func=cmd_simulate)
 
     p = sub.add_parser("tune", help="design a protocol for a problem")
     p.add_argument("file", nargs="?", help="problem file (.json/.toml) or "

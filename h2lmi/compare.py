@@ -193,7 +193,8 @@ def compare(problem, methods=None, *, progress=None, **options):
         if m.name == "descent" and problem.kind == "homogeneous" and rows:
             # start from the designs this comparison already has
             opts.setdefault("initial", [(r.method, r.result.F, r.result.G)
-                                        for r in rows if r.result is not None])
+                                        for r in rows if r.result is not None
+                                        and r.result.design.protocol == "paper"])
         t0 = time.perf_counter()
         try:
             res = design(problem, m.name, **opts)

@@ -65,6 +65,9 @@ class Design:
         All bounds the method computed (``gamma`` is one of them).
     data : Mapping[str, object]
         Method-specific matrices and parameters (``P``, ``Q``, ``c_p``...).
+    protocol : {"paper", "li2017"}
+        Which protocol the gains belong to (the paper's, or Li & Duan's
+        observer-type protocol with ``F = K``, ``G = c L``).
     """
 
     method: str
@@ -76,8 +79,11 @@ class Design:
     certificate: Certificate
     bounds: object = field(default_factory=dict)
     data: object = field(default_factory=dict)
+    protocol: str = "paper"
 
     def __post_init__(self):
+        if self.protocol not in ("paper", "li2017"):
+            raise ValueError(f"unknown protocol {self.protocol!r}")
         if self.bound not in ("certified", "claimed"):
             raise ValueError(f"bound must be 'certified' or 'claimed', got "
                              f"{self.bound!r}")
@@ -162,7 +168,8 @@ class Result:
 
     def to_dict(self, *, matrices=True, checks=False):
         """JSON-friendly dict (``inf`` becomes ``None``)."""
-        d = {"kind": self.kind, "method": self.method, "gamma": self.gamma,
+        d = {"kind": self.kind, "method": self.method,
+             "protocol": self.design.protocol, "gamma": self.gamma,
              "status": self.status, "J": self.J, "h2_norm": self.h2_norm,
              "stable": self.stable}
         if self.lower_bound is not None:

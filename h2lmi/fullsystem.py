@@ -18,7 +18,7 @@ from .errors import NumericalError
 from .h2 import H2Cost, STABILITY_RTOL
 
 __all__ = ["homogeneous_error_system", "heterogeneous_error_system",
-           "full_cost"]
+           "full_cost", "system_h2"]
 
 
 def homogeneous_error_system(problem, F, G):
@@ -77,7 +77,7 @@ def heterogeneous_error_system(problem, F, G):
 
 
 def full_cost(problem, F, G):
-    """``J`` of the full error system via python-control (reference).
+    """``J`` of the paper's full error system via python-control (reference).
 
     For heterogeneous problems the ``xi`` block of (compact_heter_containment)
     receives no disturbance and nothing from ``(e, delta)``: it is exactly
@@ -92,6 +92,27 @@ def full_cost(problem, F, G):
     H2Cost
         ``J = inf`` and ``stable = False`` when ``A_o`` has an eigenvalue
         with non-negative real part (within rounding).
+    """
+    if problem.kind == "homogeneous":
+        Ao, Eo, Co = homogeneous_error_system(problem, F, G)
+        keep = Ao.shape[0]
+    else:
+        Ao, Eo, Co = heterogeneous_error_system(problem, F, G)
+        keep = 2 * sum(a.n for a in problem.followers)  # the (e, delta) states
+        assert not np.any(Eo[keep:]) and not np.any(Ao[keep:, :keep])
+    return system_h2(Ao, Eo, Co, keep=keep)
+
+
+def system_h2(Ao, Eo, Co, *, keep=None):
+    """``J = ||C (sI - A)^{-1} E||_2^2`` through python-control.
+
+    Parameters
+    ----------
+    Ao, Eo, Co : ndarrays
+    keep : int, optional
+        Only the first ``keep`` states carry the impulse response (the rest
+        must be unreachable from the input); all states enter the stability
+        test.
 
     Raises
     ------
@@ -104,13 +125,7 @@ def full_cost(problem, F, G):
     """
     import control
 
-    if problem.kind == "homogeneous":
-        Ao, Eo, Co = homogeneous_error_system(problem, F, G)
-        keep = Ao.shape[0]
-    else:
-        Ao, Eo, Co = heterogeneous_error_system(problem, F, G)
-        keep = 2 * sum(a.n for a in problem.followers)  # the (e, delta) states
-        assert not np.any(Eo[keep:]) and not np.any(Ao[keep:, :keep])
+    keep = Ao.shape[0] if keep is None else keep
     alpha = float(np.linalg.eigvals(Ao).real.max())
     if alpha >= -STABILITY_RTOL * (1.0 + np.linalg.norm(Ao)):
         return H2Cost(np.inf, False, "full",

@@ -31,7 +31,7 @@ from .errors import NumericalError, ShapeError
 from .lyap import solve_lyapunov_batched, solve_sylvester_batched
 
 __all__ = ["H2Cost", "h2_cost", "homogeneous_cost", "heterogeneous_cost",
-           "observer_loop_costs", "STABILITY_RTOL"]
+           "observer_loop_costs", "stack_cost", "STABILITY_RTOL"]
 
 #: A closed loop counts as stable when its spectral abscissa is below
 #: ``-STABILITY_RTOL * (1 + ||A_cl||)``.
@@ -118,6 +118,21 @@ def observer_loop_costs(Ac, K, Ae, E1, E2, Cx, Ce, *, method="auto"):
                              f"{rel.max():.1e}); the closed loop is close to "
                              f"instability")
     return np.maximum(np.array(J, dtype=float), 0.0)
+
+
+def stack_cost(A, E, C, *, method="modes", solver="auto"):
+    """H2 cost of a stack of loops ``x' = A_k x + E_k d, z = C_k x``, summed.
+
+    ``C`` may be one matrix for all loops. Unstable loops give ``inf``.
+    """
+    if (bad := _first_unstable(A)) is not None:
+        return H2Cost(np.inf, False, method,
+                      detail=f"loop {bad[0] + 1} is not Hurwitz (spectral "
+                             f"abscissa {bad[1]:.3g})")
+    X = solve_lyapunov_batched(A, E @ np.swapaxes(E, -1, -2), method=solver)
+    C = np.broadcast_to(C, A.shape[:-2] + np.shape(C)[-2:])
+    J = np.einsum("kii->k", C @ X @ np.swapaxes(C, -1, -2))
+    return H2Cost(float(J.sum()), True, method, contributions=J)
 
 
 def _check_gain(name, X, shape):
@@ -217,23 +232,33 @@ def heterogeneous_cost(problem, F, G, *, solver="auto"):
     return H2Cost(float(out.sum()), True, "followers", contributions=out)
 
 
-def h2_cost(problem, F, G, *, method="structured"):
-    """Exact H2 cost ``J(F, G)`` of the paper's protocol on ``problem``.
+def h2_cost(problem, F, G, *, method="structured", protocol="paper"):
+    """Exact H2 cost ``J(F, G)`` of a protocol on ``problem``.
 
     Parameters
     ----------
     problem : HomogeneousProblem or HeterogeneousProblem
     F, G : gains
         Matrices (homogeneous) or one matrix per follower (heterogeneous).
+        For ``protocol="li2017"``: ``F = K`` and ``G = c L`` of
+        :mod:`h2lmi.peers`.
     method : {"structured", "full"}
         ``"structured"``: per mode / per follower (fast, default);
         ``"full"``: the complete error system through python-control's
         ``system_norm(..., method="scipy")`` (independent reference).
+    protocol : {"paper", "li2017"}
+        The paper's protocols (containment_dynamicprotocol /
+        heter_dynamicprotocol) or Li & Duan's observer-type protocol.
 
     Returns
     -------
     H2Cost
     """
+    if protocol == "li2017":
+        from .peers import li2017_cost
+        return li2017_cost(problem, F, G, method=method)
+    if protocol != "paper":
+        raise ValueError(f"unknown protocol {protocol!r}")
     if method == "structured":
         if problem.kind == "homogeneous":
             return homogeneous_cost(problem, F, G)

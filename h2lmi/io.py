@@ -28,6 +28,13 @@ where ``GRAPH`` is one of
 ``"followers"`` may be omitted in the matrix forms: the trailing all-zero
 rows are then the leaders (for heterogeneous problems it defaults to the
 number of follower models).
+
+An optional ``"simulation"`` table gives a scenario for ``h2lmi simulate``:
+``"followers"`` (``x_i(0)`` per follower), ``"leaders"`` (``x_l(0)``),
+``"observer"`` (``w_i(0)``, default zero), ``"reference"`` (``v_i(0)`` of the
+heterogeneous protocol), ``"E"`` (the scenario's disturbance matrix, one for
+all or one per follower), ``"noise_amplitude"``, ``"t_final"`` and
+``"sample_time"``.
 """
 
 from __future__ import annotations
@@ -52,9 +59,9 @@ BUILTIN_PROBLEMS = {
 
 _AGENT_KEYS = ("A", "B", "E", "C1", "D1", "C2", "D2")
 _TOP_KEYS = {
-    "homogeneous": {"kind", "name", "description", "agent", "graph"},
+    "homogeneous": {"kind", "name", "description", "agent", "graph", "simulation"},
     "heterogeneous": {"kind", "name", "description", "leader", "followers",
-                      "graph"},
+                      "graph", "simulation"},
 }
 
 
@@ -150,9 +157,14 @@ def problem_from_dict(obj):
     name = obj.get("name", "")
     if not isinstance(name, str):
         raise ProblemFileError("'name' must be a string")
+    scenario = None
+    if "simulation" in obj:
+        from .simulate import Scenario
+        scenario = Scenario.from_dict(_require_mapping("simulation", obj["simulation"]))
     if kind == "homogeneous":
         agent = _agent("agent", obj["agent"])
-        return HomogeneousProblem(agent, graph_from_dict(obj["graph"]), name=name)
+        return HomogeneousProblem(agent, graph_from_dict(obj["graph"]), name=name,
+                                  scenario=scenario)
     lead = _require_mapping("leader", obj["leader"])
     _check_keys("leader", lead, {"S", "R"}, ("S", "R"))
     leader = Leader(lead["S"], lead["R"])
@@ -162,7 +174,8 @@ def problem_from_dict(obj):
                                "tables")
     followers = tuple(_agent(f"follower {i + 1}", f) for i, f in enumerate(fl))
     graph = graph_from_dict(obj["graph"], n_followers=len(followers))
-    return HeterogeneousProblem(leader, followers, graph, name=name)
+    return HeterogeneousProblem(leader, followers, graph, name=name,
+                                scenario=scenario)
 
 
 def load_problem(source):

@@ -14,7 +14,7 @@ from dataclasses import dataclass
 from .design import Result
 from .errors import ParameterError
 from .h2 import h2_cost
-from . import descent, tuners
+from . import descent, peers, tuners
 from .riccati import paper_heterogeneous_design, paper_homogeneous_design
 
 __all__ = ["Method", "METHODS", "available_methods", "get_method", "design",
@@ -70,6 +70,14 @@ METHODS = {
         "the valid bound (math.md s. 2 / s. 4), a re-verified theorem",
         homogeneous=tuners.certified_homogeneous_design,
         heterogeneous=tuners.certified_heterogeneous_design),
+    "li2017": Method(
+        "li2017", ("homogeneous",),
+        "peer: Li & Duan's observer-type protocol (LQR K, Riccati L, c = 1/l_1)",
+        homogeneous=peers.li2017_design),
+    "qin2018": Method(
+        "qin2018", ("heterogeneous",),
+        "peer: the heterogeneous protocol with Qin et al.'s identity-weight gains",
+        heterogeneous=peers.qin2018_design),
     "descent": Method(
         "descent", ("homogeneous", "heterogeneous"),
         "BFGS on the exact J(F, G) from the other designs; a-posteriori certificate",
@@ -100,7 +108,7 @@ def evaluate(problem, des, *, seconds=0.0, lower_bound=None):
     """Evaluate a :class:`~h2lmi.design.Design` exactly and wrap it (the
     lower bound defaults to the one the method computed, if any)."""
     t0 = time.perf_counter()
-    cost = h2_cost(problem, des.F, des.G)
+    cost = h2_cost(problem, des.F, des.G, protocol=des.protocol)
     if lower_bound is None:
         lower_bound = des.data.get("lower_bound")
     return Result(des, cost, seconds, time.perf_counter() - t0, lower_bound)

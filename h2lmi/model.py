@@ -290,11 +290,14 @@ class HomogeneousProblem:
         The model shared by all followers (and leaders: ``x' = A x``).
     graph : Graph
     name : str
+    scenario : h2lmi.simulate.Scenario, optional
+        Initial states and noise for simulations.
     """
 
     agent: Agent
     graph: Graph
     name: str = ""
+    scenario: object = field(default=None, compare=False, repr=False)
     kind: ClassVar[str] = "homogeneous"
 
     def __post_init__(self):
@@ -315,6 +318,8 @@ class HomogeneousProblem:
             d["name"] = self.name
         d["agent"] = self.agent.to_dict()
         d["graph"] = self.graph.to_dict()
+        if self.scenario is not None:
+            d["simulation"] = self.scenario.to_dict()
         return d
 
 
@@ -330,6 +335,8 @@ class HeterogeneousProblem:
         output dimension ``p`` of the leader.
     graph : Graph
     name : str
+    scenario : h2lmi.simulate.Scenario, optional
+        Initial states and noise for simulations.
 
     Attributes
     ----------
@@ -349,6 +356,7 @@ class HeterogeneousProblem:
     followers: tuple
     graph: Graph
     name: str = ""
+    scenario: object = field(default=None, compare=False, repr=False)
     regulation: tuple = field(init=False, repr=False)
     kind: ClassVar[str] = "heterogeneous"
 
@@ -380,4 +388,6 @@ class HeterogeneousProblem:
         d["leader"] = self.leader.to_dict()
         d["followers"] = [f.to_dict() for f in self.followers]
         d["graph"] = self.graph.to_dict()
+        if self.scenario is not None:
+            d["simulation"] = self.scenario.to_dict()
         return d

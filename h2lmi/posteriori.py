@@ -141,7 +141,7 @@ def _certify_stack(A, E, C, weights, rel_gap, what):
     return gamma, J, eps, checks
 
 
-def a_posteriori_certificate(problem, F, G, *, rel_gap=1e-7):
+def a_posteriori_certificate(problem, F, G, *, rel_gap=1e-7, protocol="paper"):
     """Certify ``J(F, G) <= gamma`` for any gains, mode by mode.
 
     Parameters
@@ -151,6 +151,8 @@ def a_posteriori_certificate(problem, F, G, *, rel_gap=1e-7):
     rel_gap : float
         Target ``gamma / J - 1``; the inflation grows tenfold (up to eight
         times) when the strict inequality cannot be verified at that size.
+    protocol : {"paper", "li2017"}
+        Whose mode systems to certify (``li2017``: ``F = K``, ``G = c L``).
 
     Returns
     -------
@@ -163,7 +165,11 @@ def a_posteriori_certificate(problem, F, G, *, rel_gap=1e-7):
         inequalities cannot be verified.
     """
     if problem.kind == "homogeneous":
-        A, E, C = mode_systems(problem, F, G)
+        if protocol == "li2017":
+            from .peers import li2017_mode_systems
+            A, E, C = li2017_mode_systems(problem, F, G)
+        else:
+            A, E, C = mode_systems(problem, F, G)
         if np.any(spectral_abscissa(A) >= -STABILITY_RTOL * (1 + np.linalg.norm(
                 A, axis=(-2, -1)))):
             raise CertificateError("a-posteriori certificate: the closed loop is "

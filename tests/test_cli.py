@@ -295,3 +295,16 @@ def test_solver_failure_exit_code_3(capsys, monkeypatch):
     assert rc == 3 and out == "" and "simulated crash" in err
     assert "no LMI step could be verified" in err and "margins x100" in err
     assert err.count("\n") == 1
+
+
+def test_paper_figures(tmp_path, capsys):
+    assert main(["paper", "--figures", str(tmp_path / "figs"), "--samples", "3"]) == 0
+    out, err = capsys.readouterr()
+    assert "All printed numbers reproduced." in out and "wrote 20 files" in err
+    names = sorted(p.name for p in (tmp_path / "figs").iterdir())
+    for kind in ("homogeneous", "heterogeneous"):
+        for fig in ("trajectories", "eps", "containment", "monte_carlo",
+                    "bound_ladder"):
+            assert f"{kind}_{fig}.png" in names and f"{kind}_{fig}.pdf" in names
+    for p in (tmp_path / "figs").iterdir():
+        assert p.stat().st_size > 5000

@@ -87,7 +87,7 @@ def test_every_certificate_was_rechecked(hom_cmp):
         checks = row.result.design.certificate.checks
         names = " ".join(c.name for c in checks)
         assert all(c.passed and c.value < c.threshold for c in checks)
-        if row.method == "descent":  # a-posteriori: X_i > 0, Lyapunov, Hurwitz
+        if row.method in ("descent", "li2017"):  # a-posteriori certificates
             assert "X_i > 0" in names and "Hurwitz" in names
         else:
             assert "P > 0" in names and "Q > 0" in names and "Hurwitz" in names
@@ -241,7 +241,7 @@ def test_comparison_views(hom_cmp, monkeypatch):
     assert html.startswith("<table>") and "certified" in html
     recs = hom_cmp.records()
     assert [r["method"] for r in recs] == ["riccati", "lmi", "lmi-free", "certified",
-                                           "descent"]
+                                           "li2017", "descent"]
     assert all(r["J_over_lower_bound"] >= 1 - 1e-9 for r in recs)
     with pytest.raises(KeyError):
         hom_cmp["no-such-method"]
