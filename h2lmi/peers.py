@@ -154,7 +154,10 @@ def li2017_design(problem, *, c=None, Q_K=None, R_K=None, Q_L=None, R_L=None):
     Design
         ``protocol = "li2017"``, ``F = K``, ``G = c L``; ``gamma`` is the
         a-posteriori certificate of the resulting loop (certified);
-        ``data`` holds ``K, L, c`` and the weights.
+        ``data`` holds ``K, L, c``, the weights, and ``paper_protocol_J``:
+        the exact cost of the paper's protocol (containment_dynamicprotocol)
+        with these gains (``F = K`` and ``G = L`` or ``c L``; ``inf`` when
+        that loop is unstable).
     """
     ag, gr = problem.agent, problem.graph
     n, m, r = ag.n, ag.m, ag.r
@@ -174,10 +177,14 @@ def li2017_design(problem, *, c=None, Q_K=None, R_K=None, Q_L=None, R_L=None):
         check_hurwitz("A + c l_i L C1 Hurwitz, all modes",
                       ag.A[None] + np.asarray(gr.eigenvalues)[:, None, None]
                       * (cL @ ag.C1)[None]))
+    # the paper's own protocol with the gains of this recipe
+    from .h2 import h2_cost
+    paper_J = {"F = K, G = L": h2_cost(problem, K, L).J,
+               "F = K, G = c L": h2_cost(problem, K, cL).J}
     return Design("li2017", "homogeneous", K, cL, post.gamma, "certified",
                   Certificate(checks), {"a_posteriori": post.gamma},
                   {"K": K, "L": L, "c": c, "Q_K": Q_K, "R_K": R_K, "Q_L": Q_L,
-                   "R_L": R_L}, protocol="li2017")
+                   "R_L": R_L, "paper_protocol_J": paper_J}, protocol="li2017")
 
 
 def qin2018_design(problem, *, Q=None, R=None, W=None, V=None):

@@ -27,6 +27,10 @@ def test_li2017_defaults_and_structure(hom):
     np.testing.assert_allclose(d["L"], -Y @ a.C1.T, rtol=1e-10)
     assert r.J <= r.gamma <= r.J * (1 + 1e-6)
     assert r.h2_norm == pytest.approx(19.5384, abs=1e-4)
+    # the paper's protocol evaluated with this recipe's gains
+    pj = d["paper_protocol_J"]
+    assert pj["F = K, G = L"] == pytest.approx(h2_cost(hom, r.F, d["L"]).J)
+    assert pj["F = K, G = c L"] == pytest.approx(h2_cost(hom, r.F, r.G).J)
 
 
 def test_li2017_structured_equals_full(hom):
