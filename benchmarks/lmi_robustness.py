@@ -7,7 +7,9 @@ from [1, 5] (A usually unstable), general D1 D1^T and D2^T D2, and random
 graphs with M from 2 to 30 followers. Each of ``lmi``, ``lmi-free`` and
 ``certified`` must either return a re-verified design or raise a clean
 h2lmi error; every reported J is checked against python-control's full
-error system (1e-6 relative) and every certified gamma against J. "start
+error system (1e-6 relative; a disagreement is arbitrated in 40-digit
+arithmetic, and counts as a wrong number only when our J is the one that
+is off) and every certified gamma against J. "start
 only" counts designs where no LMI step could be verified and the verified
 starting point (Riccati recipe / constructive certificate) was returned.
 Writes a JSON summary with ``--out``.
@@ -27,6 +29,7 @@ import numpy as np
 from h2lmi import design, h2_cost
 from h2lmi.errors import H2LMIError, InputError
 from h2lmi.generate import random_homogeneous
+from h2lmi.reference import mp_cost
 
 METHODS = ("lmi", "lmi-free", "certified")
 
@@ -50,7 +53,7 @@ def run(count=500, seed=0, methods=METHODS, check_full=True, out=print,
     stats = {m: collections.Counter() for m in methods}
     ratios = {m: [] for m in methods}
     errors = {m: collections.Counter() for m in methods}
-    wrong = []
+    wrong, reference_errors = [], []
     t0 = time.perf_counter()
     for k in range(seed, seed + count):
         if progress:
@@ -80,10 +83,18 @@ def run(count=500, seed=0, methods=METHODS, check_full=True, out=print,
             if check_full:
                 full = h2_cost(p, r.F, r.G, method="full")
                 if not abs(full.J - r.J) <= 1e-6 * abs(full.J):
-                    wrong.append({"instance": k, "method": m, "what": "J mismatch",
-                                  "J": r.J, "full": full.J})
+                    # arbitrate with 40-digit arithmetic
+                    ref = mp_cost(p, r.F, r.G, protocol=r.design.protocol)
+                    rec = {"instance": k, "method": m, "J": r.J, "full": full.J,
+                           "mp40": ref, "J_rel_err": abs(r.J - ref) / ref,
+                           "full_rel_err": abs(full.J - ref) / ref}
+                    if rec["J_rel_err"] <= 1e-8:
+                        reference_errors.append(rec)
+                    else:
+                        wrong.append({**rec, "what": "J mismatch"})
     summary = {"count": count, "seed": seed, "seconds": time.perf_counter() - t0,
-               "wrong_numbers": wrong, "methods": {}}
+               "wrong_numbers": wrong, "reference_inaccurate": reference_errors,
+               "methods": {}}
     out(f"{'method':<10} {'ok':>5} {'errors':>7} {'success':>8} {'start only':>11} "
         f"{'median gamma/J':>15} {'worst gamma/J':>14}")
     for m in methods:
@@ -99,7 +110,9 @@ def run(count=500, seed=0, methods=METHODS, check_full=True, out=print,
         worst = f"{max(rr):.3g}" if rr else "-"
         out(f"{m:<10} {ok:>5} {err:>7} {ok / max(ok + err, 1):>8.1%} "
             f"{stats[m]['start_only']:>11} {med:>15} {worst:>14}")
-    out(f"wrong numbers: {len(wrong)}; {summary['seconds']:.0f} s")
+    out(f"wrong numbers: {len(wrong)}; python-control reference off by more than "
+        f"1e-6 (J confirmed by 40-digit arithmetic): {len(reference_errors)}; "
+        f"{summary['seconds']:.0f} s")
     return summary
 
 

@@ -2,7 +2,6 @@
 system through python-control, against 50-digit arithmetic, and on
 unstable loops."""
 
-import mpmath as mp
 import numpy as np
 import pytest
 from hypothesis import assume, given
@@ -14,6 +13,7 @@ from h2lmi.fullsystem import homogeneous_error_system
 from h2lmi.generate import random_homogeneous
 from h2lmi.h2 import heterogeneous_cost, homogeneous_cost
 from h2lmi.lyap import solve_lyapunov_batched, solve_sylvester_batched
+from h2lmi.reference import mp_cost
 
 from .strategies import heterogeneous_problems, homogeneous_problems, moderate
 
@@ -83,28 +83,6 @@ def test_marginally_stable_counts_as_unstable(hom):
     assert a.J == np.inf and not a.stable
 
 
-def mp_mode_cost(A, E, C):
-    """tr(C X C^T), A X + X A^T + E E^T = 0, in 50-digit arithmetic."""
-    N = A.shape[0]
-    mp.mp.dps = 50
-    A_ = mp.matrix(A.tolist())
-    W = mp.matrix((E @ E.T).tolist())
-    K = mp.zeros(N * N, N * N)
-    for i in range(N):
-        for j in range(N):
-            for k in range(N):
-                K[i * N + j, k * N + j] += A_[i, k]
-                K[i * N + j, i * N + k] += A_[j, k]
-    x = mp.lu_solve(K, mp.matrix([-W[i, j] for i in range(N) for j in range(N)]))
-    C_ = mp.matrix(C.tolist())
-    X = mp.matrix(N, N)
-    for i in range(N):
-        for j in range(N):
-            X[i, j] = x[i * N + j]
-    Y = C_ * X * C_.T
-    return sum(Y[i, i] for i in range(C.shape[0]))
-
-
 def test_structured_matches_mpmath_on_a_badly_conditioned_design():
     """Seed 6 gives ||G|| ~ 6e3 and J ~ 5e12: the structured evaluation stays
     within 1e-9 of a 50-digit reference built from math.md's mode systems,
@@ -112,14 +90,10 @@ def test_structured_matches_mpmath_on_a_badly_conditioned_design():
     p = random_homogeneous(6, n=3, m=1, r=1, followers=7, leaders=1)
     r = design(p, "riccati")
     assert np.linalg.norm(r.G) > 1e3
-    a = p.agent
-    J = mp.mpf(0)
-    for li in p.graph.eigenvalues:
-        Am = np.block([[a.A, a.B @ r.F],
-                       [-li * r.G @ a.C1, a.A + r.G @ a.C1 + li * a.B @ r.F]])
-        Em = np.vstack([li * a.E, -li**2 * r.G @ a.D1])
-        J += mp_mode_cost(Am, Em, np.hstack([a.C2, a.D2 @ r.F]))
-    assert rel(r.J, float(J)) < 1e-9
+    J = mp_cost(p, r.F, r.G, dps=50)
+    assert rel(r.J, J) < 1e-9
+    # and the python-control reference is the one that drifts
+    assert rel(h2_cost(p, r.F, r.G, method="full").J, J) > 1e-9
     for solver in ("kron", "schur"):
         assert rel(homogeneous_cost(p, r.F, r.G, solver=solver).J, float(J)) < 1e-9
 
@@ -195,3 +169,23 @@ def test_batched_sylvester_residuals(n, m, seed):
     res = A @ X + X @ np.swapaxes(A, 1, 2) + W
     assert np.abs(res).max() < 1e-10 * (1 + np.abs(W).max())
     np.testing.assert_array_equal(X, np.swapaxes(X, 1, 2))
+
+
+def test_reference_costs_for_every_kind_and_protocol(hom, het):
+    for p, m in ((hom, "certified"), (het, "riccati"), (hom, "li2017")):
+        r = design(p, m)
+        ref = mp_cost(p, r.F, r.G, protocol=r.design.protocol, dps=30)
+        assert rel(r.J, ref) < 1e-10
+
+
+def test_robustness_suite_instance_where_python_control_drifts():
+    """Instance 452 of issue 7's suite (lmi-free, J ~ 1.1e9): python-control's
+    full system is 1e-5 off; the structured value matches 40 digits."""
+    from benchmarks.lmi_robustness import instance
+    p = instance(452)
+    r = design(p, "lmi-free")
+    assume_big = r.J > 1e6  # the instance is badly conditioned by design
+    ref = mp_cost(p, r.F, r.G)
+    assert rel(r.J, ref) < 1e-8
+    if assume_big:
+        assert rel(h2_cost(p, r.F, r.G, method="full").J, ref) < 1e-3
