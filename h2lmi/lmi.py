@@ -555,14 +555,13 @@ class Alternation:
                                             p_level, p_candidate)
             statuses += st
             log.append(f"P {it}: " + "; ".join(tries))
-            if value is None:
-                stop = f"P step {it}: no verified solution"
-                break
-            Pt, P, F, extra, checks = value
-            g = bound(P, Q)
-            steps.append(Step(f"P {it}", g, F, G))
-            if g < best[0]:
-                best = (g, P, Q, F, G, dict(extra), checks)
+            p_ok = value is not None
+            if p_ok:  # a P step that cannot be verified is skipped, not fatal
+                Pt, P, F, extra, checks = value
+                g = bound(P, Q)
+                steps.append(Step(f"P {it}", g, F, G))
+                if g < best[0]:
+                    best = (g, P, Q, F, G, dict(extra), checks)
             # ---------------- Q step (P fixed)
             Ph.value = sym_psd_sqrt(Pt)
             QkS.value = Qt @ self._S
@@ -585,14 +584,17 @@ class Alternation:
                                             q_level, q_candidate)
             statuses += st
             log.append(f"Q {it}: " + "; ".join(tries))
-            if value is None:
-                stop = f"Q step {it}: no verified solution"
+            q_ok = value is not None
+            if q_ok:
+                Qt, Q, G, checks = value
+                g = bound(P, Q)
+                steps.append(Step(f"Q {it}", g, F, G))
+                if g < best[0]:
+                    best = (g, P, Q, F, G, dict(extra), checks)
+            if not (p_ok or q_ok):
+                stop = f"alternation {it}: neither step could be verified"
                 break
-            Qt, Q, G, checks = value
             g = bound(P, Q)
-            steps.append(Step(f"Q {it}", g, F, G))
-            if g < best[0]:
-                best = (g, P, Q, F, G, dict(extra), checks)
             if prev - g <= self.settings.rtol * abs(prev):
                 stop = "converged" if g <= prev else "bound stopped decreasing"
                 break
