@@ -542,6 +542,8 @@ class Alternation:
                 tP.value = (1 - frac) * trW
 
             def p_candidate(status, Q=Q, G=G, Qt=Qt):
+                if Xh.value is None or any(v.value is None for v in xvars.values()):
+                    return False, None, "no solution values returned"
                 Pt_n, Ft_n, extra_n = self.recover(
                     view, x * _sym(Xh.value),
                     {k: v.value for k, v in xvars.items()}, Qt)
@@ -572,6 +574,8 @@ class Alternation:
                 tQ.value = (1 - frac) * objQ
 
             def q_candidate(status, P=P, F=F, extra=extra, Pt=Pt):
+                if Qh.value is None:
+                    return False, None, "no solution values returned"
                 Qt_n = q * _sym(Qh.value)
                 _, Qn, _ = view.from_t(Pt, Qt_n, F @ view.T)
                 Gn = -Qn @ ag0.C1.T @ R1inv
