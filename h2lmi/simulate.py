@@ -13,7 +13,7 @@ the hull (:func:`hull_distance`).
 
 from __future__ import annotations
 
-from dataclasses import dataclass, field
+from dataclasses import dataclass
 from itertools import combinations
 
 import numpy as np
@@ -55,7 +55,6 @@ class Scenario:
     noise_amplitude: float = 1.0
     t_final: float = 20.0
     sample_time: float = 0.01
-    extra: dict = field(default_factory=dict)
 
     @classmethod
     def from_dict(cls, d):
