@@ -46,18 +46,11 @@ def heterogeneous_error_system(problem, F, G):
     States ``(e, delta, xi)``; ``A, B, C1, C2, D1, D2, E, F, G, Pi`` are the
     block-diagonal stacks over the followers.
     """
-    fol = problem.followers
-    bd = lambda mats: sla.block_diag(*mats)  # noqa: E731
-    A = bd([a.A for a in fol])
-    B = bd([a.B for a in fol])
-    C1 = bd([a.C1 for a in fol])
-    D1 = bd([a.D1 for a in fol])
-    C2 = bd([a.C2 for a in fol])
-    D2 = bd([a.D2 for a in fol])
-    E = bd([a.E for a in fol])
-    Fb = bd([np.asarray(f, float) for f in F])
-    Gb = bd([np.asarray(g, float) for g in G])
-    Pi = bd([pg[0] for pg in problem.regulation])
+    st = problem.stacked()
+    A, B, C1, D1, C2, D2, E, Pi = (st[k] for k in ("A", "B", "C1", "D1", "C2", "D2",
+                                                   "E", "Pi"))
+    Fb = sla.block_diag(*[np.asarray(f, float) for f in F])
+    Gb = sla.block_diag(*[np.asarray(g, float) for g in G])
     S, R = problem.leader.S, problem.leader.R
     L1 = problem.graph.L1_dense()
     M = L1.shape[0]

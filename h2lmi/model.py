@@ -380,6 +380,22 @@ class HeterogeneousProblem:
         """``M``."""
         return self.graph.n_followers
 
+    def stacked(self):
+        """Block-diagonal stacks over the followers, as in (hcompact_systems).
+
+        Returns
+        -------
+        dict
+            ``A, B, E, C1, D1, C2, D2`` and the regulator solutions ``Pi``,
+            ``Gamma`` as block-diagonal arrays.
+        """
+        import scipy.linalg as sla
+        out = {k: sla.block_diag(*[getattr(f, k) for f in self.followers])
+               for k in _FIELDS}
+        out["Pi"] = sla.block_diag(*[pg[0] for pg in self.regulation])
+        out["Gamma"] = sla.block_diag(*[pg[1] for pg in self.regulation])
+        return out
+
     def to_dict(self):
         """Schema representation."""
         d = {"kind": self.kind}

@@ -182,22 +182,17 @@ def closed_loop(problem, F, G, *, protocol="paper", E=None):
         S, R = problem.leader.S, problem.leader.R
         nl, p = S.shape[0], R.shape[0]
         bd = lambda mats: sla.block_diag(*mats)  # noqa: E731
-        A = bd([f.A for f in fol])
-        B = bd([f.B for f in fol])
-        C1 = bd([f.C1 for f in fol])
-        D1 = bd([f.D1 for f in fol])
-        C2 = bd([f.C2 for f in fol])
-        D2 = bd([f.D2 for f in fol])
+        st = problem.stacked()
+        A, B, C1, D1, C2, D2, Pi, Gam = (st[k] for k in (
+            "A", "B", "C1", "D1", "C2", "D2", "Pi", "Gamma"))
         if E is None:
-            Ed = bd([f.E for f in fol])
+            Ed = st["E"]
         else:
             Es = E if isinstance(E, (tuple, list)) else (E,) * M
             Ed = bd([as_matrix(f"E[{i}]", e, rows=f.n, cols=f.q) for i, (e, f) in
                      enumerate(zip(Es, fol))])
         Fb = bd([np.asarray(f, float) for f in F])
         Gb = bd([np.asarray(x, float) for x in G])
-        Pi = bd([pg[0] for pg in problem.regulation])
-        Gam = bd([pg[1] for pg in problem.regulation])
         nx, nv = A.shape[0], M * nl
         IM, IK = np.eye(M), np.eye(K)
         Z = np.zeros
