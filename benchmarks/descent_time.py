@@ -31,7 +31,7 @@ def run(repeat=3, out=print):
     grad = (time.perf_counter() - t0) / k
     d = r.design.data
     row = {"design_s": statistics.median(walls), "grad_s": grad, "J": r.J,
-           "lower_bound": d["lower_bound"], "ratio": d["J_over_lower_bound"],
+           "lower_bound": d["lower_bound"], "ratio": r.ratio_to_lower_bound,
            "iterations": d["iterations"], "starts": len(d["starts"]),
            "best_start": d["best_start"]}
     out(f"descent on paper-homogeneous: {row['design_s']:.2f} s per design "

@@ -79,8 +79,8 @@ def _print_result(res, label, out):
     if "lmi_steps" in data:
         p("lmi", f"{data['lmi_steps']} verified LMI steps in "
                  f"{data['iterations']} alternations; {data['stop_reason']}")
-    if "J_over_lower_bound" in data:
-        p("", f"J / lower bound = {data['J_over_lower_bound']:.6g}")
+    if res.lower_bound is not None:
+        p("", f"J / lower bound = {res.ratio_to_lower_bound:.6g}")
     ncheck = len(res.design.certificate.checks)
     p("checks", f"{ncheck} floating-point checks passed")
     p("seconds", f"{res.seconds:.4f} design + {res.eval_seconds:.4f} exact "

@@ -29,7 +29,7 @@ from ._validation import positive_scalar
 from .checks import spectral_abscissa
 from .design import Design
 from .errors import H2LMIError, NumericalError, ParameterError
-from .h2 import STABILITY_RTOL, h2_cost
+from .h2 import STABILITY_RTOL
 from .lyap import solve_lyapunov_batched
 from .optimal import agent_optimum, lower_bound
 from .posteriori import a_posteriori_certificate, mode_systems
@@ -39,13 +39,6 @@ __all__ = ["cost_and_gradient", "descent_design", "descent_homogeneous",
 
 #: Methods whose designs seed the descent (plus Riccati-based scalings).
 DEFAULT_STARTS = ("certified", "lmi-free", "riccati", "lmi")
-
-
-def _ratio(J, lb):
-    """``J / lb``; 1 when both vanish (nothing to control), inf for J > lb = 0."""
-    if lb > 0:
-        return J / lb
-    return 1.0 if J == 0 else np.inf
 
 
 def cost_and_gradient(problem, F, G):
@@ -218,8 +211,8 @@ def descent_homogeneous(problem, *, starts=DEFAULT_STARTS, initial=None,
         ``gamma`` the a-posteriori certificate (``bound = "certified"``);
         ``data`` holds ``iterations``, ``history``, ``stop_reason``,
         ``best_start``, ``starts`` (each start's J before and after),
-        ``cap_active``, ``gain_cap``, ``gradient_norm``, ``lower_bound`` and
-        ``J_over_lower_bound``.
+        ``cap_active``, ``gain_cap``, ``gradient_norm`` and ``lower_bound``
+        (the result's ``ratio_to_lower_bound`` is ``J / lower_bound``).
     """
     gain_cap = positive_scalar("gain_cap", gain_cap)
     if isinstance(starts, str):
@@ -271,8 +264,6 @@ def descent_homogeneous(problem, *, starts=DEFAULT_STARTS, initial=None,
     name, res = best
     F, G = unpack(res["x"])
     post = a_posteriori_certificate(problem, F, G, rel_gap=rel_gap)
-    lb = lower_bound(problem)
-    J = h2_cost(problem, F, G).J
     cap_active = bool(res["cap_hit"] or max(norms(res["x"])) >= 0.999 * gain_cap)
     return Design(
         "descent", "homogeneous", F, G, post.gamma, "certified", post.certificate,
@@ -281,8 +272,7 @@ def descent_homogeneous(problem, *, starts=DEFAULT_STARTS, initial=None,
          "stop_reason": res["stop_reason"], "best_start": name, "starts": runs,
          "cap_active": cap_active, "gain_cap": gain_cap,
          "gradient_norm": float(np.linalg.norm(res["g"])),
-         "lower_bound": lb, "J_over_lower_bound": _ratio(J, lb),
-         "certificate_rel_gap": post.rel_gap,
+         "lower_bound": lower_bound(problem), "certificate_rel_gap": post.rel_gap,
          "descent_seconds": time.perf_counter() - t0})
 
 
@@ -293,16 +283,13 @@ def descent_heterogeneous(problem, *, rel_gap=1e-7):
     opts = [agent_optimum(a, name=a.name) for a in problem.followers]
     F, G = tuple(o.F for o in opts), tuple(o.G for o in opts)
     post = a_posteriori_certificate(problem, F, G, rel_gap=rel_gap)
-    lb = lower_bound(problem)
-    J = h2_cost(problem, F, G).J
     return Design(
         "descent", "heterogeneous", F, G, post.gamma, "certified", post.certificate,
         {"a_posteriori": post.gamma},
         {"optimal": True, "iterations": 0,
          "note": "per-follower H2-optimal gains are globally optimal for this "
                  "protocol (J = sum_i (L1^2)_ii J_i); no descent needed",
-         "lower_bound": lb, "J_over_lower_bound": _ratio(J, lb),
-         "certificate_rel_gap": post.rel_gap})
+         "lower_bound": lower_bound(problem), "certificate_rel_gap": post.rel_gap})
 
 
 def descent_design(problem, **options):

@@ -175,7 +175,8 @@ class AgentView:
     ``A_t = T^{-1} A T``, ``B_t = T^{-1} B``, ``E_t = T^{-1} E``,
     ``C1_t = C1 T``, ``C2_t = C2 T`` (``D1``, ``D2``, ``R1``, ``R2``
     unchanged). ``P = T^{-T} P_t T^{-1}``, ``Q = T Q_t T^T``,
-    ``F = F_t T^{-1}``, ``G = T G_t``.
+    ``F = F_t T^{-1}``, ``G = T G_t``. Not an :class:`~h2lmi.model.Agent`:
+    the transformed data is not re-validated.
     """
 
     A: np.ndarray
@@ -216,10 +217,13 @@ class AgentView:
         T, Ti = self.T, self.Tinv
         return _sym(T.T @ P @ T), _sym(Ti @ Q @ Ti.T), F @ T
 
-    def from_t(self, Pt, Qt, Ft):
-        """Back to the original coordinates."""
-        T, Ti = self.T, self.Tinv
-        return _sym(Ti.T @ Pt @ Ti), _sym(T @ Qt @ T.T), Ft @ Ti
+    def from_t(self, Pt, Ft):
+        """``P`` and ``F`` back in the original coordinates."""
+        return _sym(self.Tinv.T @ Pt @ self.Tinv), Ft @ self.Tinv
+
+    def Q_from_t(self, Qt):
+        """``Q`` back in the original coordinates."""
+        return _sym(self.T @ Qt @ self.T.T)
 
 
 def sym_psd_sqrt(P):
@@ -511,8 +515,19 @@ class Alternation:
         def bound(P, Q):
             return trace_bound(ag0, P, Q, self.wP, self.wQ)
 
-        def failed_names(checks):
-            return ", ".join(c.name for c in checks if not c.passed)
+        def verdict(checks, value):
+            """``candidate`` result: the value when every check passed."""
+            if all(c.passed for c in checks):
+                return True, (*value, Certificate(tuple(checks))), ""
+            failed = ", ".join(c.name for c in checks if not c.passed)
+            return False, None, f"fails re-verification ({failed})"
+
+        def record(label, P, Q, F, G, extra, cert):
+            nonlocal best
+            g = bound(P, Q)
+            steps.append(Step(label, g, F, G))
+            if g < best[0]:
+                best = (g, P, Q, F, G, dict(extra), cert)
 
         t0 = time.perf_counter()
         self._solve_times = []
@@ -547,11 +562,9 @@ class Alternation:
                 Pt_n, Ft_n, extra_n = self.recover(
                     view, x * _sym(Xh.value),
                     {k: v.value for k, v in xvars.items()}, Qt)
-                Pn, _, Fn = view.from_t(Pt_n, Qt, Ft_n)
-                checks = self.verify(Pn, Q, Fn, G, extra_n)
-                if all(c.passed for c in checks):
-                    return True, (Pt_n, Pn, Fn, extra_n, checks), ""
-                return False, None, f"fails re-verification ({failed_names(checks)})"
+                Pn, Fn = view.from_t(Pt_n, Ft_n)
+                return verdict(self.verify(Pn, Q, Fn, G, extra_n),
+                               (Pt_n, Pn, Fn, extra_n))
 
             value, st, tries = self._ladder("P step", (self._p, self._p_feas),
                                             p_level, p_candidate)
@@ -559,11 +572,8 @@ class Alternation:
             log.append(f"P {it}: " + "; ".join(tries))
             p_ok = value is not None
             if p_ok:  # a P step that cannot be verified is skipped, not fatal
-                Pt, P, F, extra, checks = value
-                g = bound(P, Q)
-                steps.append(Step(f"P {it}", g, F, G))
-                if g < best[0]:
-                    best = (g, P, Q, F, G, dict(extra), checks)
+                Pt, P, F, extra, cert_p = value
+                record(f"P {it}", P, Q, F, G, extra, cert_p)
             # ---------------- Q step (P fixed)
             Ph.value = sym_psd_sqrt(Pt)
             QkS.value = Qt @ self._S
@@ -577,12 +587,9 @@ class Alternation:
                 if Qh.value is None:
                     return False, None, "no solution values returned"
                 Qt_n = q * _sym(Qh.value)
-                _, Qn, _ = view.from_t(Pt, Qt_n, F @ view.T)
+                Qn = view.Q_from_t(Qt_n)
                 Gn = -Qn @ ag0.C1.T @ R1inv
-                checks = self.verify(P, Qn, F, Gn, extra)
-                if all(c.passed for c in checks):
-                    return True, (Qt_n, Qn, Gn, checks), ""
-                return False, None, f"fails re-verification ({failed_names(checks)})"
+                return verdict(self.verify(P, Qn, F, Gn, extra), (Qt_n, Qn, Gn))
 
             value, st, tries = self._ladder("Q step", (self._q, self._q_feas),
                                             q_level, q_candidate)
@@ -590,11 +597,8 @@ class Alternation:
             log.append(f"Q {it}: " + "; ".join(tries))
             q_ok = value is not None
             if q_ok:
-                Qt, Q, G, checks = value
-                g = bound(P, Q)
-                steps.append(Step(f"Q {it}", g, F, G))
-                if g < best[0]:
-                    best = (g, P, Q, F, G, dict(extra), checks)
+                Qt, Q, G, cert_q = value
+                record(f"Q {it}", P, Q, F, G, extra, cert_q)
             if not (p_ok or q_ok):
                 stop = f"alternation {it}: neither step could be verified"
                 break
@@ -610,8 +614,7 @@ class Alternation:
                 raise SolverError(msg)
             stop = "no LMI step could be verified: the design is the verified " \
                    "starting point"
-        g, P, Q, F, G, extra, checks = best
-        cert = checks if isinstance(checks, Certificate) else Certificate(tuple(checks))
+        g, P, Q, F, G, extra, cert = best
         return AlternationResult(P, Q, F, G, g, extra, cert, tuple(steps), it,
                                  stop, tuple(statuses), self.margins,
                                  time.perf_counter() - t0, tuple(self._solve_times),

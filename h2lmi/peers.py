@@ -39,7 +39,7 @@ from .are import control_are, filter_are
 from .checks import Certificate, check_hurwitz
 from .design import Design
 from .errors import ShapeError
-from .h2 import H2Cost, stack_cost
+from .h2 import stack_cost
 
 __all__ = ["li2017_mode_systems", "li2017_error_system", "li2017_cost",
            "li2017_design", "qin2018_design"]
@@ -103,8 +103,7 @@ def li2017_cost(problem, K, cL, *, method="structured"):
     if problem.kind != "homogeneous":
         raise ShapeError("li2017 is a homogeneous protocol")
     if method == "structured":
-        c = stack_cost(*li2017_mode_systems(problem, K, cL))
-        return H2Cost(c.J, c.stable, "modes", c.contributions, c.detail)
+        return stack_cost(*li2017_mode_systems(problem, K, cL))
     if method == "full":
         from .fullsystem import system_h2
         return system_h2(*li2017_error_system(problem, K, cL))
