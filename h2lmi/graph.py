@@ -23,6 +23,7 @@ import scipy.sparse.linalg as spla
 
 from ._validation import as_matrix
 from .errors import GraphError
+from .spectrum import all_eigenvalues, extreme_eigenvalue
 
 __all__ = ["Graph"]
 
@@ -278,11 +279,13 @@ class Graph:
 
     @cached_property
     def eigenvalues(self):
-        """All eigenvalues ``0 < l_1 <= ... <= l_M`` of ``L1`` (dense solve).
+        """All eigenvalues ``0 < l_1 <= ... <= l_M`` of ``L1``.
 
+        A dense symmetric solve, or a banded one when ``L1`` has a narrow
+        band after reordering (:func:`h2lmi.spectrum.all_eigenvalues`).
         Returns a read-only array.
         """
-        lam = np.linalg.eigvalsh(self.L1.toarray())
+        lam = all_eigenvalues(self.L1)
         lam.setflags(write=False)
         return lam
 
@@ -291,14 +294,14 @@ class Graph:
         """Smallest eigenvalue ``l_1`` of ``L1``."""
         if self.n_followers <= DENSE_EIG_LIMIT:
             return float(self.eigenvalues[0])
-        return float(_sparse_extreme(self.L1, smallest=True))
+        return extreme_eigenvalue(self.L1, smallest=True)
 
     @cached_property
     def lambda_max(self):
         """Largest eigenvalue ``l_M`` of ``L1``."""
         if self.n_followers <= DENSE_EIG_LIMIT:
             return float(self.eigenvalues[-1])
-        return float(_sparse_extreme(self.L1, smallest=False))
+        return extreme_eigenvalue(self.L1, smallest=False)
 
     @cached_property
     def diag_L1_squared(self):
@@ -456,28 +459,3 @@ def _block_violations(L1, L2):
         viol.append(("no-leader-link",
                      "no follower receives from a leader, so L1 is singular"))
     return viol
-
-
-def _sparse_extreme(L1, *, smallest):
-    """Extreme eigenvalue of the sparse SPD ``L1`` by shift-invert Lanczos.
-
-    The smallest uses the shift 0 (``L1 > 0``); the largest a shift just
-    above the Gershgorin bound, where ``L1 - sigma I`` is negative definite.
-    Plain Lanczos on the largest eigenvalue stalls on graphs whose spectrum
-    clusters at the top (paths, grids); the shifted form does not.
-    """
-    A = sp.csc_array(L1)
-    if smallest:
-        sigma = 0.0
-    else:
-        d = A.diagonal()
-        radius = np.asarray(abs(A).sum(axis=1)).ravel() - np.abs(d)
-        ub = float((d + radius).max())
-        sigma = ub * (1 + 1e-4) + 1e-12
-    try:
-        val = spla.eigsh(A, k=1, sigma=sigma, which="LM", tol=1e-13,
-                         return_eigenvectors=False)
-    except (spla.ArpackNoConvergence, RuntimeError) as exc:  # pragma: no cover
-        from .errors import NumericalError
-        raise NumericalError(f"sparse eigensolver failed on L1: {exc}") from None
-    return float(val[0])
