@@ -1,4 +1,5 @@
-"""Command-line interface: ``h2lmi paper | tune | compare | simulate | check``.
+"""Command-line interface: ``h2lmi paper | tune | compare | simulate | check |
+generate | sweep | report``.
 
 Exit codes: 0 success; 2 bad input (malformed file, violated assumption,
 bad option); 3 numerical failure (no stabilizing Riccati solution, solver
@@ -246,6 +247,96 @@ def cmd_check(args, out):
     return 0
 
 
+def _spec_with_overrides(args):
+    """The spec of ``h2lmi generate``: a spec file and/or command-line
+    options (options win)."""
+    from .spec import load_spec, spec_from_dict
+
+    data = (load_spec(args.spec).to_dict() if args.spec else
+            {"sweep": {"name": "instances", "kind": args.kind or "homogeneous"},
+             "instance": {}})
+    sw, inst = data["sweep"], data["instance"]
+    if args.kind and args.spec and args.kind != sw["kind"]:
+        raise ParameterError(f"--kind {args.kind} contradicts the spec's kind "
+                             f"{sw['kind']}")
+    sw["instances"] = args.count if args.count is not None else sw.get("instances", 1)
+    if args.seed is not None:
+        sw["seed"] = args.seed
+    sw.pop("methods", None)
+    for key in ("n", "followers", "leaders", "family"):
+        v = getattr(args, key)
+        if v is not None:
+            inst[key] = v
+    if not args.spec:
+        defaults = __import__("h2lmi.spec", fromlist=["x"])
+        keys = (defaults.HOMOGENEOUS_KEYS if sw["kind"] == "homogeneous"
+                else defaults.HETEROGENEOUS_KEYS)
+        data["instance"] = {k: v for k, v in inst.items() if k in keys}
+    data["options"] = {}
+    return spec_from_dict(data, where=args.spec or "options")
+
+
+def cmd_generate(args, out):
+    """Write seeded random instances as problem files."""
+    from .io import save_problem
+
+    spec = _spec_with_overrides(args)
+    outdir = Path(args.out)
+    try:
+        outdir.mkdir(parents=True, exist_ok=True)
+    except OSError as exc:
+        raise ProblemFileError(f"cannot create {outdir}: {exc.strerror}") from None
+    written, failed = 0, 0
+    for i in range(spec.instances):
+        inst = spec.instance_at(i)
+        if inst.problem is None:
+            failed += 1
+            print(f"h2lmi: instance {i}: {inst.error}", file=sys.stderr)
+            continue
+        save_problem(inst.problem, outdir / f"{spec.name}-{i:04d}.{args.format}")
+        written += 1
+    print(f"wrote {written} {spec.kind} instances to {outdir} (seed {spec.seed}"
+          + (f"; {failed} could not be drawn" if failed else "") + ")", file=out)
+    return 0 if written else 3
+
+
+def cmd_sweep(args, out):
+    """Every (instance, method) of a spec; resumable."""
+    from .report import summary_table
+    from .spec import load_spec
+    from .sweep import run_sweep
+
+    spec = load_spec(args.spec)
+    run = run_sweep(spec, args.out, executor=args.executor, workers=args.workers,
+                    scheduler=args.scheduler, limit=args.limit,
+                    progress=False if args.quiet else None)
+    print(f"{args.out}: {len(run.rows)} rows ({run.computed} computed now, "
+          f"{run.reused} kept from before) in {run.seconds:.1f} s; "
+          f"{len(run.errors)} error rows", file=out)
+    if not args.quiet:
+        print("\n" + summary_table(list(run.rows)), file=out)
+    return 0
+
+
+def cmd_report(args, out):
+    """Summary tables and figures of a results table."""
+    from .report import load_report, report_figures, summarise
+
+    rows, text = load_report(args.results)
+    if args.json:
+        print(dumps(jsonable([s.to_dict() for s in summarise(rows)])), file=out)
+    else:
+        print(text, file=out)
+    if args.figures:
+        try:
+            paths = report_figures(rows, args.figures)
+        except OSError as exc:
+            raise ProblemFileError(f"cannot write figures to {args.figures}: "
+                                   f"{exc.strerror}") from None
+        print(f"wrote {len(paths)} files to {args.figures}", file=sys.stderr)
+    return 0
+
+
 def _add_solver_arguments(p):
     g = p.add_argument_group("LMI solver (methods lmi, lmi-free, certified)")
     g.add_argument("--solver", help="cvxpy solver (default CLARABEL; SCS as a "
@@ -327,6 +418,44 @@ def build_parser():
     p = sub.add_parser("check", help="validate a problem file")
     p.add_argument("file", help="problem file (.json/.toml) or a built-in name")
     p.set_defaults(func=cmd_check)
+
+    p = sub.add_parser("generate", help="write seeded random instances "
+                       "(problem files) from a spec and/or options")
+    p.add_argument("spec", nargs="?", help="sweep spec (.toml/.json) whose "
+                   "[instance] table to use")
+    p.add_argument("--out", required=True, metavar="DIR")
+    p.add_argument("--count", type=int, help="number of instances (default: "
+                   "the spec's, else 1)")
+    p.add_argument("--seed", type=int)
+    p.add_argument("--kind", choices=("homogeneous", "heterogeneous"))
+    p.add_argument("--n", type=int, help="state dimension")
+    p.add_argument("--followers", type=int)
+    p.add_argument("--leaders", type=int)
+    p.add_argument("--family", help="tree, ring, grid, erdos-renyi or star")
+    p.add_argument("--format", choices=("json", "toml"), default="json")
+    p.set_defaults(func=cmd_generate)
+
+    p = sub.add_parser("sweep", help="run every (instance, method) of a spec "
+                       "into a CSV/Parquet table; resumes an existing table")
+    p.add_argument("spec", help="sweep spec (.toml or .json)")
+    p.add_argument("--out", required=True, help="results.csv or results.parquet")
+    p.add_argument("--executor", choices=("local", "dask"), default="local")
+    p.add_argument("--scheduler", metavar="ADDRESS", help="a running Dask "
+                   "scheduler (default: start a LocalCluster)")
+    p.add_argument("--workers", type=int, help="processes / Dask workers "
+                   "(default: the number of cores)")
+    p.add_argument("--limit", type=int, help="run at most this many instances "
+                   "now (resume later)")
+    p.add_argument("-q", "--quiet", action="store_true", help="no progress bar "
+                   "and no summary table")
+    p.set_defaults(func=cmd_sweep)
+
+    p = sub.add_parser("report", help="summary tables and figures of a sweep's "
+                       "results table")
+    p.add_argument("results", help="results.csv or results.parquet")
+    p.add_argument("--figures", metavar="DIR", help="write the figures here")
+    p.add_argument("--json", action="store_true", help="print JSON")
+    p.set_defaults(func=cmd_report)
     return parser
 
 

@@ -1,0 +1,339 @@
+"""Batch sweeps: every (instance, method) pair of a spec, one row each.
+
+:func:`run_sweep` generates the instances of a :class:`~h2lmi.spec.SweepSpec`
+where they are solved (only the spec travels), runs every method on each,
+and writes one row per pair (:data:`h2lmi.results.COLUMNS`). A method that
+fails gives a row with ``status = "error"`` and the error text; an instance
+the generator cannot draw gives such a row for every method. The sweep
+itself never stops on a failing instance.
+
+Executors
+---------
+``"local"``
+    A process pool over the cores of this machine.
+``"dask"``
+    dask.distributed: a ``LocalCluster`` started for the sweep (loopback),
+    or an existing scheduler (``scheduler="tcp://host:8786"``), so the same
+    spec runs on a cluster unchanged (the workers need h2lmi installed).
+
+Resuming
+--------
+Finished rows are appended to ``OUT.journal`` (JSON lines) as instances
+complete, and the table ``OUT`` is rewritten from the old table, the journal
+and the new rows when the run ends, is interrupted or fails; the journal is
+then removed. Running the same spec with the same output again computes
+only the missing rows. Every row carries the spec's fingerprint (which
+excludes the instance count, so a sweep can be extended); a table written by
+another spec is refused rather than mixed.
+"""
+
+from __future__ import annotations
+
+import json
+import math
+import os
+import sys
+import time
+from dataclasses import dataclass
+from pathlib import Path
+
+from .errors import H2LMIError, ParameterError
+from .results import normalise, read_rows, row_key, table_format, write_rows
+from .spec import SweepSpec, spec_from_dict
+
+__all__ = ["run_sweep", "run_instance", "SweepRun", "EXECUTORS"]
+
+#: Executors of :func:`run_sweep`.
+EXECUTORS = ("local", "dask")
+
+
+@dataclass(frozen=True)
+class SweepRun:
+    """What a call of :func:`run_sweep` did.
+
+    Attributes
+    ----------
+    path : Path
+        The results table.
+    rows : tuple of dict
+        Every row of the table (old and new), sorted by instance and method.
+    computed : int
+        Rows computed by this call.
+    reused : int
+        Rows found in the table or its journal and kept.
+    seconds : float
+        Wall time of this call.
+    """
+
+    path: Path
+    rows: tuple
+    computed: int
+    reused: int
+    seconds: float
+
+    @property
+    def errors(self):
+        """Rows with ``status == "error"``."""
+        return tuple(r for r in self.rows if r["status"] == "error")
+
+
+# ------------------------------------------------------------------ workers
+def _summary(values):
+    if values is None:
+        return ""
+    if isinstance(values, str):
+        return values
+    counts = {}
+    for v in values:
+        counts[str(v)] = counts.get(str(v), 0) + 1
+    if len(counts) == 1:
+        return next(iter(counts))
+    return ",".join(f"{k}:{n}" for k, n in counts.items())
+
+
+def _base_row(spec, inst):
+    p = dict(inst.params)
+    if spec.kind == "homogeneous":
+        n = int(p.get("n", -1))
+    else:
+        n = max((d[0] for d in p.get("dims", [])), default=-1)
+    return {"spec": spec.fingerprint, "instance": inst.index, "kind": spec.kind,
+            "family": p.get("family", ""), "followers": p.get("followers", -1),
+            "leaders": p.get("leaders", -1), "n": n,
+            "params": json.dumps(p, sort_keys=True)}
+
+
+def _error_text(exc):
+    text = " ".join(str(exc).split())
+    if isinstance(exc, H2LMIError):
+        return f"{type(exc).__name__}: {text}"
+    return f"internal error {type(exc).__name__}: {text}"
+
+
+def run_instance(spec_data, index, methods):
+    """Rows of instance ``index`` for ``methods`` (what a worker runs).
+
+    Parameters
+    ----------
+    spec_data : dict
+        :meth:`SweepSpec.to_dict` (plain data travels to workers).
+    index : int
+    methods : sequence of str
+
+    Returns
+    -------
+    list of dict
+        One row per method, never raising for a failing design.
+    """
+    from .methods import design
+    from .optimal import lower_bound
+
+    spec = spec_from_dict(spec_data)
+    inst = spec.instance_at(index)
+    base = _base_row(spec, inst)
+    if inst.problem is None:
+        return [normalise({**base, "method": m, "status": "error",
+                           "error": inst.error}) for m in methods]
+    try:
+        lb = float(lower_bound(inst.problem))
+    except H2LMIError:
+        lb = math.nan
+    rows = []
+    for m in methods:
+        row = {**base, "method": m, "lower_bound": lb}
+        t0 = time.perf_counter()
+        try:
+            res = design(inst.problem, m, **dict(spec.options.get(m, {})))
+        except Exception as exc:  # a failing design is a row, not a crash
+            row.update(status="error", error=_error_text(exc),
+                       seconds=time.perf_counter() - t0)
+            rows.append(normalise(row))
+            continue
+        data = res.design.data
+        J = res.J
+        row.update(status=res.status, gamma=res.gamma, J=J, h2_norm=res.h2_norm,
+                   stable=res.stable, seconds=res.seconds,
+                   eval_seconds=res.eval_seconds,
+                   J_over_lower_bound=(J / lb if lb > 0 else math.nan),
+                   gamma_over_J=(res.gamma / J if 0 < J < math.inf else math.nan),
+                   solver_status=_summary(data.get("solver_statuses")),
+                   stop_reason=_summary(data.get("stop_reason")))
+        rows.append(normalise(row))
+    return rows
+
+
+# ---------------------------------------------------------------- executors
+def _local_results(tasks, workers):
+    import multiprocessing as mp
+    from concurrent.futures import ProcessPoolExecutor, as_completed
+
+    # spawn: no forked copies of BLAS or solver threads
+    with ProcessPoolExecutor(max_workers=workers,
+                             mp_context=mp.get_context("spawn")) as pool:
+        futures = {pool.submit(run_instance, *t): t for t in tasks}
+        try:
+            for fut in as_completed(futures):
+                yield futures[fut], _result_or_error(fut)
+        finally:
+            for fut in futures:
+                fut.cancel()
+
+
+def _dask_results(tasks, workers, scheduler):
+    try:
+        from distributed import Client, LocalCluster, as_completed
+    except ImportError:
+        raise ParameterError("the dask executor needs dask.distributed (pip "
+                             "install distributed)") from None
+    cluster = None
+    try:
+        if scheduler:
+            try:
+                client = Client(scheduler, timeout="10s")
+            except (OSError, TimeoutError) as exc:
+                raise ParameterError(f"cannot reach the Dask scheduler "
+                                     f"{scheduler}: {exc}") from None
+        else:
+            cluster = LocalCluster(n_workers=workers, threads_per_worker=1,
+                                   processes=True, host="127.0.0.1",
+                                   dashboard_address=None)
+            client = Client(cluster)
+        with client:
+            futures = [client.submit(run_instance, *t, pure=False) for t in tasks]
+            where = {f.key: t for f, t in zip(futures, tasks)}
+            try:
+                for fut in as_completed(futures):
+                    yield where[fut.key], _result_or_error(fut)
+            finally:
+                client.cancel(futures)
+    finally:
+        if cluster is not None:
+            cluster.close()
+
+
+def _result_or_error(fut):
+    try:
+        return fut.result(), None
+    except Exception as exc:  # a crashed worker: record it per row
+        return None, exc
+
+
+# -------------------------------------------------------------------- sweep
+def _journal(path):
+    return path.with_name(path.name + ".journal")
+
+
+def _load_done(path, spec):
+    done = {}
+    sources = []
+    if path.exists():
+        sources.append((path, read_rows(path)))
+    jpath = _journal(path)
+    if jpath.exists():
+        rows = []
+        with open(jpath) as fh:
+            for line in fh:
+                try:
+                    rows.append(normalise(json.loads(line)))
+                except (json.JSONDecodeError, TypeError, ValueError):
+                    continue  # a line cut short by a crash
+        sources.append((jpath, rows))
+    for where, rows in sources:
+        for r in rows:
+            if r["spec"] != spec.fingerprint:
+                raise ParameterError(
+                    f"{where} holds results of another spec (fingerprint "
+                    f"{r['spec']}, this spec {spec.fingerprint}); use another "
+                    f"--out or delete the file")
+            done[row_key(r)] = r
+    return done
+
+
+def run_sweep(spec, out, *, executor="local", workers=None, scheduler=None,
+              progress=None, limit=None):
+    """Run (or resume) a sweep and write its table.
+
+    Parameters
+    ----------
+    spec : SweepSpec or dict
+    out : str or Path
+        ``.csv`` or ``.parquet`` (needs pyarrow).
+    executor : {"local", "dask"}
+    workers : int, optional
+        Processes (default: the number of cores); for ``"dask"`` the workers
+        of the ``LocalCluster`` (ignored with ``scheduler``).
+    scheduler : str, optional
+        Address of a running Dask scheduler.
+    progress : bool, optional
+        A tqdm progress bar on stderr (default: when stderr is a terminal).
+    limit : int, optional
+        Run at most this many instances now (the rest on a later call).
+
+    Returns
+    -------
+    SweepRun
+
+    Raises
+    ------
+    ParameterError
+        Bad executor, output name or worker count; a table of another spec.
+    """
+    t_start = time.perf_counter()
+    if isinstance(spec, dict):
+        spec = spec_from_dict(spec)
+    if not isinstance(spec, SweepSpec):
+        raise ParameterError("spec must be a SweepSpec or a spec dict")
+    if executor not in EXECUTORS:
+        raise ParameterError(f"unknown executor {executor!r} (choose from "
+                             f"{', '.join(EXECUTORS)})")
+    if scheduler and executor != "dask":
+        raise ParameterError("--scheduler needs --executor dask")
+    if workers is None:
+        workers = os.cpu_count() or 1
+    if isinstance(workers, bool) or not isinstance(workers, int) or workers < 1:
+        raise ParameterError(f"workers must be a positive integer, got {workers!r}")
+    out = Path(out)
+    table_format(out)
+    done = _load_done(out, spec)
+    reused = len(done)
+    tasks = []
+    for i in range(spec.instances):
+        missing = [m for m in spec.methods if (i, m) not in done]
+        if missing:
+            tasks.append((spec.to_dict(), i, missing))
+    if limit is not None:
+        tasks = tasks[:max(int(limit), 0)]
+    if progress is None:
+        progress = sys.stderr.isatty()
+    computed = 0
+    order = {m: k for k, m in enumerate(spec.methods)}
+    try:
+        if tasks:
+            results = (_local_results(tasks, workers) if executor == "local" else
+                       _dask_results(tasks, workers, scheduler))
+            from tqdm.auto import tqdm
+            bar = tqdm(total=len(tasks), unit="instance", disable=not progress,
+                       file=sys.stderr, desc=spec.name)
+            with bar, open(_journal(out), "a") as journal:
+                for (_, i, methods), (rows, exc) in results:
+                    if rows is None:
+                        rows = [normalise({"spec": spec.fingerprint, "instance": i,
+                                           "method": m, "kind": spec.kind,
+                                           "status": "error",
+                                           "error": "worker failed: "
+                                                    + _error_text(exc)})
+                                for m in methods]
+                    for r in rows:
+                        done[row_key(r)] = r
+                        journal.write(json.dumps(r) + "\n")
+                    journal.flush()
+                    computed += len(rows)
+                    bar.update(1)
+    finally:
+        ordered = sorted(done.values(), key=lambda r: (r["instance"],
+                                                       order.get(r["method"], 99)))
+        write_rows(out, ordered)
+        if _journal(out).exists():
+            _journal(out).unlink()
+    return SweepRun(out, tuple(ordered), computed, reused,
+                    time.perf_counter() - t_start)
