@@ -1,12 +1,15 @@
 """Exact H2 cost: structured (per mode) against the full error system.
 
-Run ``python -m benchmarks.exact_h2 [--sizes 10 50 100 200] [--repeat 3]``.
+Run ``python -m benchmarks.exact_h2 [--sizes 10 50 100 200 400]
+[--structured-only 1000 3000 10000] [--heterogeneous 1000 10000 100000]``.
 Designs with the paper's recipe on random homogeneous instances (n = 3) on
 random graphs, evaluates J both ways and prints a table with the speed-up
 and the relative difference. ``--structured-only`` sizes skip the
 python-control reference (it needs a dense 2Mn Lyapunov solve). The
 structured column excludes the symmetric eigendecomposition of L1, which a
 problem computes once and caches; its time is the ``eig(L1)`` column.
+The heterogeneous table evaluates the per-follower decomposition
+``J = sum_i (L1^2)_ii J_i`` on sparse graphs up to 100,000 followers.
 """
 
 from __future__ import annotations
@@ -17,9 +20,12 @@ import time
 
 import numpy as np
 
-from h2lmi import design, h2_cost
+from h2lmi import HeterogeneousProblem, design, h2_cost
 from h2lmi.errors import NumericalError
-from h2lmi.generate import random_homogeneous
+from h2lmi.generate import (random_follower, random_graph, random_homogeneous,
+                            random_leader)
+from h2lmi.optimal import agent_optimum
+from h2lmi.spectrum import all_eigenvalues
 
 
 def _best(fn, repeat):
@@ -55,7 +61,8 @@ def run(sizes=(10, 50, 100), structured_only=(), repeat=3, seed=0, out=print):
         f"{'ratio':>8} {'rel diff':>9}")
     for M in list(sizes) + list(structured_only):
         p, r = _instance(seed, M)
-        te, _ = _best(lambda p=p: np.linalg.eigvalsh(p.graph.L1_dense()), repeat)
+        te, _ = _best(lambda p=p: all_eigenvalues(p.graph.L1), min(repeat, 1)
+                      if M > 3000 else repeat)
         _ = p.graph.eigenvalues  # the problem caches its spectrum
         ts, a = _best(lambda p=p, r=r: h2_cost(p, r.F, r.G), repeat)
         row = {"M": M, "eig_s": te, "structured_s": ts, "J": a.J}
@@ -70,13 +77,64 @@ def run(sizes=(10, 50, 100), structured_only=(), repeat=3, seed=0, out=print):
     return rows
 
 
+def _heterogeneous(M, models, seed):
+    """``M`` followers cycling through ``models`` distinct random follower
+    models (with their per-follower optimal gains), on a sparse random tree
+    with about M / 2 extra edges."""
+    rng = np.random.default_rng(seed)
+    leader = random_leader(rng, dim=2, p=2)
+    fol = [random_follower(rng, leader, n=3 + k % 2, name=f"model {k}")
+           for k in range(models)]
+    opt = [agent_optimum(f) for f in fol]
+    graph = random_graph(rng, followers=M, leaders=3, extra_edges=0.5 / M)
+    t0 = time.perf_counter()
+    p = HeterogeneousProblem(leader, tuple(fol[i % models] for i in range(M)),
+                             graph)
+    build = time.perf_counter() - t0
+    F = [opt[i % models].F for i in range(M)]
+    G = [opt[i % models].G for i in range(M)]
+    return p, F, G, build
+
+
+def run_heterogeneous(sizes=(1000, 10_000, 100_000), full=(10, 50), models=8,
+                      repeat=1, seed=0, out=print):
+    """Per-follower exact cost of heterogeneous problems with a sparse L1
+    (and the full error system for the ``full`` sizes)."""
+    import control  # noqa: F401
+
+    rows = []
+    out(f"# exact H2, heterogeneous, per follower ({models} distinct models, "
+        f"n_i in 3..4), sparse L1")
+    out(f"{'M':>7} {'build s':>8} {'per-follower s':>15} {'full s':>9} "
+        f"{'ratio':>7} {'rel diff':>9}")
+    for M in list(full) + list(sizes):
+        p, F, G, build = _heterogeneous(M, models, seed)
+        ts, a = _best(lambda p=p, F=F, G=G: h2_cost(p, F, G), repeat)
+        row = {"M": M, "build_s": build, "structured_s": ts, "J": a.J}
+        if M in full:
+            tf, b = _best(lambda p=p, F=F, G=G: h2_cost(p, F, G, method="full"),
+                          1)
+            row.update(full_s=tf, ratio=tf / ts, rel_diff=abs(a.J - b.J) / b.J)
+            out(f"{M:>7} {build:>8.3f} {ts:>15.4f} {tf:>9.3f} {tf / ts:>7.0f} "
+                f"{row['rel_diff']:>9.1e}")
+        else:
+            out(f"{M:>7} {build:>8.3f} {ts:>15.4f} {'-':>9} {'-':>7} {'-':>9}")
+        rows.append(row)
+    return rows
+
+
 def main(argv=None):
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     ap.add_argument("--sizes", type=int, nargs="+", default=[10, 50, 100, 200])
-    ap.add_argument("--structured-only", type=int, nargs="*", default=[1000])
+    ap.add_argument("--structured-only", type=int, nargs="*",
+                    default=[1000, 3000, 10_000])
+    ap.add_argument("--heterogeneous", type=int, nargs="*",
+                    default=[1000, 10_000, 100_000])
     ap.add_argument("--repeat", type=int, default=3)
     args = ap.parse_args(argv)
     run(args.sizes, args.structured_only, args.repeat)
+    if args.heterogeneous:
+        run_heterogeneous(args.heterogeneous)
 
 
 if __name__ == "__main__":

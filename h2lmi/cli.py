@@ -309,6 +309,7 @@ def cmd_sweep(args, out):
     spec = load_spec(args.spec)
     run = run_sweep(spec, args.out, executor=args.executor, workers=args.workers,
                     scheduler=args.scheduler, limit=args.limit,
+                    retry_errors=args.retry_errors,
                     progress=False if args.quiet else None)
     print(f"{args.out}: {len(run.rows)} rows ({run.computed} computed now, "
           f"{run.reused} kept from before) in {run.seconds:.1f} s; "
@@ -446,6 +447,8 @@ def build_parser():
                    "(default: the number of cores)")
     p.add_argument("--limit", type=int, help="run at most this many instances "
                    "now (resume later)")
+    p.add_argument("--retry-errors", dest="retry_errors", action="store_true",
+                   help="recompute the error rows of earlier runs")
     p.add_argument("-q", "--quiet", action="store_true", help="no progress bar "
                    "and no summary table")
     p.set_defaults(func=cmd_sweep)

@@ -157,6 +157,15 @@ def solve(problem, settings, what):
             problem.solve(solver=settings.solver, **settings.solver_options())
     except cp.error.SolverError as exc:
         raise SolverError(f"{what}: {settings.solver} failed ({exc})") from None
+    except BaseException as exc:
+        # Clarabel (Rust) reports internal failures such as "Eigval error" as
+        # pyo3's PanicException, a BaseException: a solver failure like any
+        # other, so that the retry ladder goes on (and pickling to a sweep's
+        # parent process does not fail)
+        if type(exc).__name__ != "PanicException":
+            raise
+        raise SolverError(f"{what}: {settings.solver} panicked "
+                          f"({' '.join(str(exc).split())[:200]})") from None
     status = problem.status
     if status not in (cp.OPTIMAL, cp.OPTIMAL_INACCURATE):
         raise SolverError(f"{what}: {settings.solver} returned status "

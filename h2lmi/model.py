@@ -372,8 +372,12 @@ class HeterogeneousProblem:
         if len(followers) != self.graph.n_followers:
             raise ShapeError(f"{len(followers)} follower models but the graph "
                              f"has {self.graph.n_followers} followers")
-        object.__setattr__(self, "regulation", tuple(
-            solve_regulator_equations(f, self.leader) for f in followers))
+        solved = {}  # a model shared by many followers is solved once
+        for f in followers:
+            if id(f) not in solved:
+                solved[id(f)] = solve_regulator_equations(f, self.leader)
+        object.__setattr__(self, "regulation",
+                           tuple(solved[id(f)] for f in followers))
 
     @property
     def n_followers(self):

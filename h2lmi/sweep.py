@@ -144,7 +144,9 @@ def run_instance(spec_data, index, methods):
         t0 = time.perf_counter()
         try:
             res = design(inst.problem, m, **dict(spec.options.get(m, {})))
-        except Exception as exc:  # a failing design is a row, not a crash
+        except (KeyboardInterrupt, SystemExit):
+            raise
+        except BaseException as exc:  # a failing design is a row, not a crash
             row.update(status="error", error=_error_text(exc),
                        seconds=time.perf_counter() - t0)
             rows.append(normalise(row))
@@ -250,7 +252,7 @@ def _load_done(path, spec):
 
 
 def run_sweep(spec, out, *, executor="local", workers=None, scheduler=None,
-              progress=None, limit=None):
+              progress=None, limit=None, retry_errors=False):
     """Run (or resume) a sweep and write its table.
 
     Parameters
@@ -268,6 +270,9 @@ def run_sweep(spec, out, *, executor="local", workers=None, scheduler=None,
         A tqdm progress bar on stderr (default: when stderr is a terminal).
     limit : int, optional
         Run at most this many instances now (the rest on a later call).
+    retry_errors : bool
+        Recompute the rows of earlier runs whose status is ``"error"``
+        (after a fix, say); by default every finished row is kept.
 
     Returns
     -------
@@ -295,6 +300,8 @@ def run_sweep(spec, out, *, executor="local", workers=None, scheduler=None,
     out = Path(out)
     table_format(out)
     done = _load_done(out, spec)
+    if retry_errors:
+        done = {k: r for k, r in done.items() if r["status"] != "error"}
     reused = len(done)
     tasks = []
     for i in range(spec.instances):

@@ -30,3 +30,69 @@ def test_descent_benchmark_small():
     from benchmarks import descent_time
     row = descent_time.run(repeat=1, out=lambda *a: None)
     assert row["ratio"] <= 1.01 and row["grad_s"] > 0
+
+
+def test_exact_h2_heterogeneous_small():
+    rows = exact_h2.run_heterogeneous(sizes=(300,), full=(6,), models=3,
+                                      out=lambda *a: None)
+    assert rows[0]["rel_diff"] < 1e-9 and rows[1]["M"] == 300
+    assert all(r["J"] > 0 for r in rows)
+
+
+def test_graph_bounds_small_without_dense_matrices(monkeypatch):
+    """The sparse path must not build an M x M matrix: dense conversions and
+    dense eigensolvers raise while the bounds are computed."""
+    import numpy as np
+    import scipy.linalg as sla
+    import scipy.sparse as sp
+
+    from benchmarks import graph_bounds
+
+    want = {}
+    for fam in ("tree", "grid", "ring", "erdos-renyi"):
+        g = graph_bounds._graph(fam, 2500, 0)
+        lam = np.linalg.eigvalsh(g.L1.toarray())
+        want[fam] = (lam[0], lam[-1], float(np.sum(lam**2)), float(np.sum(lam**4)))
+
+    def boom(*a, **k):
+        raise AssertionError("dense matrix on the sparse path")
+    for cls in (sp.csr_array, sp.csc_array, sp.coo_array, sp.csr_matrix):
+        monkeypatch.setattr(cls, "toarray", boom)
+    monkeypatch.setattr(np.linalg, "eigvalsh", boom)
+    monkeypatch.setattr(sla, "eigvalsh", boom)
+    rows = graph_bounds.run(sizes=(2500,), check=0, out=lambda *a: None)
+    for r in rows:
+        l1, lM, tr2, tr4 = want[r["family"]]
+        assert r["l1"] == pytest.approx(l1, rel=1e-8)
+        assert r["lM"] == pytest.approx(lM, rel=1e-9)
+        assert r["tr2"] == pytest.approx(tr2, rel=1e-10)
+        assert r["tr4"] == pytest.approx(tr4, rel=1e-9)
+
+
+@pytest.mark.slow
+def test_graph_bounds_full_size():
+    from benchmarks import graph_bounds
+    rows = graph_bounds.run(sizes=(1_000_000,), families=("tree",), check=0)
+    assert rows[0]["l1"] > 0
+
+
+def test_lmi_scaling_small():
+    from benchmarks import lmi_scaling
+    quiet = dict(out=lambda *a: None)
+    d = lmi_scaling.run_dims(dims=(2,), instances=1, repeat=1,
+                             methods=("certified",), **quiet)
+    s = lmi_scaling.run_sizes(sizes=(5, 40), repeat=1, methods=("certified",),
+                              **quiet)
+    v = lmi_scaling.run_solvers(dims=(2,), instances=1, **quiet)
+    assert d[0]["certified"] > 0 and [r["M"] for r in s] == [5, 40]
+    assert v[0]["rel_diff"] < 0.5  # both solvers certify comparable bounds
+
+
+def test_sweep_throughput_small():
+    from benchmarks import sweep_throughput
+    rows = sweep_throughput.run(instances=2, workers=(1,), out=lambda *a: None)
+    assert [r["executor"] for r in rows] == ["local", "dask"]
+    assert all(r["rate"] > 0 for r in rows)
+    # instance 0 is one of the ~1 % where the Theorem 8 recipe fails
+    # re-verification: an error row, the same under both executors
+    assert [r["errors"] for r in rows] == [1, 1]

@@ -314,3 +314,21 @@ def test_robustness_benchmark_full():
     assert s["wrong_numbers"] == []
     for v in s["methods"].values():
         assert v["success_rate"] >= 0.99
+
+
+def test_a_solver_panic_is_a_solver_error(monkeypatch):
+    """Clarabel reports internal failures as pyo3's PanicException, a
+    BaseException; it must become a SolverError (the ladder goes on)."""
+    import cvxpy as cp
+
+    from h2lmi.errors import SolverError
+    from h2lmi.lmi import SolverSettings, solve
+
+    panic = type("PanicException", (BaseException,), {})
+
+    def boom(self, *a, **k):
+        raise panic("Eigval error: Eigen(1)")
+    monkeypatch.setattr(cp.Problem, "solve", boom)
+    x = cp.Variable()
+    with pytest.raises(SolverError, match="panicked"):
+        solve(cp.Problem(cp.Minimize(x), [x >= 1]), SolverSettings(), "test")

@@ -215,6 +215,21 @@ def test_failing_instances_and_methods_are_rows(tmp_path):
     by = {m: [r for r in run.rows if r["method"] == m] for m in ("riccati", "li2017")}
     assert all(r["status"] == "error" and "c_p" in r["error"] for r in by["riccati"])
     assert all(r["status"] == "certified" for r in by["li2017"])
+    # error rows are finished rows: kept on resume
+    again = run_sweep(spec, tmp_path / "f.csv", workers=1, progress=False)
+    assert again.computed == 0
+
+
+def test_retry_errors_recomputes_only_error_rows(tmp_path, local_run):
+    rows = [dict(r) for r in local_run.rows]
+    rows[5].update(status="error", error="SolverError: pretend", J=math.nan)
+    write_rows(tmp_path / "g.csv", rows)
+    kept = run_sweep(_spec(5), tmp_path / "g.csv", progress=False)
+    assert kept.computed == 0 and kept.rows[5]["status"] == "error"
+    run = run_sweep(_spec(5), tmp_path / "g.csv", progress=False,
+                    retry_errors=True, workers=1)
+    assert run.computed == 1 and run.reused == len(rows) - 1
+    _same(run.rows, local_run.rows)
 
 
 def test_bad_sweep_arguments(tmp_path):
