@@ -27,6 +27,8 @@ from h2lmi.generate import (random_follower, random_graph, random_homogeneous,
 from h2lmi.optimal import agent_optimum
 from h2lmi.spectrum import all_eigenvalues
 
+from .record import Recorder
+
 
 def _best(fn, repeat):
     best = np.inf
@@ -131,10 +133,13 @@ def main(argv=None):
     ap.add_argument("--heterogeneous", type=int, nargs="*",
                     default=[1000, 10_000, 100_000])
     ap.add_argument("--repeat", type=int, default=3)
+    ap.add_argument("--save", metavar="STEM", help="write STEM.txt and STEM.json")
     args = ap.parse_args(argv)
-    run(args.sizes, args.structured_only, args.repeat)
-    if args.heterogeneous:
-        run_heterogeneous(args.heterogeneous)
+    rec = Recorder(args.save)
+    homogeneous = run(args.sizes, args.structured_only, args.repeat, out=rec)
+    heterogeneous = (run_heterogeneous(args.heterogeneous, out=rec)
+                     if args.heterogeneous else [])
+    rec.save(homogeneous=homogeneous, heterogeneous=heterogeneous)
 
 
 if __name__ == "__main__":

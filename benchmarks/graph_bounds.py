@@ -18,6 +18,8 @@ import numpy as np
 
 from h2lmi.generate import random_graph
 
+from .record import Recorder
+
 
 def _graph(family, M, seed):
     opts = {"tree": {"extra_edges": 1.0 / M}}.get(family, {})
@@ -69,8 +71,10 @@ def main(argv=None):
                     default=[10_000, 100_000, 1_000_000])
     ap.add_argument("--families", nargs="+",
                     default=["tree", "erdos-renyi", "grid", "ring"])
+    ap.add_argument("--save", metavar="STEM", help="write STEM.txt and STEM.json")
     args = ap.parse_args(argv)
-    run(args.sizes, args.families)
+    rec = Recorder(args.save)
+    rec.save(rows=run(args.sizes, args.families, out=rec))
 
 
 if __name__ == "__main__":

@@ -22,6 +22,8 @@ from h2lmi import design
 from h2lmi.errors import H2LMIError
 from h2lmi.generate import random_homogeneous
 
+from .record import Recorder
+
 METHODS = ("lmi", "lmi-free", "certified")
 
 
@@ -125,10 +127,13 @@ def main(argv=None):
     ap.add_argument("--sizes", type=int, nargs="+", default=[10, 100, 1000, 10000])
     ap.add_argument("--instances", type=int, default=3)
     ap.add_argument("--repeat", type=int, default=3)
+    ap.add_argument("--save", metavar="STEM", help="write STEM.txt and STEM.json")
     args = ap.parse_args(argv)
-    run_dims(args.dims, args.instances, args.repeat)
-    run_sizes(args.sizes, args.repeat)
-    run_solvers()
+    rec = Recorder(args.save)
+    dims = run_dims(args.dims, args.instances, args.repeat, out=rec)
+    sizes = run_sizes(args.sizes, args.repeat, out=rec)
+    solvers = run_solvers(out=rec)
+    rec.save(dims=dims, sizes=sizes, solvers=solvers)
 
 
 if __name__ == "__main__":

@@ -16,6 +16,8 @@ from pathlib import Path
 
 from h2lmi.sweep import run_sweep
 
+from .record import Recorder
+
 SPEC = {"sweep": {"name": "throughput", "seed": 5, "instances": 40,
                   "kind": "homogeneous",
                   "methods": ["riccati", "lmi", "certified"]},
@@ -47,8 +49,10 @@ def run(instances=40, workers=(1, 2), executors=("local", "dask"), out=print):
 def main(argv=None):
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     ap.add_argument("--instances", type=int, default=40)
+    ap.add_argument("--save", metavar="STEM", help="write STEM.txt and STEM.json")
     args = ap.parse_args(argv)
-    run(args.instances)
+    rec = Recorder(args.save)
+    rec.save(rows=run(args.instances, out=rec))
 
 
 if __name__ == "__main__":

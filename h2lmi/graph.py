@@ -30,6 +30,8 @@ __all__ = ["Graph"]
 #: Above this many followers, extreme eigenvalues are computed by sparse
 #: iterative eigensolvers instead of a dense symmetric eigendecomposition.
 DENSE_EIG_LIMIT = 2000
+#: Bound on the nonzeros of one row block of ``L1^2`` in ``trace_L1_fourth``.
+TRACE_BLOCK_NNZ = 2e7
 
 
 def _as_csr(name, value):
@@ -317,9 +319,26 @@ class Graph:
 
     @cached_property
     def trace_L1_fourth(self):
-        """``tr(L1^4) = ||L1^2||_F^2``."""
-        S = self.L1 @ self.L1
-        return float(S.multiply(S).sum())
+        """``tr(L1^4) = ||L1^2||_F^2``, from sparse products of row blocks
+        (``L1^2`` of a dense-ish graph with 10^6 followers would need tens of
+        GB; a block of rows at a time needs a bounded amount)."""
+        L = sp.csr_array(self.L1)
+        M = L.shape[0]
+        deg = np.diff(L.indptr).astype(float)
+        # nnz of row i of L1^2 is at most the sum of its neighbours' degrees
+        row_bound = np.add.reduceat(deg[L.indices], L.indptr[:-1]) if L.nnz else deg
+        row_bound = np.where(np.diff(L.indptr) > 0, row_bound, 0.0)
+        total, start = 0.0, 0
+        budget = TRACE_BLOCK_NNZ
+        cum = np.cumsum(row_bound)
+        while start < M:
+            base = cum[start - 1] if start else 0.0
+            stop = int(np.searchsorted(cum, base + budget, side="right"))
+            stop = min(max(stop, start + 1), M)
+            S = L[start:stop] @ L
+            total += float(S.multiply(S).sum())
+            start = stop
+        return total
 
     def hull_weights(self):
         """``-L1^{-1} L2`` (rows sum to one): the convex-hull weights."""

@@ -19,7 +19,7 @@ A spec is a TOML (or JSON) file, for example::
     scale = 1.0
 
     [options.descent]               # keyword options of a method
-    max_iter = 200
+    maxiter = 200
 
 A scalar is used as is, ``{min, max}`` is a uniform integer (or, with float
 bounds, real) range, and a list is a uniform choice. Instance ``i`` is

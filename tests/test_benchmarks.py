@@ -96,3 +96,29 @@ def test_sweep_throughput_small():
     # instance 0 is one of the ~1 % where the Theorem 8 recipe fails
     # re-verification: an error row, the same under both executors
     assert [r["errors"] for r in rows] == [1, 1]
+
+
+def test_saved_runs_make_plots(tmp_path, capsys):
+    import json
+
+    from benchmarks import graph_bounds, lmi_scaling, plots
+    from benchmarks.record import Recorder
+
+    rec = Recorder(tmp_path / "exact_h2")
+    rec.save(homogeneous=exact_h2.run(sizes=(4,), structured_only=(30,),
+                                      repeat=1, out=rec),
+             heterogeneous=exact_h2.run_heterogeneous(sizes=(40,), full=(4,),
+                                                      models=2, out=rec))
+    rec = Recorder(tmp_path / "graph_bounds")
+    rec.save(rows=graph_bounds.run(sizes=(100, 400), families=("ring",), out=rec))
+    rec = Recorder(tmp_path / "lmi_scaling")
+    q = dict(methods=("certified",), out=rec)
+    rec.save(dims=lmi_scaling.run_dims(dims=(2, 3), instances=1, repeat=1, **q),
+             sizes=lmi_scaling.run_sizes(sizes=(5, 20), repeat=1, **q), solvers=[])
+    doc = json.loads((tmp_path / "exact_h2.json").read_text())
+    assert "cores" in doc["machine"] and doc["homogeneous"][0]["M"] == 4
+    assert (tmp_path / "exact_h2.txt").read_text().startswith("# machine:")
+    plots.main(["--results", str(tmp_path)])
+    for name in ("exact_h2", "graph_bounds", "lmi_scaling"):
+        assert (tmp_path / f"{name}.png").stat().st_size > 10_000
+    capsys.readouterr()

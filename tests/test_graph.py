@@ -141,3 +141,18 @@ def test_large_sparse_edge_list_loads_fast_and_stays_sparse():
     assert g.lambda_min == pytest.approx(exact[0], rel=1e-6)
     assert g.lambda_max == pytest.approx(exact[1], rel=1e-9)
     assert g.trace_L1_squared == 4 * M + 2 * (M - 1)  # diagonal 2, M - 1 edges
+
+
+def test_trace_L1_fourth_in_row_blocks(monkeypatch):
+    """Blocks of a few rows give the same trace as one product."""
+    import h2lmi.graph as graph_module
+    from h2lmi.generate import random_graph
+
+    for family in ("tree", "star", "grid"):
+        g = random_graph(4, followers=300, family=family)
+        lam = np.linalg.eigvalsh(g.L1.toarray())
+        one = g.trace_L1_fourth
+        monkeypatch.setattr(graph_module, "TRACE_BLOCK_NNZ", 50)
+        blocks = random_graph(4, followers=300, family=family).trace_L1_fourth
+        monkeypatch.undo()
+        assert one == blocks == pytest.approx(np.sum(lam**4), rel=1e-12)

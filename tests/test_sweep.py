@@ -311,3 +311,22 @@ def test_cli_errors_are_one_line(argv, match, tmp_path, capsys, monkeypatch):
     rc = main(argv)
     _, err = capsys.readouterr()
     assert rc == 2 and err.count("\n") == 1 and match in err
+
+
+def test_documented_specs_validate():
+    """The README's spec, the module docstring's and the checked-in specs."""
+    import textwrap
+    import tomllib
+    from pathlib import Path
+
+    import h2lmi.spec
+    from h2lmi.spec import load_spec
+
+    root = Path(__file__).resolve().parents[1]
+    readme = (root / "README.md").read_text()
+    block = readme.split("```toml\n", 1)[1].split("```", 1)[0]
+    assert "descent" in spec_from_dict(tomllib.loads(block)).methods
+    doc = h2lmi.spec.__doc__.split("::\n\n", 1)[1].split("A scalar is", 1)[0]
+    assert spec_from_dict(tomllib.loads(textwrap.dedent(doc))).instances == 200
+    for path in sorted((root / "benchmarks" / "specs").glob("*.toml")):
+        assert load_spec(path).instances >= 50
