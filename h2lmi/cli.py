@@ -250,7 +250,8 @@ def cmd_check(args, out):
 def _spec_with_overrides(args):
     """The spec of ``h2lmi generate``: a spec file and/or command-line
     options (options win)."""
-    from .spec import load_spec, spec_from_dict
+    from .spec import (HETEROGENEOUS_KEYS, HOMOGENEOUS_KEYS, load_spec,
+                       spec_from_dict)
 
     data = (load_spec(args.spec).to_dict() if args.spec else
             {"sweep": {"name": "instances", "kind": args.kind or "homogeneous"},
@@ -268,9 +269,8 @@ def _spec_with_overrides(args):
         if v is not None:
             inst[key] = v
     if not args.spec:
-        defaults = __import__("h2lmi.spec", fromlist=["x"])
-        keys = (defaults.HOMOGENEOUS_KEYS if sw["kind"] == "homogeneous"
-                else defaults.HETEROGENEOUS_KEYS)
+        keys = (HOMOGENEOUS_KEYS if sw["kind"] == "homogeneous"
+                else HETEROGENEOUS_KEYS)
         data["instance"] = {k: v for k, v in inst.items() if k in keys}
     data["options"] = {}
     return spec_from_dict(data, where=args.spec or "options")
@@ -293,7 +293,7 @@ def cmd_generate(args, out):
             failed += 1
             print(f"h2lmi: instance {i}: {inst.error}", file=sys.stderr)
             continue
-        save_problem(inst.problem, outdir / f"{spec.name}-{i:04d}.{args.format}")
+        save_problem(inst.problem, outdir / f"{spec.name}-{i:04d}.json")
         written += 1
     print(f"wrote {written} {spec.kind} instances to {outdir} (seed {spec.seed}"
           + (f"; {failed} could not be drawn" if failed else "") + ")", file=out)
@@ -307,10 +307,15 @@ def cmd_sweep(args, out):
     from .sweep import run_sweep
 
     spec = load_spec(args.spec)
-    run = run_sweep(spec, args.out, executor=args.executor, workers=args.workers,
-                    scheduler=args.scheduler, limit=args.limit,
-                    retry_errors=args.retry_errors,
-                    progress=False if args.quiet else None)
+    try:
+        run = run_sweep(spec, args.out, executor=args.executor,
+                        workers=args.workers, scheduler=args.scheduler,
+                        limit=args.limit, retry_errors=args.retry_errors,
+                        progress=False if args.quiet else None)
+    except KeyboardInterrupt:
+        print(f"h2lmi: interrupted; the finished rows are in {args.out}; run "
+              f"the same command again to resume", file=sys.stderr)
+        return 130
     print(f"{args.out}: {len(run.rows)} rows ({run.computed} computed now, "
           f"{run.reused} kept from before) in {run.seconds:.1f} s; "
           f"{len(run.errors)} error rows", file=out)
@@ -433,7 +438,6 @@ def build_parser():
     p.add_argument("--followers", type=int)
     p.add_argument("--leaders", type=int)
     p.add_argument("--family", help="tree, ring, grid, erdos-renyi or star")
-    p.add_argument("--format", choices=("json", "toml"), default="json")
     p.set_defaults(func=cmd_generate)
 
     p = sub.add_parser("sweep", help="run every (instance, method) of a spec "

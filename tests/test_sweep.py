@@ -330,3 +330,22 @@ def test_documented_specs_validate():
     assert spec_from_dict(tomllib.loads(textwrap.dedent(doc))).instances == 200
     for path in sorted((root / "benchmarks" / "specs").glob("*.toml")):
         assert load_spec(path).instances >= 50
+
+
+def test_cli_generate_from_options(tmp_path, capsys):
+    from h2lmi.io import load_problem
+
+    out = tmp_path / "het"
+    assert main(["generate", "--kind", "heterogeneous", "--followers", "3",
+                 "--family", "star", "--count", "2", "--seed", "4", "--out",
+                 str(out)]) == 0
+    files = sorted(out.glob("*.json"))
+    assert len(files) == 2
+    p = load_problem(files[1])
+    assert p.kind == "heterogeneous" and p.n_followers == 3
+    # the same options give the same files
+    assert main(["generate", "--kind", "heterogeneous", "--followers", "3",
+                 "--family", "star", "--count", "2", "--seed", "4", "--out",
+                 str(tmp_path / "again")]) == 0
+    assert files[1].read_text() == (tmp_path / "again" / files[1].name).read_text()
+    capsys.readouterr()
