@@ -28,7 +28,7 @@ import numpy as np
 from ._validation import positive_scalar
 from .checks import spectral_abscissa
 from .design import Design
-from .errors import H2LMIError, NumericalError, ParameterError
+from .errors import CertificateError, H2LMIError, NumericalError, ParameterError
 from .h2 import STABILITY_RTOL
 from .lyap import solve_lyapunov_batched
 from .optimal import agent_optimum, lower_bound
@@ -250,20 +250,31 @@ def descent_homogeneous(problem, *, starts=DEFAULT_STARTS, initial=None,
         if np.isfinite(J0):
             cands.append((J0, name, x0))
     cands.sort(key=lambda c: c[0])
-    runs, best = [], None
+    runs, results = [], []
     for _, name, x0 in cands[:None if max_starts is None else max(1, int(max_starts))]:
         res = bfgs(fg, x0, cap=gain_cap, norms=norms, maxiter=maxiter)
         runs.append({"start": name, "J_start": res["history"][0], "J": res["f"],
                      "iterations": res["iterations"],
                      "stop_reason": res["stop_reason"]})
-        if best is None or res["f"] < best[1]["f"]:
-            best = (name, res)
-    if best is None:
+        results.append((name, res))
+    if not results:
         raise NumericalError("descent: no stabilizing starting point (every "
                              "starting design failed or is unstable)")
-    name, res = best
-    F, G = unpack(res["x"])
-    post = a_posteriori_certificate(problem, F, G, rel_gap=rel_gap)
+    # the best run whose a-posteriori certificate verifies (the very best can
+    # end so close to instability that its Gramian inequality fails in
+    # floating point; then the next best is reported, and the skip recorded)
+    results.sort(key=lambda nr: nr[1]["f"])
+    skipped, first_error = [], None
+    for name, res in results:
+        F, G = unpack(res["x"])
+        try:
+            post = a_posteriori_certificate(problem, F, G, rel_gap=rel_gap)
+            break
+        except CertificateError as exc:
+            skipped.append({"start": name, "J": res["f"], "error": str(exc)})
+            first_error = first_error or exc
+    else:
+        raise first_error
     cap_active = bool(res["cap_hit"] or max(norms(res["x"])) >= 0.999 * gain_cap)
     return Design(
         "descent", "homogeneous", F, G, post.gamma, "certified", post.certificate,
@@ -273,6 +284,7 @@ def descent_homogeneous(problem, *, starts=DEFAULT_STARTS, initial=None,
          "cap_active": cap_active, "gain_cap": gain_cap,
          "gradient_norm": float(np.linalg.norm(res["g"])),
          "lower_bound": lower_bound(problem), "certificate_rel_gap": post.rel_gap,
+         "uncertified_runs": skipped,
          "descent_seconds": time.perf_counter() - t0})
 
 

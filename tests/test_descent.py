@@ -194,3 +194,35 @@ def test_descent_in_the_command_line(capsys):
     doc = json.loads(capsys.readouterr().out)
     assert doc["status"] == "certified" and doc["J_over_lower_bound"] < 1.01
     assert h2lmi.available_methods("heterogeneous")[-1] == "descent"
+
+
+def test_descent_reports_the_best_run_that_certifies(hom, monkeypatch):
+    """When the a-posteriori certificate of the best run fails, the next
+    best run is reported (never an uncertified number); when every run
+    fails, the certificate's error is raised."""
+    import h2lmi.descent as descent_module
+
+    real = descent_module.a_posteriori_certificate
+    calls = []
+
+    def first_fails(problem, F, G, **kw):
+        calls.append(1)
+        if len(calls) == 1:
+            raise CertificateError("pretend: fails re-verification")
+        return real(problem, F, G, **kw)
+
+    monkeypatch.setattr(descent_module, "a_posteriori_certificate", first_fails)
+    kw = dict(starts=("riccati",), maxiter=30)
+    des = descent_module.descent_homogeneous(hom, **kw)
+    runs = sorted(des.data["starts"], key=lambda r: r["J"])
+    skipped = des.data["uncertified_runs"]
+    assert len(skipped) == 1 and skipped[0]["J"] == runs[0]["J"]
+    assert des.bound == "certified" and des.certificate.passed
+    J = h2_cost(hom, des.F, des.G).J
+    assert J == pytest.approx(runs[1]["J"], rel=1e-9) and des.gamma >= J
+
+    def always_fails(problem, F, G, **kw):
+        raise CertificateError("pretend: fails re-verification")
+    monkeypatch.setattr(descent_module, "a_posteriori_certificate", always_fails)
+    with pytest.raises(CertificateError, match="pretend"):
+        descent_module.descent_homogeneous(hom, **kw)
