@@ -12,7 +12,7 @@ NOTEBOOKS = sorted((Path(__file__).parent.parent / "notebooks").glob("*.ipynb"))
 def test_notebooks_exist_and_have_no_outputs():
     names = [p.name for p in NOTEBOOKS]
     assert names == ["01_paper_homogeneous.ipynb", "02_paper_heterogeneous.ipynb",
-                     "03_bounds_explorer.ipynb"]
+                     "03_bounds_explorer.ipynb", "04_sweeps.ipynb"]
     for p in NOTEBOOKS:
         nb = json.loads(p.read_text())
         for cell in nb["cells"]:
@@ -27,6 +27,7 @@ def test_notebook_runs(path, tmp_path, monkeypatch):
     monkeypatch.setenv("H2LMI_FIGURES", str(tmp_path))
     monkeypatch.setenv("H2LMI_SAMPLES", "8")
     monkeypatch.setenv("H2LMI_SURVEY", "25")
+    monkeypatch.setenv("H2LMI_REPO", str(Path(__file__).resolve().parents[1]))
     nb = nbformat.read(path, as_version=4)
     client = nbclient.NotebookClient(nb, timeout=600, kernel_name="python3",
                                      resources={"metadata": {"path": str(tmp_path)}})
