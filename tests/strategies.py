@@ -3,7 +3,8 @@
 import numpy as np
 from hypothesis import strategies as st
 
-from h2lmi.generate import random_heterogeneous, random_homogeneous
+from h2lmi.generate import (GRAPH_FAMILIES, random_heterogeneous,
+                            random_homogeneous)
 
 seeds = st.integers(min_value=0, max_value=2**32 - 1)
 
@@ -11,7 +12,7 @@ seeds = st.integers(min_value=0, max_value=2**32 - 1)
 @st.composite
 def homogeneous_problems(draw, max_followers=8):
     """Random stabilizable/detectable agents (general R1, R2, unstable A
-    allowed) on random graphs satisfying Assumption 1."""
+    allowed) on random graphs of every family satisfying Assumption 1."""
     n = draw(st.integers(1, 4))
     m = draw(st.integers(1, 2))
     r = draw(st.integers(1, 2))
@@ -19,8 +20,10 @@ def homogeneous_problems(draw, max_followers=8):
     M = draw(st.integers(1, max_followers))
     K = draw(st.integers(1, 3))
     general = draw(st.booleans())
+    family = draw(st.sampled_from(GRAPH_FAMILIES))
     return random_homogeneous(draw(seeds), n=n, m=m, r=r, p_state=p_state,
-                              followers=M, leaders=K, general_weights=general)
+                              followers=M, leaders=K, general_weights=general,
+                              family=family)
 
 
 @st.composite
@@ -36,7 +39,8 @@ def heterogeneous_problems(draw, max_followers=6):
     K = draw(st.integers(1, 3))
     return random_heterogeneous(draw(seeds), dims=tuple(dims),
                                 leader_dim=leader_dim, p=p, followers=M,
-                                leaders=K, general_weights=draw(st.booleans()))
+                                leaders=K, general_weights=draw(st.booleans()),
+                                family=draw(st.sampled_from(GRAPH_FAMILIES)))
 
 
 def moderate(F, G, limit=100.0):

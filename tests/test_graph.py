@@ -1,6 +1,5 @@
 """Graph forms, Assumption 1 (each violation named) and spectral data."""
 
-import time
 
 import numpy as np
 import pytest
@@ -124,17 +123,14 @@ def test_no_leader_link_and_malformed():
         Graph.from_blocks(L1_PAPER, L2_PAPER[:3])
 
 
-def test_large_sparse_edge_list_loads_fast_and_stays_sparse():
+def test_large_sparse_edge_list_stays_sparse():
     """A path of M followers with leaders at both ends: L1 is the Dirichlet
     Laplacian, eigenvalues 2 - 2 cos(k pi / (M + 1))."""
     M = 30_000
     i = np.arange(1, M)
     edges = np.column_stack([i, i + 1]).tolist() + [[M + 1, 1], [M + 2, M]]
-    t0 = time.perf_counter()
     g = Graph.from_edges(edges, M, 2)
-    elapsed = time.perf_counter() - t0
     assert sp.issparse(g.L1) and g.L1.nnz == 3 * M - 2
-    assert elapsed < 10  # generous; the benchmark measures the real time
     assert M > DENSE_EIG_LIMIT  # so the sparse eigensolver path is used
     k = np.array([1, M])
     exact = 2 - 2 * np.cos(k * np.pi / (M + 1))
