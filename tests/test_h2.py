@@ -24,6 +24,18 @@ def rel(a, b):
     return abs(a - b) / abs(b)
 
 
+def _agree(problem, F, G, structured, full):
+    """Structured and full agree to RTOL; where they do not, 40-digit
+    arithmetic arbitrates and must side with the structured value (the
+    dense 2Mn reference loses digits first on poorly conditioned loops;
+    the explore profile finds such draws, e.g. 1.8e-9 at J = 1.4e5)."""
+    if rel(structured, full) < RTOL:
+        return
+    exact = mp_cost(problem, F, G, dps=40)
+    assert rel(structured, exact) < RTOL / 10 < rel(full, exact), (
+        structured, full, exact)
+
+
 def test_paper_examples_structured_equals_full(hom, het):
     for p in (hom, het):
         r = design(p, "riccati")
@@ -45,7 +57,7 @@ def test_homogeneous_structured_equals_full(problem, scale):
     b = h2_cost(problem, F, G, method="full")
     assert a.stable == b.stable
     if a.stable:
-        assert rel(a.J, b.J) < RTOL
+        _agree(problem, F, G, a.J, b.J)
     else:
         assert a.J == b.J == np.inf
 
@@ -59,7 +71,7 @@ def test_heterogeneous_structured_equals_full(problem):
     assume(moderate(r.F, r.G))
     b = h2_cost(problem, r.F, r.G, method="full")
     assert b.stable and r.stable
-    assert rel(r.J, b.J) < RTOL
+    _agree(problem, r.F, r.G, r.J, b.J)
 
 
 def test_unstable_loops_give_inf_both_ways(hom, het):
