@@ -25,7 +25,10 @@ from .model import (Agent, HeterogeneousProblem, HomogeneousProblem, Leader,
 from .lmi import SolverSettings
 from .optimal import lower_bound
 from .posteriori import a_posteriori_certificate
+from .results import read_rows
 from .riccati import paper_heterogeneous_design, paper_homogeneous_design
+from .spec import load_spec
+from .sweep import run_sweep
 from .tuners import lemma1_lmi
 
 __version__ = "0.1.0"
@@ -36,6 +39,6 @@ __all__ = [
     "save_problem", "problem_from_dict", "builtin_problem", "design",
     "available_methods", "compare", "Comparison", "lower_bound", "lemma1_lmi",
     "SolverSettings", "a_posteriori_certificate", "h2_cost", "H2Cost",
-    "Design", "Result",
+    "Design", "Result", "run_sweep", "load_spec", "read_rows",
     "paper_homogeneous_design", "paper_heterogeneous_design", "__version__",
 ]

@@ -105,6 +105,21 @@ def summary_table(rows):
     return "\n".join(lines)
 
 
+def _boxes(ax, methods, rows, column, keep_row, ylabel, title):
+    """Log-scale box plots of ``column`` per method (methods without a
+    finite value are left out)."""
+    data = [[r[column] for r in rows if r["method"] == m and keep_row(r)
+             and np.isfinite(r[column])] for m in methods]
+    keep = [k for k, d in enumerate(data) if d]
+    if keep:
+        ax.boxplot([data[k] for k in keep], tick_labels=[methods[k] for k in keep])
+    ax.set_yscale("log")
+    ax.axhline(1.0, color="k", lw=0.8, ls="--")
+    ax.set_ylabel(ylabel)
+    ax.set_title(title)
+    ax.tick_params(axis="x", labelrotation=30)
+
+
 def report_figures(rows, outdir):
     """Write the report's figures (PNG and PDF) into ``outdir``.
 
@@ -127,27 +142,10 @@ def report_figures(rows, outdir):
 
     fig = Figure(figsize=(10, 4.2), layout="constrained")
     ax1, ax2 = fig.subplots(1, 2)
-    data = [[r["J_over_lower_bound"] for r in ok if r["method"] == m
-             and np.isfinite(r["J_over_lower_bound"])] for m in methods]
-    keep = [k for k, d in enumerate(data) if d]
-    if keep:
-        ax1.boxplot([data[k] for k in keep], tick_labels=[methods[k] for k in keep])
-    ax1.set_yscale("log")
-    ax1.axhline(1.0, color="k", lw=0.8, ls="--")
-    ax1.set_ylabel("J / lower bound")
-    ax1.set_title("distance from the lower bound")
-    ax1.tick_params(axis="x", labelrotation=30)
-    cert = [[r["gamma_over_J"] for r in ok if r["method"] == m
-             and r["status"] == "certified" and np.isfinite(r["gamma_over_J"])]
-            for m in methods]
-    keep = [k for k, d in enumerate(cert) if d]
-    if keep:
-        ax2.boxplot([cert[k] for k in keep], tick_labels=[methods[k] for k in keep])
-    ax2.set_yscale("log")
-    ax2.axhline(1.0, color="k", lw=0.8, ls="--")
-    ax2.set_ylabel("certified gamma / J")
-    ax2.set_title("looseness of certified bounds")
-    ax2.tick_params(axis="x", labelrotation=30)
+    _boxes(ax1, methods, ok, "J_over_lower_bound", lambda r: True,
+           "J / lower bound", "distance from the lower bound")
+    _boxes(ax2, methods, ok, "gamma_over_J", lambda r: r["status"] == "certified",
+           "certified gamma / J", "looseness of certified bounds")
     paths += save(fig, f"{outdir}/distributions")
 
     fig = Figure(figsize=(6.5, 5.5), layout="constrained")
