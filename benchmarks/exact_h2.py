@@ -52,6 +52,12 @@ def _instance(seed, M):
     raise RuntimeError("no certifiable instance found")
 
 
+def _vs_full(full, ts, a):
+    """Time the python-control reference once; its columns for a row."""
+    tf, b = _best(full, 1)
+    return {"full_s": tf, "ratio": tf / ts, "rel_diff": abs(a.J - b.J) / b.J}
+
+
 def run(sizes=(10, 50, 100), structured_only=(), repeat=3, seed=0, out=print):
     """Time both evaluations; returns a list of row dicts."""
     import control  # noqa: F401  (import once, outside the timings)
@@ -63,16 +69,16 @@ def run(sizes=(10, 50, 100), structured_only=(), repeat=3, seed=0, out=print):
         f"{'ratio':>8} {'rel diff':>9}")
     for M in list(sizes) + list(structured_only):
         p, r = _instance(seed, M)
-        te, _ = _best(lambda p=p: all_eigenvalues(p.graph.L1), min(repeat, 1)
-                      if M > 3000 else repeat)
+        te, _ = _best(lambda p=p: all_eigenvalues(p.graph.L1),
+                      1 if M > 3000 else repeat)
         _ = p.graph.eigenvalues  # the problem caches its spectrum
         ts, a = _best(lambda p=p, r=r: h2_cost(p, r.F, r.G), repeat)
         row = {"M": M, "eig_s": te, "structured_s": ts, "J": a.J}
         if M in sizes:
-            tf, b = _best(lambda p=p, r=r: h2_cost(p, r.F, r.G, method="full"), 1)
-            row.update(full_s=tf, ratio=tf / ts, rel_diff=abs(a.J - b.J) / b.J)
-            out(f"{M:>7} {te:>10.5f} {ts:>13.5f} {tf:>10.4f} {tf / ts:>8.0f} "
-                f"{row['rel_diff']:>9.1e}")
+            row.update(_vs_full(lambda p=p, r=r: h2_cost(p, r.F, r.G, method="full"),
+                                ts, a))
+            out(f"{M:>7} {te:>10.5f} {ts:>13.5f} {row['full_s']:>10.4f} "
+                f"{row['ratio']:>8.0f} {row['rel_diff']:>9.1e}")
         else:
             out(f"{M:>7} {te:>10.5f} {ts:>13.5f} {'-':>10} {'-':>8} {'-':>9}")
         rows.append(row)
@@ -114,11 +120,10 @@ def run_heterogeneous(sizes=(1000, 10_000, 100_000), full=(10, 50), models=8,
         ts, a = _best(lambda p=p, F=F, G=G: h2_cost(p, F, G), repeat)
         row = {"M": M, "build_s": build, "structured_s": ts, "J": a.J}
         if M in full:
-            tf, b = _best(lambda p=p, F=F, G=G: h2_cost(p, F, G, method="full"),
-                          1)
-            row.update(full_s=tf, ratio=tf / ts, rel_diff=abs(a.J - b.J) / b.J)
-            out(f"{M:>7} {build:>8.3f} {ts:>15.4f} {tf:>9.3f} {tf / ts:>7.0f} "
-                f"{row['rel_diff']:>9.1e}")
+            row.update(_vs_full(lambda p=p, F=F, G=G: h2_cost(p, F, G, method="full"),
+                                ts, a))
+            out(f"{M:>7} {build:>8.3f} {ts:>15.4f} {row['full_s']:>9.3f} "
+                f"{row['ratio']:>7.0f} {row['rel_diff']:>9.1e}")
         else:
             out(f"{M:>7} {build:>8.3f} {ts:>15.4f} {'-':>9} {'-':>7} {'-':>9}")
         rows.append(row)

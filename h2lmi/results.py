@@ -15,7 +15,8 @@ from pathlib import Path
 
 from .errors import ParameterError, ProblemFileError
 
-__all__ = ["COLUMNS", "read_rows", "write_rows", "table_format", "row_key"]
+__all__ = ["COLUMNS", "TIMING_COLUMNS", "read_rows", "write_rows", "table_format",
+           "row_key", "normalise"]
 
 #: Column name -> type (``str``, ``int``, ``float`` or ``bool``).
 COLUMNS = {

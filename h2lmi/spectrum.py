@@ -137,7 +137,7 @@ def lanczos_extreme(A, *, smallest, tol=_TOL, max_steps=20000, check_every=20,
             th, s = sla.eigh_tridiagonal(np.array(alphas), np.array(betas),
                                          select="i", select_range=(i, i))
             theta, res = float(th[0]), beta_next * abs(float(s[-1, 0]))
-            scale = max(abs(alphas[0]), max(np.abs(alphas)), max(betas, default=0))
+            scale = max(float(np.abs(alphas).max()), max(betas, default=0.0))
             if res <= tol * abs(theta) + 64 * eps * scale or beta_next == 0.0:
                 return theta, res, k
             if done:

@@ -25,11 +25,21 @@ def test_all_eigenvalues_banded_and_dense_agree(family):
         np.testing.assert_allclose(lam, dense, rtol=0, atol=1e-12 * dense[-1])
 
 
-def test_auto_takes_the_band_only_when_narrow():
+def test_auto_takes_the_band_only_when_narrow(monkeypatch):
+    import scipy.linalg as sla
+
     ring = _family("ring", 1200)
     star = _family("star", 1200)
     assert bandwidth_ordering(ring)[1] <= 3
     assert bandwidth_ordering(star)[1] > 1200 / 25  # the hub touches everyone
+    calls = []
+    banded = sla.eigvals_banded
+    monkeypatch.setattr(sla, "eigvals_banded",
+                        lambda *a, **k: calls.append(1) or banded(*a, **k))
+    all_eigenvalues(ring)
+    assert calls == [1]
+    all_eigenvalues(star)
+    assert calls == [1]  # the star went to the dense solver
 
 
 @pytest.mark.parametrize("family", ["ring", "grid", "tree", "erdos-renyi", "star"])
