@@ -8,18 +8,34 @@ import numpy as np
 
 from .errors import NonFiniteError, ParameterError, ShapeError
 
-__all__ = ["as_matrix", "frozen", "positive_scalar", "DEFAULT_RTOL"]
+__all__ = ["as_matrix", "frozen", "positive_scalar", "tolerance", "DEFAULT_RTOL"]
 
 #: Default relative tolerance for structural assumption checks
 #: (``||D1 E^T|| <= rtol ||D1|| ||E||`` and the like).
 DEFAULT_RTOL = 1e-9
 
 
-def frozen(a):
-    """Return a read-only float copy of ``a`` (so dataclasses stay immutable)."""
-    a = np.array(a, dtype=float, copy=True)
-    a.setflags(write=False)
-    return a
+def frozen(a, dtype=float):
+    """Return an immutable copy of ``a`` (so dataclasses stay immutable).
+
+    The copy lives in a ``bytes`` buffer, so it cannot be made writeable
+    again (``a.flags.writeable = True`` raises ``ValueError``): no later
+    write through any reference can change a validated object.
+    """
+    a = np.ascontiguousarray(a, dtype=dtype)
+    return np.frombuffer(a.tobytes(), dtype=a.dtype).reshape(a.shape)
+
+
+def tolerance(name, value):
+    """Validate a relative tolerance: a real number in ``(0, 1)``.
+
+    Raises
+    ------
+    ParameterError
+        NaN, Inf, a non-number, or outside ``(0, 1)`` (a tolerance of
+        ``nan`` would silently switch comparisons off).
+    """
+    return positive_scalar(name, value, upper=1.0)
 
 
 def as_matrix(name, value, *, rows=None, cols=None, square=False):

@@ -22,6 +22,7 @@ from types import MappingProxyType
 
 import numpy as np
 
+from ._validation import frozen
 from .checks import Certificate
 from .errors import CertificateError
 from .h2 import H2Cost
@@ -32,9 +33,7 @@ __all__ = ["Design", "Result", "bound_status", "jsonable"]
 def _freeze(x):
     """Read-only copies of arrays (recursively through tuples)."""
     if isinstance(x, np.ndarray):
-        x = x.copy()
-        x.setflags(write=False)
-        return x
+        return frozen(x, x.dtype)
     if isinstance(x, (tuple, list)) and any(isinstance(v, np.ndarray) for v in x):
         return tuple(_freeze(v) for v in x)
     return x

@@ -21,7 +21,7 @@ import scipy.sparse as sp
 import scipy.sparse.csgraph as csgraph
 import scipy.sparse.linalg as spla
 
-from ._validation import as_matrix
+from ._validation import as_matrix, frozen
 from .errors import GraphError
 from .spectrum import all_eigenvalues, extreme_eigenvalue
 
@@ -36,7 +36,10 @@ TRACE_BLOCK_NNZ = 2e7
 
 def _as_csr(name, value):
     if sp.issparse(value):
-        arr = sp.csr_array(value, dtype=float)
+        # a private copy: the caller's matrix (possibly another graph's
+        # read-only blocks) is never written, and later writes to it cannot
+        # reach this graph
+        arr = sp.csr_array(value, dtype=float, copy=True)
         if arr.ndim != 2:
             raise GraphError(f"{name} must be a 2-D matrix")
         if arr.nnz and not np.all(np.isfinite(arr.data)):
@@ -89,9 +92,9 @@ class Graph:
         violations = _block_violations(L1, L2)
         if violations:
             raise GraphError(violations)
-        L1.data.setflags(write=False)
+        _freeze_csr(L1)
         if L2 is not None:
-            L2.data.setflags(write=False)
+            _freeze_csr(L2)
 
     # ---------------------------------------------------------------- build
     @classmethod
@@ -287,9 +290,7 @@ class Graph:
         band after reordering (:func:`h2lmi.spectrum.all_eigenvalues`).
         Returns a read-only array.
         """
-        lam = all_eigenvalues(self.L1)
-        lam.setflags(write=False)
-        return lam
+        return frozen(all_eigenvalues(self.L1))
 
     @cached_property
     def lambda_min(self):
@@ -308,9 +309,7 @@ class Graph:
     @cached_property
     def diag_L1_squared(self):
         """Diagonal of ``L1^2`` (squared row norms of the symmetric ``L1``)."""
-        d = np.asarray(self.L1.multiply(self.L1).sum(axis=1)).ravel()
-        d.setflags(write=False)
-        return d
+        return frozen(np.asarray(self.L1.multiply(self.L1).sum(axis=1)).ravel())
 
     @cached_property
     def trace_L1_squared(self):
@@ -369,6 +368,16 @@ class Graph:
 
 
 # ------------------------------------------------------------------ helpers
+def _freeze_csr(X):
+    """Make a CSR array immutable in place: its data, indices and indptr
+    move to ``bytes`` buffers that cannot be made writeable again, so a
+    cached spectrum can never go stale behind the graph's back."""
+    X.sort_indices()
+    X.data = frozen(X.data)
+    X.indices = frozen(X.indices, X.indices.dtype)
+    X.indptr = frozen(X.indptr, X.indptr.dtype)
+
+
 def _count(name, value, minimum):
     if isinstance(value, bool) or not isinstance(value, (int, np.integer)):
         raise GraphError(f"{name} must be an integer, got {value!r}")

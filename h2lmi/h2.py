@@ -81,7 +81,7 @@ def _first_unstable(A):
     return None if bad.size == 0 else (int(bad[0]), float(alpha[bad[0]]))
 
 
-def observer_loop_costs(Ac, K, Ae, E1, E2, Cx, Ce, *, method="auto"):
+def observer_loop_costs(Ac, K, Ae, E1, E2, Cx, Ce, *, method="auto", refine=1):
     """H2 costs of a stack of block-triangular observer loops.
 
     Each loop is ``x' = Ac x + K e + E1 d``, ``e' = Ae e + E2 d``,
@@ -89,35 +89,44 @@ def observer_loop_costs(Ac, K, Ae, E1, E2, Cx, Ce, *, method="auto"):
     ``E2`` and ``Ce`` may have a leading axis of length one and are then
     shared, so the observer-error Gramian is solved once).
 
+    ``refine`` steps of mixed-precision refinement are applied to every
+    solve, with the right-hand sides and traces formed in
+    ``numpy.longdouble`` (:func:`h2lmi.lyap.solve_sylvester_batched`):
+    high-gain loops lose digits otherwise (2e-7 relative at ``||F|| = 4e3``
+    on the paper's example, 1e-11 with one step).
+
     Returns
     -------
     J : (k,) ndarray
         ``tr(C X C^T)`` with ``X`` the controllability Gramian. The loops
         must be stable (not checked here).
     """
-    Xee = solve_lyapunov_batched(Ae, E2 @ np.swapaxes(E2, -1, -2), method=method)
-    AeT = np.swapaxes(Ae, -1, -2)
-    Xxe = solve_sylvester_batched(Ac, AeT, K @ Xee + E1 @ np.swapaxes(E2, -1, -2),
-                                  method=method)
-    KXt = K @ np.swapaxes(Xxe, -1, -2)
-    W = KXt + np.swapaxes(KXt, -1, -2) + E1 @ np.swapaxes(E1, -1, -2)
-    Xxx = solve_lyapunov_batched(Ac, W, method=method)
+    ld = np.longdouble if refine else float
+    Ac, K, Ae, E1, E2, Cx, Ce = (np.asarray(x, dtype=ld)
+                                 for x in (Ac, K, Ae, E1, E2, Cx, Ce))
+    T = lambda X: np.swapaxes(X, -1, -2)  # noqa: E731
+    Xee = solve_lyapunov_batched(Ae, E2 @ T(E2), method=method, refine=refine)
+    Xxe = solve_sylvester_batched(Ac, T(Ae), K @ Xee + E1 @ T(E2),
+                                  method=method, refine=refine)
+    KXt = K @ T(Xxe)
+    W = KXt + T(KXt) + E1 @ T(E1)
+    Xxx = solve_lyapunov_batched(Ac, W, method=method, refine=refine)
     tr = lambda X: np.einsum("...ii->...", X)  # noqa: E731
-    J = (tr(Cx @ Xxx @ np.swapaxes(Cx, -1, -2))
-         + 2 * tr(Cx @ Xxe @ np.swapaxes(Ce, -1, -2))
-         + tr(Ce @ Xee @ np.swapaxes(Ce, -1, -2)))
+    J = (tr(Cx @ Xxx @ T(Cx)) + 2 * tr(Cx @ Xxe @ T(Ce)) + tr(Ce @ Xee @ T(Ce)))
     J = np.broadcast_to(J, (np.broadcast_shapes(Ac.shape[:-2], Ae.shape[:-2])))
     # residual check of the x-block Lyapunov equation (the largest solve)
-    res = Ac @ Xxx + Xxx @ np.swapaxes(Ac, -1, -2) + W
-    scale = (2 * np.linalg.norm(Ac, axis=(-2, -1)) * np.linalg.norm(Xxx, axis=(-2, -1))
-             + np.linalg.norm(W, axis=(-2, -1)) + np.finfo(float).tiny)
+    Acf, Xf, Wf = Ac.astype(float), Xxx.astype(float), W.astype(float)
+    res = Acf @ Xf + Xf @ T(Acf) + Wf
+    scale = (2 * np.linalg.norm(Acf, axis=(-2, -1)) * np.linalg.norm(Xf, axis=(-2, -1))
+             + np.linalg.norm(Wf, axis=(-2, -1)) + np.finfo(float).tiny)
     rel = np.linalg.norm(res, axis=(-2, -1)) / scale
+    J = np.array(J, dtype=float)
     if np.any(rel > 1e-8) or np.any(J < -1e-12 * np.abs(J).max(initial=1.0)):
         raise NumericalError(f"the Lyapunov equations of the H2 evaluation are "
                              f"too ill-conditioned (relative residual "
                              f"{rel.max():.1e}); the closed loop is close to "
                              f"instability")
-    return np.maximum(np.array(J, dtype=float), 0.0)
+    return np.maximum(J, 0.0)
 
 
 def stack_cost(A, E, C, *, method="modes", solver="auto"):

@@ -20,7 +20,7 @@ from typing import ClassVar
 
 import numpy as np
 
-from ._validation import DEFAULT_RTOL, as_matrix, frozen
+from ._validation import DEFAULT_RTOL, as_matrix, frozen, tolerance
 from .checks import uncontrollable_modes
 from .errors import (CrossTermError, DetectabilityError, LeaderModelError,
                      RegularityError, RegulatorEquationError, ShapeError,
@@ -90,6 +90,9 @@ class Agent:
 
     def __post_init__(self):
         nm = self.name
+        if not isinstance(nm, str):
+            raise ShapeError(f"agent name must be a string, got {nm!r}")
+        object.__setattr__(self, "rtol", tolerance(f"{nm}: rtol", self.rtol))
         A = as_matrix(f"{nm}: A", self.A, square=True)
         n = A.shape[0]
         if n == 0:
@@ -202,6 +205,7 @@ class Leader:
     rtol: float = field(default=DEFAULT_RTOL, compare=False, repr=False)
 
     def __post_init__(self):
+        object.__setattr__(self, "rtol", tolerance("leader: rtol", self.rtol))
         S = as_matrix("leader: S", self.S, square=True)
         R = as_matrix("leader: R", self.R, cols=S.shape[0])
         if S.shape[0] == 0 or R.shape[0] == 0:

@@ -17,7 +17,7 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from .certify import strictness_margin
+from .certify import MARGIN_FACTOR
 from .checks import Certificate, Check, check_hurwitz, spectral_abscissa
 from .errors import CertificateError
 from .h2 import STABILITY_RTOL
@@ -99,45 +99,68 @@ def follower_systems(problem, F, G):
 
 def _certify_stack(A, E, C, weights, rel_gap, what):
     """Certificate for a stack of loops with common shapes; returns
-    (gamma, J, eps, checks)."""
+    (gamma, J, eps, checks).
+
+    The Gramians are refined in mixed precision and the certificate
+    matrices ``X_i`` are kept in ``numpy.longdouble``; the inequality
+    ``A X + X A^T + E E^T`` is formed in ``longdouble`` from the double
+    data, so its rounding margin is ``MARGIN_FACTOR n eps_ld`` times the
+    terms (plus double rounding of the small result), about 2000x smaller
+    than in double: high-gain loops then verify with an inflation near
+    ``rel_gap`` instead of 100x it.
+    """
+    ld = np.longdouble
     if C.ndim == 2:
         C = np.broadcast_to(C, (A.shape[0],) + C.shape)
     Ct = np.swapaxes(C, -1, -2)
     EE = E @ np.swapaxes(E, -1, -2)
     n = A.shape[-1]
-    X = solve_lyapunov_batched(A, EE)
-    J_i = np.einsum("kii->k", C @ X @ Ct)
-    XI = solve_lyapunov_batched(A, np.broadcast_to(np.eye(n), A.shape))
-    JI_i = np.einsum("kii->k", C @ XI @ Ct)
-    J = float(weights @ J_i)
+    X = solve_lyapunov_batched(A, EE.astype(ld), refine=1)
+    XI = solve_lyapunov_batched(A, np.broadcast_to(np.eye(n, dtype=ld), A.shape),
+                                refine=1)
+    Al, EEl, Cl, Ctl = (x.astype(ld) for x in (A, EE, C, Ct))
+    J_i = np.einsum("kii->k", Cl @ X @ Ctl)
+    JI_i = np.einsum("kii->k", Cl @ XI @ Ctl)
+    w = np.asarray(weights, dtype=ld)
+    J = float(w @ J_i)
     scale = max(float(np.linalg.norm(EE, 2, axis=(-2, -1)).max()), 1e-300)
     # eps relative to ||E E^T||: gamma - J = eps * scale * sum w_i tr(C XI C^T)
-    eps = rel_gap * J / max(scale * float(weights @ JI_i), 1e-300) if J > 0 else rel_gap
+    eps = rel_gap * J / max(scale * float(w @ JI_i), 1e-300) if J > 0 else rel_gap
+    eps_ld = float(np.finfo(ld).eps)
+    hurwitz = check_hurwitz(f"{what}: A_i Hurwitz, all", A)
     for _ in range(8):
-        Xe = X + eps * scale * XI
+        Xe = X + ld(eps * scale) * XI
         worst = None
-        pd_ok = True
         for k in range(A.shape[0]):
-            terms = [A[k] @ Xe[k], Xe[k] @ A[k].T, EE[k]]
-            lhs = sum(terms)
+            terms = [Al[k] @ Xe[k], Xe[k] @ Al[k].T, EEl[k]]
+            lhs = (terms[0] + terms[1] + terms[2]).astype(float)
             lam = float(np.linalg.eigvalsh((lhs + lhs.T) / 2)[-1])
-            margin = strictness_margin(terms)
+            tsum = sum(np.linalg.norm(t.astype(float), 2) for t in terms)
+            margin = (MARGIN_FACTOR * n * (eps_ld * tsum
+                                           + np.finfo(float).eps
+                                           * np.linalg.norm(lhs, 2)))
             val = (lam, -margin)
             if worst is None or val[0] - val[1] > worst[0] - worst[1]:
                 worst = val
-            try:
-                np.linalg.cholesky((Xe[k] + Xe[k].T) / 2)
-            except np.linalg.LinAlgError:
-                pd_ok = False
-        if worst[0] < worst[1] and pd_ok:
+        if worst[0] < worst[1]:
             break
         eps *= 10
-    gamma = float(weights @ np.einsum("kii->k", C @ Xe @ Ct))
-    checks = [Check(f"{what}: X_i > 0 (Cholesky), all", 0.0 if pd_ok else 1.0,
-                    0.5, pd_ok, "Cholesky of every X_i"),
+    gamma = float(w @ np.einsum("kii->k", Cl @ Xe @ Ctl))
+    lyap_ok = worst[0] < worst[1]
+    lam_min = float(min(np.linalg.eigvalsh(((x + x.T) / 2).astype(float))[0]
+                        for x in Xe))
+    # X_i > 0 follows from the two checks below: X_i - Xc_i solves a Lyapunov
+    # equation with the positive definite right side -(A X + X A^T + E E^T)
+    # and A_i Hurwitz, so X_i > Xc_i >= 0 (a double-precision Cholesky of the
+    # nearly singular Gramian of a high-gain loop would fail spuriously)
+    checks = [Check(f"{what}: X_i > 0, all", -lam_min, 0.0,
+                    lyap_ok and hurwitz.passed,
+                    "implied by the strict Lyapunov inequality and A_i Hurwitz; "
+                    "value = -min lambda_min(X_i) in double, for information"),
               Check(f"{what}: A_i X_i + X_i A_i^T + E_i E_i^T < 0, all", worst[0],
-                    worst[1], worst[0] < worst[1], "largest eigenvalue, worst loop"),
-              check_hurwitz(f"{what}: A_i Hurwitz, all", A)]
+                    worst[1], lyap_ok,
+                    "largest eigenvalue, worst loop (formed in longdouble)"),
+              hurwitz]
     return gamma, J, eps, checks
 
 

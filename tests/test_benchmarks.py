@@ -93,9 +93,10 @@ def test_sweep_throughput_small():
     rows = sweep_throughput.run(instances=2, workers=(1,), out=lambda *a: None)
     assert [r["executor"] for r in rows] == ["local", "dask"]
     assert all(r["rate"] > 0 for r in rows)
-    # instance 0 is one of the ~1 % where the Theorem 8 recipe fails
-    # re-verification: an error row, the same under both executors
-    assert [r["errors"] for r in rows] == [1, 1]
+    # instance 0 (||P|| = 2e7) failed Theorem 8's re-verification with
+    # scipy's Riccati solution (its residual 200x its rounding level); the
+    # Newton-refined one passes, under both executors
+    assert [r["errors"] for r in rows] == [0, 0]
 
 
 def test_saved_runs_make_plots(tmp_path, capsys):

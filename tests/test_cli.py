@@ -213,11 +213,12 @@ def test_syntax_errors_in_files(tmp_path, capsys):
 
 
 def test_numerical_failure_exit_code_3(tmp_path, capsys):
-    """An unstable mode barely seen by C1 (detectable, but Q ~ 1e8): the
-    recipe's solution cannot be re-verified in double precision."""
+    """An unstable mode barely seen by C1 (detectable, but Q ~ 1e10): the
+    recipe's solution cannot be re-verified in double precision. (With
+    C1 = [[1e-4, 1]] it could once the Riccati solutions were refined.)"""
     d = {"kind": "homogeneous",
          "agent": {"A": [[1, 0], [0, -1]], "B": [[1], [1]], "E": [[1, 0], [0, 0]],
-                   "C1": [[1e-4, 1]], "D1": [[0, 1]], "C2": [[1, 0], [0, 0]],
+                   "C1": [[1e-5, 1]], "D1": [[0, 1]], "C2": [[1, 0], [0, 0]],
                    "D2": [[0], [1]]},
          "graph": {"followers": 1, "leaders": 1, "edges": [[2, 1]]}}
     f = tmp_path / "fragile.json"

@@ -264,12 +264,13 @@ def test_to_frame_with_pandas(hom_cmp):
 
 
 def fragile_problem():
-    """An unstable mode barely seen by C1: the paper's recipe with
+    """An unstable mode barely seen by C1 (1e-5; 1e-4 re-verifies since the
+    Riccati solutions are Newton-refined): the paper's recipe with
     delta = eta = 1e-3 cannot be re-verified in double precision."""
     return h2lmi.problem_from_dict({
         "kind": "homogeneous",
         "agent": {"A": [[1, 0], [0, -1]], "B": [[1], [1]], "E": [[1, 0], [0, 0]],
-                  "C1": [[1e-4, 1]], "D1": [[0, 1]], "C2": [[1, 0], [0, 0]],
+                  "C1": [[1e-5, 1]], "D1": [[0, 1]], "C2": [[1, 0], [0, 0]],
                   "D2": [[0], [1]]},
         "graph": {"followers": 1, "leaders": 1, "edges": [[2, 1]]}})
 

@@ -58,7 +58,9 @@ def test_separation_formula_and_lower_bound(problem):
 def test_lower_bound_and_table_of_section_6(hom):
     opt = agent_optimum(hom.agent)
     lb = lower_bound(hom)
-    assert lb == pytest.approx(hom.graph.trace_L1_squared * opt.J, rel=1e-14)
+    # the reported bound sits just below tr(L1^2) J0* (error bound subtracted)
+    assert hom.graph.trace_L1_squared * opt.J * (1 - 1e-10) <= lb
+    assert lb < hom.graph.trace_L1_squared * opt.J
     assert round(lb, 4) == 2.9427
     assert round(np.sqrt(lb), 4) == 1.7154
     # F = -B^T P0 / l with l = sqrt(mean l_i^2), G = -Q0 C1^T: J = 2.982
@@ -209,4 +211,6 @@ def test_section_5_free_gain_valid_bound_one_shot(hom):
     cp.Problem(cp.Minimize(cp.trace(W)), cons).solve(solver="CLARABEL")
     P = np.linalg.inv(X.value)
     assert valid_bound(hom, P, Qt) == pytest.approx(34.46, rel=5e-4)
-    assert round(h2_cost(hom, Z.value @ P, -Qt @ a.C1.T).J, 3) == 4.570
+    # the LMI's optimal gain is not unique: its J is 4.570 to within 0.1 %
+    # (4.5719 from the Newton-refined Riccati Qt, 4.5704 from scipy's)
+    assert h2_cost(hom, Z.value @ P, -Qt @ a.C1.T).J == pytest.approx(4.570, rel=1e-3)
