@@ -5,7 +5,7 @@ returned numbers and checks it with :func:`strictness_margin`, so a bound is
 only reported as verified when the matrices a method returned satisfy the
 theorem's hypotheses in floating point -- whatever a solver said about them.
 
-Bound formulas (math.md sections 2-4) live here too, so every method
+Bound formulas (docs/theory.md sections 2-4) live here too, so every method
 recomputes its ``gamma`` from its returned ``P`` and ``Q`` the same way.
 """
 
@@ -50,7 +50,7 @@ def mode_eigenvalues(graph):
 
     All eigenvalues of ``L1`` for graphs up to ``DENSE_EIG_LIMIT`` followers;
     for larger graphs only ``l_1`` and ``l_M``, which suffices because every
-    mode inequality used here is matrix-convex in ``l`` (math.md section 5).
+    mode inequality used here is matrix-convex in ``l`` (docs/theory.md section 5).
     """
     if graph.n_followers <= DENSE_EIG_LIMIT:
         return np.asarray(graph.eigenvalues)
@@ -86,7 +86,7 @@ def check_modes(agent, P, F, lams, *, reduction, name=None):
 
     ``reduction="paper"`` (Lemma 9):
     ``(A + l B F)^T P + P (A + l B F) + l^4 (C2 + D2 F)^T (C2 + D2 F) < 0``;
-    ``reduction="valid"`` (math.md section 2):
+    ``reduction="valid"`` (docs/theory.md section 2):
     ``(A + l B F)^T P + P (A + l B F) + (C2 / l + D2 F)^T (C2 / l + D2 F) < 0``.
     Also checks ``A + l B F`` Hurwitz for every ``l``.
     """
@@ -162,7 +162,7 @@ def paper_weights(graph):
 
 
 def valid_weights(graph):
-    """math.md section 2 with ``P_i = P``:
+    """docs/theory.md section 2 with ``P_i = P``:
     ``tr(L1^4) tr(C1 Q P Q C1^T R1^{-1}) + tr(L1^2) tr(C2 Q C2^T)``."""
     return graph.trace_L1_fourth, graph.trace_L1_squared
 

@@ -10,7 +10,7 @@ how far to trust ``gamma``:
     after the computation (``J < gamma`` is guaranteed).
 ``claimed``
     The paper's Theorem 7/8 reduction, which is not valid in general
-    (math.md section 3); it happened to hold here (``J <= gamma``).
+    (docs/theory.md section 3); it happened to hold here (``J <= gamma``).
 ``violated``
     Claimed, but the exact ``J`` exceeds ``gamma``.
 """

@@ -1,9 +1,9 @@
 """Exact H2 cost of a protocol, computed from the problem's structure.
 
-Homogeneous problems (math.md section 1): with ``L1 = U diag(l_i) U^T`` the
+Homogeneous problems (docs/theory.md section 1): with ``L1 = U diag(l_i) U^T`` the
 error system (compact_containment_dynamic) is orthogonally equivalent to
 ``M`` decoupled mode systems, and each mode is a Lemma-1 observer loop with
-scaled data (math.md section 2). In the coordinates ``(l x, e = l x - w)``
+scaled data (docs/theory.md section 2). In the coordinates ``(l x, e = l x - w)``
 every mode loop is block triangular,
 
     x' = (A + l B F) x - l B F e + l^2 E d
@@ -13,7 +13,7 @@ every mode loop is block triangular,
 so the observer-error Gramian is shared by all modes and each mode costs one
 ``n x n`` Sylvester and one ``n x n`` Lyapunov solve (batched over modes).
 
-Heterogeneous problems (math.md section 4): ``J = sum_i (L1^2)_ii J_i`` with
+Heterogeneous problems (docs/theory.md section 4): ``J = sum_i (L1^2)_ii J_i`` with
 ``J_i`` the cost of follower i's own observer loop.
 
 The independent check through the full error system and python-control is

@@ -3,7 +3,7 @@
 All bounds of the paper have the shape ``wP tr(C1 Q P Q C1^T R1^{-1}) +
 wQ tr(C2 Q C2^T)`` subject to Riccati inequalities in ``P`` (with the gain
 structure of the method) and a filter inequality in ``Q``. With
-``X = P^{-1}`` the ``P`` inequalities are LMIs (math.md section 5) and, for
+``X = P^{-1}`` the ``P`` inequalities are LMIs (docs/theory.md section 5) and, for
 fixed ``Q``, the trace term is an LMI in ``(W, X)``; for fixed ``P`` the
 objective is a convex quadratic in ``Q`` and the filter inequality becomes
 an LMI after linearising ``-Q C1^T R1^{-1} C1 Q`` around the current

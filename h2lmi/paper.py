@@ -3,7 +3,7 @@
 :func:`reproduce` runs the paper's two examples through the paper's own
 recipes (Theorem 8 / Remark 4 and Theorem 2 / Remark 1, ``delta = eta =
 1e-3``) and compares each printed number with ours at the printed precision.
-Printed values that are typos (math.md section 8) are compared with their
+Printed values that are typos (docs/theory.md section 8) are compared with their
 corrected form and marked as such.
 """
 
@@ -32,7 +32,7 @@ class Row:
         As the paper prints it.
     ours : ndarray
     expected : ndarray
-        The printed value, corrected where math.md section 8 documents a typo.
+        The printed value, corrected where docs/theory.md section 8 documents a typo.
     relation : {"=", "<"}
         ``"="``: agreement to ``digits`` decimals; ``"<"``: ours below the
         printed value (the paper's a-priori bounds).
@@ -172,7 +172,7 @@ def reproduce(*, delta=1e-3, eta=1e-3):
     rows.append(Row("heterogeneous", "Gamma_i (all i)", "[1 0]",
                     np.array([pg[1].ravel() for pg in het_reg]),
                     np.array([[0.0, 1.0]] * 6),
-                    note="paper typo: [0 1] solves (regulation), math.md s. 8",
+                    note="paper typo: [0 1] solves (regulation), docs/theory.md s. 8",
                     repeated=True))
     F_pr = {1: [-1.0005, -1.7329, -0.7326], 2: [-1.0005, -1.2345, -0.4951],
             3: [-1.0005, -1.0327, -0.3982]}
@@ -191,7 +191,7 @@ def reproduce(*, delta=1e-3, eta=1e-3):
         rows.append(Row("heterogeneous", f"G_{k}^T = G_{k + 3}^T", f"[{txt}]",
                         np.array([he.G[i].ravel() for i in idx]),
                         -np.array([G_pr[k]] * 2),
-                        note="sign corrected: G_i = -Q_i C1i^T, math.md s. 8",
+                        note="sign corrected: G_i = -Q_i C1i^T, docs/theory.md s. 8",
                         repeated=True))
     S = he.design.data["S"]
     for k in (1, 2, 3):

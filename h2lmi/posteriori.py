@@ -6,7 +6,7 @@ For a stable loop ``x' = A x + E d, z = C x`` and any ``X > 0`` with
 ``X`` the Gramian of a slightly inflated input, ``E E^T + eps I``, makes the
 bound tight (within ``rel_gap`` of the exact cost) and the inequality
 strict by ``eps``; both are re-verified in floating point. Applied mode by
-mode (homogeneous, math.md section 1) or follower by follower
+mode (homogeneous, docs/theory.md section 1) or follower by follower
 (heterogeneous, with the weights ``(L1^2)_ii``), this certifies a bound
 for any protocol gains, whatever method produced them.
 """
@@ -58,7 +58,7 @@ class Posteriori:
 
 
 def mode_systems(problem, F, G):
-    """The ``M`` mode systems of math.md section 1 as stacked arrays.
+    """The ``M`` mode systems of docs/theory.md section 1 as stacked arrays.
 
     Returns
     -------

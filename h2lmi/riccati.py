@@ -1,7 +1,7 @@
 """The paper's Riccati recipes: Theorem 8 / Remark 4 and Theorem 2 / Remark 1.
 
 These are the baselines every other method is measured against. They are
-implemented exactly as printed (with the typos of math.md section 8
+implemented exactly as printed (with the typos of docs/theory.md section 8
 corrected) and generalised to ``R1 = D1 D1^T`` and ``R2 = D2^T D2`` other
 than the identity, as Lemma 1 allows.
 
@@ -14,12 +14,12 @@ than the identity, as Lemma 1 allows.
   ``r_p = 2 c_p l - c_p^2 l^4`` at ``l = l_1`` (case 1, ``c_p < c_p*``) or
   ``l = l_M`` (case 2, ``c_p* <= c_p < 2 / l_M^3``), and the bound
   ``gamma = M (tr(C1 Q P Q C1^T R1^{-1}) + l_M^4 tr(C2 Q C2^T))``.
-  The bound rests on Theorem 7, which is not valid in general (math.md
+  The bound rests on Theorem 7, which is not valid in general (docs/theory.md
   section 3), so it is reported as *claimed*.
 * Heterogeneous (Theorem 2): per follower ``F_i = -R2^{-1} B_i^T P_i``,
   ``G_i = -Q_i C1_i^T R1^{-1}`` and ``S_i`` the Lemma-1 trace; the bound
   ``M l_M^2 max_i S_i`` (and the sharper ``l_M^2 sum_i S_i`` of Theorem 1
-  and ``sum_i (L1^2)_ii S_i`` of math.md section 4) is valid, hence
+  and ``sum_i (L1^2)_ii S_i`` of docs/theory.md section 4) is valid, hence
   *certified* once its inequalities are re-verified.
 """
 
@@ -146,7 +146,7 @@ def follower_riccati(agent, *, delta=1e-3, eta=1e-3, name="follower"):
 
 def theorem2_bounds(graph, S):
     """Theorem 2 (``M l_M^2 max S_i``), Theorem 1 (``l_M^2 sum S_i``) and the
-    exact weighting of math.md section 4 (``sum (L1^2)_ii S_i``)."""
+    exact weighting of docs/theory.md section 4 (``sum (L1^2)_ii S_i``)."""
     S = np.asarray(S, float)
     lM = graph.lambda_max
     return {"theorem2": graph.n_followers * lM**2 * float(S.max()),

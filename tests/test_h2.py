@@ -97,7 +97,7 @@ def test_marginally_stable_counts_as_unstable(hom):
 
 def test_structured_matches_mpmath_on_a_badly_conditioned_design():
     """Seed 6 gives ||G|| ~ 6e3 and J ~ 5e12: the structured evaluation stays
-    within 1e-9 of a 50-digit reference built from math.md's mode systems,
+    within 1e-9 of a 50-digit reference built from docs/theory.md's mode systems,
     where the python-control full system drifts by ~3e-8."""
     p = random_homogeneous(6, n=3, m=1, r=1, followers=7, leaders=1)
     r = design(p, "riccati")
@@ -111,7 +111,7 @@ def test_structured_matches_mpmath_on_a_badly_conditioned_design():
 
 
 def test_mode_systems_of_math_md_section_1(hom):
-    """Each mode of math.md section 1 (a 2n system) costs exactly the
+    """Each mode of docs/theory.md section 1 (a 2n system) costs exactly the
     contribution reported for it, and U^T reproduces the full system."""
     r = design(hom, "riccati")
     a, F, G = hom.agent, r.F, r.G
@@ -141,7 +141,7 @@ def test_mode_systems_of_math_md_section_1(hom):
 
 
 def test_heterogeneous_decomposition_weights(het):
-    """math.md section 4: J = sum_i (L1^2)_ii J_i."""
+    """docs/theory.md section 4: J = sum_i (L1^2)_ii J_i."""
     r = design(het, "riccati")
     w = het.graph.diag_L1_squared
     # (L1^2)_ii = L_ii^2 + (number of follower neighbours), by hand

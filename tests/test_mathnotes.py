@@ -1,4 +1,4 @@
-"""Every identity of ../shared/notes/math.md that does not need the LMI
+"""Every identity of docs/theory.md that does not need the LMI
 solver, checked numerically (sections 2-8)."""
 
 import numpy as np
@@ -20,7 +20,7 @@ def obs_gramian(A, C):
 
 
 def separation_terms(problem, F):
-    """Right-hand side of math.md section 2 with Qt the filter ARE solution
+    """Right-hand side of docs/theory.md section 2 with Qt the filter ARE solution
     (E, not E / l_1) and P_i the observability Gramians."""
     a = problem.agent
     R1inv = np.linalg.inv(a.R1)
@@ -81,7 +81,7 @@ def regression_problem():
                   C2=[[0.1, 0], [0, 0.1], [0, 0]], D2=[[0], [0], [1]])
     # one follower linked to two leaders: L1 = [[2]]
     graph = Graph.from_edges([[2, 1], [3, 1]], 1, 2)
-    return HomogeneousProblem(agent, graph, name="math.md s.3 regression")
+    return HomogeneousProblem(agent, graph, name="docs/theory.md s. 3 regression")
 
 
 def test_section_3_regression_instance_violates_theorem_8():
@@ -190,7 +190,7 @@ def test_section_8_corrected_P_equation_reproduces_printed_gains(het):
 
 
 def test_section_5_free_gain_valid_bound_one_shot(hom):
-    """math.md section 5: with Qt the filter Riccati solution (E, eta = 0)
+    """docs/theory.md section 5: with Qt the filter Riccati solution (E, eta = 0)
     the free-gain LMI of the valid reduction gives 34.46, and its gains have
     J = 4.570. Solved here directly with tight strictness."""
     import cvxpy as cp

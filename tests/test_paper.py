@@ -26,14 +26,14 @@ def test_homogeneous_numbers(hom_result):
     assert r4(d["lambda_min"]) == 0.6856
     assert r4(d["lambda_max"]) == 5.8245
     assert r4(d["c_p"]) == 0.0089
-    assert abs(d["c_p"] - 0.0089318) < 1e-7  # value quoted in math.md
+    assert abs(d["c_p"] - 0.0089318) < 1e-7  # value quoted in docs/theory.md
     assert d["case"] == 2  # c_p = c_p* falls in the paper's case 2
     np.testing.assert_array_equal(r4(hom_result.F), [[-0.9439, -0.7750, -0.6738]])
     np.testing.assert_array_equal(r4(hom_result.G).ravel(),
                                   [-0.0502, -0.3429, -0.0337])
     assert r4(hom_result.gamma) == 288.2621
     assert r4(hom_result.h2_norm) == 3.2966
-    assert abs(hom_result.J - 10.867) < 5e-4  # math.md section 6
+    assert abs(hom_result.J - 10.867) < 5e-4  # docs/theory.md section 6
     assert hom_result.status == "claimed"
 
 
@@ -47,7 +47,7 @@ def test_heterogeneous_numbers(het, het_result):
     for i in range(6):
         k = i % 3
         np.testing.assert_array_equal(r4(het_result.F[i]).ravel(), F_printed[k])
-        # printed with the wrong sign (math.md section 8): G_i = -Q_i C1i^T
+        # printed with the wrong sign (docs/theory.md section 8): G_i = -Q_i C1i^T
         np.testing.assert_array_equal(r4(het_result.G[i]).ravel(),
                                       -np.array(G_printed[k]))
         assert r4(S[i]) == S_printed[k]
@@ -56,7 +56,7 @@ def test_heterogeneous_numbers(het, het_result):
     assert r4(115 / (6 * lM**2)) == 0.5650
     assert S.max() < 115 / (6 * lM**2)
     assert r4(het_result.h2_norm) == 6.2937
-    # not printed, from math.md section 4
+    # not printed, from docs/theory.md section 4
     assert abs(het_result.J - 39.611) < 5e-4
     assert abs(het_result.gamma - 114.59) < 5e-3
     assert abs(het_result.design.bounds["theorem1"] - 87.51) < 5e-3
