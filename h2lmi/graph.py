@@ -317,27 +317,46 @@ class Graph:
         return float(self.diag_L1_squared.sum())
 
     @cached_property
-    def trace_L1_fourth(self):
-        """``tr(L1^4) = ||L1^2||_F^2``, from sparse products of row blocks
+    def _traces_3_4(self):
+        """``(tr(L1^3), tr(L1^4))`` from sparse products of row blocks
         (``L1^2`` of a dense-ish graph with 10^6 followers would need tens of
-        GB; a block of rows at a time needs a bounded amount)."""
+        GB; a block of rows at a time needs a bounded amount):
+        ``tr(L1^3) = sum (L1^2 o L1)``, ``tr(L1^4) = ||L1^2||_F^2``."""
         L = sp.csr_array(self.L1)
         M = L.shape[0]
         deg = np.diff(L.indptr).astype(float)
         # nnz of row i of L1^2 is at most the sum of its neighbours' degrees
         row_bound = np.add.reduceat(deg[L.indices], L.indptr[:-1]) if L.nnz else deg
         row_bound = np.where(np.diff(L.indptr) > 0, row_bound, 0.0)
-        total, start = 0.0, 0
-        budget = TRACE_BLOCK_NNZ
+        t3 = t4 = 0.0
+        start = 0
         cum = np.cumsum(row_bound)
         while start < M:
             base = cum[start - 1] if start else 0.0
-            stop = int(np.searchsorted(cum, base + budget, side="right"))
+            stop = int(np.searchsorted(cum, base + TRACE_BLOCK_NNZ, side="right"))
             stop = min(max(stop, start + 1), M)
-            S = L[start:stop] @ L
-            total += float(S.multiply(S).sum())
+            rows = L[start:stop]
+            S = rows @ L
+            t3 += float(S.multiply(rows).sum())
+            t4 += float(S.multiply(S).sum())
             start = stop
-        return total
+        return t3, t4
+
+    @property
+    def trace_L1_cubed(self):
+        """``tr(L1^3)``."""
+        return self._traces_3_4[0]
+
+    @property
+    def trace_L1_fourth(self):
+        """``tr(L1^4) = ||L1^2||_F^2``."""
+        return self._traces_3_4[1]
+
+    def moments(self):
+        """``(tr(L1^0), ..., tr(L1^4))`` = ``(M, tr L1, tr L1^2, tr L1^3,
+        tr L1^4)``, without a dense matrix or any eigenvalue."""
+        return (float(self.n_followers), float(self.L1.diagonal().sum()),
+                self.trace_L1_squared, self.trace_L1_cubed, self.trace_L1_fourth)
 
     def hull_weights(self):
         """``-L1^{-1} L2`` (rows sum to one): the convex-hull weights."""
