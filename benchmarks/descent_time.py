@@ -18,7 +18,7 @@ from h2lmi.descent import cost_and_gradient
 
 def run(repeat=3, out=print):
     p = builtin_problem("paper-homogeneous")
-    design(p, "certified", max_alternations=1)  # warm-up (imports)
+    design(p, "lmi-free", max_alternations=1)  # warm-up (imports)
     walls = []
     for _ in range(repeat):
         t0 = time.perf_counter()

@@ -48,8 +48,10 @@ def instance(seed):
 
 
 def run(count=500, seed=0, methods=METHODS, check_full=True, out=print,
-        progress=None):
-    """Run the suite; returns the summary dict."""
+        progress=None, options=None):
+    """Run the suite; returns the summary dict (``options``: keyword options
+    per method)."""
+    options = options or {}
     stats = {m: collections.Counter() for m in methods}
     ratios = {m: [] for m in methods}
     errors = {m: collections.Counter() for m in methods}
@@ -65,7 +67,7 @@ def run(count=500, seed=0, methods=METHODS, check_full=True, out=print,
             continue
         for m in methods:
             try:
-                r = design(p, m)
+                r = design(p, m, **options.get(m, {}))
             except H2LMIError as exc:
                 stats[m]["error"] += 1
                 errors[m][type(exc).__name__ + ": " + str(exc)[:70]] += 1

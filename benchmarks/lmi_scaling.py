@@ -25,10 +25,15 @@ from h2lmi.generate import random_homogeneous
 from .record import Recorder
 
 METHODS = ("lmi", "lmi-free", "certified")
+#: ``certified`` is timed without its descent refinement: this benchmark is
+#: about the conic solves (the mode-dependent certificate's SDP), and the
+#: refinement's time is descent's (benchmarks/descent_time).
+OPTIONS = {"certified": {"refine": False}}
 
 
 def _designs(problem, method, repeat, **opts):
     times, res = [], None
+    opts = {**OPTIONS.get(method, {}), **opts}
     for _ in range(repeat):
         res = design(problem, method, **opts)
         times.append(res.seconds)
@@ -57,7 +62,7 @@ def run_dims(dims=(2, 3, 4, 6, 8, 10, 12), instances=3, repeat=3, seed=0,
         f"{np.__version__}")
     out(f"{'n':>3} " + " ".join(f"{m + ' s':>12}" for m in methods)
         + f" {'solves/design':>14}")
-    design(random_homogeneous(0, n=2), "certified", max_alternations=1)  # warm
+    design(random_homogeneous(0, n=2), "lmi-free", max_alternations=1)  # warm
     for n in dims:
         probs = _instances(n, 8, instances, seed + 1000 * n)
         row = {"n": n}
@@ -109,7 +114,7 @@ def run_solvers(dims=(2, 4, 6), instances=5, seed=0, method="certified",
             row = {"n": n, "instance": k}
             for solver in ("CLARABEL", "SCS"):
                 try:
-                    r = design(p, method, solver=solver)
+                    r = design(p, method, solver=solver, **OPTIONS.get(method, {}))
                     row[solver] = (r.gamma, r.seconds, r.status)
                 except H2LMIError as exc:
                     row[solver] = (np.nan, np.nan, type(exc).__name__)

@@ -21,7 +21,7 @@ def run(repeat=5, problems=("paper-homogeneous", "paper-heterogeneous"),
         methods=("lmi", "lmi-free", "certified"), out=print):
     """Returns one dict per (problem, method)."""
     rows = []
-    design(builtin_problem("paper-homogeneous"), "certified", max_alternations=1)
+    design(builtin_problem("paper-homogeneous"), "lmi-free", max_alternations=1)
     out(f"{'problem':<20} {'method':<10} {'design s':>9} {'first solve s':>14} "
         f"{'solve s (median)':>17} {'solves':>7} {'gamma':>10}")
     for name in problems:

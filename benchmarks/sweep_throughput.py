@@ -21,7 +21,9 @@ from .record import Recorder
 SPEC = {"sweep": {"name": "throughput", "seed": 5, "instances": 40,
                   "kind": "homogeneous",
                   "methods": ["riccati", "lmi", "certified"]},
-        "instance": {"n": 3, "followers": 6, "family": ["tree", "ring"]}}
+        "instance": {"n": 3, "followers": 6, "family": ["tree", "ring"]},
+        # the throughput of the executors, not of descent inside certified
+        "options": {"certified": {"refine": False}}}
 
 
 def run(instances=40, workers=(1, 2), executors=("local", "dask"), out=print):

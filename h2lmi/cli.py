@@ -1,5 +1,5 @@
-"""Command-line interface: ``h2lmi paper | tune | compare | simulate | check |
-generate | sweep | report``.
+"""Command-line interface: ``h2lmi paper | tune | compare | certify | simulate |
+check | generate | sweep | report``.
 
 Exit codes: 0 success; 2 bad input (malformed file, violated assumption,
 bad option); 3 numerical failure (no stabilizing Riccati solution, solver
@@ -52,7 +52,7 @@ def _describe(problem, label):
 _STATUS_TEXT = {
     "certified": "certified: a valid theorem, re-verified in floating point",
     "claimed": "claimed: the paper's Theorem 7/8 reduction, not valid in "
-               "general (math.md s. 3); holds here",
+               "general (docs/theory.md s. 3); holds here",
     "violated": "VIOLATED: the exact J exceeds the paper's claimed bound",
 }
 
@@ -233,6 +233,95 @@ def cmd_simulate(args, out):
         print(f"with noise: final hull distance {w['final_hull_distance']:.4g}, "
               f"rms eps over the second half {w['rms_eps_second_half']:.4g}", file=out)
     return 0
+
+
+def _read_gains(path, problem):
+    """``F, G`` from a ``tune -o`` / ``tune --json`` document."""
+    import json
+
+    try:
+        with open(path, "rb") as fh:
+            raw = fh.read(MAX_GAINS_BYTES + 1)
+    except OSError as exc:
+        raise ProblemFileError(f"cannot read gains file {path}: "
+                               f"{exc.strerror}") from None
+    if len(raw) > MAX_GAINS_BYTES:
+        raise ProblemFileError(f"gains file {path} is larger than "
+                               f"{MAX_GAINS_BYTES // 2**20} MiB")
+    try:
+        doc = json.loads(raw)
+    except (ValueError, RecursionError) as exc:
+        raise ProblemFileError(f"gains file {path} is not JSON ({exc})") from None
+    if not isinstance(doc, dict) or "F" not in doc or "G" not in doc:
+        raise ProblemFileError(f"gains file {path} must be a JSON object with "
+                               f"'F' and 'G' (as written by h2lmi tune -o)")
+    if doc.get("kind", problem.kind) != problem.kind:
+        raise ProblemFileError(f"gains file {path} is for a {doc.get('kind')} "
+                               f"problem, the problem is {problem.kind}")
+    if doc.get("protocol", "paper") != "paper":
+        raise ParameterError(f"gains file {path} holds {doc.get('protocol')} "
+                             f"gains; certify handles the paper's protocol")
+    return doc["F"], doc["G"]
+
+
+#: Largest gains file ``certify`` reads.
+MAX_GAINS_BYTES = 16 * 2**20
+
+
+def cmd_certify(args, out):
+    """The a-priori certificate of given gains."""
+    import time
+
+    from .apriori import a_priori_certificate
+    from .graph import DENSE_EIG_LIMIT
+
+    source = args.file or DEFAULT_PROBLEM
+    problem = load_problem(source)
+    if problem.kind != "homogeneous":
+        raise ParameterError("certify handles homogeneous problems (the "
+                             "heterogeneous bounds are exact per follower)")
+    F, G = _read_gains(args.gains, problem)
+    graphs = None
+    if args.graphs:
+        graphs = [problem.graph] + [load_problem(f).graph for f in args.graphs]
+    t0 = time.perf_counter()
+    from .apriori import DEFAULT_DEGREE
+    degree = DEFAULT_DEGREE if args.degree is None else args.degree
+    cert = a_priori_certificate(problem, F, G, degree=degree, form=args.form,
+                                graphs=graphs)
+    if cert.status == "not-applicable" and "Hurwitz" in cert.reason:
+        raise ParameterError(f"the gains do not stabilize the network: "
+                             f"{cert.reason}")
+    doc = cert.to_dict()
+    doc["seconds"] = time.perf_counter() - t0
+    if args.exact:
+        if problem.n_followers > DENSE_EIG_LIMIT:
+            raise ParameterError(f"--exact needs all eigenvalues of L1; the graph "
+                                 f"has {problem.n_followers} > {DENSE_EIG_LIMIT} "
+                                 f"followers")
+        from .h2 import h2_cost
+        doc["J"] = h2_cost(problem, F, G).J
+    if args.json:
+        print(dumps(jsonable(doc)), file=out)
+    else:
+        p = lambda k, v: print(f"{k:<14}{v}", file=out)  # noqa: E731
+        p("problem", _describe(problem, _label(source)))
+        p("gains", args.gains)
+        if cert.certified:
+            p("a-priori gamma", f"{cert.gamma:.6g}   (certified, degree "
+                                f"{cert.degree}, {cert.terms['form']} form)")
+        else:
+            p("a-priori gamma", f"none ({cert.status}: {cert.reason})")
+        if "J" in doc:
+            p("J", f"{doc['J']:.6g}   (exact)"
+                   + (f"; gamma / J = {cert.gamma / doc['J']:.6g}"
+                      if cert.certified and doc["J"] > 0 else ""))
+        for s in cert.spectra:
+            p("graph", f"M = {s.n_followers}, l_1 >= {s.lambda_min:.6g}, "
+                       f"l_M <= {s.lambda_max:.6g}, tr(L1^k) = "
+                       + ", ".join(f"{m:.6g}" for m in s.moments))
+        p("seconds", f"{doc['seconds']:.3f}")
+    return 0 if cert.certified else 3
 
 
 def cmd_check(args, out):
@@ -420,6 +509,39 @@ def build_parser():
     p.add_argument("--json", action="store_true", help="print JSON")
     _add_solver_arguments(p)
     p.set_defaults(func=cmd_compare)
+
+    p = sub.add_parser(
+        "certify", help="a-priori H2 certificate of given gains from M, l_1, "
+        "l_M and tr(L1^k), k <= 4",
+        formatter_class=argparse.RawDescriptionHelpFormatter,
+        description="Certify J(F, G) < gamma for the gains in GAINS.json with a "
+        "mode-dependent Lyapunov matrix P(l) = sum_j P_j l^-j (docs/theory.md). "
+        "The bound uses only M, l_1, l_M and the moments tr(L1^k), k <= 4, so it "
+        "holds for every graph with those numbers; no eigenvalue beyond l_1 and "
+        "l_M is computed.",
+        epilog="examples:\n"
+        "  h2lmi tune --method riccati -o gains.json\n"
+        "  h2lmi certify --gains gains.json --exact\n"
+        "  h2lmi certify big.json --gains gains.json --degree 4 --json\n"
+        "  h2lmi certify a.json --gains g.json --graphs b.json c.json\n\n"
+        "exit codes: 0 certified; 2 bad input (file, shapes, unstable gains); "
+        "3 no certificate verified")
+    p.add_argument("file", nargs="?", help="problem file or built-in name "
+                   f"(default: {DEFAULT_PROBLEM})")
+    p.add_argument("--gains", required=True, help="JSON with F and G (written "
+                   "by h2lmi tune -o)")
+    p.add_argument("--degree", type=int, default=None,
+                   help="degree d of P(l) in 1/l, 0..4 (default 3)")
+    p.add_argument("--form", choices=("auto", "reduction", "full"), default="auto",
+                   help="reduction (n x n; G must be -Qt C1^T R1^-1), full (2n "
+                   "mode system, any gains) or auto: the better verified "
+                   "(default)")
+    p.add_argument("--graphs", nargs="+", metavar="FILE", help="certify the worst "
+                   "case over this problem's graph and these problems' graphs")
+    p.add_argument("--exact", action="store_true", help="also compute the exact J "
+                   f"(graphs up to {2000} followers)")
+    p.add_argument("--json", action="store_true", help="print JSON")
+    p.set_defaults(func=cmd_certify)
 
     p = sub.add_parser("check", help="validate a problem file")
     p.add_argument("file", help="problem file (.json/.toml) or a built-in name")

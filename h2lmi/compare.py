@@ -12,6 +12,7 @@ import numpy as np
 from .design import jsonable
 from .errors import H2LMIError, NumericalError, ParameterError
 from .methods import available_methods, design, get_method
+from .apriori import side_certificates
 from .optimal import lower_bound
 
 __all__ = ["Comparison", "Row", "compare"]
@@ -25,12 +26,16 @@ class Row:
     result: object = None
     error: str = ""
     seconds: float = 0.0
+    certificates: object = None
 
     def as_dict(self, lower, *, matrices=False):
         """Flat record (``J`` etc. ``None`` for failed methods)."""
         r = self.result
+        c = self.certificates or {}
         d = {"method": self.method, "gamma": None, "status": "failed", "J": None,
              "h2_norm": None, "J_over_lower_bound": None, "stable": None,
+             "a_priori_gamma": c.get("a_priori_gamma"),
+             "a_posteriori_gamma": c.get("a_posteriori_gamma"),
              "seconds": self.seconds, "error": self.error or None}
         if r is not None:
             d.update(gamma=r.gamma, status=r.status, J=r.J, h2_norm=r.h2_norm,
@@ -101,6 +106,8 @@ class Comparison:
              ("status", "status", "{}"), ("J", "exact J", "{:.6g}"),
              ("h2_norm", "||T||_H2", "{:.6g}"),
              ("J_over_lower_bound", "J / LB", "{:.4f}"),
+             ("a_priori_gamma", "a priori", "{:.6g}"),
+             ("a_posteriori_gamma", "a posteriori", "{:.6g}"),
              ("seconds", "seconds", "{:.3f}"))
 
     def _cells(self):
@@ -151,7 +158,7 @@ class Comparison:
         return f"<table><tr>{head}</tr>{body}</table><p>{foot}</p>"
 
 
-def compare(problem, methods=None, *, progress=None, **options):
+def compare(problem, methods=None, *, progress=None, certificates=True, **options):
     """Run several design methods on ``problem`` and tabulate them.
 
     Parameters
@@ -161,6 +168,11 @@ def compare(problem, methods=None, *, progress=None, **options):
         Default: every registered method that supports the problem's kind.
     progress : callable, optional
         Called as ``progress(method)`` before each method runs.
+    certificates : bool
+        Also certify every homogeneous design's gains a priori (from the
+        graph's moments, :func:`h2lmi.apriori.side_certificates`) and a
+        posteriori (from all eigenvalues): the ``a_priori_gamma`` and
+        ``a_posteriori_gamma`` of each row.
     **options
         Passed to each method that accepts them (e.g. ``delta``, ``eta``,
         solver settings); an option no selected method accepts is an error.
@@ -202,5 +214,7 @@ def compare(problem, methods=None, *, progress=None, **options):
             rows.append(Row(m.name, None, " ".join(str(exc).split()),
                             time.perf_counter() - t0))
             continue
-        rows.append(Row(m.name, replace(res, lower_bound=lb), "", res.seconds))
+        extra = side_certificates(problem, res) if certificates else None
+        rows.append(Row(m.name, replace(res, lower_bound=lb), "", res.seconds,
+                        extra))
     return Comparison(problem.kind, problem.name, lb, tuple(rows), lb_err)

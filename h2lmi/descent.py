@@ -1,6 +1,6 @@
 """Method ``descent``: minimise the exact H2 cost ``J(F, G)`` itself.
 
-Homogeneous problems: ``J = sum_i J_i`` over the mode systems of math.md
+Homogeneous problems: ``J = sum_i J_i`` over the mode systems of docs/theory.md
 section 1, and each ``J_i = tr(C X_i C^T)`` has the Levine-Athans gradient
 ``dJ_i = <2 Y_i X_i, dA_i> + <2 Y_i E_i, dE_i> + <2 C X_i, dC>`` with
 ``X_i`` the controllability Gramian and ``Y_i`` the observability Gramian
@@ -12,7 +12,7 @@ growing gains, so the result says when the cap is active.
 
 Heterogeneous problems: ``J = sum_i (L1^2)_ii J_i(F_i, G_i)`` and each
 follower's observer-based H2-optimal gains minimise their own term, so they
-are globally optimal (math.md section 4): ``descent`` returns them and says
+are globally optimal (docs/theory.md section 4): ``descent`` returns them and says
 so.
 
 Either way the reported ``gamma`` is an a-posteriori certificate
@@ -159,6 +159,8 @@ def _starts(problem, methods, settings, initial):
            for name, F, G in (initial or ())]
     for m in methods if initial is None else ():
         opts = {"settings": settings} if settings is not None and m != "riccati" else {}
+        if m == "certified" and problem.kind == "homogeneous":
+            opts["refine"] = False   # its refinement is a descent itself
         try:
             r = design(problem, m, **opts)
         except H2LMIError:
@@ -290,7 +292,7 @@ def descent_homogeneous(problem, *, starts=DEFAULT_STARTS, initial=None,
 
 def descent_heterogeneous(problem, *, rel_gap=1e-7):
     """Method ``descent`` for heterogeneous problems: the per-follower
-    observer-based H2-optimal gains, which are globally optimal (math.md
+    observer-based H2-optimal gains, which are globally optimal (docs/theory.md
     section 4), with an a-posteriori certificate."""
     opts = [agent_optimum(a, name=a.name) for a in problem.followers]
     F, G = tuple(o.F for o in opts), tuple(o.G for o in opts)

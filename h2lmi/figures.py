@@ -124,7 +124,7 @@ def _random_E(problem, rng, amplitude=0.5):
 
 
 def monte_carlo(problem, *, samples=100, seed=0, methods=None, amplitude=0.5,
-                progress=None):
+                progress=None, options=None):
     """Redesign and evaluate for random disturbance matrices (paper Figs 2, 5).
 
     Homogeneous: ``E = [[e1, 0, e4], [e2, 0, e5], [e3, 0, e6]]``;
@@ -137,6 +137,10 @@ def monte_carlo(problem, *, samples=100, seed=0, methods=None, amplitude=0.5,
     methods : sequence of str
         Default ``("riccati", peer, "certified")`` with the peer
         ``li2017`` / ``qin2018``.
+    options : dict, optional
+        Keyword options per method. Default: ``certified`` without the
+        descent refinement (``refine=False``, the Kalman-type design with its
+        mode-dependent certificate: 0.1-1 s per sample instead of seconds).
     """
     from .errors import H2LMIError
     from .methods import design
@@ -145,6 +149,9 @@ def monte_carlo(problem, *, samples=100, seed=0, methods=None, amplitude=0.5,
 
     peer = "li2017" if problem.kind == "homogeneous" else "qin2018"
     methods = tuple(methods or ("riccati", peer, "certified"))
+    if options is None:
+        options = {"certified": {"refine": False}} if problem.kind == "homogeneous" \
+            else {}
     rng = np.random.default_rng(seed)
     norms = {m: np.full(samples, np.nan) for m in methods}
     lb = np.full(samples, np.nan)
@@ -166,7 +173,7 @@ def monte_carlo(problem, *, samples=100, seed=0, methods=None, amplitude=0.5,
             continue
         for m in methods:
             try:
-                norms[m][s] = design(p, m).h2_norm
+                norms[m][s] = design(p, m, **options.get(m, {})).h2_norm
             except H2LMIError:
                 pass
     return MonteCarlo(problem.kind, norms, lb, Es)

@@ -14,7 +14,7 @@ from dataclasses import dataclass
 from .design import Result
 from .errors import ParameterError
 from .h2 import h2_cost
-from . import descent, peers, tuners
+from . import certified, descent, peers, tuners
 from .riccati import paper_heterogeneous_design, paper_homogeneous_design
 
 __all__ = ["Method", "METHODS", "available_methods", "get_method", "design",
@@ -67,8 +67,8 @@ METHODS = {
         heterogeneous=tuners.lmi_free_heterogeneous_design),
     "certified": Method(
         "certified", ("homogeneous", "heterogeneous"),
-        "the valid bound (math.md s. 2 / s. 4), a re-verified theorem",
-        homogeneous=tuners.certified_homogeneous_design,
+        "the best a-priori certified bound: mode-dependent P(l), Kalman-type G",
+        homogeneous=certified.certified_homogeneous_design,
         heterogeneous=tuners.certified_heterogeneous_design),
     "li2017": Method(
         "li2017", ("homogeneous",),

@@ -4,7 +4,9 @@ Per method: how many rows, failures and unstable designs; the median of
 ``J / lower bound`` (how far the design is from the best any protocol of
 the paper's form can do); the share of *claimed* bounds that the exact cost
 violates; the median ``gamma / J`` of *certified* bounds (how loose a valid
-bound is); and the median design time.
+bound is); the medians of the a-priori and a-posteriori bounds of every
+design's gains over ``J`` (columns ``a_priori_gamma`` and
+``a_posteriori_gamma``); and the median design time.
 """
 
 from __future__ import annotations
@@ -34,6 +36,9 @@ class MethodSummary:
     certified: int
     median_certified_gamma_over_J: float
     median_seconds: float
+    median_a_priori_over_J: float = math.nan
+    median_a_posteriori_over_J: float = math.nan
+    a_priori_count: int = 0
 
     @property
     def violated_share(self):
@@ -53,6 +58,11 @@ def _median(values):
     return float(np.median(v)) if v.size else math.nan
 
 
+def _ratio(row, key):
+    v, J = row.get(key, math.nan), row["J"]
+    return v / J if np.isfinite(v) and 0 < J < math.inf else math.nan
+
+
 def summarise(rows):
     """:class:`MethodSummary` per method, in first-appearance order."""
     methods = list(dict.fromkeys(r["method"] for r in rows))
@@ -68,7 +78,10 @@ def summarise(rows):
             sum(1 for r in ok if r["status"] == "claimed"),
             sum(1 for r in ok if r["status"] == "violated"),
             len(cert), _median(r["gamma_over_J"] for r in cert),
-            _median(r["seconds"] for r in ok)))
+            _median(r["seconds"] for r in ok),
+            _median(_ratio(r, "a_priori_gamma") for r in ok),
+            _median(_ratio(r, "a_posteriori_gamma") for r in ok),
+            sum(1 for r in ok if np.isfinite(r.get("a_priori_gamma", math.nan)))))
     return out
 
 
@@ -81,7 +94,8 @@ def summary_table(rows):
     frequent error messages."""
     head = (f"{'method':<10} {'rows':>5} {'errors':>6} {'unstable':>8} "
             f"{'med J/LB':>9} {'claimed':>7} {'violated':>8} {'viol %':>7} "
-            f"{'certified':>9} {'med gamma/J':>11} {'med s':>7}")
+            f"{'certified':>9} {'med gamma/J':>11} {'a priori':>8} "
+            f"{'apri/J':>7} {'apost/J':>8} {'med s':>7}")
     lines = [head, "-" * len(head)]
     for s in summarise(rows):
         lines.append(
@@ -89,6 +103,8 @@ def summary_table(rows):
             f"{_f(s.median_J_over_lower_bound, '.4g'):>9} {s.claimed:>7} "
             f"{s.violated:>8} {_f(100 * s.violated_share, '.1f'):>7} "
             f"{s.certified:>9} {_f(s.median_certified_gamma_over_J, '.4g'):>11} "
+            f"{s.a_priori_count:>8} {_f(s.median_a_priori_over_J, '.4g'):>7} "
+            f"{_f(s.median_a_posteriori_over_J, '.4g'):>8} "
             f"{_f(s.median_seconds, '.3f'):>7}")
     errs = {}
     for r in rows:

@@ -15,8 +15,8 @@ from pathlib import Path
 
 from .errors import ParameterError, ProblemFileError
 
-__all__ = ["COLUMNS", "TIMING_COLUMNS", "read_rows", "write_rows", "table_format",
-           "row_key", "normalise"]
+__all__ = ["COLUMNS", "OPTIONAL_COLUMNS", "TIMING_COLUMNS", "read_rows",
+           "write_rows", "table_format", "row_key", "normalise"]
 
 #: Column name -> type (``str``, ``int``, ``float`` or ``bool``).
 COLUMNS = {
@@ -26,7 +26,10 @@ COLUMNS = {
     "lower_bound": float, "J_over_lower_bound": float, "gamma_over_J": float,
     "stable": bool, "seconds": float, "eval_seconds": float,
     "solver_status": str, "stop_reason": str, "error": str,
+    "a_priori_gamma": float, "a_posteriori_gamma": float,
 }
+#: Columns a table written before they existed may lack (read as NaN).
+OPTIONAL_COLUMNS = ("a_priori_gamma", "a_posteriori_gamma")
 #: Columns that depend on the machine and the load (left out when rows from
 #: two runs are compared).
 TIMING_COLUMNS = ("seconds", "eval_seconds")
@@ -134,7 +137,7 @@ def read_rows(path):
     except Exception as exc:  # pyarrow's ArrowInvalid, csv.Error
         raise ProblemFileError(f"{path}: not a readable results table "
                                f"({exc})") from None
-    missing = [c for c in COLUMNS if c not in header]
+    missing = [c for c in COLUMNS if c not in header and c not in OPTIONAL_COLUMNS]
     if missing:
         raise ProblemFileError(f"{path}: not an h2lmi sweep table (missing "
                                f"columns {', '.join(missing[:5])})")

@@ -95,6 +95,9 @@ class SweepSpec:
         Generator options (scalars, ranges ``{"min", "max"}``, choices).
     options : Mapping[str, Mapping]
         Keyword options per method.
+    certificates : bool
+        Add each homogeneous design's a-priori and a-posteriori bounds to
+        its row (``[sweep] certificates = false`` skips them).
     """
 
     name: str
@@ -104,6 +107,7 @@ class SweepSpec:
     methods: tuple
     instance: object = field(default_factory=dict)
     options: object = field(default_factory=dict)
+    certificates: bool = True
 
     def __post_init__(self):
         object.__setattr__(self, "instance", _frozen(dict(self.instance)))
@@ -113,7 +117,8 @@ class SweepSpec:
         """The spec as plain data (what :func:`spec_from_dict` reads)."""
         return {"sweep": {"name": self.name, "seed": self.seed,
                           "instances": self.instances, "kind": self.kind,
-                          "methods": list(self.methods)},
+                          "methods": list(self.methods),
+                          "certificates": self.certificates},
                 "instance": _thaw(self.instance), "options": _thaw(self.options)}
 
     @property
@@ -233,7 +238,7 @@ def spec_from_dict(data, *, where="spec"):
         raise ParameterError(f"{where}: unknown section(s) {', '.join(unknown)} "
                              f"(allowed: sweep, instance, options)")
     sw = data.get("sweep", {})
-    allowed = {"name", "seed", "instances", "kind", "methods"}
+    allowed = {"name", "seed", "instances", "kind", "methods", "certificates"}
     if not isinstance(sw, dict) or set(sw) - allowed:
         raise ParameterError(f"{where}: [sweep] takes {', '.join(sorted(allowed))}"
                              + (f", not {', '.join(sorted(set(sw) - allowed))}"
@@ -284,8 +289,13 @@ def spec_from_dict(data, *, where="spec"):
             raise ParameterError(f"{where}: method {m!r} does not take "
                                  f"{', '.join(extra)} (it takes "
                                  f"{', '.join(allowed_o) or 'none'})")
+    certs = sw.get("certificates", True)
+    if not isinstance(certs, bool):
+        raise ParameterError(f"{where}: [sweep] certificates must be true or "
+                             f"false, got {certs!r}")
     return SweepSpec(str(sw.get("name", "sweep")), int(sw.get("seed", 0)),
-                     int(sw["instances"]), kind, tuple(methods), instance, opts)
+                     int(sw["instances"]), kind, tuple(methods), instance, opts,
+                     certs)
 
 
 def load_spec(path):

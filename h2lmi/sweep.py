@@ -125,6 +125,7 @@ def run_instance(spec_data, index, methods):
     list of dict
         One row per method, never raising for a failing design.
     """
+    from .apriori import side_certificates
     from .methods import design
     from .optimal import lower_bound
 
@@ -160,6 +161,15 @@ def run_instance(spec_data, index, methods):
                    gamma_over_J=(res.gamma / J if 0 < J < math.inf else math.nan),
                    solver_status=_summary(data.get("solver_statuses")),
                    stop_reason=_summary(data.get("stop_reason")))
+        if spec.certificates:
+            try:
+                extra = side_certificates(inst.problem, res)
+            except (KeyboardInterrupt, SystemExit):
+                raise
+            except BaseException:   # the design row stands without them
+                extra = {}
+            row.update(a_priori_gamma=extra.get("a_priori_gamma"),
+                       a_posteriori_gamma=extra.get("a_posteriori_gamma"))
         rows.append(normalise(row))
     return rows
 

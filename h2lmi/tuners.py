@@ -1,6 +1,7 @@
-"""The LMI design methods ``lmi``, ``lmi-free`` and ``certified``.
+"""The LMI design methods ``lmi``, ``lmi-free``, the common-``P`` bound and
+heterogeneous ``certified``.
 
-Homogeneous problems (math.md sections 2, 3, 5):
+Homogeneous problems (docs/theory.md sections 2, 3, 5):
 
 ``lmi``
     The paper's own inequalities (Theorem 8) as LMIs, minimising the
@@ -11,14 +12,16 @@ Homogeneous problems (math.md sections 2, 3, 5):
     The same bound with a free gain ``F = Z X^{-1}`` (Lemma 9 with a common
     ``P``; the mode LMIs are convex in ``l``, so ``l_1`` and ``l_M`` imply all
     modes). *Claimed*.
-``certified``
-    The valid per-mode reduction: minimise
+common ``P`` (:func:`certified_common_P_design`)
+    The valid per-mode reduction with one ``P`` for every mode: minimise
     ``tr(L1^4) tr(C1 Qt P Qt C1^T R1^{-1}) + tr(L1^2) tr(C2 Qt C2^T)`` over
     ``(X, Z)`` and ``Qt`` (filter inequality with ``E``, not ``E / l_1``),
-    from a starting point that is feasible by construction (math.md
-    section 5). A theorem: *certified*, never below the exact ``J``.
+    from a starting point that is feasible by construction (docs/theory.md
+    section 5). A theorem: *certified*, never below the exact ``J``; the
+    fallback of method ``certified`` (:mod:`h2lmi.certified`, mode-dependent
+    ``P(l)``), which is far tighter.
 
-Heterogeneous problems (math.md section 4), per follower with Lemma 1:
+Heterogeneous problems (docs/theory.md section 4), per follower with Lemma 1:
 
 ``lmi``
     Theorem 2's inequalities (``F_i = -R2^{-1} B_i^T P_i``) as LMIs, each
@@ -47,7 +50,7 @@ from .riccati import (follower_riccati, lemma9_sum, paper_homogeneous_design,
                       theorem2_bounds)
 
 __all__ = ["lmi_homogeneous_design", "lmi_free_homogeneous_design",
-           "certified_homogeneous_design", "lmi_heterogeneous_design",
+           "certified_common_P_design", "lmi_heterogeneous_design",
            "lmi_free_heterogeneous_design", "certified_heterogeneous_design",
            "lemma1_lmi", "Lemma1Design", "constructive_start",
            "verified_constructive_start", "verified_riccati_start"]
@@ -182,7 +185,7 @@ def lmi_homogeneous_design(problem, *, delta=1e-3, eta=1e-3, settings=None,
 
 
 def constructive_start(problem, *, alpha_factor=2.0, eta=None):
-    """A certified starting point by construction (math.md section 5).
+    """A certified starting point by construction (docs/theory.md section 5).
 
     ``P0`` solves ``A^T P0 + P0 A - P0 B R2^{-1} B^T P0 + I = 0``,
     ``F = -R2^{-1} B^T P0 / l_1`` and ``P = alpha P0`` with
@@ -295,15 +298,17 @@ def lmi_free_homogeneous_design(problem, *, delta=1e-3, eta=1e-3, settings=None,
                    "start_delta": s.data["delta"], "start_eta": s.data["eta"]})
 
 
-def certified_homogeneous_design(problem, *, settings=None, **solver):
-    """Method ``certified`` (homogeneous): the valid bound of math.md s. 2.
+def certified_common_P_design(problem, *, settings=None, **solver):
+    """The common-``P`` valid bound (the ``certified`` method before
+    mode-dependent certificates, now its fallback; see
+    :mod:`h2lmi.certified`).
 
     Minimises ``tr(L1^4) tr(C1 Qt P Qt C1^T R1^{-1}) + tr(L1^2)
     tr(C2 Qt C2^T)`` over the free gain ``F = Z X^{-1}`` and ``Qt`` from the
     constructive starting point (:func:`constructive_start`). The bound is a
     theorem, re-verified: ``bound = "certified"``. ``bounds["first_step"]``
     is the bound after the first P step (the ``Qt`` of the filter Riccati
-    equation; math.md's 34.46 on the paper's example).
+    equation; docs/theory.md's 34.46 on the paper's example).
     """
     st = _settings(settings, solver)
     gr = problem.graph
@@ -455,7 +460,7 @@ def lmi_free_heterogeneous_design(problem, *, delta=1e-3, eta=1e-3, settings=Non
 def certified_heterogeneous_design(problem, *, delta=1e-3, eta=1e-3,
                                    settings=None, **solver):
     """Method ``certified`` (heterogeneous): ``gamma = sum_i (L1^2)_ii S_i``
-    (math.md section 4) with free ``F_i``, each ``S_i`` minimised from the
+    (docs/theory.md section 4) with free ``F_i``, each ``S_i`` minimised from the
     Riccati solutions (``delta``, ``eta``)."""
     return _het_design(problem, "certified", "free", "weighted", delta, eta,
                        _settings(settings, solver))

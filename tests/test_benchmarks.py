@@ -21,9 +21,10 @@ def test_exact_h2_benchmark_full_size():
 
 def test_lmi_time_benchmark_small():
     rows = lmi_time.run(repeat=1, problems=("paper-homogeneous",),
-                        methods=("certified",), out=lambda *a: None)
-    assert rows[0]["method"] == "certified" and rows[0]["solves"] >= 1
-    assert rows[0]["gamma"] <= 35
+                        methods=("lmi-free",), out=lambda *a: None)
+    assert rows[0]["method"] == "lmi-free" and rows[0]["solves"] >= 1
+    # the paper's bound with a free gain (docs/theory.md): 274.59
+    assert rows[0]["gamma"] == pytest.approx(274.59, rel=1e-4)
 
 
 def test_descent_benchmark_small():

@@ -94,7 +94,7 @@ def test_heterogeneous_descent_is_the_optimum(het):
 
 
 def test_gain_cap_is_reported(hom):
-    start = design(hom, "certified")
+    start = design(hom, "certified", refine=False)
     cap = 1.05 * max(np.linalg.norm(start.F), np.linalg.norm(start.G))
     r = design(hom, "descent", gain_cap=cap, starts=("certified",))
     d = r.design.data
@@ -165,7 +165,7 @@ def test_a_posteriori_refuses_unstable_gains(hom, het):
 
 
 def test_mode_systems_cost_equals_structured_cost(hom):
-    r = design(hom, "certified")
+    r = design(hom, "lmi-free")
     A, E, C = mode_systems(hom, r.F, r.G)
     import scipy.linalg as sla
     J = sum(np.trace(C @ sla.solve_continuous_lyapunov(A[k], -E[k] @ E[k].T) @ C.T)

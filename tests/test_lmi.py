@@ -15,6 +15,14 @@ from .strategies import heterogeneous_problems, homogeneous_problems
 from .test_mathnotes import regression_problem
 
 
+def common_P(problem, **options):
+    """The common-P LMI alternation (the ``certified`` method before
+    mode-dependent certificates; now its last fallback), evaluated."""
+    from h2lmi.methods import evaluate
+    from h2lmi.tuners import certified_common_P_design
+    return evaluate(problem, certified_common_P_design(problem, **options))
+
+
 @pytest.fixture(scope="module")
 def hom_cmp(hom):
     return compare(hom)
@@ -40,16 +48,16 @@ def test_lmi_improves_the_paper_bound(hom_cmp):
         == pytest.approx(r.gamma, rel=1e-14)
 
 
-def test_certified_on_paper_example(hom, hom_cmp):
-    r = hom_cmp["certified"]
+def test_common_P_certified_on_paper_example(hom):
+    r = common_P(hom)
     assert r.status == "certified" and r.gamma <= 35
     assert r.J < r.gamma
     b = r.design.bounds
-    # first P step with the filter Riccati Qt: math.md section 5 (34.46, J 4.570)
+    # first P step with the filter Riccati Qt: docs/theory.md section 5 (34.46, J 4.570)
     assert b["first_step"] == pytest.approx(34.46, rel=1e-3)
     first = r.design.data["steps"][1]
     assert first.label == "P 1"
-    assert round(h2_cost(hom, first.F, first.G).J, 2) == 4.57  # math.md: 4.570
+    assert round(h2_cost(hom, first.F, first.G).J, 2) == 4.57  # docs/theory.md: 4.570
     # the alternation then improves both the bound and the design
     assert r.gamma < b["first_step"] and r.J < 4.570
 
@@ -89,6 +97,8 @@ def test_every_certificate_was_rechecked(hom_cmp):
         assert all(c.passed and c.value < c.threshold for c in checks)
         if row.method in ("descent", "li2017"):  # a-posteriori certificates
             assert "X_i > 0" in names and "Hurwitz" in names
+        elif row.method == "certified":   # the a-priori certificate's proofs
+            assert "on [l_1, l_M]" in names and "P(l) > 0" in names
         else:
             assert "P > 0" in names and "Q > 0" in names and "Hurwitz" in names
 
@@ -100,7 +110,9 @@ def test_bounds_ladder_homogeneous(problem):
     'violated' exactly when a claimed gamma < J."""
     try:
         lb = lower_bound(problem)
-        c = compare(problem)
+        # certified without its descent; the side certificates have tests
+        # of their own (tests/test_apriori.py)
+        c = compare(problem, refine=False, certificates=False)
     except NumericalError:
         assume(False)
     ok = [r.result for r in c.rows if r.result is not None]
@@ -109,7 +121,9 @@ def test_bounds_ladder_homogeneous(problem):
         # both sides carry rounding ~ cond * eps; draws can be ill-conditioned
         assert lb <= r.J * (1 + 1e-7)
         if r.design.bound == "certified":
-            assert r.status == "certified" and r.J < r.gamma
+            # J = gamma = 0 when the best gains are zero (C2 = 0, A Hurwitz)
+            assert r.status == "certified" and r.J <= r.gamma
+            assert r.J < r.gamma or r.gamma == 0
         else:
             assert (r.status == "violated") == (r.gamma < r.J)
 
@@ -150,7 +164,8 @@ def test_solver_settings_are_validated_and_used(hom):
         design(hom, "lmi", tolerance=1e-3)
     r = design(hom, "lmi", max_alternations=1)
     assert r.design.data["iterations"] == 1
-    loose = design(hom, "certified", tol_feas=1e-5, tol_gap_abs=1e-5, tol_gap_rel=1e-5)
+    loose = design(hom, "certified", tol_feas=1e-5, tol_gap_abs=1e-5, tol_gap_rel=1e-5,
+                   refine=False)
     assert loose.status == "certified"
     with pytest.raises(ParameterError):
         SolverSettings.from_options(object())
@@ -163,15 +178,19 @@ def test_solver_failure_is_a_specific_error(hom, monkeypatch):
         raise cp.error.SolverError("simulated crash")
     monkeypatch.setattr(cp.Problem, "solve", broken)
     with pytest.raises(SolverError, match="simulated crash") as info:
-        design(hom, "certified", fallback="raise")
+        common_P(hom, fallback="raise")
     for rung in ("clarabel", "tolerances 1e-10", "margins x10", "feasibility below"):
         assert rung in str(info.value)  # says what was tried
     # default: the verified starting point, flagged as such
-    r = design(hom, "certified")
+    r = common_P(hom)
     assert r.design.data["lmi_steps"] == 0 and r.status == "certified"
     assert "verified starting point" in r.design.data["stop_reason"]
     assert r.gamma == pytest.approx(r.design.bounds["constructive_start"])
-    c = compare(hom, fallback="raise")  # a failing method is a row, not a crash
+    # certified: no SDP solves, so its last fallback is that same start
+    r = design(hom, "certified", refine=False)
+    assert r.design.data["source"] == "common-P" and r.status == "certified"
+    assert r.gamma == pytest.approx(r.design.bounds["constructive_start"])
+    c = compare(hom, fallback="raise", refine=False)  # a failing method is a row
     assert c["riccati"].status == "claimed"
     failed = [r for r in c.rows if r.result is None]
     assert {r.method for r in failed} == {"lmi", "lmi-free", "certified"}
@@ -199,14 +218,19 @@ def test_inaccurate_solution_failing_reverification_is_rejected(hom, monkeypatch
         real(self, *a, **k)
         for v in self.variables():
             if v.value is not None and v.ndim == 2 and v.shape[0] == v.shape[1]:
-                v.value = -np.eye(v.shape[0])  # garbage, not positive definite
+                # garbage, not positive definite (save_value skips the
+                # check cvxpy makes for variables declared PSD)
+                v.save_value(-np.eye(v.shape[0]))
         self._status = cp.OPTIMAL_INACCURATE
     monkeypatch.setattr(cp.Problem, "solve", inaccurate)
     monkeypatch.setattr(cp.Problem, "status", property(lambda self: self._status))
     with pytest.raises(SolverError, match="fails re-verification"):
-        design(hom, "certified", fallback="raise")
-    r = design(hom, "certified")  # never reported: the verified start is used
+        common_P(hom, fallback="raise")
+    r = common_P(hom)  # never reported: the verified start is used
     assert r.design.data["lmi_steps"] == 0 and r.J <= r.gamma
+    # the a-priori certificate's proofs refuse the garbage too
+    r = design(hom, "certified", refine=False)
+    assert r.design.data["source"] == "common-P" and r.J <= r.gamma
 
 
 def test_solve_helper_passes_on_good_problems():
@@ -225,8 +249,8 @@ def test_scs_cross_check(hom):
     import cvxpy as cp
     if "SCS" not in cp.installed_solvers():
         pytest.skip("SCS not installed")
-    a = design(hom, "certified", max_alternations=1)
-    b = design(hom, "certified", solver="SCS", tol_feas=1e-6, max_alternations=1)
+    a = common_P(hom, max_alternations=1)
+    b = common_P(hom, solver="SCS", tol_feas=1e-6, max_alternations=1)
     assert b.status == "certified" and b.J < b.gamma
     assert b.design.data["solver_statuses"][0] in ("optimal", "optimal_inaccurate")
     # the first P step is one convex problem: both solvers agree on it
@@ -300,7 +324,9 @@ def test_solver_settings_validation():
 
 def test_robustness_benchmark_small():
     from benchmarks import lmi_robustness
-    s = lmi_robustness.run(count=4, out=lambda *a: None)
+    # certified without its descent refinement (the full suite runs it)
+    s = lmi_robustness.run(count=4, out=lambda *a: None,
+                           options={"certified": {"refine": False}})
     assert s["wrong_numbers"] == []
     for v in s["methods"].values():
         assert v["ok"] + v["errors"] == 4

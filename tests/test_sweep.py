@@ -32,6 +32,11 @@ def _strip(rows):
     return [{k: v for k, v in r.items() if k not in TIMING_COLUMNS} for r in rows]
 
 
+def _bits(rows):
+    """Rows as exact text (NaN equals NaN, floats to the last bit)."""
+    return [json.dumps(r, sort_keys=True) for r in rows]
+
+
 def _same(a, b):
     assert len(a) == len(b)
     for x, y in zip(_strip(a), _strip(b)):
@@ -174,10 +179,10 @@ def test_resume_keeps_finished_rows(tmp_path, local_run):
     assert second.reused == 2 * len(METHODS)
     assert second.computed == 3 * len(METHODS)
     # finished rows are kept bit for bit, timings included (not recomputed)
-    assert list(second.rows[:8]) == list(first.rows)
+    assert _bits(second.rows[:8]) == _bits(first.rows)
     _same(second.rows, local_run.rows)
     third = run_sweep(_spec(5), out, progress=False)
-    assert third.computed == 0 and list(third.rows) == list(second.rows)
+    assert third.computed == 0 and _bits(third.rows) == _bits(second.rows)
     # extending the sweep computes only the new instances
     fourth = run_sweep(_spec(6), out, workers=1, progress=False)
     assert fourth.computed == len(METHODS) and fourth.reused == 5 * len(METHODS)
@@ -190,7 +195,7 @@ def test_resume_reads_a_journal_cut_by_a_crash(tmp_path, local_run):
     journal.write_text("\n".join(lines[:6]) + "\n" + lines[6][:40])  # cut mid-line
     run = run_sweep(_spec(5), out, workers=2, progress=False)
     assert run.reused == 6 and run.computed == 14
-    assert list(run.rows[:6]) == list(local_run.rows[:6])
+    assert _bits(run.rows[:6]) == _bits(local_run.rows[:6])
     assert not journal.exists()
 
 

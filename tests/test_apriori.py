@@ -1,0 +1,300 @@
+"""A-priori (spectrum-dependent) certificates and the redesigned ``certified``
+method (docs/theory.md section 9).
+
+Expected numbers: the paper's example (its lower bound and the exact J
+come from independent computations in tests/test_mathnotes.py and
+tests/test_h2.py), python-control / 40-digit references for J, and
+invariants (lower bound <= J <= certified gamma) on random instances."""
+
+import json
+
+import numpy as np
+import pytest
+from hypothesis import assume, given, settings
+from scipy.optimize import least_squares
+from scipy.stats import ortho_group
+
+import h2lmi
+from h2lmi import Graph, HomogeneousProblem, design, h2_cost, lower_bound
+from h2lmi.apriori import (Spectrum, a_priori_certificate, lukacs_coefficients,
+                           project_grams, prove_positive)
+from h2lmi.cli import main
+from h2lmi.errors import ParameterError, ShapeError
+from h2lmi.reference import mp_cost
+
+from .strategies import homogeneous_problems, moderate
+
+
+def _assert_not_below_J(problem, gamma, F, G):
+    """gamma >= J, with 40-digit arithmetic arbitrating near-ties."""
+    J = h2_cost(problem, F, G).J
+    if gamma < J * (1 + 1e-8):
+        J = mp_cost(problem, F, G, dps=40)
+    assert gamma >= J
+
+
+# ------------------------------------------------------- paper's example
+@pytest.fixture(scope="module")
+def hom_certified(hom):
+    return design(hom, "certified")
+
+
+def test_paper_example_certified_within_two_percent(hom, hom_certified):
+    """Issue target: gamma <= 3.00 (the common-P bound was 15.69),
+    re-verified, gamma >= J, J <= 1.02 x the lower bound 2.9427."""
+    r = hom_certified
+    lb = lower_bound(hom)
+    assert r.status == "certified" and r.design.certificate.passed
+    assert r.J <= r.gamma <= 3.00
+    assert r.J <= 1.02 * lb
+    _assert_not_below_J(hom, r.gamma, r.F, r.G)
+    d = r.design.data
+    assert d["a_priori"]["status"] == "certified"
+    assert d["a_priori"]["M"] == 6
+    assert d["a_priori"]["moments"] == [6, 21, 91, 432, 2159]
+
+
+def test_paper_example_kalman_design_numbers(hom):
+    """Without refinement: the Kalman-type G with the best common F
+    (J = 2.97406, 1.07 % above the lower bound) and its certificate at
+    degree 3, 2.97421 (the prototype numbers of the issue)."""
+    r = design(hom, "certified", refine=False)
+    assert r.design.data["source"] == "kalman"
+    assert r.J == pytest.approx(2.97406, abs=5e-6)
+    assert r.J <= r.gamma <= r.J * (1 + 1e-4)
+    assert r.gamma == pytest.approx(2.97421, abs=5e-5)
+
+
+def test_riccati_gains_a_priori_within_fifteen_percent(hom):
+    """The paper's recipe claims 288.26 (26.5 x J). The valid reduction
+    certifies 1.104 x J at degree 3, the full mode system 1.0001 x J."""
+    r = design(hom, "riccati")
+    red = a_priori_certificate(hom, r.F, r.G, degree=3, form="reduction")
+    assert red.certified and r.J <= red.gamma <= 1.15 * r.J
+    assert red.gamma / r.J == pytest.approx(1.1036, abs=2e-3)
+    auto = a_priori_certificate(hom, r.F, r.G, degree=3)
+    assert auto.certified and r.J <= auto.gamma <= 1.001 * r.J
+    assert auto.terms["form"] == "full"
+
+
+def test_degree_zero_is_the_common_P_bound(hom):
+    """Degree 0 is one common P: the reduction then gives the common-P
+    valid bound of the riccati gains (7.92 x J in the issue's prototype)."""
+    r = design(hom, "riccati")
+    c = a_priori_certificate(hom, r.F, r.G, degree=0, form="reduction")
+    assert c.certified and c.gamma / r.J == pytest.approx(7.92, abs=0.01)
+
+
+def test_certificate_needs_no_eigenvalues(hom, monkeypatch):
+    """Only M, l_1, l_M and tr(L1^k) enter: with the eigenvalues hidden the
+    bound is the same."""
+    r = design(hom, "riccati")
+    with_eigs = a_priori_certificate(hom, r.F, r.G, degree=2)
+    sp = Spectrum.of(hom.graph, eigenvalues=False)
+    assert sp.eigenvalues is None
+    without = a_priori_certificate(hom, r.F, r.G, degree=2, graphs=[sp])
+    assert without.gamma == pytest.approx(with_eigs.gamma, rel=1e-6)
+
+
+def test_descent_gains_do_not_fit_the_reduction(hom):
+    d = design(hom, "descent")
+    c = a_priori_certificate(hom, d.F, d.G, form="reduction")
+    # C1 is 1 x 3, so C1 G R1 is symmetric for any G: the reduction is
+    # tried, but no Qt with Qt C1^T = -G R1 satisfies its filter inequality
+    assert c.status in ("not-applicable", "failed") and c.gamma is None
+    assert "Qt" in c.reason
+    full = a_priori_certificate(hom, d.F, d.G, form="full")
+    assert full.certified
+    _assert_not_below_J(hom, full.gamma, d.F, d.G)
+
+
+# --------------------------------------- graphs that share the moments
+def _cluster_spectra(M=8, seed=3):
+    """Two different spectra with the same M, l_1, l_M and tr(L1^k), k<=4:
+    l_1 = 1 and the rest near 3, so that L1 = l_1 11^T / M + V diag V^T
+    (V orthonormal, orthogonal to 1) is a valid follower Laplacian (row
+    sums l_1 > 0, negative off-diagonal entries)."""
+    rng = np.random.default_rng(seed)
+    base = np.concatenate([[1.0], 3 + 0.02 * np.sort(rng.standard_normal(M - 1))])
+    base[-1] = base[-2] + 0.03
+    mom = [np.sum(base**k) for k in range(1, 5)]
+
+    def other(start):
+        def res(x):
+            lam = np.concatenate([[base[0]], x, [base[-1]]])
+            return [np.sum(lam**k) - m for k, m in zip(range(1, 5), mom)]
+        sol = least_squares(res, start, xtol=1e-15, ftol=1e-15, gtol=1e-15)
+        return np.concatenate([[base[0]], np.sort(sol.x), [base[-1]]])
+
+    alt = other(base[1:-1] + 0.004 * rng.standard_normal(M - 2))
+    return base, alt
+
+
+def _laplacian(lam, seed):
+    M = lam.size
+    Q = ortho_group.rvs(M, random_state=seed)
+    Q[:, 0] = 1 / np.sqrt(M)
+    Q, _ = np.linalg.qr(Q)
+    Q[:, 0] = np.abs(Q[:, 0])
+    L = (Q * lam) @ Q.T
+    return Graph.from_blocks((L + L.T) / 2)
+
+
+def test_one_certificate_holds_for_every_graph_sharing_the_moments(hom):
+    lam_a, lam_b = _cluster_spectra()
+    assert np.max(np.abs(lam_a - lam_b)) > 1e-3           # different spectra
+    graphs = [_laplacian(lam_a, 1), _laplacian(lam_a, 2), _laplacian(lam_b, 3)]
+    ref = graphs[0].moments()
+    for g in graphs:
+        assert np.allclose(g.moments(), ref, rtol=1e-12)
+        assert g.lambda_min == pytest.approx(1.0, rel=1e-12)
+    problems = [HomogeneousProblem(hom.agent, g) for g in graphs]
+    r = design(problems[0], "riccati")
+    cert = a_priori_certificate(problems[0], r.F, r.G, degree=3)
+    assert cert.certified
+    # different matrices, not a relabelling of one graph
+    assert not np.allclose(np.sort(graphs[2].L1.toarray().ravel()),
+                           np.sort(graphs[0].L1.toarray().ravel()), atol=1e-6)
+    # each graph's exact J is below the one certificate; computed from
+    # any of the graphs (whose M, l_1, l_M and moments agree to rounding),
+    # the certificate bounds every graph's J too. Its value is the same to
+    # within the solver path (the margin ladder can stop at a different
+    # rung on data that differ in the last bit: measured 0.6 %)
+    Js = [h2_cost(p, r.F, r.G).J for p in problems]
+    assert max(Js) <= cert.gamma
+    for p in problems:
+        other = a_priori_certificate(p, r.F, r.G, degree=3)
+        assert other.certified and max(Js) <= other.gamma
+        assert other.gamma == pytest.approx(cert.gamma, rel=2e-2)
+
+
+def test_switching_topologies_worst_case(hom):
+    """A family of graphs of different sizes: one P(l) on the hull of their
+    spectra, gamma the worst graph's bound, above every graph's J."""
+    from h2lmi.generate import random_graph
+    graphs = [hom.graph] + [random_graph(s, followers=M, leaders=2)
+                            for s, M in ((1, 5), (2, 9))]
+    r = design(hom, "riccati")
+    cert = a_priori_certificate(hom, r.F, r.G, degree=2, graphs=graphs)
+    assert cert.certified and len(cert.spectra) == 3
+    assert cert.gamma == pytest.approx(max(cert.terms["per_graph"]))
+    for g in graphs:
+        p = HomogeneousProblem(hom.agent, g)
+        assert h2_cost(p, r.F, r.G).J <= cert.gamma
+    fam = design(hom, "certified", graphs=graphs, refine=False)
+    assert fam.status == "certified" and fam.design.data["graphs"] == 3
+    for g in graphs:
+        p = HomogeneousProblem(hom.agent, g)
+        _assert_not_below_J(p, fam.gamma, fam.F, fam.G)
+
+
+# ----------------------------------------------------------- invariants
+@settings(max_examples=12)
+@given(homogeneous_problems(max_followers=6))
+def test_lower_bound_le_J_le_certified_gamma(problem):
+    try:
+        r = design(problem, "certified", refine=False)
+        lb = lower_bound(problem)
+    except h2lmi.errors.NumericalError:
+        assume(False)
+    assume(moderate(r.F, r.G, limit=1e3))
+    assert r.status == "certified"
+    assert lb <= r.J * (1 + 1e-9)
+    _assert_not_below_J(problem, r.gamma, r.F, r.G)
+
+
+@settings(max_examples=10)
+@given(homogeneous_problems(max_followers=6))
+def test_a_priori_of_riccati_gains_never_below_J(problem):
+    try:
+        r = design(problem, "riccati")
+    except h2lmi.errors.NumericalError:
+        assume(False)
+    c = a_priori_certificate(problem, r.F, r.G, degree=2)
+    assume(c.certified)
+    _assert_not_below_J(problem, c.gamma, r.F, r.G)
+
+
+# --------------------------------------------------------- verification
+def test_prove_positive_refuses_an_indefinite_polynomial():
+    """A test of the proof itself: a certified Lukacs form proves, the same
+    coefficients shifted by -2 mu I are refused."""
+    n, a, b = 2, 0.3, 1.0
+    rng = np.random.default_rng(1)
+    grams = []
+    for s in (1, 1):
+        X = rng.standard_normal((n * (s + 1), n * (s + 1)))
+        grams.append(X @ X.T + 0.1 * np.eye(n * (s + 1)))
+    coeffs = lukacs_coefficients(grams, 3, n, a, b)
+    ok, mu, res = prove_positive(coeffs, grams, a, b)
+    scale = max(np.linalg.norm(c) for c in coeffs)
+    assert ok and mu > 0 and res < 1e-11 * scale
+    bad = [np.asarray(c, float) for c in coeffs]
+    bad[0] = bad[0] - 2 * (mu + 5) * np.eye(n)    # N(t) shifted down
+    ok2, *_ = prove_positive(bad, project_grams(bad, grams, a, b), a, b)
+    assert not ok2
+
+
+def test_bad_input():
+    p = h2lmi.builtin_problem("paper-homogeneous")
+    r = design(p, "riccati")
+    with pytest.raises(ShapeError):
+        a_priori_certificate(p, r.F.T, r.G)
+    with pytest.raises(ParameterError, match="degree"):
+        a_priori_certificate(p, r.F, r.G, degree=-1)
+    with pytest.raises(ParameterError, match="degree"):
+        a_priori_certificate(p, r.F, r.G, degree=5)
+    with pytest.raises(ParameterError, match="form"):
+        a_priori_certificate(p, r.F, r.G, form="nosuch")
+    with pytest.raises(ParameterError, match="Homogeneous"):
+        a_priori_certificate(h2lmi.builtin_problem("paper-heterogeneous"), r.F, r.G)
+    unstable = a_priori_certificate(p, -r.F, r.G)
+    assert unstable.status == "not-applicable" and "Hurwitz" in unstable.reason
+
+
+# ----------------------------------------------------------------- CLI
+def _run(argv, capsys):
+    rc = main(argv)
+    cap = capsys.readouterr()
+    return rc, cap.out, cap.err
+
+
+def test_certify_cli(tmp_path, capsys):
+    gains = tmp_path / "gains.json"
+    assert _run(["tune", "--method", "riccati", "-o", str(gains)], capsys)[0] == 0
+    rc, out, err = _run(["certify", "--gains", str(gains), "--exact", "--json"],
+                        capsys)
+    assert rc == 0 and err == ""
+    doc = json.loads(out)
+    for key in ("a_priori_gamma", "degree", "status", "lambda_min", "lambda_max",
+                "moments", "seconds", "J"):
+        assert key in doc
+    assert doc["status"] == "certified" and doc["J"] <= doc["a_priori_gamma"]
+    assert doc["a_priori_gamma"] <= 1.15 * doc["J"]
+    rc, out, _ = _run(["certify", "--gains", str(gains), "--degree", "1"], capsys)
+    assert rc == 0 and "a-priori gamma" in out
+
+
+@pytest.mark.parametrize("case, fragment", [
+    ("shape", "must have shape"),
+    ("degree", "degree"),
+    ("unstable", "do not stabilize"),
+    ("notjson", "not JSON"),
+    ("nogains", "'F' and 'G'"),
+])
+def test_certify_cli_bad_input(tmp_path, capsys, case, fragment):
+    gains = tmp_path / "gains.json"
+    assert _run(["tune", "--method", "riccati", "-o", str(gains)], capsys)[0] == 0
+    doc = json.loads(gains.read_text())
+    argv = ["certify", "--gains", str(gains)]
+    if case == "shape":
+        doc["F"] = [row + [0.0] for row in doc["F"]]
+    elif case == "degree":
+        argv += ["--degree", "-1"]
+    elif case == "unstable":
+        doc["F"] = [[-v for v in row] for row in doc["F"]]
+    elif case == "nogains":
+        doc = {"kind": "homogeneous"}
+    gains.write_text("{not json" if case == "notjson" else json.dumps(doc))
+    rc, out, err = _run(argv, capsys)
+    assert rc == 2 and out == "" and fragment in err and err.count("\n") == 1
