@@ -97,6 +97,14 @@ class Spectrum:
     eigenvalues : ndarray or None
         All eigenvalues when the graph is small enough to have them (used
         only for extra checks, never by the bound).
+    enclosure : {"eigenvalues", "inertia", "lanczos"}
+        How ``[lambda_min, lambda_max]`` is known to contain the spectrum:
+        from all eigenvalues (dense or banded solver); proved by Sylvester's
+        law of inertia on sparse ``L D L^T`` factors of ``L1 - sigma I`` at
+        both ends (low-fill graphs); or Lanczos estimates widened by
+        :data:`SPECTRUM_WIDENING` (graphs where a sparse factorisation is
+        too expensive: Lanczos converged to 1e-10, but a missed extreme
+        eigenvalue is not excluded by a proof).
     """
 
     n_followers: int
@@ -105,6 +113,7 @@ class Spectrum:
     moments: tuple
     moment_error: float
     eigenvalues: np.ndarray | None = None
+    enclosure: str = "eigenvalues"
 
     @classmethod
     def of(cls, graph, *, eigenvalues=None):
@@ -120,14 +129,50 @@ class Spectrum:
         if eigenvalues is None:
             eigenvalues = M <= DENSE_EIG_LIMIT
         lam = np.asarray(graph.eigenvalues) if eigenvalues else None
+        how = "eigenvalues"
+        if lam is None:
+            lo, hi, how = _proved_enclosure(graph.L1, lo, hi)
         err = 8 * (graph.L1.nnz + M + 8) * _EPS
         return cls(M, float(lo), float(hi), tuple(float(m) for m in graph.moments()),
-                   float(err), None if lam is None else frozen(lam))
+                   float(err), None if lam is None else frozen(lam), how)
 
     def to_dict(self):
         """JSON-friendly summary."""
         return {"M": self.n_followers, "lambda_min": self.lambda_min,
-                "lambda_max": self.lambda_max, "moments": list(self.moments)}
+                "lambda_max": self.lambda_max, "moments": list(self.moments),
+                "enclosure": self.enclosure}
+
+
+def _proved_enclosure(L1, lo, hi):
+    """``(lo, hi, how)``: the estimates proved by inertia counts on low-fill
+    graphs (lowered / raised until the counts prove them), else unchanged
+    with ``how = "lanczos"``."""
+    from .spectrum import eigenvalues_below, low_fill
+
+    M = L1.shape[0]
+    if not low_fill(L1):
+        return lo, hi, "lanczos"
+    # the counts hold for L1 + Delta, ||Delta|| <= c eps ||L1||: keep that far
+    slack = 64 * M * _EPS * hi
+    for _ in range(30):
+        below = eigenvalues_below(L1, lo)
+        if below is None:
+            return lo, hi, "lanczos"
+        if below == 0:
+            break
+        lo = lo / 2                     # Lanczos missed an eigenvalue below
+    else:
+        return lo, hi, "lanczos"
+    for _ in range(30):
+        below = eigenvalues_below(L1, hi)
+        if below is None:
+            return lo, hi, "lanczos"
+        if below == M:
+            break
+        hi = hi * 1.5
+    else:
+        return lo, hi, "lanczos"
+    return max(lo - slack, 0.0), hi + slack, "inertia"
 
 
 # ------------------------------------------------------------ polynomials
@@ -446,7 +491,8 @@ class AprioriCertificate:
              "checks": self.certificate.to_list()}
         if sp is not None:
             d.update(M=sp.n_followers, lambda_min=sp.lambda_min,
-                     lambda_max=sp.lambda_max, moments=list(sp.moments))
+                     lambda_max=sp.lambda_max, moments=list(sp.moments),
+                     enclosure=sp.enclosure)
         else:
             d["graphs"] = [s.to_dict() for s in self.spectra]
         return d

@@ -272,7 +272,7 @@ def cmd_certify(args, out):
     """The a-priori certificate of given gains."""
     import time
 
-    from .apriori import a_priori_certificate
+    from .apriori import DEFAULT_DEGREE, a_priori_certificate
     from .graph import DENSE_EIG_LIMIT
 
     source = args.file or DEFAULT_PROBLEM
@@ -285,7 +285,6 @@ def cmd_certify(args, out):
     if args.graphs:
         graphs = [problem.graph] + [load_problem(f).graph for f in args.graphs]
     t0 = time.perf_counter()
-    from .apriori import DEFAULT_DEGREE
     degree = DEFAULT_DEGREE if args.degree is None else args.degree
     cert = a_priori_certificate(problem, F, G, degree=degree, form=args.form,
                                 graphs=graphs)
@@ -318,7 +317,7 @@ def cmd_certify(args, out):
                       if cert.certified and doc["J"] > 0 else ""))
         for s in cert.spectra:
             p("graph", f"M = {s.n_followers}, l_1 >= {s.lambda_min:.6g}, "
-                       f"l_M <= {s.lambda_max:.6g}, tr(L1^k) = "
+                       f"l_M <= {s.lambda_max:.6g} ({s.enclosure}), tr(L1^k) = "
                        + ", ".join(f"{m:.6g}" for m in s.moments))
         p("seconds", f"{doc['seconds']:.3f}")
     return 0 if cert.certified else 3

@@ -32,7 +32,7 @@ import scipy.sparse.linalg as spla
 from .errors import NumericalError
 
 __all__ = ["all_eigenvalues", "extreme_eigenvalue", "lanczos_extreme",
-           "bandwidth_ordering"]
+           "bandwidth_ordering", "low_fill", "eigenvalues_below"]
 
 #: Use the banded solver when the reordered bandwidth is below M / BAND_RATIO.
 BAND_RATIO = 25
@@ -51,6 +51,52 @@ def bandwidth_ordering(L1):
     coo = A.tocoo()
     b = int(np.abs(inv[coo.row] - inv[coo.col]).max(initial=0))
     return perm, b
+
+
+def low_fill(L1):
+    """True when a sparse LU of ``L1 - sigma I`` is cheap: a narrow band
+    after reverse Cuthill-McKee (paths, rings, grids: bandwidth at most
+    ``4 sqrt(M)``) or a near-tree (at most ``4 sqrt(M)`` independent cycles,
+    ``#edges - M + 1``: a minimum-degree ordering eliminates the tree parts
+    without fill and leaves a small core)."""
+    A = sp.csr_array(L1)
+    n = A.shape[0]
+    edges = (A.nnz - n) / 2          # off-diagonal pairs (every diagonal is > 0)
+    if edges - n + 1 <= 4 * np.sqrt(n):
+        return True
+    return bandwidth_ordering(A)[1] <= 4 * np.sqrt(n)
+
+
+def eigenvalues_below(L1, sigma):
+    """The number of eigenvalues of the symmetric ``L1`` below ``sigma``
+    (Sylvester's law of inertia on ``L1 - sigma I = L D L^T``).
+
+    A sparse LU with a symmetric minimum-degree permutation and diagonal
+    pivots only (``diag_pivot_thresh=0``), so ``U = D L^T`` and the signs of
+    ``diag(U)`` are the inertia. Used on low-fill graphs (:func:`low_fill`)
+    to prove an enclosure of the spectrum; ``None`` when the factorisation
+    cannot be used as a proof (a row permutation other than the column
+    one, a zero or non-finite pivot).
+
+    The count is exact for ``L1 - sigma I + Delta`` with ``||Delta||``
+    within a small multiple of ``eps ||L1||`` (LDL^T without pivoting is
+    backward stable on definite matrices), so callers keep ``sigma`` that
+    far from the eigenvalue they bound.
+    """
+    A = sp.csc_matrix(sp.csr_array(L1))
+    n = A.shape[0]
+    try:
+        lu = spla.splu(A - sigma * sp.eye(n, format="csc"),
+                       permc_spec="MMD_AT_PLUS_A", diag_pivot_thresh=0.0,
+                       options={"SymmetricMode": True})
+    except RuntimeError:                     # exactly singular
+        return None
+    if not np.array_equal(lu.perm_r, lu.perm_c):
+        return None
+    d = lu.U.diagonal()
+    if not np.all(np.isfinite(d)) or np.any(d == 0):
+        return None
+    return int(np.count_nonzero(d < 0))
 
 
 def all_eigenvalues(L1, *, method="auto"):
@@ -158,11 +204,11 @@ def extreme_eigenvalue(L1, *, smallest, tol=_TOL):
     reverse Cuthill-McKee bandwidth is at most ``4 sqrt(M)`` (rings, paths,
     grids: small separators, so a sparse LU is cheap, while the bottom of
     their spectrum clusters and Lanczos is slow) shift-invert is tried
-    first.
+    first, and on near-trees (:func:`low_fill`) too.
     """
     A = sp.csr_array(L1)
     n = A.shape[0]
-    if smallest and n > 1000 and bandwidth_ordering(A)[1] <= 4 * np.sqrt(n):
+    if smallest and n > 1000 and low_fill(A):
         try:
             return _shift_invert(A, tol, smallest=True)
         except NumericalError:  # pragma: no cover  (fall back to Lanczos)

@@ -11,6 +11,7 @@ import json
 import numpy as np
 import pytest
 from hypothesis import assume, given, settings
+from hypothesis import strategies as st
 from scipy.optimize import least_squares
 from scipy.stats import ortho_group
 
@@ -298,3 +299,39 @@ def test_certify_cli_bad_input(tmp_path, capsys, case, fragment):
     gains.write_text("{not json" if case == "notjson" else json.dumps(doc))
     rc, out, err = _run(argv, capsys)
     assert rc == 2 and out == "" and fragment in err and err.count("\n") == 1
+
+
+# ------------------------------------------------- enclosures of spectra
+@settings(max_examples=25, deadline=None)
+@given(seed=st.integers(0, 2**31), M=st.integers(2, 60),
+       family=st.sampled_from(["tree", "ring", "grid", "star", "erdos-renyi"]),
+       shift=st.floats(0.0, 1.2))
+def test_inertia_counts_agree_with_numpy(seed, M, family, shift):
+    """eigenvalues_below (signs of sparse LDL^T pivots) against numpy's
+    dense spectrum, at points away from the eigenvalues."""
+    from h2lmi.generate import random_graph
+    from h2lmi.spectrum import eigenvalues_below
+    g = random_graph(seed, followers=M, leaders=2, family=family)
+    lam = np.linalg.eigvalsh(g.L1.toarray())
+    sigma = shift * lam[-1]
+    assume(np.min(np.abs(lam - sigma)) > 1e-6 * lam[-1])
+    count = eigenvalues_below(g.L1, sigma)
+    assert count is None or count == int(np.sum(lam < sigma))
+
+
+def test_enclosure_proved_by_inertia_contains_the_spectrum():
+    """A near-tree of 3000 followers (above the dense limit): l_1, l_M by
+    Lanczos / shift-invert, proved by inertia, and numpy's dense spectrum
+    inside; a dense-ish graph gets the labelled Lanczos enclosure."""
+    from h2lmi.generate import random_graph
+    g = random_graph(4, followers=3000, leaders=3, family="tree",
+                     extra_edges=3e-5)
+    s = Spectrum.of(g, eigenvalues=False)
+    lam = np.linalg.eigvalsh(g.L1.toarray())
+    assert s.enclosure == "inertia"
+    assert s.lambda_min <= lam[0] and lam[-1] <= s.lambda_max
+    assert s.lambda_min == pytest.approx(lam[0], rel=1e-5)   # slack 64 M eps l_M
+    assert s.lambda_max == pytest.approx(lam[-1], rel=1e-6)
+    dense = random_graph(4, followers=400, leaders=3, family="erdos-renyi", p=0.3)
+    assert Spectrum.of(dense, eigenvalues=False).enclosure == "lanczos"
+    assert Spectrum.of(dense).enclosure == "eigenvalues"

@@ -124,3 +124,40 @@ def test_saved_runs_make_plots(tmp_path, capsys):
     for name in ("exact_h2", "graph_bounds", "lmi_scaling"):
         assert (tmp_path / f"{name}.png").stat().st_size > 10_000
     capsys.readouterr()
+
+
+def test_apriori_tree_small_without_dense_matrices(monkeypatch):
+    """`certify`'s path on a sparse tree (the 10^6-follower benchmark in
+    small form): no dense M x M matrix, the enclosure of the spectrum
+    proved by inertia and containing numpy's dense spectrum, and the
+    certificate above the exact J (all eigenvalues, computed beforehand)."""
+    import numpy as np
+    import scipy.linalg as sla
+    import scipy.sparse as sp
+
+    from benchmarks import apriori_certificates as ac
+
+    M = 3000
+    from h2lmi import builtin_problem
+    agent = builtin_problem("paper-homogeneous").agent
+    ref = ac.tree(M, exact=True, out=lambda *a: None)       # dense allowed here
+    lam = np.linalg.eigvalsh(ac.random_graph(
+        0, followers=M, leaders=3, family="tree", extra_edges=0.0,
+        leader_links=(ref["links_per_leader"],) * 2).L1.toarray())
+
+    def guard(real):       # small dense matrices (cvxpy's n x n data) pass
+        def check(X, *a, **k):
+            if tuple(np.shape(X)) == (M, M):
+                raise AssertionError("dense M x M matrix on the sparse path")
+            return real(X, *a, **k)
+        return check
+    for cls in (sp.csr_array, sp.csc_array, sp.coo_array, sp.csr_matrix,
+                sp.csc_matrix, sp.coo_matrix):
+        monkeypatch.setattr(cls, "toarray", guard(cls.toarray))
+    monkeypatch.setattr(np.linalg, "eigvalsh", guard(np.linalg.eigvalsh))
+    monkeypatch.setattr(sla, "eigvalsh", guard(sla.eigvalsh))
+    r = ac.tree(M, agent=agent, out=lambda *a: None)
+    assert r["enclosure"] == "inertia" and r["status"] == "certified"
+    assert r["lambda_min"] <= lam[0] and lam[-1] <= r["lambda_max"]
+    assert r["lambda_min"] == pytest.approx(lam[0], rel=1e-6)
+    assert ref["J"] <= r["a_priori_gamma"] <= 1.01 * ref["J"]
