@@ -174,7 +174,8 @@ def tree(followers=1_000_000, leaders=3, share=0.3, degree=3, seed=0, exact=Fals
     J = None
     if exact:
         J = h2_cost(p, F, G).J
-    res = {"J": J, "followers": followers, "leaders": leaders, "links_per_leader": links,
+    res = {"J": J, "followers": followers, "leaders": leaders,
+           "links_per_leader": links,
            "nnz_L1": int(g.L1.nnz), "build_s": t_build, "graph_s": t_graph,
            "certificate_s": t_cert, "total_s": t_graph + t_cert,
            "lambda_min": l1, "lambda_max": lM, "status": cert.status,
@@ -184,8 +185,8 @@ def tree(followers=1_000_000, leaders=3, share=0.3, degree=3, seed=0, exact=Fals
         f"{links} links; nnz(L1) = {res['nnz_L1']}")
     out(f"build {t_build:.1f} s; l_1, l_M, moments {t_graph:.1f} s; certificate "
         f"{t_cert:.1f} s; total (without building) {res['total_s']:.1f} s")
-    out(f"l_1 >= {l1:.6g}, l_M <= {lM:.6g} ({spec.enclosure}); status {cert.status}, degree "
-        f"{cert.degree}, a-priori gamma {cert.gamma:.6g}")
+    out(f"l_1 >= {l1:.6g}, l_M <= {lM:.6g} ({spec.enclosure}); status "
+        f"{cert.status}, degree {cert.degree}, a-priori gamma {cert.gamma:.6g}")
     if J is not None:
         out(f"exact J (all eigenvalues) {J:.6g}; gamma / J = {cert.gamma / J:.6g}")
     return res
