@@ -88,8 +88,11 @@ def families(count=200, out=print, progress=None):
         if not ok:
             wrong.append({"instance": k, "gamma": r.gamma, "J_full": full,
                           "J_mp40": ref})
-        ric = design(p, "riccati")
-        apri = a_priori_certificate(p, ric.F, ric.G)
+        try:
+            ric = design(p, "riccati")
+            apri = a_priori_certificate(p, ric.F, ric.G)
+        except H2LMIError:      # the recipe can fail its own re-verification
+            ric = apri = None
         d = r.design.data
         row = {"instance": k, "n": p.agent.n, "M": p.graph.n_followers,
                "family": dict(inst.params).get("family"),
@@ -97,10 +100,10 @@ def families(count=200, out=print, progress=None):
                "J_full": full, "J_mp40": ref, "seconds": sec,
                "source": d.get("source", "fallback" if "fallback" in d else "?"),
                "degree": d.get("a_priori", {}).get("degree"),
-               "riccati_J": ric.J,
-               "riccati_a_priori": apri.gamma if apri.certified else None}
+               "riccati_J": ric.J if ric else None,
+               "riccati_a_priori": apri.gamma if apri and apri.certified else None}
         rows.append(row)
-        ra = f"{apri.gamma / ric.J:.4f}" if apri.certified else "-"
+        ra = f"{apri.gamma / ric.J:.4f}" if apri and apri.certified else "-"
         out(f"{k:>4} {row['n']:>2} {row['M']:>3} {str(row['family']):<12} "
             f"{lb:>11.5g} {r.J / lb:>8.4f} {r.gamma / lb:>9.4f} "
             f"{r.gamma / r.J:>9.5f} {row['source']:<9} {str(row['degree']):>3} "

@@ -13,7 +13,8 @@ Quick start
 (288.2621, 3.2966, 'claimed')
 """
 
-from . import errors
+from . import errors, generate
+from .apriori import AprioriCertificate, Spectrum, a_priori_certificate
 from .compare import Comparison, compare
 from .design import Design, Result
 from .graph import Graph
@@ -31,14 +32,15 @@ from .spec import load_spec
 from .sweep import run_sweep
 from .tuners import lemma1_lmi
 
-__version__ = "0.1.0"
+from ._version import __version__  # noqa: E402
 
 __all__ = [
     "errors", "Agent", "Leader", "Graph", "HomogeneousProblem",
     "HeterogeneousProblem", "solve_regulator_equations", "load_problem",
     "save_problem", "problem_from_dict", "builtin_problem", "design",
     "available_methods", "compare", "Comparison", "lower_bound", "lemma1_lmi",
-    "SolverSettings", "a_posteriori_certificate", "h2_cost", "H2Cost",
+    "SolverSettings", "a_posteriori_certificate", "a_priori_certificate",
+    "AprioriCertificate", "Spectrum", "generate", "h2_cost", "H2Cost",
     "Design", "Result", "run_sweep", "load_spec", "read_rows",
     "paper_homogeneous_design", "paper_heterogeneous_design", "__version__",
 ]

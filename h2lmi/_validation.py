@@ -8,7 +8,8 @@ import numpy as np
 
 from .errors import NonFiniteError, ParameterError, ShapeError
 
-__all__ = ["as_matrix", "frozen", "positive_scalar", "tolerance", "DEFAULT_RTOL"]
+__all__ = ["as_matrix", "frozen", "positive_scalar", "positive_int", "tolerance",
+           "problem_kind", "gains", "random_generator", "DEFAULT_RTOL"]
 
 #: Default relative tolerance for structural assumption checks
 #: (``||D1 E^T|| <= rtol ||D1|| ||E||`` and the like).
@@ -65,9 +66,19 @@ def as_matrix(name, value, *, rows=None, cols=None, square=False):
     NonFiniteError
         NaN or Inf entries.
     """
+    if isinstance(value, (list, tuple)):
+        flat = [x for row in value for x in (row if isinstance(row, (list, tuple))
+                                             else (row,))]
+        if any(isinstance(x, (bool, np.bool_)) for x in flat):
+            raise ShapeError(f"{name} has a true/false entry; write numbers")
+        if any(isinstance(x, int) and abs(x) > 2**1023 for x in flat):
+            raise NonFiniteError(f"{name} has an integer entry beyond the "
+                                 f"floating-point range (|x| > 1.8e308)")
+    elif isinstance(value, np.ndarray) and value.dtype == bool:
+        raise ShapeError(f"{name} is a boolean array; give numbers")
     try:
         arr = np.asarray(value)
-    except (ValueError, TypeError) as exc:  # ragged lists
+    except (ValueError, TypeError, OverflowError) as exc:  # ragged lists
         raise ShapeError(f"{name} is not a rectangular matrix ({exc})") from None
     if arr.dtype == object:
         raise ShapeError(f"{name} is not a rectangular numeric matrix")
@@ -116,3 +127,79 @@ def positive_scalar(name, value, *, allow_zero=False, upper=None,
         raise ParameterError(f"{name} must be {'<=' if upper_inclusive else '<'} "
                              f"{upper:.6g}, got {v:.6g}")
     return v
+
+
+def positive_int(name, value, *, minimum=1, maximum=None):
+    """Validate an integer parameter (``bool`` and floats are refused).
+
+    Raises
+    ------
+    ParameterError
+        Not an integer, or outside ``[minimum, maximum]``.
+    """
+    if isinstance(value, bool) or not isinstance(value, numbers.Integral):
+        raise ParameterError(f"{name} must be an integer, got {value!r}")
+    v = int(value)
+    if v < minimum or (maximum is not None and v > maximum):
+        rng = f">= {minimum}" if maximum is None else f"in {minimum}..{maximum}"
+        raise ParameterError(f"{name} must be an integer {rng}, got {v}")
+    return v
+
+
+def problem_kind(problem, what):
+    """``problem.kind`` of a problem object, else a ParameterError naming
+    ``what`` needs one."""
+    kind = getattr(problem, "kind", None)
+    if kind not in ("homogeneous", "heterogeneous") or not hasattr(problem, "graph"):
+        raise ParameterError(f"{what} needs a HomogeneousProblem or "
+                             f"HeterogeneousProblem, got {type(problem).__name__}")
+    return kind
+
+
+def gains(problem, F, G):
+    """The gains of the paper's protocol (or Li & Duan's, same shapes) as
+    validated float arrays: ``F`` ``m x n`` and ``G`` ``n x r``
+    (homogeneous), or one such pair per follower (heterogeneous).
+
+    Raises
+    ------
+    ParameterError
+        ``problem`` is not a problem.
+    ShapeError, NonFiniteError
+        Wrong number, shape or type of gains; complex, NaN or Inf entries.
+    """
+    kind = problem_kind(problem, "gains")
+    if kind == "homogeneous":
+        a = problem.agent
+        return (as_matrix("F", F, rows=a.m, cols=a.n),
+                as_matrix("G", G, rows=a.n, cols=a.r))
+    fol = problem.followers
+    out = []
+    for name, X in (("F", F), ("G", G)):
+        if isinstance(X, np.ndarray) and X.ndim == 3:
+            X = list(X)
+        if not isinstance(X, (list, tuple)) or len(X) != len(fol):
+            raise ShapeError(f"{name} must be a sequence of {len(fol)} matrices "
+                             f"(one per follower)")
+        out.append(X)
+    Fs = tuple(as_matrix(f"F[{i}]", X, rows=a.m, cols=a.n)
+               for i, (X, a) in enumerate(zip(out[0], fol)))
+    Gs = tuple(as_matrix(f"G[{i}]", X, rows=a.n, cols=a.r)
+               for i, (X, a) in enumerate(zip(out[1], fol)))
+    return Fs, Gs
+
+
+def random_generator(seed, name="seed"):
+    """``numpy.random.Generator`` from a seed: a Generator (used as is),
+    ``None`` (fresh entropy) or an integer ``>= 0``.
+
+    Raises
+    ------
+    ParameterError
+        Anything else (negative, float, string, bool).
+    """
+    if isinstance(seed, np.random.Generator):
+        return seed
+    if seed is not None:
+        seed = positive_int(name, seed, minimum=0)
+    return np.random.default_rng(seed)

@@ -45,11 +45,10 @@ from dataclasses import dataclass, field
 import numpy as np
 import scipy.linalg as sla
 
-from ._validation import frozen
+from ._validation import frozen, gains, positive_int
 from .certify import MARGIN_FACTOR, inequality_check
 from .checks import Certificate, Check, check_positive_definite, spectral_abscissa
-from .errors import (CertificateError, NumericalError, ParameterError, ShapeError,
-                     SolverError)
+from .errors import (CertificateError, NumericalError, ParameterError, SolverError)
 
 __all__ = ["Spectrum", "AprioriCertificate", "a_priori_certificate",
            "prove_positive", "lukacs_coefficients", "grid_minimum",
@@ -821,23 +820,6 @@ def _as_spectra(problem, graphs):
     return out
 
 
-def _check_gains(agent, F, G):
-    def conv(name, X, shape):
-        try:
-            X = np.asarray(X)
-        except (TypeError, ValueError):
-            raise ShapeError(f"{name} is not a numeric matrix") from None
-        if X.dtype == object or X.dtype.kind not in "biuf":
-            raise ShapeError(f"{name} must be a real numeric matrix")
-        X = X.astype(float)
-        if X.shape != shape:
-            raise ShapeError(f"{name} must have shape {shape}, got {X.shape}")
-        if not np.all(np.isfinite(X)):
-            raise ShapeError(f"{name} contains NaN or Inf")
-        return X
-    return (conv("F", F, (agent.m, agent.n)), conv("G", G, (agent.n, agent.r)))
-
-
 def a_priori_certificate(problem, F, G, *, degree=DEFAULT_DEGREE, graphs=None,
                          form="auto", Qt=None, settings=None):
     """Certify ``J(F, G) < gamma`` from ``M``, ``l_1``, ``l_M`` and the
@@ -885,16 +867,13 @@ def a_priori_certificate(problem, F, G, *, degree=DEFAULT_DEGREE, graphs=None,
     if getattr(problem, "kind", None) != "homogeneous":
         raise ParameterError("a_priori_certificate needs a HomogeneousProblem "
                              "(heterogeneous bounds are exact per follower)")
-    if isinstance(degree, bool) or not isinstance(degree, (int, np.integer)) \
-            or not 0 <= degree <= MAX_DEGREE:
-        raise ParameterError(f"degree must be an integer in 0..{MAX_DEGREE}, got "
-                             f"{degree!r}")
+    degree = positive_int("degree", degree, minimum=0, maximum=MAX_DEGREE)
     if form not in ("auto", "reduction", "full"):
         raise ParameterError(f"form must be 'auto', 'reduction' or 'full', got "
                              f"{form!r}")
-    degree = int(degree)
     agent = problem.agent
-    F, G = _check_gains(agent, F, G)
+    F, G = gains(problem, F, G)
+    F, G = np.array(F), np.array(G)
     spectra = _as_spectra(problem, graphs)
     settings = _settings(settings)
     l1 = min(s.lambda_min for s in spectra)

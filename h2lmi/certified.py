@@ -19,8 +19,12 @@ Three steps (docs/theory.md, "Mode-dependent certificates"):
    mode-dependent ``P(l)`` of degree ``d``; ``gamma`` needs only ``M``,
    ``l_1``, ``l_M`` and ``tr(L1^k)``, ``k <= 4``.
 
-When no degree verifies, the method falls back to the common-``P`` LMI
-alternation of :mod:`h2lmi.tuners` (``data["fallback"]`` says why).
+Unless a candidate is already within :data:`TIGHT` of the lower bound, the
+gains of the paper's recipe (``riccati``) are certified too (on spread
+spectra they can be far better than the Kalman structure), and the best
+certified candidate is reported. When nothing verifies, descent from the
+recipe's gains is tried, then the common-``P`` LMI alternation of
+:mod:`h2lmi.tuners` (``data["fallback"]`` says why).
 """
 
 from __future__ import annotations
@@ -30,6 +34,7 @@ import time
 import numpy as np
 
 from .apriori import DEFAULT_DEGREE, MAX_DEGREE, a_priori_certificate
+from ._validation import positive_int, positive_scalar
 from .are import control_are, solve_fare
 from .checks import spectral_abscissa
 from .design import Design
@@ -154,11 +159,7 @@ def optimise_reduction(agent, M_, node_sets, *, gain_cap=1e4, maxiter=500):
 
 
 def _check_degree(degree):
-    if isinstance(degree, bool) or not isinstance(degree, (int, np.integer)) \
-            or not 0 <= degree <= MAX_DEGREE:
-        raise ParameterError(f"degree must be an integer in 0..{MAX_DEGREE}, got "
-                             f"{degree!r}")
-    return int(degree)
+    return positive_int("degree", degree, minimum=0, maximum=MAX_DEGREE)
 
 
 def _kalman_candidate(problem, spectra, node_sets, degree, graphs, st, tried):
@@ -244,6 +245,35 @@ def _refined_candidate(problem, F, G, degree, gain_cap, maxiter, st, tried):
     return None
 
 
+def _riccati_gains(problem, tried):
+    """The paper's recipe gains ``(F, G)`` (Theorem 8 with Remark 4), or
+    ``None``."""
+    from .riccati import paper_homogeneous_design
+    try:
+        d = paper_homogeneous_design(problem)
+    except (RiccatiError, CertificateError, NumericalError) as exc:
+        tried.append(f"riccati gains: {exc}")
+        return None
+    return np.asarray(d.F), np.asarray(d.G)
+
+
+def _riccati_candidate(problem, degree, st, tried):
+    """The certificate of the paper's recipe gains (its observer gain is
+    regularised with ``E E^T / l_1^2``, its ``F`` scaled by ``c_p``: on
+    spread spectra these gains can beat the Kalman structure by a wide
+    margin, measured on the families spec)."""
+    gains = _riccati_gains(problem, tried)
+    if gains is None:
+        return None
+    F, G = gains
+    top = degree if problem.agent.n <= FULL_DEGREE_N else min(degree, 2)
+    c = a_priori_certificate(problem, F, G, degree=top, settings=st)
+    if not c.certified:
+        tried.append(f"riccati gains, degree {top}: {c.status}: {c.reason}")
+        return None
+    return ("riccati", c, F, G)
+
+
 def _near_optimal(problem, cert):
     """True when ``cert`` is within :data:`TIGHT` of the lower bound (no
     refinement can gain more than that)."""
@@ -288,12 +318,14 @@ def certified_homogeneous_design(problem, *, degree=DEFAULT_DEGREE, graphs=None,
     Design
         ``bound = "certified"``; ``data`` has the ``a_priori`` certificate
         record (degree, form, spectrum numbers, terms), ``source``
-        (``"kalman"`` or ``"refined"``), the candidates' bounds, the
+        (``"kalman"``, ``"refined"`` or ``"riccati"``), the candidates' bounds, the
         optimisation record and what was tried.
     """
     from .lmi import SolverSettings
 
     degree = _check_degree(degree)
+    gain_cap = positive_scalar("gain_cap", gain_cap)
+    maxiter = positive_int("maxiter", maxiter, minimum=0)
     if not isinstance(refine, bool):
         raise ParameterError(f"refine must be True or False, got {refine!r}")
     st = SolverSettings.from_options(settings, **solver)
@@ -311,6 +343,19 @@ def certified_homogeneous_design(problem, *, degree=DEFAULT_DEGREE, graphs=None,
         ref = _refined_candidate(problem, F, G, degree, gain_cap, maxiter, st, tried)
         if ref is not None:
             cands.append(ref)
+    if graphs is None and not _near_optimal(
+            problem, min((c[1] for c in cands), key=lambda c: c.gamma,
+                         default=None)):
+        rec = _riccati_candidate(problem, degree, st, tried)
+        if rec is not None:
+            cands.append(rec)
+        if refine and rec is None and not cands:
+            start = _riccati_gains(problem, tried)
+            if start is not None:
+                ref = _refined_candidate(problem, *start, degree, gain_cap,
+                                         maxiter, st, tried)
+                if ref is not None:
+                    cands.append(ref)
     common = None
     if not cands and graphs is None:
         # neither worked: the common-P LMI design, and descent from its gains

@@ -160,7 +160,8 @@ def cmd_compare(args, out):
 
     source = args.file or DEFAULT_PROBLEM
     problem = load_problem(source)
-    methods = args.methods.split(",") if args.methods else None
+    methods = None if args.methods is None else [
+        m.strip() for m in args.methods.split(",")]
     progress = None
     if not args.json and sys.stderr.isatty():
         progress = lambda m: print(f"  running {m} ...", file=sys.stderr)  # noqa: E731
@@ -237,21 +238,11 @@ def cmd_simulate(args, out):
 
 def _read_gains(path, problem):
     """``F, G`` from a ``tune -o`` / ``tune --json`` document."""
-    import json
 
-    try:
-        with open(path, "rb") as fh:
-            raw = fh.read(MAX_GAINS_BYTES + 1)
-    except OSError as exc:
-        raise ProblemFileError(f"cannot read gains file {path}: "
-                               f"{exc.strerror}") from None
-    if len(raw) > MAX_GAINS_BYTES:
-        raise ProblemFileError(f"gains file {path} is larger than "
-                               f"{MAX_GAINS_BYTES // 2**20} MiB")
-    try:
-        doc = json.loads(raw)
-    except (ValueError, RecursionError) as exc:
-        raise ProblemFileError(f"gains file {path} is not JSON ({exc})") from None
+    from .io import parse_document, read_capped
+
+    raw = read_capped(path, "gains file", MAX_GAINS_BYTES)
+    doc = parse_document(raw, ".json", f"gains file {path}")
     if not isinstance(doc, dict) or "F" not in doc or "G" not in doc:
         raise ProblemFileError(f"gains file {path} must be a JSON object with "
                                f"'F' and 'G' (as written by h2lmi tune -o)")
@@ -605,6 +596,18 @@ def main(argv=None, out=None):
         import os
         os.dup2(os.open(os.devnull, os.O_WRONLY), sys.stdout.fileno())
         return 0
+    except RecursionError:
+        print("h2lmi: error: input nested too deeply", file=sys.stderr)
+        return 2
+    except MemoryError:
+        print("h2lmi: error: out of memory (the problem or option is too large "
+              "for this machine)", file=sys.stderr)
+        return 3
+    except Exception as exc:   # a bug: still one line, never a traceback
+        msg = " ".join(str(exc).split())[:300]
+        print(f"h2lmi: internal error: {type(exc).__name__}: {msg} (please "
+              f"report it with the input that caused it)", file=sys.stderr)
+        return 1
 
 
 if __name__ == "__main__":  # pragma: no cover

@@ -10,7 +10,8 @@ from dataclasses import dataclass, replace
 import numpy as np
 
 from .design import jsonable
-from .errors import H2LMIError, NumericalError, ParameterError
+from ._validation import problem_kind
+from .errors import H2LMIError, InputError, NumericalError, ParameterError
 from .methods import available_methods, design, get_method
 from .apriori import side_certificates
 from .optimal import lower_bound
@@ -183,9 +184,25 @@ def compare(problem, methods=None, *, progress=None, certificates=True, **option
         A method that fails numerically appears as a row with its error;
         bad input still raises.
     """
+    kind = problem_kind(problem, "compare")
     if methods is None:
-        methods = available_methods(problem.kind)
-    names = list(methods)
+        methods = available_methods(kind)
+    if isinstance(methods, str):
+        methods = [methods]
+    try:
+        names = list(methods)
+    except TypeError:
+        raise ParameterError(f"methods must be a sequence of method names, got "
+                             f"{methods!r}") from None
+    if any(not isinstance(n, str) or not n for n in names):
+        raise ParameterError(f"methods must be non-empty method names, got "
+                             f"{names!r}")
+    if not names:
+        raise ParameterError("methods is empty: name at least one method "
+                             f"({', '.join(available_methods(kind))})")
+    dup = sorted({n for n in names if names.count(n) > 1})
+    if dup:
+        raise ParameterError(f"method(s) named twice: {', '.join(map(str, dup))}")
     ms = [get_method(n, problem.kind) for n in names]
     options = {k: v for k, v in options.items() if v is not None}
     accepted = set().union(*(m.options(problem.kind) for m in ms)) if ms else set()
@@ -210,11 +227,23 @@ def compare(problem, methods=None, *, progress=None, certificates=True, **option
         t0 = time.perf_counter()
         try:
             res = design(problem, m.name, **opts)
-        except NumericalError as exc:
-            rows.append(Row(m.name, None, " ".join(str(exc).split()),
-                            time.perf_counter() - t0))
+        except InputError:
+            raise
+        except Exception as exc:    # any failure of one method is its row
+            text = " ".join(str(exc).split())
+            if not isinstance(exc, NumericalError):
+                text = f"{type(exc).__name__}: {text}"
+            rows.append(Row(m.name, None, text, time.perf_counter() - t0))
             continue
-        extra = side_certificates(problem, res) if certificates else None
+        extra = None
+        if certificates:
+            try:
+                extra = side_certificates(problem, res)
+            except InputError:
+                raise
+            except Exception as exc:   # the design row stands without them
+                extra = {"a_priori_gamma": None, "a_posteriori_gamma": None,
+                         "a_priori_reason": f"{type(exc).__name__}: {exc}"}
         rows.append(Row(m.name, replace(res, lower_bound=lb), "", res.seconds,
                         extra))
     return Comparison(problem.kind, problem.name, lb, tuple(rows), lb_err)

@@ -25,7 +25,7 @@ import time
 
 import numpy as np
 
-from ._validation import positive_scalar
+from ._validation import positive_int, positive_scalar
 from .checks import spectral_abscissa
 from .design import Design
 from .errors import CertificateError, H2LMIError, NumericalError, ParameterError
@@ -217,6 +217,10 @@ def descent_homogeneous(problem, *, starts=DEFAULT_STARTS, initial=None,
         (the result's ``ratio_to_lower_bound`` is ``J / lower_bound``).
     """
     gain_cap = positive_scalar("gain_cap", gain_cap)
+    maxiter = positive_int("maxiter", maxiter, minimum=0)
+    rel_gap = positive_scalar("rel_gap", rel_gap, upper=1.0)
+    if max_starts is not None:
+        max_starts = positive_int("max_starts", max_starts)
     if isinstance(starts, str):
         starts = (starts,)
     unknown = set(starts) - set(DEFAULT_STARTS)

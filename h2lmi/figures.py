@@ -13,6 +13,8 @@ from pathlib import Path
 
 import numpy as np
 
+from ._validation import positive_int, random_generator
+
 __all__ = ["trajectory_figure", "monte_carlo", "MonteCarlo", "monte_carlo_figure",
            "bound_ladder_figure", "save", "paper_figures"]
 
@@ -147,12 +149,13 @@ def monte_carlo(problem, *, samples=100, seed=0, methods=None, amplitude=0.5,
     from .model import HeterogeneousProblem, HomogeneousProblem
     from .optimal import lower_bound
 
+    samples = positive_int("samples", samples)
     peer = "li2017" if problem.kind == "homogeneous" else "qin2018"
     methods = tuple(methods or ("riccati", peer, "certified"))
     if options is None:
         options = {"certified": {"refine": False}} if problem.kind == "homogeneous" \
             else {}
-    rng = np.random.default_rng(seed)
+    rng = random_generator(seed)
     norms = {m: np.full(samples, np.nan) for m in methods}
     lb = np.full(samples, np.nan)
     Es = []
@@ -244,6 +247,8 @@ def paper_figures(outdir, *, samples=100, seed=0, progress=None):
     from .methods import design
     from .simulate import simulate
 
+    samples = positive_int("samples", samples)
+    random_generator(seed)              # a bad seed fails before any figure
     outdir = Path(outdir)
     written = []
     for name, peer, short in (("paper-homogeneous", "li2017", "homogeneous"),

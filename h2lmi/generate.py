@@ -13,6 +13,7 @@ from __future__ import annotations
 import numpy as np
 import scipy.linalg as sla
 
+from ._validation import random_generator
 from .errors import AssumptionError, ParameterError
 from .graph import Graph
 from .model import Agent, HeterogeneousProblem, HomogeneousProblem, Leader
@@ -24,9 +25,7 @@ _MAX_TRIES = 200
 
 
 def _rng(seed):
-    if isinstance(seed, np.random.Generator):
-        return seed
-    return np.random.default_rng(seed)
+    return random_generator(seed)
 
 
 def _orth(rng, k):

@@ -27,7 +27,8 @@ from dataclasses import dataclass
 import numpy as np
 
 from .checks import spectral_abscissa
-from .errors import NumericalError, ShapeError
+from ._validation import gains
+from .errors import NumericalError, ParameterError, ShapeError
 from .lyap import solve_lyapunov_batched, solve_sylvester_batched
 
 __all__ = ["H2Cost", "h2_cost", "homogeneous_cost", "heterogeneous_cost",
@@ -263,11 +264,16 @@ def h2_cost(problem, F, G, *, method="structured", protocol="paper"):
     -------
     H2Cost
     """
+    if protocol not in ("paper", "li2017"):
+        raise ParameterError(f"unknown protocol {protocol!r} (use 'paper' or "
+                             f"'li2017')")
+    if method not in ("structured", "full"):
+        raise ParameterError(f"unknown method {method!r} (use 'structured' or "
+                             f"'full')")
+    F, G = gains(problem, F, G)
     if protocol == "li2017":
         from .peers import li2017_cost
         return li2017_cost(problem, F, G, method=method)
-    if protocol != "paper":
-        raise ValueError(f"unknown protocol {protocol!r}")
     if method == "structured":
         if problem.kind == "homogeneous":
             return homogeneous_cost(problem, F, G)
@@ -275,4 +281,3 @@ def h2_cost(problem, F, G, *, method="structured", protocol="paper"):
     if method == "full":
         from .fullsystem import full_cost
         return full_cost(problem, F, G)
-    raise ValueError(f"unknown method {method!r} (use 'structured' or 'full')")

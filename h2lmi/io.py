@@ -40,11 +40,15 @@ all or one per follower), ``"noise_amplitude"``, ``"t_final"`` and
 from __future__ import annotations
 
 import json
+import os
+import re
 import tomllib
 from importlib import resources
 from pathlib import Path
 
-from .errors import InputError, ProblemFileError
+import numpy as np
+
+from .errors import InputError, ParameterError, ProblemFileError
 from .graph import Graph
 from .model import Agent, HeterogeneousProblem, HomogeneousProblem, Leader
 
@@ -148,7 +152,7 @@ def problem_from_dict(obj):
     """
     _require_mapping("problem", obj)
     kind = obj.get("kind")
-    if kind not in _TOP_KEYS:
+    if not isinstance(kind, str) or kind not in _TOP_KEYS:
         raise ProblemFileError(f"'kind' must be 'homogeneous' or "
                                f"'heterogeneous', got {kind!r}")
     req = ("agent", "graph") if kind == "homogeneous" else ("leader", "followers",
@@ -197,6 +201,10 @@ def load_problem(source):
     """
     if isinstance(source, dict):
         return problem_from_dict(source)
+    if not isinstance(source, (str, os.PathLike)):
+        raise ParameterError(f"load_problem needs a path, a built-in name "
+                             f"({', '.join(BUILTIN_PROBLEMS)}) or a dict, got "
+                             f"{type(source).__name__}")
     if isinstance(source, str) and source in BUILTIN_PROBLEMS:
         return builtin_problem(source)
     path = Path(source)
@@ -205,11 +213,8 @@ def load_problem(source):
         raise ProblemFileError(f"{path}: unknown problem file type (use .json "
                                f"or .toml, or one of "
                                f"{', '.join(BUILTIN_PROBLEMS)})")
-    try:
-        data = path.read_bytes()
-    except OSError as exc:
-        raise ProblemFileError(f"cannot read {path}: {exc.strerror}") from None
-    parsed = _parse(data, suffix, str(path))
+    data = read_capped(path, "problem file")
+    parsed = parse_document(data, suffix, str(path))
     try:
         return problem_from_dict(parsed)
     except InputError as exc:
@@ -217,7 +222,61 @@ def load_problem(source):
         raise
 
 
-def _parse(data, suffix, where):
+#: Largest problem, spec or gains file read (a 10^6-follower edge list in
+#: JSON is about 40 MB).
+MAX_FILE_BYTES = 256 * 2**20
+#: Deepest nesting of arrays / tables accepted in a file (a problem file
+#: needs 4: document, agent, matrix, row).
+MAX_NESTING = 64
+
+
+def read_capped(path, what="file", limit=MAX_FILE_BYTES):
+    """The bytes of ``path``, refusing more than ``limit`` (reads at most
+    ``limit + 1`` bytes, so a device such as ``/dev/urandom`` or a FIFO
+    cannot make it run forever or exhaust memory).
+
+    Raises
+    ------
+    ProblemFileError
+        Unreadable, not a regular file, or too large.
+    """
+    path = Path(path)
+    try:
+        if path.exists() and not path.is_file():
+            raise ProblemFileError(f"{what} {path} is not a regular file")
+        with open(path, "rb") as fh:
+            data = fh.read(limit + 1)
+    except OSError as exc:
+        raise ProblemFileError(f"cannot read {path} ({what}): "
+                               f"{exc.strerror or exc}") from None
+    if len(data) > limit:
+        raise ProblemFileError(f"{what} {path} is larger than {limit // 2**20} MiB")
+    return data
+
+
+def _nesting(data):
+    """Deepest bracket nesting of JSON/TOML text, ignoring strings (a cheap
+    scan, so a deep document is refused before a recursive parser overflows
+    the stack)."""
+    text = data.decode("utf-8", errors="replace") if isinstance(data, bytes) else data
+    text = re.sub(r'"(?:[^"\\\n]|\\.)*"' + r"|'[^'\n]*'", "", text)
+    b = np.frombuffer(text.encode("utf-8"), dtype=np.uint8)
+    step = (np.isin(b, (ord("["), ord("{"))).astype(np.int64)
+            - np.isin(b, (ord("]"), ord("}"))))
+    return int(np.cumsum(step).max(initial=0))
+
+
+def parse_document(data, suffix, where):
+    """Parse JSON (``suffix == ".json"``) or TOML bytes.
+
+    Raises
+    ------
+    ProblemFileError
+        Syntax errors (with line and column), not UTF-8, nested deeper than
+        :data:`MAX_NESTING`.
+    """
+    if _nesting(data) > MAX_NESTING:
+        raise ProblemFileError(f"{where}: nested deeper than {MAX_NESTING} levels")
     try:
         if suffix == ".json":
             return json.loads(data)
@@ -229,6 +288,11 @@ def _parse(data, suffix, where):
         raise ProblemFileError(f"{where}: invalid TOML: {exc}") from None
     except UnicodeDecodeError:
         raise ProblemFileError(f"{where}: not UTF-8 text") from None
+    except RecursionError:
+        raise ProblemFileError(f"{where}: nested too deeply") from None
+
+
+_parse = parse_document
 
 
 def builtin_problem(name):

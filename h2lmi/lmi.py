@@ -22,6 +22,7 @@ succeeded a :class:`~h2lmi.errors.SolverError` is raised.
 
 from __future__ import annotations
 
+import functools
 import time
 import warnings
 from dataclasses import dataclass, field, replace
@@ -81,6 +82,14 @@ class SolverSettings:
     fallback: str = "start"
 
     def __post_init__(self):
+        if not isinstance(self.solver, str):
+            raise ParameterError(f"solver must be a cvxpy solver name, got "
+                                 f"{self.solver!r}")
+        if self.solver.upper() not in _installed_solvers():
+            raise ParameterError(f"solver {self.solver!r} is not installed (installed "
+                                 f"conic solvers: "
+                                 f"{', '.join(sorted(_installed_solvers()))})")
+        object.__setattr__(self, "solver", self.solver.upper())
         if self.fallback not in ("start", "raise"):
             raise ParameterError("fallback must be 'start' or 'raise'")
         for name in ("tol_gap_abs", "tol_gap_rel", "tol_feas", "rel_margin", "rtol"):
@@ -133,9 +142,16 @@ class SolverSettings:
             raise ParameterError(str(exc)) from None
 
 
-def _has_scs():
+@functools.cache
+def _installed_solvers():
+    """cvxpy's installed solvers (asking cvxpy tries ~30 imports: once per
+    process)."""
     import cvxpy as cp
-    return "SCS" in cp.installed_solvers()
+    return frozenset(cp.installed_solvers())
+
+
+def _has_scs():
+    return "SCS" in _installed_solvers()
 
 
 def solve(problem, settings, what):

@@ -11,6 +11,7 @@ import inspect
 import time
 from dataclasses import dataclass
 
+from ._validation import problem_kind
 from .design import Result
 from .errors import ParameterError
 from .h2 import h2_cost
@@ -138,7 +139,8 @@ def design(problem, method="riccati", **options):
     NumericalError
         The method failed numerically.
     """
-    m = get_method(method, problem.kind)
+    kind = problem_kind(problem, "design")
+    m = get_method(method, kind)
     options = {k: v for k, v in options.items() if v is not None}
     allowed = m.options(problem.kind)
     unknown = sorted(set(options) - set(allowed))

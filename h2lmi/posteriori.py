@@ -19,7 +19,8 @@ import numpy as np
 
 from .certify import MARGIN_FACTOR
 from .checks import Certificate, Check, check_hurwitz, spectral_abscissa
-from .errors import CertificateError
+from ._validation import gains
+from .errors import CertificateError, ParameterError
 from .h2 import STABILITY_RTOL
 from .lyap import solve_lyapunov_batched
 
@@ -186,7 +187,13 @@ def a_posteriori_certificate(problem, F, G, *, rel_gap=1e-7, protocol="paper"):
     CertificateError
         The closed loop is not stable (no finite bound exists), or the
         inequalities cannot be verified.
+    ShapeError, ParameterError
+        Gains of the wrong shape or type; not a problem; unknown protocol.
     """
+    if protocol not in ("paper", "li2017"):
+        raise ParameterError(f"unknown protocol {protocol!r} (use 'paper' or "
+                             f"'li2017')")
+    F, G = gains(problem, F, G)
     if problem.kind == "homogeneous":
         if protocol == "li2017":
             from .peers import li2017_mode_systems

@@ -15,7 +15,7 @@ from pathlib import Path
 
 from .errors import ParameterError, ProblemFileError
 
-__all__ = ["COLUMNS", "OPTIONAL_COLUMNS", "TIMING_COLUMNS", "read_rows",
+__all__ = ["COLUMNS", "OPTIONAL_COLUMNS", "TIMING_COLUMNS", "STATUSES", "read_rows",
            "write_rows", "table_format", "row_key", "normalise"]
 
 #: Column name -> type (``str``, ``int``, ``float`` or ``bool``).
@@ -26,10 +26,12 @@ COLUMNS = {
     "lower_bound": float, "J_over_lower_bound": float, "gamma_over_J": float,
     "stable": bool, "seconds": float, "eval_seconds": float,
     "solver_status": str, "stop_reason": str, "error": str,
-    "a_priori_gamma": float, "a_posteriori_gamma": float,
+    "a_priori_gamma": float, "a_posteriori_gamma": float, "h2lmi_version": str,
 }
-#: Columns a table written before they existed may lack (read as NaN).
-OPTIONAL_COLUMNS = ("a_priori_gamma", "a_posteriori_gamma")
+#: Columns a table written before they existed may lack (read as NaN / "").
+OPTIONAL_COLUMNS = ("a_priori_gamma", "a_posteriori_gamma", "h2lmi_version")
+#: The values of ``status``.
+STATUSES = ("certified", "claimed", "violated", "error")
 #: Columns that depend on the machine and the load (left out when rows from
 #: two runs are compared).
 TIMING_COLUMNS = ("seconds", "eval_seconds")
@@ -63,7 +65,15 @@ def table_format(path):
 
 def normalise(row):
     """A row with every column, converted to its type (missing -> NaN /
-    empty / False)."""
+    empty / False).
+
+    Raises
+    ------
+    ValueError
+        Not a mapping, a value that does not convert, an unknown ``status``.
+    """
+    if not isinstance(row, dict):
+        raise ValueError(f"a row must be a mapping, got {type(row).__name__}")
     out = {}
     for name, typ in COLUMNS.items():
         v = row.get(name)
@@ -75,6 +85,9 @@ def normalise(row):
             out[name] = v in (True, "True", "true", "1", 1)
         else:
             out[name] = "" if v is None else str(v)
+    if out["status"] not in STATUSES:
+        raise ValueError(f"status {out['status']!r} is not one of "
+                         f"{', '.join(STATUSES)}")
     return out
 
 
@@ -111,14 +124,25 @@ def write_rows(path, rows):
         raise ProblemFileError(f"cannot write {path}: {exc.strerror}") from None
 
 
-def read_rows(path):
+def read_rows(path, *, incomplete="error"):
     """Read a results table written by :func:`write_rows`.
+
+    Parameters
+    ----------
+    path : str or Path
+    incomplete : {"error", "drop"}
+        What to do with a CSV row that has fewer fields than the header (a
+        file cut by a crash or a full disk): refuse the table, or leave the
+        row out (a resumed sweep recomputes it).
 
     Raises
     ------
     ProblemFileError
-        Unreadable file, or columns that are not a sweep table's.
+        Unreadable file, columns that are not a sweep table's, a malformed
+        or (with ``incomplete="error"``) cut row.
     """
+    if incomplete not in ("error", "drop"):
+        raise ParameterError("incomplete must be 'error' or 'drop'")
     path = Path(path)
     fmt = table_format(path)
     try:
@@ -126,7 +150,16 @@ def read_rows(path):
             with open(path, newline="") as fh:
                 reader = csv.DictReader(fh)
                 header = reader.fieldnames or []
-                rows = list(reader)
+                rows = []
+                for k, r in enumerate(reader, start=2):
+                    if None in r.values() or None in r:
+                        if incomplete == "drop":
+                            continue
+                        got = sum(v is not None for v in r.values())
+                        raise ProblemFileError(
+                            f"{path}: line {k} has {got} of {len(header)} "
+                            f"fields (was the file cut?)")
+                    rows.append(r)
         else:
             import pyarrow.parquet as pq
             table = pq.read_table(path)
@@ -134,6 +167,8 @@ def read_rows(path):
             rows = table.to_pylist()
     except OSError as exc:
         raise ProblemFileError(f"cannot read {path}: {exc.strerror}") from None
+    except ProblemFileError:
+        raise
     except Exception as exc:  # pyarrow's ArrowInvalid, csv.Error
         raise ProblemFileError(f"{path}: not a readable results table "
                                f"({exc})") from None

@@ -19,7 +19,7 @@ from itertools import combinations
 import numpy as np
 import scipy.linalg as sla
 
-from ._validation import as_matrix, positive_scalar
+from ._validation import as_matrix, positive_scalar, random_generator
 from .errors import GraphError, ParameterError, ShapeError
 
 __all__ = ["Scenario", "Trajectory", "closed_loop", "simulate", "hull_distance"]
@@ -377,7 +377,7 @@ def simulate(problem, F, G, *, protocol="paper", scenario=None, noise=True,
         raise ParameterError(f"t_final / sample_time = {T / h:.3g} samples is out "
                              f"of range")
     loop = closed_loop(problem, F, G, protocol=protocol, E=scenario.E)
-    rng = np.random.default_rng(seed)
+    rng = random_generator(seed)
     s = _initial_state(problem, loop, scenario, rng)
     Phi, Gam = _zoh(loop.A, loop.E, h)
     q = loop.E.shape[1]

@@ -31,7 +31,7 @@ from __future__ import annotations
 
 import hashlib
 import json
-import tomllib
+import math
 from dataclasses import dataclass, field
 from pathlib import Path
 from types import MappingProxyType
@@ -53,6 +53,15 @@ HETEROGENEOUS_KEYS = {"n": 3, "m": 1, "r": 1, "leader_dim": 2, "p": 2,
                       "followers": 4, "leaders": 2, "family": "tree",
                       "extra_edges": 0.3, "scale": 1.0, "general_weights": True}
 _PER_FOLLOWER = ("n", "m", "r")
+#: Allowed ranges of the numeric instance options (inclusive): sizes a
+#: 2-core machine can hold (10^6 followers as in benchmarks/graph_bounds,
+#: agents up to n = 100), probabilities in [0, 1], positive finite scales.
+_LIMITS = {"n": (1, 100), "m": (1, 100), "r": (1, 100), "p_state": (1, 100),
+           "leader_dim": (1, 100), "p": (1, 100), "followers": (1, 10**6),
+           "leaders": (1, 10**4), "extra_edges": (0.0, 1.0),
+           "scale": (1e-300, 1e300)}
+#: Most instances a spec may ask for.
+MAX_INSTANCES = 10**7
 
 
 def _frozen(d):
@@ -196,6 +205,8 @@ def _check_value(key, value, default):
                 isinstance(lo, int) and isinstance(hi, int)):
             raise ParameterError(f"{where}: an integer option needs integer "
                                  f"bounds, got {lo!r}, {hi!r}")
+        _check_value(key, lo, default)
+        _check_value(key, hi, default)
         return
     if isinstance(value, list):
         if not value:
@@ -214,11 +225,46 @@ def _check_value(key, value, default):
     if not ok:
         raise ParameterError(f"{where}: expected {type(default).__name__}, got "
                              f"{value!r}")
+    if key in _LIMITS:
+        lo, hi = _LIMITS[key]
+        if not (math.isfinite(value) and lo <= value <= hi):
+            raise ParameterError(f"{where}: must be in [{lo:g}, {hi:g}], got "
+                                 f"{value!r}")
     if key == "family":
         from .generate import GRAPH_FAMILIES
         if value not in GRAPH_FAMILIES:
             raise ParameterError(f"{where}: unknown graph family {value!r} "
                                  f"(choose from {', '.join(GRAPH_FAMILIES)})")
+
+
+def _check_option_types(where, method, function, options):
+    """A method option must have the type of its default (an integer where
+    the default is an integer, a finite number where it is a float, ...),
+    so a bad value is refused before any instance runs."""
+    import inspect
+    defaults = {k: p.default for k, p in inspect.signature(function).parameters.items()
+                if p.default is not inspect.Parameter.empty}
+    for k, v in options.items():
+        d = defaults.get(k)
+        if d is None:
+            continue
+        if isinstance(d, bool):
+            ok = isinstance(v, bool)
+        elif isinstance(d, int):
+            ok = isinstance(v, int) and not isinstance(v, bool)
+        elif isinstance(d, float):
+            ok = (isinstance(v, int | float) and not isinstance(v, bool)
+                  and math.isfinite(v))
+        elif isinstance(d, str):
+            ok = isinstance(v, str)
+        else:
+            ok = True
+        if not ok:
+            want = ("true or false" if isinstance(d, bool) else "an integer"
+                    if isinstance(d, int) else "a finite number"
+                    if isinstance(d, float) else "a string")
+            raise ParameterError(f"{where}: [options.{method}] {k} must be "
+                                 f"{want} like its default {d!r}, got {v!r}")
 
 
 def spec_from_dict(data, *, where="spec"):
@@ -249,10 +295,11 @@ def spec_from_dict(data, *, where="spec"):
                              f"heterogeneous, got {kind!r}")
     for key in ("seed", "instances"):
         v = sw.get(key, 0 if key == "seed" else None)
-        if not isinstance(v, int) or isinstance(v, bool) or v < (
-                1 if key == "instances" else 0):
-            raise ParameterError(f"{where}: [sweep] {key} must be an integer "
-                                 f"{'>= 1' if key == 'instances' else '>= 0'}, "
+        top = MAX_INSTANCES if key == "instances" else 2**63 - 1
+        if not isinstance(v, int) or isinstance(v, bool) or not (
+                1 if key == "instances" else 0) <= v <= top:
+            raise ParameterError(f"{where}: [sweep] {key} must be an integer in "
+                                 f"{'1' if key == 'instances' else '0'}..{top}, "
                                  f"got {v!r}")
     methods = sw.get("methods", list(available_methods(kind)))
     if isinstance(methods, str):
@@ -289,6 +336,7 @@ def spec_from_dict(data, *, where="spec"):
             raise ParameterError(f"{where}: method {m!r} does not take "
                                  f"{', '.join(extra)} (it takes "
                                  f"{', '.join(allowed_o) or 'none'})")
+        _check_option_types(where, m, get_method(m, kind).function(kind), o)
     certs = sw.get("certificates", True)
     if not isinstance(certs, bool):
         raise ParameterError(f"{where}: [sweep] certificates must be true or "
@@ -308,17 +356,12 @@ def load_spec(path):
     ParameterError
         Invalid content.
     """
+    from .io import parse_document, read_capped
+
     path = Path(path)
-    try:
-        raw = path.read_bytes()
-    except OSError as exc:
-        raise ProblemFileError(f"cannot read {path}: {exc.strerror}") from None
-    try:
-        if path.suffix.lower() == ".json":
-            data = json.loads(raw)
-        else:
-            data = tomllib.loads(raw.decode("utf-8"))
-    except (json.JSONDecodeError, tomllib.TOMLDecodeError,
-            UnicodeDecodeError) as exc:
-        raise ProblemFileError(f"{path}: invalid spec file: {exc}") from None
+    raw = read_capped(path, "spec file")
+    data = parse_document(raw, ".json" if path.suffix.lower() == ".json"
+                          else ".toml", str(path))
+    if not isinstance(data, dict):
+        raise ProblemFileError(f"{path}: a spec must be a table / object")
     return spec_from_dict(data, where=str(path))

@@ -37,7 +37,9 @@ import time
 from dataclasses import dataclass
 from pathlib import Path
 
-from .errors import H2LMIError, ParameterError
+from ._validation import positive_int
+from ._version import __version__
+from .errors import H2LMIError, ParameterError, ProblemFileError
 from .results import normalise, read_rows, row_key, table_format, write_rows
 from .spec import SweepSpec, spec_from_dict
 
@@ -97,7 +99,8 @@ def _base_row(spec, inst):
         n = int(p.get("n", -1))
     else:
         n = max((d[0] for d in p.get("dims", [])), default=-1)
-    return {"spec": spec.fingerprint, "instance": inst.index, "kind": spec.kind,
+    return {"spec": spec.fingerprint, "h2lmi_version": __version__,
+            "instance": inst.index, "kind": spec.kind,
             "family": p.get("family", ""), "followers": p.get("followers", -1),
             "leaders": p.get("leaders", -1), "n": n,
             "params": json.dumps(p, sort_keys=True)}
@@ -239,16 +242,20 @@ def _load_done(path, spec):
     done = {}
     sources = []
     if path.exists():
-        sources.append((path, read_rows(path)))
+        # a row cut by a crash is recomputed, not kept
+        sources.append((path, read_rows(path, incomplete="drop")))
     jpath = _journal(path)
     if jpath.exists():
         rows = []
-        with open(jpath) as fh:
-            for line in fh:
-                try:
-                    rows.append(normalise(json.loads(line)))
-                except (json.JSONDecodeError, TypeError, ValueError):
-                    continue  # a line cut short by a crash
+        try:
+            with open(jpath, encoding="utf-8", errors="replace") as fh:
+                for line in fh:
+                    try:
+                        rows.append(normalise(json.loads(line)))
+                    except (ValueError, TypeError, RecursionError):
+                        continue  # a line cut short by a crash, or garbage
+        except OSError as exc:
+            raise ProblemFileError(f"cannot read {jpath}: {exc.strerror}") from None
         sources.append((jpath, rows))
     for where, rows in sources:
         for r in rows:
@@ -257,6 +264,11 @@ def _load_done(path, spec):
                     f"{where} holds results of another spec (fingerprint "
                     f"{r['spec']}, this spec {spec.fingerprint}); use another "
                     f"--out or delete the file")
+            if r["h2lmi_version"] and r["h2lmi_version"] != __version__:
+                raise ParameterError(
+                    f"{where} holds results of h2lmi {r['h2lmi_version']}, this "
+                    f"is {__version__}: rows of two versions are not mixed; use "
+                    f"another --out or delete the file")
             done[row_key(r)] = r
     return done
 
@@ -307,6 +319,8 @@ def run_sweep(spec, out, *, executor="local", workers=None, scheduler=None,
         workers = os.cpu_count() or 1
     if isinstance(workers, bool) or not isinstance(workers, int) or workers < 1:
         raise ParameterError(f"workers must be a positive integer, got {workers!r}")
+    if limit is not None:
+        limit = positive_int("limit", limit)
     out = Path(out)
     table_format(out)
     done = _load_done(out, spec)
@@ -314,12 +328,13 @@ def run_sweep(spec, out, *, executor="local", workers=None, scheduler=None,
         done = {k: r for k, r in done.items() if r["status"] != "error"}
     reused = len(done)
     tasks = []
+    spec_dict = spec.to_dict()
     for i in range(spec.instances):
+        if limit is not None and len(tasks) >= limit:
+            break
         missing = [m for m in spec.methods if (i, m) not in done]
         if missing:
-            tasks.append((spec.to_dict(), i, missing))
-    if limit is not None:
-        tasks = tasks[:max(int(limit), 0)]
+            tasks.append((spec_dict, i, missing))
     if progress is None:
         progress = sys.stderr.isatty()
     computed = 0

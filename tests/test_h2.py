@@ -156,7 +156,7 @@ def test_heterogeneous_decomposition_weights(het):
 
 
 def test_gain_shapes_are_checked(hom, het):
-    with pytest.raises(ShapeError, match="F must have shape"):
+    with pytest.raises(ShapeError, match="F must have 1 rows"):
         h2_cost(hom, np.zeros((2, 3)), np.zeros((3, 1)))
     with pytest.raises(ShapeError, match="one F and one G per follower"):
         heterogeneous_cost(het, [np.zeros((1, 3))], [np.zeros((3, 1))])

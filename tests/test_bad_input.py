@@ -1,0 +1,328 @@
+"""Misuse of the API and the command line gets h2lmi's own errors (and, in
+the CLI, one line on stderr with exit code 2): the items of the fault and
+fuzz review, one regression test each."""
+
+import json
+import math
+import os
+
+import numpy as np
+import pytest
+from hypothesis import HealthCheck, given, settings
+from hypothesis import strategies as st
+
+import h2lmi
+from h2lmi import compare, design, h2_cost
+from h2lmi.cli import main
+from h2lmi.errors import InputError, NonFiniteError, ParameterError, ShapeError
+from h2lmi.results import normalise, read_rows, write_rows
+
+ROOT = os.path.dirname(os.path.dirname(os.path.abspath(__file__)))
+PAPER = os.path.join(ROOT, "h2lmi", "data", "paper_homogeneous.json")
+
+
+@pytest.fixture(scope="module")
+def ric(hom):
+    return design(hom, "riccati")
+
+
+# ------------------------------------------------------------------ API
+def _api_cases(hom, ric):
+    F, G = ric.F, ric.G
+    return [
+        ("design(dict)", lambda: design({}, "riccati"), ParameterError),
+        ("solver=5", lambda: design(hom, "lmi", solver=5), ParameterError),
+        ("solver NOSUCH", lambda: design(hom, "lmi", solver="NOSUCH"),
+         ParameterError),
+        ("maxiter x", lambda: design(hom, "descent", maxiter="x"), ParameterError),
+        ("gain_cap -1", lambda: design(hom, "certified", gain_cap=-1.0),
+         ParameterError),
+        ("h2_cost method", lambda: h2_cost(hom, F, G, method="nosuch"),
+         ParameterError),
+        ("h2_cost protocol", lambda: h2_cost(hom, F, G, protocol="x"),
+         ParameterError),
+        ("h2_cost full shapes", lambda: h2_cost(hom, F[:, :2], G, method="full"),
+         ShapeError),
+        ("a_posteriori shapes",
+         lambda: h2lmi.a_posteriori_certificate(hom, F[:, :2], G), ShapeError),
+        ("a_priori shapes", lambda: h2lmi.a_priori_certificate(hom, F, G[:2]),
+         ShapeError),
+        ("a_priori degree", lambda: h2lmi.a_priori_certificate(hom, F, G, degree=-1),
+         ParameterError),
+        ("complex gain", lambda: h2_cost(hom, F + 1j, G), ShapeError),
+        ("NaN gain", lambda: h2_cost(hom, F * np.nan, G), NonFiniteError),
+        ("load_problem(123)", lambda: h2lmi.load_problem(123), ParameterError),
+        ("lower_bound(None)", lambda: h2lmi.lower_bound(None), ParameterError),
+        ("simulate seed -1",
+         lambda: __import__("h2lmi.simulate", fromlist=["simulate"]).simulate(
+             hom, F, G, seed=-1), ParameterError),
+        ("generate seed 1.5",
+         lambda: h2lmi.generate.random_graph(1.5, followers=3), ParameterError),
+        ("compare methods []", lambda: compare(hom, methods=[]), ParameterError),
+        ("compare duplicate",
+         lambda: compare(hom, methods=["riccati", "riccati"]), ParameterError),
+        ("compare empty name", lambda: compare(hom, methods=[""]), ParameterError),
+    ]
+
+
+def test_api_misuse_raises_h2lmi_errors(hom, ric):
+    for name, call, exc in _api_cases(hom, ric):
+        with pytest.raises(exc):
+            call()
+        try:
+            call()
+        except InputError as e:
+            assert str(e), name
+
+
+def test_h2lmi_generate_is_the_documented_module():
+    p = h2lmi.generate.random_homogeneous(0, n=2, followers=3)
+    assert p.kind == "homogeneous"
+
+
+def test_from_blocks_of_an_existing_graphs_read_only_arrays(hom):
+    g = h2lmi.Graph.from_blocks(hom.graph.L1, hom.graph.L2)
+    assert np.allclose(g.L1.toarray(), hom.graph.L1.toarray())
+
+
+def test_true_and_huge_integers_in_a_matrix(tmp_path):
+    d = json.load(open(PAPER))
+    d["agent"]["A"][0][0] = True
+    with pytest.raises(ShapeError, match="true/false"):
+        h2lmi.problem_from_dict(d)
+    d["agent"]["A"][0][0] = 10**400
+    with pytest.raises(NonFiniteError, match="floating-point range"):
+        h2lmi.problem_from_dict(d)
+
+
+def test_one_failing_method_is_an_error_row(hom, monkeypatch):
+    """Any exception inside one method (here numpy's LinAlgError from an
+    eigensolver) becomes that method's row; the others are computed."""
+    import sys
+    cmp = sys.modules["h2lmi.compare"]   # h2lmi.compare is the function
+    real = cmp.design
+
+    def flaky(problem, name, **k):
+        if name == "lmi":
+            raise np.linalg.LinAlgError("Eigenvalues did not converge")
+        return real(problem, name, **k)
+    monkeypatch.setattr(cmp, "design", flaky)
+    c = compare(hom, methods=["riccati", "lmi"], certificates=False)
+    rows = {r.method: r for r in c.rows}
+    assert rows["riccati"].result is not None
+    assert rows["lmi"].result is None and "LinAlgError" in rows["lmi"].error
+
+
+# ------------------------------------------------------------ files
+def _one_line_exit(capsys, argv, code=2):
+    rc = main(argv)
+    err = capsys.readouterr().err
+    assert rc == code, (argv, err)
+    assert len(err.strip().splitlines()) == 1 and "Traceback" not in err, err
+    return err
+
+
+def test_deeply_nested_files_are_refused(tmp_path, capsys):
+    deep = tmp_path / "deep.json"
+    deep.write_text("[" * 100000 + "]" * 100000)
+    assert "nested deeper" in _one_line_exit(capsys, ["check", str(deep)])
+    toml = tmp_path / "deep.toml"
+    toml.write_text("a = " + "[" * 50000 + "]" * 50000 + "\n")
+    assert "nested deeper" in _one_line_exit(capsys, ["check", str(toml)])
+    spec = tmp_path / "s.toml"
+    spec.write_text("a = " + "[" * 50000 + "]" * 50000 + "\n")
+    _one_line_exit(capsys, ["sweep", str(spec), "--out", str(tmp_path / "o.csv")])
+
+
+def test_devices_and_huge_files_are_refused(tmp_path, capsys):
+    link = tmp_path / "rand.json"
+    link.symlink_to("/dev/urandom")
+    assert "not a regular file" in _one_line_exit(capsys, ["check", str(link)])
+    from h2lmi.errors import ProblemFileError
+    from h2lmi.io import read_capped
+    big = tmp_path / "big.json"
+    big.write_bytes(b" " * 2048)
+    with pytest.raises(ProblemFileError, match="larger than"):
+        read_capped(big, limit=1024)
+
+
+@pytest.mark.parametrize("argv, text", [
+    (["simulate", "--method", "riccati", "--seed", "-1"], "seed"),
+    (["paper", "--figures", "FIGDIR", "--samples", "-3"], "samples"),
+    (["tune", "--method", "lmi", "--solver", "NOSUCH"], "not installed"),
+    (["compare", "--methods", "riccati,riccati"], "twice"),
+    (["compare", "--methods", ""], "non-empty"),
+    (["compare", "--methods", ","], "non-empty"),
+    (["generate", "--out", "GEN", "--n", "0"], "n"),
+    (["generate", "--out", "GEN", "--followers", "0"], "followers"),
+    (["generate", "--out", "GEN", "--leaders", "0"], "leaders"),
+    (["generate", "--out", "GEN", "--n", "100000"], "n"),
+    (["generate", "--out", "GEN", "--followers", str(10**12)], "followers"),
+])
+def test_cli_bad_values_exit_2(argv, text, tmp_path, capsys):
+    argv = [a.replace("FIGDIR", str(tmp_path / "f")).replace("GEN", str(tmp_path / "g"))
+            for a in argv]
+    assert text in _one_line_exit(capsys, argv)
+    assert not (tmp_path / "f").exists() and not (tmp_path / "g").exists()
+
+
+@pytest.mark.parametrize("body, text", [
+    ("[instance]\nn = 0\n", "n"),
+    ("[instance]\nscale = -1.0\n", "scale"),
+    ("[instance]\nscale = nan\n", "scale"),
+    ("[instance]\nfollowers = 1000000000000\n", "followers"),
+    ("[instance]\nn = {min = 0, max = 3}\n", "n"),
+    ('[options.descent]\nmaxiter = "x"\n', "maxiter"),
+])
+def test_bad_spec_values_are_refused_up_front(body, text, tmp_path, capsys):
+    spec = tmp_path / "s.toml"
+    spec.write_text('[sweep]\ninstances = 3\nmethods = ["riccati", "descent"]\n'
+                    + body)
+    out = tmp_path / "o.csv"
+    assert text in _one_line_exit(capsys, ["sweep", str(spec), "--out", str(out)])
+    assert not out.exists()
+
+
+def test_heterogeneous_leader_dim_zero(tmp_path, capsys):
+    spec = tmp_path / "s.toml"
+    spec.write_text('[sweep]\ninstances = 3\nkind = "heterogeneous"\n'
+                    'methods = ["riccati"]\n[instance]\nleader_dim = 0\n')
+    assert "leader_dim" in _one_line_exit(
+        capsys, ["sweep", str(spec), "--out", str(tmp_path / "o.csv")])
+
+
+def test_huge_spec_with_limit_builds_only_what_it_runs(tmp_path, capsys):
+    spec = tmp_path / "s.toml"
+    spec.write_text('[sweep]\ninstances = 10000000\nmethods = ["riccati"]\n'
+                    '[instance]\nfollowers = 3\nn = 2\n')
+    out = tmp_path / "o.csv"
+    assert main(["sweep", str(spec), "--out", str(out), "--limit", "1",
+                 "--workers", "1", "-q"]) == 0
+    assert len(read_rows(out)) == 1
+    spec.write_text('[sweep]\ninstances = 1000000000000000\nmethods = ["riccati"]\n')
+    assert "instances" in _one_line_exit(capsys, ["sweep", str(spec), "--out",
+                                                  str(tmp_path / "p.csv")])
+    assert "limit" in _one_line_exit(capsys, ["sweep", str(spec), "--out",
+                                              str(out), "--limit", "-1"])
+
+
+# ------------------------------------------------------------ tables
+def _row(**k):
+    base = {"spec": "abc", "instance": 0, "method": "riccati", "status": "claimed",
+            "gamma": 1.0, "J": 0.5}
+    return {**base, **k}
+
+
+def test_unknown_status_is_refused(tmp_path):
+    with pytest.raises(ValueError, match="status"):
+        normalise(_row(status="bogus"))
+    out = tmp_path / "t.csv"
+    write_rows(out, [_row()])
+    text = out.read_text().replace("claimed", "bogus")
+    out.write_text(text)
+    with pytest.raises(h2lmi.errors.ProblemFileError, match="malformed"):
+        read_rows(out)
+
+
+def test_a_csv_cut_mid_row_is_not_a_complete_table(tmp_path):
+    out = tmp_path / "t.csv"
+    write_rows(out, [_row(instance=0), _row(instance=1)])
+    text = out.read_text()
+    out.write_text(text[: text.rindex("\n", 0, len(text) - 1) + 30])
+    with pytest.raises(h2lmi.errors.ProblemFileError, match="cut"):
+        read_rows(out)
+    rows = read_rows(out, incomplete="drop")
+    assert [r["instance"] for r in rows] == [0]
+
+
+def test_binary_or_non_object_journal_lines_are_skipped(tmp_path):
+    from h2lmi.spec import spec_from_dict
+    from h2lmi.sweep import run_sweep
+    spec = spec_from_dict({"sweep": {"instances": 2, "methods": ["riccati"]},
+                           "instance": {"followers": 3, "n": 2}})
+    out = tmp_path / "r.csv"
+    journal = tmp_path / "r.csv.journal"
+    journal.write_bytes(b"\xff\xfe\x00garbage\n[1, 2, 3]\n\"text\"\n42\n")
+    run = run_sweep(spec, out, workers=1, progress=False)
+    assert run.computed == 2 and run.reused == 0
+    assert not journal.exists()
+
+
+def test_rows_of_another_h2lmi_version_are_not_mixed(tmp_path, monkeypatch):
+    from h2lmi.spec import spec_from_dict
+    from h2lmi.sweep import run_sweep
+    spec = spec_from_dict({"sweep": {"instances": 2, "methods": ["riccati"]},
+                           "instance": {"followers": 3, "n": 2}})
+    out = tmp_path / "r.csv"
+    run_sweep(spec, out, workers=1, progress=False, limit=1)
+    assert read_rows(out)[0]["h2lmi_version"] == h2lmi.__version__
+    import h2lmi.sweep as sw
+    monkeypatch.setattr(sw, "__version__", "99.0")
+    with pytest.raises(ParameterError, match="h2lmi 0"):
+        run_sweep(spec, out, workers=1, progress=False)
+
+
+# ------------------------------------------------------------ fuzz
+def _mutations():
+    leaf = st.one_of(st.none(), st.booleans(), st.integers(-10**6, 10**6),
+                     st.floats(allow_nan=True, allow_infinity=True),
+                     st.text(max_size=5), st.just([]), st.just([[1.0, 2.0]]))
+    return st.tuples(st.sampled_from(["agent.A", "agent.B", "agent.E", "agent.C1",
+                                      "agent.D1", "agent.C2", "agent.D2",
+                                      "graph.followers", "graph.leaders",
+                                      "graph.edges", "kind", "agent", "graph"]),
+                     leaf)
+
+
+@settings(max_examples=60, deadline=None,
+          suppress_health_check=[HealthCheck.function_scoped_fixture])
+@given(mut=_mutations(), cmd=st.sampled_from(["check", "tune"]))
+def test_fuzzed_problem_files_exit_0_2_or_3_in_one_line(mut, cmd, tmp_path, capsys):
+    d = json.load(open(PAPER))
+    key, value = mut
+    where = d
+    parts = key.split(".")
+    for p in parts[:-1]:
+        where = where[p]
+    where[parts[-1]] = value
+    f = tmp_path / "p.json"
+    f.write_text(json.dumps(d, allow_nan=True))
+    rc = main([cmd, str(f)] if cmd == "check" else ["tune", str(f), "--method",
+                                                    "riccati", "--json"])
+    err = capsys.readouterr().err
+    assert rc in (0, 2, 3), err
+    assert "Traceback" not in err
+    assert rc == 0 or len(err.strip().splitlines()) == 1, err
+
+
+@settings(max_examples=40, deadline=None,
+          suppress_health_check=[HealthCheck.function_scoped_fixture])
+@given(key=st.sampled_from(["n", "m", "r", "followers", "leaders", "scale",
+                            "extra_edges", "family", "general_weights"]),
+       value=st.one_of(st.integers(-5, 10**7), st.floats(allow_nan=True),
+                       st.text(max_size=4), st.booleans()))
+def test_fuzzed_specs_exit_0_or_2_in_one_line(key, value, tmp_path, capsys):
+    import tomllib
+
+    v = (repr(value).lower() if isinstance(value, bool) else json.dumps(value)
+         if isinstance(value, str) else ("nan" if isinstance(value, float)
+                                         and math.isnan(value) else repr(value)))
+    v = {"inf": "inf", "-inf": "-inf"}.get(v, v)
+    text = (f'[sweep]\ninstances = 1\nmethods = ["riccati"]\n[instance]\n'
+            f'{key} = {v}\n')
+    try:
+        tomllib.loads(text)
+    except tomllib.TOMLDecodeError:
+        return
+    spec = tmp_path / "s.toml"
+    spec.write_text(text)
+    small = key in ("followers", "n", "m", "r", "leaders") and isinstance(
+        value, int) and not isinstance(value, bool) and value > 40
+    if small:          # valid but expensive: the refusal path is what we test
+        return
+    rc = main(["sweep", str(spec), "--out", str(tmp_path / "o.csv"), "-q",
+               "--workers", "1"])
+    err = capsys.readouterr().err
+    assert rc in (0, 2), err
+    assert "Traceback" not in err
+    assert rc == 0 or len(err.strip().splitlines()) == 1, err
