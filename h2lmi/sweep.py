@@ -178,20 +178,70 @@ def run_instance(spec_data, index, methods):
 
 
 # ---------------------------------------------------------------- executors
+#: Rounds of the local pool: all tasks; those lost with a crashed worker
+#: again in a fresh pool; then each remaining one alone (a task that kills
+#: its worker on its own is then the one that gets the error rows).
+POOL_ROUNDS = 3
+
+
+def _worker_init():  # pragma: no cover  (runs in the worker processes)
+    """Die with the parent (Linux ``PR_SET_PDEATHSIG``): a sweep killed with
+    ``kill -9`` leaves no orphaned workers behind."""
+    try:
+        import ctypes
+        import signal
+        ctypes.CDLL("libc.so.6", use_errno=True).prctl(1, signal.SIGKILL)
+    except (OSError, AttributeError):
+        pass
+
+
+def _stop_pool(pool):
+    """Shut ``pool`` down without waiting for running tasks (a Ctrl-C must
+    not wait for a long design to finish)."""
+    procs = list(getattr(pool, "_processes", {}).values())
+    pool.shutdown(wait=False, cancel_futures=True)
+    for p in procs:
+        if p.is_alive():
+            p.terminate()
+    for p in procs:
+        p.join(timeout=5)
+
+
 def _local_results(tasks, workers):
+    """Yield ``(task, (rows, exc))``; a worker that dies (killed, out of
+    memory) loses only its tasks, which run again in a fresh pool."""
     import multiprocessing as mp
     from concurrent.futures import ProcessPoolExecutor, as_completed
+    from concurrent.futures.process import BrokenProcessPool
 
-    # spawn: no forked copies of BLAS or solver threads
-    with ProcessPoolExecutor(max_workers=workers,
-                             mp_context=mp.get_context("spawn")) as pool:
-        futures = {pool.submit(run_instance, *t): t for t in tasks}
-        try:
-            for fut in as_completed(futures):
-                yield futures[fut], _result_or_error(fut)
-        finally:
-            for fut in futures:
-                fut.cancel()
+    pending = list(tasks)
+    for round_ in range(POOL_ROUNDS):
+        if not pending:
+            return
+        alone = round_ == POOL_ROUNDS - 1 and round_ > 0
+        batches = [[t] for t in pending] if alone else [pending]
+        lost = []
+        for batch in batches:
+            # spawn: no forked copies of BLAS or solver threads
+            pool = ProcessPoolExecutor(max_workers=1 if alone else workers,
+                                       mp_context=mp.get_context("spawn"),
+                                       initializer=_worker_init)
+            try:
+                futures = {pool.submit(run_instance, *t): t for t in batch}
+                for fut in as_completed(futures):
+                    try:
+                        result = fut.result(), None
+                    except BrokenProcessPool as exc:
+                        if round_ < POOL_ROUNDS - 1:
+                            lost.append(futures[fut])
+                            continue
+                        result = None, exc
+                    except Exception as exc:   # pragma: no cover
+                        result = None, exc
+                    yield futures[fut], result
+            finally:
+                _stop_pool(pool)
+        pending = lost
 
 
 def _dask_results(tasks, workers, scheduler):
@@ -236,6 +286,49 @@ def _result_or_error(fut):
 # -------------------------------------------------------------------- sweep
 def _journal(path):
     return path.with_name(path.name + ".journal")
+
+
+class _OutputLock:
+    """An exclusive OS lock (``flock``) on ``OUT.lock`` for the whole run: a
+    second sweep writing the same table is refused instead of overwriting
+    the first one's rows. The lock dies with the process (no stale locks
+    after ``kill -9``)."""
+
+    def __init__(self, out):
+        self.path = out.with_name(out.name + ".lock")
+        self.fh = None
+
+    def __enter__(self):
+        try:
+            import fcntl
+        except ImportError:  # pragma: no cover  (not POSIX: no lock)
+            return self
+        try:
+            self.fh = open(self.path, "a+")
+        except OSError as exc:
+            raise ProblemFileError(f"cannot create {self.path}: "
+                                   f"{exc.strerror}") from None
+        try:
+            fcntl.flock(self.fh, fcntl.LOCK_EX | fcntl.LOCK_NB)
+        except OSError:
+            self.fh.seek(0)
+            owner = self.fh.read().strip() or "another process"
+            self.fh.close()
+            self.fh = None
+            raise ParameterError(f"another sweep ({owner}) is writing "
+                                 f"{self.path.with_suffix('')}; wait for it or "
+                                 f"use another --out") from None
+        self.fh.seek(0)
+        self.fh.truncate()
+        self.fh.write(f"pid {os.getpid()}\n")
+        self.fh.flush()
+        return self
+
+    def __exit__(self, *exc):
+        if self.fh is not None:
+            # closing releases the lock; the file stays (unlinking it would
+            # let two later sweeps lock two different files)
+            self.fh.close()
 
 
 def _load_done(path, spec):
@@ -323,49 +416,50 @@ def run_sweep(spec, out, *, executor="local", workers=None, scheduler=None,
         limit = positive_int("limit", limit)
     out = Path(out)
     table_format(out)
-    done = _load_done(out, spec)
-    if retry_errors:
-        done = {k: r for k, r in done.items() if r["status"] != "error"}
-    reused = len(done)
-    tasks = []
-    spec_dict = spec.to_dict()
-    for i in range(spec.instances):
-        if limit is not None and len(tasks) >= limit:
-            break
-        missing = [m for m in spec.methods if (i, m) not in done]
-        if missing:
-            tasks.append((spec_dict, i, missing))
-    if progress is None:
-        progress = sys.stderr.isatty()
-    computed = 0
-    order = {m: k for k, m in enumerate(spec.methods)}
-    try:
-        if tasks:
-            results = (_local_results(tasks, workers) if executor == "local" else
-                       _dask_results(tasks, workers, scheduler))
-            from tqdm.auto import tqdm
-            bar = tqdm(total=len(tasks), unit="instance", disable=not progress,
-                       file=sys.stderr, desc=spec.name)
-            with bar, open(_journal(out), "a") as journal:
-                for (_, i, methods), (rows, exc) in results:
-                    if rows is None:
-                        rows = [normalise({"spec": spec.fingerprint, "instance": i,
-                                           "method": m, "kind": spec.kind,
-                                           "status": "error",
-                                           "error": "worker failed: "
-                                                    + _error_text(exc)})
-                                for m in methods]
-                    for r in rows:
-                        done[row_key(r)] = r
-                        journal.write(json.dumps(r) + "\n")
-                    journal.flush()
-                    computed += len(rows)
-                    bar.update(1)
-    finally:
-        ordered = sorted(done.values(), key=lambda r: (r["instance"],
-                                                       order.get(r["method"], 99)))
-        write_rows(out, ordered)
-        if _journal(out).exists():
-            _journal(out).unlink()
-    return SweepRun(out, tuple(ordered), computed, reused,
-                    time.perf_counter() - t_start)
+    with _OutputLock(out):
+        done = _load_done(out, spec)
+        if retry_errors:
+            done = {k: r for k, r in done.items() if r["status"] != "error"}
+        reused = len(done)
+        tasks = []
+        spec_dict = spec.to_dict()
+        for i in range(spec.instances):
+            if limit is not None and len(tasks) >= limit:
+                break
+            missing = [m for m in spec.methods if (i, m) not in done]
+            if missing:
+                tasks.append((spec_dict, i, missing))
+        if progress is None:
+            progress = sys.stderr.isatty()
+        computed = 0
+        order = {m: k for k, m in enumerate(spec.methods)}
+        try:
+            if tasks:
+                results = (_local_results(tasks, workers) if executor == "local" else
+                           _dask_results(tasks, workers, scheduler))
+                from tqdm.auto import tqdm
+                bar = tqdm(total=len(tasks), unit="instance", disable=not progress,
+                           file=sys.stderr, desc=spec.name)
+                with bar, open(_journal(out), "a") as journal:
+                    for (_, i, methods), (rows, exc) in results:
+                        if rows is None:
+                            rows = [normalise({"spec": spec.fingerprint, "instance": i,
+                                               "method": m, "kind": spec.kind,
+                                               "status": "error",
+                                               "error": "worker failed: "
+                                                        + _error_text(exc)})
+                                    for m in methods]
+                        for r in rows:
+                            done[row_key(r)] = r
+                            journal.write(json.dumps(r) + "\n")
+                        journal.flush()
+                        computed += len(rows)
+                        bar.update(1)
+        finally:
+            ordered = sorted(done.values(), key=lambda r: (r["instance"],
+                                                           order.get(r["method"], 99)))
+            write_rows(out, ordered)
+            if _journal(out).exists():
+                _journal(out).unlink()
+        return SweepRun(out, tuple(ordered), computed, reused,
+                        time.perf_counter() - t_start)

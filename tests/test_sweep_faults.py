@@ -1,0 +1,106 @@
+"""Sweeps under faults, with real processes: a pool worker killed with
+SIGKILL mid-sweep, a second writer on the same output, an interrupt."""
+
+import os
+import signal
+import threading
+import time
+
+import pytest
+
+from h2lmi.errors import ParameterError
+from h2lmi.sweep import _OutputLock, run_sweep
+
+from .test_sweep import _same, _spec
+
+METHODS = ["riccati", "lmi", "certified"]
+
+
+def _pool_workers():
+    """PIDs of this process's multiprocessing spawn workers (Linux /proc)."""
+    me, out = os.getpid(), []
+    for d in os.listdir("/proc"):
+        if not d.isdigit():
+            continue
+        try:
+            with open(f"/proc/{d}/stat") as fh:
+                ppid = int(fh.read().rsplit(")", 1)[1].split()[1])
+            with open(f"/proc/{d}/cmdline", "rb") as fh:
+                cmd = fh.read()
+        except OSError:
+            continue
+        if ppid == me and b"spawn_main" in cmd:
+            out.append(int(d))
+    return out
+
+
+@pytest.fixture(scope="module")
+def reference(tmp_path_factory):
+    out = tmp_path_factory.mktemp("ref") / "ref.csv"
+    return run_sweep(_spec(6, METHODS), out, workers=2, progress=False)
+
+
+@pytest.mark.skipif(not os.path.isdir("/proc"), reason="needs Linux /proc")
+def test_killed_pool_worker_loses_nothing(tmp_path, reference):
+    """SIGKILL one of two workers once the first rows are in: the lost task
+    runs again in a fresh pool; the table equals an uninterrupted run row
+    for row (timings aside), with no error rows."""
+    out = tmp_path / "k.csv"
+    journal = tmp_path / "k.csv.journal"
+    box = {}
+
+    def run():
+        box["run"] = run_sweep(_spec(6, METHODS), out, workers=2, progress=False)
+    th = threading.Thread(target=run)
+    th.start()
+    killed = None
+    deadline = time.monotonic() + 120
+    while time.monotonic() < deadline and th.is_alive():
+        workers = _pool_workers()
+        if len(workers) == 2 and journal.exists() and journal.stat().st_size:
+            killed = workers[0]
+            os.kill(killed, signal.SIGKILL)
+            break
+        time.sleep(0.05)
+    th.join(timeout=300)
+    assert not th.is_alive()
+    assert killed is not None, "the sweep ended before a worker could be killed"
+    run = box["run"]
+    assert all(r["status"] != "error" for r in run.rows)
+    _same(run.rows, reference.rows)
+
+
+def test_second_writer_is_refused(tmp_path):
+    out = tmp_path / "w.csv"
+    with _OutputLock(out):
+        with pytest.raises(ParameterError, match="another sweep"):
+            run_sweep(_spec(2, ["riccati"]), out, workers=1, progress=False)
+    run = run_sweep(_spec(2, ["riccati"]), out, workers=1, progress=False)
+    assert run.computed == 2
+
+
+@pytest.mark.skipif(not os.path.isdir("/proc"), reason="needs Linux /proc")
+def test_interrupt_stops_the_workers_and_keeps_finished_rows(tmp_path):
+    """KeyboardInterrupt in the main loop: no waiting for running designs,
+    no worker left behind, finished rows written."""
+    import h2lmi.sweep as sw
+    out = tmp_path / "i.csv"
+    real = sw._local_results
+
+    def interrupted(tasks, workers):
+        gen = real(tasks, workers)
+        yield next(gen)
+        gen.close()
+        raise KeyboardInterrupt
+    sw._local_results = interrupted
+    try:
+        t0 = time.monotonic()
+        with pytest.raises(KeyboardInterrupt):
+            run_sweep(_spec(6, ["riccati", "certified"]), out, workers=2,
+                      progress=False)
+        assert time.monotonic() - t0 < 120
+    finally:
+        sw._local_results = real
+    assert not _pool_workers()
+    from h2lmi.results import read_rows
+    assert len(read_rows(out)) == 2
