@@ -34,6 +34,7 @@ __all__ = [
     "RiccatiError",
     "SolverError",
     "CertificateError",
+    "ExecutorError",
 ]
 
 
@@ -144,3 +145,11 @@ class SolverError(NumericalError):
 
 class CertificateError(NumericalError):
     """A claimed certificate failed floating-point re-verification."""
+
+
+# ------------------------------------------------------------------ executor
+class ExecutorError(H2LMIError):
+    """The machinery a sweep runs on failed (a Dask cluster that cannot
+    start, no workers left): CLI exit code 3."""
+
+    exit_code = 3

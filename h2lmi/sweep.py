@@ -39,7 +39,7 @@ from pathlib import Path
 
 from ._validation import positive_int
 from ._version import __version__
-from .errors import H2LMIError, ParameterError, ProblemFileError
+from .errors import ExecutorError, H2LMIError, ParameterError, ProblemFileError
 from .results import normalise, read_rows, row_key, table_format, write_rows
 from .spec import SweepSpec, spec_from_dict
 
@@ -244,9 +244,20 @@ def _local_results(tasks, workers):
         pending = lost
 
 
+#: A Dask sweep gives up the remaining tasks (error rows) after this long
+#: without any worker.
+WORKERLESS_SECONDS = 60.0
+#: How often a Dask sweep checks on its workers while waiting.
+POLL_SECONDS = 2.0
+
+
 def _dask_results(tasks, workers, scheduler):
+    """Yield ``(task, (rows, exc))`` from dask.distributed. Every wait is
+    bounded: a task whose workers keep dying ends as KilledWorker (Dask's
+    ``allowed-failures``), and with no worker for WORKERLESS_SECONDS the
+    remaining tasks end as error rows instead of a hang."""
     try:
-        from distributed import Client, LocalCluster, as_completed
+        from distributed import Client, LocalCluster, wait
     except ImportError:
         raise ParameterError("the dask executor needs dask.distributed (pip "
                              "install distributed)") from None
@@ -259,16 +270,46 @@ def _dask_results(tasks, workers, scheduler):
                 raise ParameterError(f"cannot reach the Dask scheduler "
                                      f"{scheduler}: {exc}") from None
         else:
-            cluster = LocalCluster(n_workers=workers, threads_per_worker=1,
-                                   processes=True, host="127.0.0.1",
-                                   dashboard_address=None)
+            try:
+                cluster = LocalCluster(n_workers=workers, threads_per_worker=1,
+                                       processes=True, host="127.0.0.1",
+                                       dashboard_address=None)
+            except (KeyboardInterrupt, SystemExit):
+                raise
+            except Exception as exc:   # e.g. "Nanny failed to start."
+                raise ExecutorError(f"cannot start a local Dask cluster "
+                                    f"({type(exc).__name__}: {exc}); try "
+                                    f"--executor local") from None
             client = Client(cluster)
         with client:
             futures = [client.submit(run_instance, *t, pure=False) for t in tasks]
             where = {f.key: t for f, t in zip(futures, tasks)}
+            pending = set(futures)
+            last_worker = time.monotonic()
             try:
-                for fut in as_completed(futures):
-                    yield where[fut.key], _result_or_error(fut)
+                while pending:
+                    try:
+                        done, pending = wait(pending, timeout=POLL_SECONDS,
+                                             return_when="FIRST_COMPLETED")
+                    except TimeoutError:     # nothing finished in POLL_SECONDS
+                        done = set()
+                    for fut in done:
+                        yield where[fut.key], _result_or_error(fut)
+                    if done:
+                        continue
+                    try:
+                        alive = bool(client.scheduler_info()["workers"])
+                    except Exception:  # the scheduler itself is gone
+                        alive = False
+                    now = time.monotonic()
+                    if alive:
+                        last_worker = now
+                    elif now - last_worker > WORKERLESS_SECONDS:
+                        exc = ExecutorError(f"no Dask worker for "
+                                            f"{WORKERLESS_SECONDS:.0f} s")
+                        for fut in list(pending):
+                            yield where[fut.key], (None, exc)
+                        pending = set()
             finally:
                 client.cancel(futures)
     finally:

@@ -104,3 +104,36 @@ def test_interrupt_stops_the_workers_and_keeps_finished_rows(tmp_path):
     assert not _pool_workers()
     from h2lmi.results import read_rows
     assert len(read_rows(out)) == 2
+
+
+@pytest.mark.skipif(not os.path.isdir("/proc"), reason="needs Linux /proc")
+def test_killed_dask_worker_loses_nothing(tmp_path, reference):
+    """The same with a real two-worker LocalCluster: SIGKILL one worker
+    process once rows arrive; its nanny restarts it, Dask reruns the task,
+    and the table equals the uninterrupted local run."""
+    pytest.importorskip("distributed")
+    out = tmp_path / "d.csv"
+    journal = tmp_path / "d.csv.journal"
+    box = {}
+
+    def run():
+        box["run"] = run_sweep(_spec(6, METHODS), out, executor="dask",
+                               workers=2, progress=False)
+    before = set(_pool_workers())
+    th = threading.Thread(target=run)
+    th.start()
+    killed = None
+    deadline = time.monotonic() + 180
+    while time.monotonic() < deadline and th.is_alive():
+        workers = [p for p in _pool_workers() if p not in before]
+        if workers and journal.exists() and journal.stat().st_size:
+            killed = workers[0]
+            os.kill(killed, signal.SIGKILL)
+            break
+        time.sleep(0.05)
+    th.join(timeout=400)
+    assert not th.is_alive()
+    assert killed is not None, "the sweep ended before a worker could be killed"
+    run = box["run"]
+    assert all(r["status"] != "error" for r in run.rows)
+    _same(run.rows, reference.rows)
