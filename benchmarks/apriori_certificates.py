@@ -140,10 +140,11 @@ def families(count=200, out=print, progress=None):
     return {"rows": rows, "summary": summary}
 
 
-def robustness(count=500, out=print, progress=None):
-    """Method ``certified`` on the LMI robustness suite."""
+def robustness(count=500, seed=0, out=print, progress=None):
+    """Method ``certified`` on the LMI robustness suite (instances ``seed``
+    to ``seed + count - 1``)."""
     from .lmi_robustness import run
-    s = run(count, 0, methods=("certified",), out=out, progress=progress)
+    s = run(count, seed, methods=("certified",), out=out, progress=progress)
     return {"summary": s}
 
 
@@ -202,6 +203,7 @@ def main(argv=None):
     f.add_argument("--count", type=int, default=200)
     r = sub.add_parser("robustness")
     r.add_argument("--count", type=int, default=500)
+    r.add_argument("--seed", type=int, default=0, help="first instance")
     t = sub.add_parser("tree")
     t.add_argument("--followers", type=int, default=1_000_000)
     t.add_argument("--exact", action="store_true",
@@ -218,7 +220,7 @@ def main(argv=None):
     if args.what == "families":
         res = families(args.count, out=out, progress=progress)
     elif args.what == "robustness":
-        res = robustness(args.count, out=out, progress=progress)
+        res = robustness(args.count, args.seed, out=out, progress=progress)
     else:
         res = tree(args.followers, exact=args.exact, out=out)
     if rec:

@@ -119,6 +119,9 @@ def _certify_stack(A, E, C, weights, rel_gap, what):
     X = solve_lyapunov_batched(A, EE.astype(ld), refine=1)
     XI = solve_lyapunov_batched(A, np.broadcast_to(np.eye(n, dtype=ld), A.shape),
                                 refine=1)
+    if not (np.all(np.isfinite(X)) and np.all(np.isfinite(XI))):
+        raise CertificateError(f"a-posteriori certificate ({what}): the Gramians "
+                               f"are not finite (the loops are too ill-conditioned)")
     Al, EEl, Cl, Ctl = (x.astype(ld) for x in (A, EE, C, Ct))
     J_i = np.einsum("kii->k", Cl @ X @ Ctl)
     JI_i = np.einsum("kii->k", Cl @ XI @ Ctl)
@@ -135,7 +138,14 @@ def _certify_stack(A, E, C, weights, rel_gap, what):
         for k in range(A.shape[0]):
             terms = [Al[k] @ Xe[k], Xe[k] @ Al[k].T, EEl[k]]
             lhs = (terms[0] + terms[1] + terms[2]).astype(float)
-            lam = float(np.linalg.eigvalsh((lhs + lhs.T) / 2)[-1])
+            if not np.all(np.isfinite(lhs)):
+                raise CertificateError(f"a-posteriori certificate ({what}): the "
+                                       f"inflated Gramian overflows; no bound")
+            try:
+                lam = float(np.linalg.eigvalsh((lhs + lhs.T) / 2)[-1])
+            except np.linalg.LinAlgError as exc:
+                raise CertificateError(f"a-posteriori certificate ({what}): "
+                                       f"{exc}") from None
             tsum = sum(np.linalg.norm(t.astype(float), 2) for t in terms)
             margin = (MARGIN_FACTOR * n * (eps_ld * tsum
                                            + np.finfo(float).eps

@@ -326,3 +326,16 @@ def test_fuzzed_specs_exit_0_or_2_in_one_line(key, value, tmp_path, capsys):
     assert rc in (0, 2), err
     assert "Traceback" not in err
     assert rc == 0 or len(err.strip().splitlines()) == 1, err
+
+
+def test_overflowing_gramians_are_a_certificate_error(hom, ric, monkeypatch):
+    """The inflation of the a-posteriori certificate must not feed NaN to an
+    eigensolver (LinAlgError): non-finite Gramians are CertificateError."""
+    import h2lmi.posteriori as post
+    from h2lmi.errors import CertificateError
+
+    real = post.solve_lyapunov_batched
+    monkeypatch.setattr(post, "solve_lyapunov_batched",
+                        lambda *a, **k: real(*a, **k) * np.inf)
+    with pytest.raises(CertificateError, match="not finite"):
+        h2lmi.a_posteriori_certificate(hom, ric.F, ric.G)
