@@ -198,6 +198,13 @@ class Graph:
             e = _ragged_edges(edges)
         if e.size == 0:
             e = e.reshape(0, 2)
+        if M > 10**6 and e.ndim == 2 and e.shape[0] < M:
+            # every follower needs an edge on its path to a leader: refuse a
+            # huge M before allocating anything of its size (small graphs get
+            # the specific diagnosis below)
+            raise GraphError(f"{M} followers need at least {M} edges to be "
+                             f"connected to the leaders (Assumption 1); the "
+                             f"edge list has {e.shape[0]}")
         if e.ndim != 2 or e.shape[1] not in (2, 3):
             raise GraphError(f"edges must have shape (E, 2) or (E, 3), got "
                              f"{e.shape}")
@@ -397,11 +404,19 @@ def _freeze_csr(X):
     X.indptr = frozen(X.indptr, X.indptr.dtype)
 
 
+#: Most nodes a graph may have (sparse arrays of this size still fit in a
+#: few GB).
+MAX_NODES = 10**8
+
+
 def _count(name, value, minimum):
     if isinstance(value, bool) or not isinstance(value, (int, np.integer)):
         raise GraphError(f"{name} must be an integer, got {value!r}")
     if value < minimum:
         raise GraphError(f"{name} must be >= {minimum}, got {value}")
+    if value > MAX_NODES:
+        raise GraphError(f"{name} = {value} is more than h2lmi handles "
+                         f"({MAX_NODES:.0e} nodes)")
     return int(value)
 
 

@@ -339,3 +339,10 @@ def test_overflowing_gramians_are_a_certificate_error(hom, ric, monkeypatch):
                         lambda *a, **k: real(*a, **k) * np.inf)
     with pytest.raises(CertificateError, match="not finite"):
         h2lmi.a_posteriori_certificate(hom, ric.F, ric.G)
+
+
+def test_a_graph_of_10_to_the_12_followers_is_refused_without_allocating():
+    with pytest.raises(h2lmi.errors.GraphError, match="more than"):
+        h2lmi.Graph.from_edges([[1, 2]], 10**12, 1)
+    with pytest.raises(h2lmi.errors.GraphError, match="at least"):
+        h2lmi.Graph.from_edges([[1, 2]], 2 * 10**6, 1)
