@@ -22,8 +22,9 @@ Three steps (docs/theory.md, "Mode-dependent certificates"):
 Unless a candidate is already within :data:`TIGHT` of the lower bound, the
 gains of the paper's recipe (``riccati``) are certified too (on spread
 spectra they can be far better than the Kalman structure), and the best
-certified candidate is reported. When nothing verifies, descent from the
-recipe's gains is tried, then the common-``P`` LMI alternation of
+certified candidate is reported. When the recipe's gains are the best so
+far (or nothing verified), descent from them is tried too, then the
+common-``P`` LMI alternation of
 :mod:`h2lmi.tuners` (``data["fallback"]`` says why).
 """
 
@@ -318,7 +319,8 @@ def certified_homogeneous_design(problem, *, degree=DEFAULT_DEGREE, graphs=None,
     Design
         ``bound = "certified"``; ``data`` has the ``a_priori`` certificate
         record (degree, form, spectrum numbers, terms), ``source``
-        (``"kalman"``, ``"refined"`` or ``"riccati"``), the candidates' bounds, the
+        (``"kalman"``, ``"refined"``, ``"riccati"`` or ``"refined-riccati"``),
+        the candidates' bounds, the
         optimisation record and what was tried.
     """
     from .lmi import SolverSettings
@@ -349,13 +351,17 @@ def certified_homogeneous_design(problem, *, degree=DEFAULT_DEGREE, graphs=None,
         rec = _riccati_candidate(problem, degree, st, tried)
         if rec is not None:
             cands.append(rec)
-        if refine and rec is None and not cands:
-            start = _riccati_gains(problem, tried)
+        best = min(cands, key=lambda c: c[1].gamma, default=None)
+        if refine and (best is None or best[0] == "riccati"):
+            # the Kalman route gave nothing better than the recipe: descend
+            # from the recipe's gains too
+            start = (rec[2], rec[3]) if rec is not None else _riccati_gains(
+                problem, tried)
             if start is not None:
                 ref = _refined_candidate(problem, *start, degree, gain_cap,
                                          maxiter, st, tried)
                 if ref is not None:
-                    cands.append(ref)
+                    cands.append(("refined-riccati",) + ref[1:])
     common = None
     if not cands and graphs is None:
         # neither worked: the common-P LMI design, and descent from its gains
