@@ -137,3 +137,74 @@ def test_killed_dask_worker_loses_nothing(tmp_path, reference):
     run = box["run"]
     assert all(r["status"] != "error" for r in run.rows)
     _same(run.rows, reference.rows)
+
+
+def _children_of(pid):
+    out = []
+    for d in os.listdir("/proc"):
+        if not d.isdigit():
+            continue
+        try:
+            with open(f"/proc/{d}/stat") as fh:
+                ppid = int(fh.read().rsplit(")", 1)[1].split()[1])
+        except OSError:
+            continue
+        if ppid == pid:
+            out.append(int(d))
+    return out
+
+
+def _alive(pid):
+    try:
+        with open(f"/proc/{pid}/stat") as fh:
+            return fh.read().rsplit(")", 1)[1].split()[0] != "Z"
+    except OSError:
+        return False
+
+
+def _cli_sweep(tmp_path):
+    import subprocess
+    import sys
+    spec = tmp_path / "s.toml"
+    spec.write_text('[sweep]\ninstances = 40\nmethods = ["riccati", "certified"]\n'
+                    '[instance]\nn = 3\nfollowers = {min = 6, max = 10}\n')
+    out = tmp_path / "o.csv"
+    proc = subprocess.Popen([sys.executable, "-m", "h2lmi.cli", "sweep", str(spec),
+                             "--out", str(out), "--workers", "2", "-q"],
+                            stdout=subprocess.DEVNULL, stderr=subprocess.PIPE)
+    journal = tmp_path / "o.csv.journal"
+    deadline = time.monotonic() + 120
+    while time.monotonic() < deadline:
+        if journal.exists() and journal.stat().st_size:
+            break
+        time.sleep(0.05)
+    return proc, out
+
+
+@pytest.mark.skipif(not os.path.isdir("/proc"), reason="needs Linux /proc")
+def test_two_ctrl_c_end_the_cli_sweep_quickly(tmp_path):
+    proc, out = _cli_sweep(tmp_path)
+    workers = _children_of(proc.pid)
+    proc.send_signal(signal.SIGINT)
+    time.sleep(0.3)
+    if proc.poll() is None:
+        proc.send_signal(signal.SIGINT)
+    rc = proc.wait(timeout=60)
+    assert rc != 0
+    time.sleep(1)
+    assert not [w for w in workers if _alive(w)]
+    from h2lmi.results import read_rows
+    assert len(read_rows(out)) >= 2          # finished rows were kept
+
+
+@pytest.mark.skipif(not os.path.isdir("/proc"), reason="needs Linux /proc")
+def test_kill_9_of_the_sweep_leaves_no_workers(tmp_path):
+    proc, _ = _cli_sweep(tmp_path)
+    workers = [w for w in _children_of(proc.pid)]
+    assert workers
+    proc.kill()
+    proc.wait(timeout=30)
+    deadline = time.monotonic() + 30
+    while time.monotonic() < deadline and any(_alive(w) for w in workers):
+        time.sleep(0.1)
+    assert not [w for w in workers if _alive(w)]
