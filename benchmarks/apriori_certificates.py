@@ -98,7 +98,7 @@ def families(count=200, out=print, progress=None):
                "family": dict(inst.params).get("family"),
                "lower_bound": lb, "J": r.J, "gamma": r.gamma,
                "J_full": full, "J_mp40": ref, "seconds": sec,
-               "source": d.get("source", "fallback" if "fallback" in d else "?"),
+               "source": d.get("source", "?"),
                "degree": d.get("a_priori", {}).get("degree"),
                "riccati_J": ric.J if ric else None,
                "riccati_a_priori": apri.gamma if apri and apri.certified else None}
@@ -123,7 +123,9 @@ def families(count=200, out=print, progress=None):
         "J_over_lb_p95": _percentile(j_lb, 95),
         "gamma_over_J_median": _percentile(g_j, 50),
         "gamma_over_J_p95": _percentile(g_j, 95),
-        "fallbacks": sum(r["source"] == "fallback" for r in good),
+        "fallbacks": sum(r["source"] == "common-P" for r in good),
+        "sources": {s: sum(r["source"] == s for r in good)
+                    for s in sorted({r["source"] for r in good})},
         "seconds_median": _percentile(secs, 50),
         "seconds_max": max(secs) if secs else None,
         "riccati_a_priori_over_J_median": _percentile(
