@@ -277,10 +277,10 @@ def test_certify_cli(tmp_path, capsys):
 
 
 @pytest.mark.parametrize("case, fragment", [
-    ("shape", "must have shape"),
+    ("shape", "must have 3 columns"),
     ("degree", "degree"),
     ("unstable", "do not stabilize"),
-    ("notjson", "not JSON"),
+    ("notjson", "invalid JSON"),
     ("nogains", "'F' and 'G'"),
 ])
 def test_certify_cli_bad_input(tmp_path, capsys, case, fragment):
