@@ -208,3 +208,44 @@ def test_kill_9_of_the_sweep_leaves_no_workers(tmp_path):
     while time.monotonic() < deadline and any(_alive(w) for w in workers):
         time.sleep(0.1)
     assert not [w for w in workers if _alive(w)]
+
+
+def test_dask_cluster_that_cannot_start_is_one_line_exit_3(tmp_path, capsys,
+                                                          monkeypatch):
+    """A worker killed during LocalCluster start-up makes distributed raise
+    RuntimeError('Nanny failed to start.'): one line, exit 3."""
+    distributed = pytest.importorskip("distributed")
+    from h2lmi.cli import main
+
+    def broken(*a, **k):
+        raise RuntimeError("Nanny failed to start.")
+    monkeypatch.setattr(distributed, "LocalCluster", broken)
+    spec = tmp_path / "s.toml"
+    spec.write_text('[sweep]\ninstances = 2\nmethods = ["riccati"]\n')
+    rc = main(["sweep", str(spec), "--out", str(tmp_path / "o.csv"),
+               "--executor", "dask", "--workers", "1", "-q"])
+    err = capsys.readouterr().err
+    assert rc == 3 and "Nanny failed to start" in err
+    assert len(err.strip().splitlines()) == 1
+
+
+def test_dask_without_workers_ends_in_error_rows_not_a_hang(tmp_path, monkeypatch):
+    """The watchdog: when the scheduler reports no worker for
+    WORKERLESS_SECONDS, the remaining tasks become error rows."""
+    distributed = pytest.importorskip("distributed")
+    import h2lmi.sweep as sw
+    monkeypatch.setattr(sw, "WORKERLESS_SECONDS", 0.3)
+    monkeypatch.setattr(sw, "POLL_SECONDS", 0.1)
+    monkeypatch.setattr(distributed.Client, "scheduler_info",
+                        lambda self, **k: {"workers": {}})
+    t0 = time.monotonic()
+    run = run_sweep(_spec(3, ["riccati", "certified"]), tmp_path / "w.csv",
+                    executor="dask", workers=1, progress=False)
+    assert time.monotonic() - t0 < 120
+    errors = [r for r in run.rows if r["status"] == "error"]
+    assert errors and all("no Dask worker" in r["error"] for r in errors)
+    # the rows that did finish are real results; a rerun computes the rest
+    again = run_sweep(_spec(3, ["riccati", "certified"]), tmp_path / "w.csv",
+                      executor="local", workers=1, progress=False,
+                      retry_errors=True)
+    assert all(r["status"] != "error" for r in again.rows)
