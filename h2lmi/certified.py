@@ -163,7 +163,12 @@ def _check_degree(degree):
     return positive_int("degree", degree, minimum=0, maximum=MAX_DEGREE)
 
 
-def _kalman_candidate(problem, spectra, node_sets, degree, graphs, st, tried):
+#: Gain cap of the reduction's optimisation of F (Kalman route).
+KALMAN_GAIN_CAP = 1e4
+
+
+def _kalman_candidate(problem, spectra, node_sets, degree, graphs, st, tried,
+                      cap=KALMAN_GAIN_CAP):
     """Steps 1-3 with the regularisation ladder: ``(cert, F, G, info)`` or
     ``None``."""
     agent = problem.agent
@@ -175,7 +180,7 @@ def _kalman_candidate(problem, spectra, node_sets, degree, graphs, st, tried):
             continue
         M_ = (G @ agent.R1 @ G.T + (G @ agent.R1 @ G.T).T) / 2
         try:
-            F, f, info = optimise_reduction(agent, M_, node_sets)
+            F, f, info = optimise_reduction(agent, M_, node_sets, gain_cap=cap)
         except CertificateError as exc:
             tried.append(f"kalman, eta {eta_rel:.0e}: {exc}")
             continue
@@ -319,7 +324,8 @@ def certified_homogeneous_design(problem, *, degree=DEFAULT_DEGREE, graphs=None,
     Design
         ``bound = "certified"``; ``data`` has the ``a_priori`` certificate
         record (degree, form, spectrum numbers, terms), ``source``
-        (``"kalman"``, ``"refined"``, ``"riccati"`` or ``"refined-riccati"``),
+        (``"kalman"``, ``"refined"``, ``"kalman-capped"``, ``"refined-capped"``,
+        ``"riccati"`` or ``"refined-riccati"``),
         the candidates' bounds, the
         optimisation record and what was tried.
     """
@@ -345,6 +351,20 @@ def certified_homogeneous_design(problem, *, degree=DEFAULT_DEGREE, graphs=None,
         ref = _refined_candidate(problem, F, G, degree, gain_cap, maxiter, st, tried)
         if ref is not None:
             cands.append(ref)
+        elif max(np.linalg.norm(F), np.linalg.norm(G)) > gain_cap:
+            # the Kalman gains are above the refinement's cap, where the
+            # full-form SDP fails (Clarabel): the Kalman route again with F
+            # capped, and its refinement (families instance 0: 1.05 -> 1.001
+            # x the lower bound)
+            c2, F2, G2, _ = _kalman_candidate(problem, spectra, node_sets, degree,
+                                              graphs, st, tried, cap=gain_cap)
+            if c2 is not None:
+                cands.append(("kalman-capped", c2, F2, G2))
+            if F2 is not None and not _near_optimal(problem, c2):
+                ref = _refined_candidate(problem, F2, G2, degree, gain_cap,
+                                         maxiter, st, tried)
+                if ref is not None:
+                    cands.append(("refined-capped",) + ref[1:])
     if graphs is None and not _near_optimal(
             problem, min((c[1] for c in cands), key=lambda c: c.gamma,
                          default=None)):
