@@ -249,3 +249,46 @@ def test_dask_without_workers_ends_in_error_rows_not_a_hang(tmp_path, monkeypatc
                       executor="local", workers=1, progress=False,
                       retry_errors=True)
     assert all(r["status"] != "error" for r in again.rows)
+
+
+@pytest.mark.skipif(not os.path.isdir("/proc"), reason="needs Linux /proc")
+@pytest.mark.parametrize("seconds", [
+    6, pytest.param(30, marks=pytest.mark.slow)])
+def test_dask_workers_killed_every_second_end_without_a_hang(tmp_path, seconds):
+    """Kill every Dask worker process once a second for `seconds` s (the
+    review's scenario at full length is the slow variant): the sweep ends,
+    every (instance, method) has exactly one row, each a result or an error
+    row, and a rerun fills the error rows."""
+    pytest.importorskip("distributed")
+    out = tmp_path / "h.csv"
+    box = {}
+    spec = _spec(8, METHODS)
+
+    def run():
+        try:
+            box["run"] = run_sweep(spec, out, executor="dask", workers=2,
+                                   progress=False)
+        except Exception as exc:         # a clear failure is allowed, a hang not
+            box["error"] = exc
+    before = set(_pool_workers())
+    th = threading.Thread(target=run)
+    th.start()
+    t_end = time.monotonic() + seconds
+    while time.monotonic() < t_end and th.is_alive():
+        for w in [p for p in _pool_workers() if p not in before]:
+            try:
+                os.kill(w, signal.SIGKILL)
+            except ProcessLookupError:
+                pass
+        time.sleep(1.0)
+    th.join(timeout=300)
+    assert not th.is_alive(), "the sweep hangs"
+    if "error" in box:
+        from h2lmi.errors import H2LMIError
+        assert isinstance(box["error"], H2LMIError), box["error"]
+        return
+    rows = box["run"].rows
+    keys = [(r["instance"], r["method"]) for r in rows]
+    assert len(keys) == len(set(keys)) == 8 * len(METHODS)
+    again = run_sweep(spec, out, workers=2, progress=False, retry_errors=True)
+    assert all(r["status"] != "error" for r in again.rows)
