@@ -292,8 +292,6 @@ def parse_document(data, suffix, where):
         raise ProblemFileError(f"{where}: nested too deeply") from None
 
 
-_parse = parse_document
-
 
 def builtin_problem(name):
     """One of the built-in problems (the paper's Section 5 examples).
@@ -308,7 +306,7 @@ def builtin_problem(name):
         raise ProblemFileError(f"unknown built-in problem {name!r} (known: "
                                f"{', '.join(BUILTIN_PROBLEMS)})") from None
     data = resources.files("h2lmi.data").joinpath(fname).read_bytes()
-    return problem_from_dict(_parse(data, Path(fname).suffix, fname))
+    return problem_from_dict(parse_document(data, Path(fname).suffix, fname))
 
 
 def save_problem(problem, path):

@@ -16,22 +16,59 @@ from .test_sweep import _same, _spec
 METHODS = ["riccati", "lmi", "certified"]
 
 
-def _pool_workers():
-    """PIDs of this process's multiprocessing spawn workers (Linux /proc)."""
-    me, out = os.getpid(), []
+def _children_of(pid, marker=None):
+    """PIDs of the children of ``pid`` (Linux /proc), optionally only those
+    whose command line contains ``marker``."""
+    out = []
     for d in os.listdir("/proc"):
         if not d.isdigit():
             continue
         try:
             with open(f"/proc/{d}/stat") as fh:
                 ppid = int(fh.read().rsplit(")", 1)[1].split()[1])
-            with open(f"/proc/{d}/cmdline", "rb") as fh:
-                cmd = fh.read()
+            if ppid != pid:
+                continue
+            if marker is not None:
+                with open(f"/proc/{d}/cmdline", "rb") as fh:
+                    if marker not in fh.read():
+                        continue
         except OSError:
             continue
-        if ppid == me and b"spawn_main" in cmd:
-            out.append(int(d))
+        out.append(int(d))
     return out
+
+
+def _pool_workers():
+    """PIDs of this process's multiprocessing spawn workers (pool or Dask)."""
+    return _children_of(os.getpid(), b"spawn_main")
+
+
+def _kill_one_worker_mid_sweep(out, **sweep_options):
+    """Run ``run_sweep(_spec(6, METHODS), out, **sweep_options)`` in a thread,
+    SIGKILL one of its worker processes once the first rows are journalled,
+    and return the run."""
+    journal = out.with_name(out.name + ".journal")
+    box = {}
+
+    def run():
+        box["run"] = run_sweep(_spec(6, METHODS), out, workers=2, progress=False,
+                               **sweep_options)
+    before = set(_pool_workers())
+    th = threading.Thread(target=run)
+    th.start()
+    killed = None
+    deadline = time.monotonic() + 180
+    while time.monotonic() < deadline and th.is_alive():
+        workers = [p for p in _pool_workers() if p not in before]
+        if workers and journal.exists() and journal.stat().st_size:
+            killed = workers[0]
+            os.kill(killed, signal.SIGKILL)
+            break
+        time.sleep(0.05)
+    th.join(timeout=400)
+    assert not th.is_alive()
+    assert killed is not None, "the sweep ended before a worker could be killed"
+    return box["run"]
 
 
 @pytest.fixture(scope="module")
@@ -45,27 +82,7 @@ def test_killed_pool_worker_loses_nothing(tmp_path, reference):
     """SIGKILL one of two workers once the first rows are in: the lost task
     runs again in a fresh pool; the table equals an uninterrupted run row
     for row (timings aside), with no error rows."""
-    out = tmp_path / "k.csv"
-    journal = tmp_path / "k.csv.journal"
-    box = {}
-
-    def run():
-        box["run"] = run_sweep(_spec(6, METHODS), out, workers=2, progress=False)
-    th = threading.Thread(target=run)
-    th.start()
-    killed = None
-    deadline = time.monotonic() + 120
-    while time.monotonic() < deadline and th.is_alive():
-        workers = _pool_workers()
-        if len(workers) == 2 and journal.exists() and journal.stat().st_size:
-            killed = workers[0]
-            os.kill(killed, signal.SIGKILL)
-            break
-        time.sleep(0.05)
-    th.join(timeout=300)
-    assert not th.is_alive()
-    assert killed is not None, "the sweep ended before a worker could be killed"
-    run = box["run"]
+    run = _kill_one_worker_mid_sweep(tmp_path / "k.csv")
     assert all(r["status"] != "error" for r in run.rows)
     _same(run.rows, reference.rows)
 
@@ -112,46 +129,9 @@ def test_killed_dask_worker_loses_nothing(tmp_path, reference):
     process once rows arrive; its nanny restarts it, Dask reruns the task,
     and the table equals the uninterrupted local run."""
     pytest.importorskip("distributed")
-    out = tmp_path / "d.csv"
-    journal = tmp_path / "d.csv.journal"
-    box = {}
-
-    def run():
-        box["run"] = run_sweep(_spec(6, METHODS), out, executor="dask",
-                               workers=2, progress=False)
-    before = set(_pool_workers())
-    th = threading.Thread(target=run)
-    th.start()
-    killed = None
-    deadline = time.monotonic() + 180
-    while time.monotonic() < deadline and th.is_alive():
-        workers = [p for p in _pool_workers() if p not in before]
-        if workers and journal.exists() and journal.stat().st_size:
-            killed = workers[0]
-            os.kill(killed, signal.SIGKILL)
-            break
-        time.sleep(0.05)
-    th.join(timeout=400)
-    assert not th.is_alive()
-    assert killed is not None, "the sweep ended before a worker could be killed"
-    run = box["run"]
+    run = _kill_one_worker_mid_sweep(tmp_path / "d.csv", executor="dask")
     assert all(r["status"] != "error" for r in run.rows)
     _same(run.rows, reference.rows)
-
-
-def _children_of(pid):
-    out = []
-    for d in os.listdir("/proc"):
-        if not d.isdigit():
-            continue
-        try:
-            with open(f"/proc/{d}/stat") as fh:
-                ppid = int(fh.read().rsplit(")", 1)[1].split()[1])
-        except OSError:
-            continue
-        if ppid == pid:
-            out.append(int(d))
-    return out
 
 
 def _alive(pid):
