@@ -960,6 +960,7 @@ def side_certificates(problem, result, *, degree=DEFAULT_DEGREE, settings=None):
     from .errors import H2LMIError
     from .graph import DENSE_EIG_LIMIT
     from .posteriori import a_posteriori_certificate
+    from .protocols import get_protocol
 
     des = result.design
     out = {"a_priori_gamma": None, "a_priori_form": "", "a_priori_reason": "",
@@ -978,8 +979,9 @@ def side_certificates(problem, result, *, degree=DEFAULT_DEGREE, settings=None):
     if problem.kind != "homogeneous":
         out["a_priori_reason"] = "heterogeneous: the bounds are exact per follower"
         return out
-    if des.protocol != "paper":
-        out["a_priori_reason"] = f"{des.protocol}: not the paper's protocol"
+    if not get_protocol(des.protocol).observer_form:
+        out["a_priori_reason"] = (f"{des.protocol}: the a-priori certificate needs "
+                                  f"the paper's observer form")
         return out
     if des.method == "certified" and des.data.get("source") != "common-P":
         out.update(a_priori_gamma=float(des.gamma),

@@ -219,14 +219,14 @@ def _refined_candidate(problem, F, G, degree, gain_cap, maxiter, st, tried):
     :func:`h2lmi.apriori.a_priori_certificate` falls back to); a verified
     but loose one gets one try at degree 4. The first cap with a verified
     certificate gives the candidate."""
-    from .descent import descent_homogeneous
+    from .descent import descent_homogeneous, riccati_starts
 
     base = 1.01 * float(max(np.linalg.norm(F), np.linalg.norm(G)))
     for rel in CAP_LADDER:
         cap = max(gain_cap * rel, base)
         try:
-            d = descent_homogeneous(problem, initial=[("start", F, G)],
-                                    gain_cap=cap, maxiter=maxiter)
+            starts = [("start", F, G)] + riccati_starts(problem)
+            d = descent_homogeneous(problem, starts, gain_cap=cap, maxiter=maxiter)
         except (CertificateError, NumericalError) as exc:
             tried.append(f"refined, cap {cap:.3g}: {exc}")
             continue

@@ -15,6 +15,8 @@ import scipy.linalg as sla
 
 __all__ = [
     "Check",
+    "STABILITY_RTOL",
+    "first_unstable",
     "Certificate",
     "check_negative_definite",
     "check_positive_definite",
@@ -123,7 +125,24 @@ def spectral_abscissa(A):
     return np.linalg.eigvals(A).real.max(axis=-1)
 
 
-def check_hurwitz(name, A, *, rtol=1e-12):
+#: A matrix counts as Hurwitz when its spectral abscissa is below
+#: ``-STABILITY_RTOL * (1 + ||A||)`` (eigenvalues within rounding of the
+#: imaginary axis count as unstable, as in MATLAB's ``norm(sys, 2)``).
+STABILITY_RTOL = 1e-12
+
+
+def first_unstable(A):
+    """``(index, spectral abscissa)`` of the first non-Hurwitz matrix in the
+    stack ``A`` (shape ``(..., n, n)``, flattened order; the
+    :data:`STABILITY_RTOL` rule), or ``None`` when all are Hurwitz."""
+    A = np.asarray(A)
+    alpha = np.atleast_1d(spectral_abscissa(A)).ravel()
+    norms = np.atleast_1d(np.linalg.norm(A, axis=(-2, -1))).ravel()
+    bad = np.flatnonzero(alpha >= -STABILITY_RTOL * (1.0 + norms))
+    return None if bad.size == 0 else (int(bad[0]), float(alpha[bad[0]]))
+
+
+def check_hurwitz(name, A, *, rtol=STABILITY_RTOL):
     """Check that every matrix in ``A`` (shape ``(..., n, n)``) is Hurwitz.
 
     A matrix counts as Hurwitz when its spectral abscissa is below

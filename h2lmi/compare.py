@@ -219,11 +219,12 @@ def compare(problem, methods=None, *, progress=None, certificates=True, **option
         if progress is not None:
             progress(m.name)
         opts = {k: v for k, v in options.items() if k in m.options(problem.kind)}
-        if m.name == "descent" and problem.kind == "homogeneous" and rows:
+        if m.accepts_starts and problem.kind == "homogeneous" and rows:
             # start from the designs this comparison already has
             opts.setdefault("initial", [(r.method, r.result.F, r.result.G)
                                         for r in rows if r.result is not None
-                                        and r.result.design.protocol == "paper"])
+                                        and r.result.design.protocol
+                                        == m.protocol])
         t0 = time.perf_counter()
         try:
             res = design(problem, m.name, **opts)

@@ -26,20 +26,16 @@ import time
 import numpy as np
 
 from ._validation import positive_int, positive_scalar
-from .checks import spectral_abscissa
+from .checks import first_unstable
 from .design import Design
 from .errors import CertificateError, H2LMIError, NumericalError, ParameterError
-from .h2 import STABILITY_RTOL
 from .lyap import solve_lyapunov_batched
 from .optimal import agent_optimum, lower_bound
-from .posteriori import a_posteriori_certificate, mode_systems
+from .posteriori import a_posteriori_certificate
+from .protocols.paper import mode_systems
 
-__all__ = ["cost_and_gradient", "descent_design", "descent_homogeneous",
-           "descent_heterogeneous", "bfgs"]
-
-#: Methods whose designs seed the descent (plus Riccati-based scalings).
-DEFAULT_STARTS = ("certified", "lmi-free", "riccati", "lmi")
-
+__all__ = ["cost_and_gradient", "descent_homogeneous", "descent_heterogeneous",
+           "riccati_starts", "bfgs"]
 
 def cost_and_gradient(problem, F, G):
     """Exact ``J(F, G)`` and its gradient (homogeneous problems).
@@ -55,8 +51,7 @@ def cost_and_gradient(problem, F, G):
     n = ag.n
     F, G = np.asarray(F, float), np.asarray(G, float)
     A, E, C = mode_systems(problem, F, G)
-    norms = np.linalg.norm(A, axis=(-2, -1))
-    if np.any(spectral_abscissa(A) >= -STABILITY_RTOL * (1 + norms)):
+    if first_unstable(A) is not None:
         return np.inf, None, None
     lam = np.asarray(problem.graph.eigenvalues)
     X = solve_lyapunov_batched(A, E @ np.swapaxes(E, -1, -2))
@@ -150,51 +145,33 @@ def bfgs(fg, x0, *, cap=np.inf, norms=None, maxiter=1000, ftol=1e-12, gtol=1e-9)
             "stop_reason": stop, "cap_hit": cap_hit}
 
 
-def _starts(problem, methods, settings, initial):
-    """Candidate (name, F, G) starting points; unusable ones are skipped."""
-    from .methods import design
-
-    ag, gr = problem.agent, problem.graph
-    out = [(name, np.asarray(F, float), np.asarray(G, float))
-           for name, F, G in (initial or ())]
-    for m in methods if initial is None else ():
-        opts = {"settings": settings} if settings is not None and m != "riccati" else {}
-        if m == "certified" and problem.kind == "homogeneous":
-            opts["refine"] = False   # its refinement is a descent itself
-        try:
-            r = design(problem, m, **opts)
-        except H2LMIError:
-            continue
-        out.append((m, np.asarray(r.F), np.asarray(r.G)))
+def riccati_starts(problem):
+    """The Riccati-based starting gains ``F = -R2^{-1} B^T P0 / l``,
+    ``G = -Q0 C1^T R1^{-1}`` (``l`` from ``l_1`` to ``l_M`` and
+    ``sqrt(mean l_i^2)``) as ``(name, F, G)``; none when the single-agent
+    Riccati equations have no stabilizing solution."""
+    gr = problem.graph
     try:
-        opt = agent_optimum(ag)
-        F0, G0 = opt.F, opt.G
+        opt = agent_optimum(problem.agent)
     except H2LMIError:
-        F0 = G0 = None
-    if F0 is not None:
-        lam = np.asarray(gr.eigenvalues)
-        ells = sorted(set(np.geomspace(gr.lambda_min, gr.lambda_max, 4).tolist()
-                          + [float(np.sqrt(np.mean(lam**2)))]))
-        for ell in ells:
-            out.append((f"are/l={ell:.4g}", F0 / ell, G0))
-    return out
+        return []
+    lam = np.asarray(gr.eigenvalues)
+    ells = sorted(set(np.geomspace(gr.lambda_min, gr.lambda_max, 4).tolist()
+                      + [float(np.sqrt(np.mean(lam**2)))]))
+    return [(f"are/l={ell:.4g}", opt.F / ell, opt.G) for ell in ells]
 
 
-def descent_homogeneous(problem, *, starts=DEFAULT_STARTS, initial=None,
-                        max_starts=None, gain_cap=1e4, maxiter=1000, rel_gap=1e-7,
-                        settings=None):
+def descent_homogeneous(problem, initial, *, max_starts=None, gain_cap=1e4,
+                        maxiter=1000, rel_gap=1e-7):
     """Method ``descent`` for homogeneous problems (see module docstring).
 
     Parameters
     ----------
     problem : HomogeneousProblem
-    starts : sequence of str
-        Methods whose designs seed the descent; Riccati-based starts
-        ``F = -R2^{-1} B^T P0 / l`` (``l`` from ``l_1`` to ``l_M`` and
-        ``sqrt(mean l_i^2)``), ``G = -Q0 C1^T R1^{-1}`` are always added.
-    initial : sequence of (name, F, G), optional
-        Ready-made starting gains used instead of running ``starts``
-        (:func:`h2lmi.compare` passes the designs it already has).
+    initial : sequence of (name, F, G)
+        The starting gains (the registered method ``descent`` passes the
+        designs of other methods and :func:`riccati_starts`); unstable ones
+        and ones above ``gain_cap`` are skipped.
     max_starts : int, optional
         Run from only this many of the lowest-cost candidates (default: all;
         the lowest starting cost is a poor predictor of the final one).
@@ -204,8 +181,6 @@ def descent_homogeneous(problem, *, starts=DEFAULT_STARTS, initial=None,
         BFGS iterations per start.
     rel_gap : float
         Target gap of the a-posteriori certificate.
-    settings : SolverSettings, optional
-        For the LMI starting designs.
 
     Returns
     -------
@@ -221,13 +196,6 @@ def descent_homogeneous(problem, *, starts=DEFAULT_STARTS, initial=None,
     rel_gap = positive_scalar("rel_gap", rel_gap, upper=1.0)
     if max_starts is not None:
         max_starts = positive_int("max_starts", max_starts)
-    if isinstance(starts, str):
-        starts = (starts,)
-    unknown = set(starts) - set(DEFAULT_STARTS)
-    if unknown:
-        raise ParameterError(f"descent: unknown start method(s) "
-                             f"{', '.join(sorted(unknown))} (choose from "
-                             f"{', '.join(DEFAULT_STARTS)})")
     ag = problem.agent
     m, n, r = ag.m, ag.n, ag.r
     split = m * n
@@ -248,8 +216,12 @@ def descent_homogeneous(problem, *, starts=DEFAULT_STARTS, initial=None,
 
     t0 = time.perf_counter()
     cands = []
-    for name, F0, G0 in _starts(problem, starts, settings, initial):
-        x0 = np.concatenate([F0.ravel(), G0.ravel()])
+    for name, F0, G0 in initial:
+        x0 = np.concatenate([np.asarray(F0, float).ravel(),
+                             np.asarray(G0, float).ravel()])
+        if x0.size != split + n * r:
+            raise ParameterError(f"descent: start {name!r} has gains of the wrong "
+                                 f"size ({x0.size} numbers, need {split + n * r})")
         if max(norms(x0)) > gain_cap:
             continue
         J0 = fg(x0)[0]
@@ -308,10 +280,3 @@ def descent_heterogeneous(problem, *, rel_gap=1e-7):
          "note": "per-follower H2-optimal gains are globally optimal for this "
                  "protocol (J = sum_i (L1^2)_ii J_i); no descent needed",
          "lower_bound": lower_bound(problem), "certificate_rel_gap": post.rel_gap})
-
-
-def descent_design(problem, **options):
-    """Dispatch on the problem kind."""
-    if problem.kind == "homogeneous":
-        return descent_homogeneous(problem, **options)
-    return descent_heterogeneous(problem, **options)

@@ -25,7 +25,8 @@ import numpy as np
 from ._validation import frozen
 from .checks import Certificate
 from .errors import CertificateError
-from .h2 import H2Cost
+from .h2cost import H2Cost
+from .protocols import PROTOCOLS
 
 __all__ = ["Design", "Result", "bound_status", "jsonable"]
 
@@ -81,7 +82,7 @@ class Design:
     protocol: str = "paper"
 
     def __post_init__(self):
-        if self.protocol not in ("paper", "li2017"):
+        if self.protocol not in PROTOCOLS:
             raise ValueError(f"unknown protocol {self.protocol!r}")
         if self.bound not in ("certified", "claimed"):
             raise ValueError(f"bound must be 'certified' or 'claimed', got "

@@ -1,9 +1,10 @@
-"""The full error systems of the paper and their H2 norm via python-control.
+"""The H2 norm of a protocol's full error system via python-control.
 
-This is the independent reference for :mod:`h2lmi.h2`: it builds the
+This is the independent reference for :mod:`h2lmi.h2`: it takes the
 ``2Mn``-state system (compact_containment_dynamic) or the heterogeneous
-system (compact_heter_containment) exactly as printed in the paper and asks
-python-control for its H2 norm (``system_norm(sys, 2, method="scipy")``).
+system (compact_heter_containment) exactly as printed in the paper (from
+:mod:`h2lmi.protocols`) and asks python-control for its H2 norm
+(``system_norm(sys, 2, method="scipy")``).
 It is meant for checking, not for speed.
 """
 
@@ -12,73 +13,27 @@ from __future__ import annotations
 import warnings
 
 import numpy as np
-import scipy.linalg as sla
 
+from .checks import first_unstable
 from .errors import NumericalError
-from .h2 import H2Cost, STABILITY_RTOL
+from .h2cost import H2Cost
+from .protocols import get_protocol
 
-__all__ = ["homogeneous_error_system", "heterogeneous_error_system",
-           "full_cost", "system_h2"]
-
-
-def homogeneous_error_system(problem, F, G):
-    """Matrices ``(A_o, E_o, C_o)`` of (compact_containment_dynamic).
-
-    States ``(xi_x, xi_w)`` of size ``2 M n``, input ``d`` of size ``M q``,
-    output ``eps`` of size ``M p``.
-    """
-    ag = problem.agent
-    F, G = np.asarray(F, float), np.asarray(G, float)
-    L1 = problem.graph.L1_dense()
-    I = np.eye(L1.shape[0])
-    A, B, E, C1, D1, C2, D2 = ag.A, ag.B, ag.E, ag.C1, ag.D1, ag.C2, ag.D2
-    Ao = np.block([[np.kron(I, A), np.kron(I, B @ F)],
-                   [-np.kron(L1, G @ C1),
-                    np.kron(I, A + G @ C1) + np.kron(L1, B @ F)]])
-    Eo = np.vstack([np.kron(L1, E), -np.kron(L1 @ L1, G @ D1)])
-    Co = np.hstack([np.kron(I, C2), np.kron(I, D2 @ F)])
-    return Ao, Eo, Co
+__all__ = ["full_cost", "system_h2"]
 
 
-def heterogeneous_error_system(problem, F, G):
-    """Matrices ``(A_o, E_o, C_o)`` of (compact_heter_containment).
+def full_cost(problem, F, G, *, protocol="paper"):
+    """``J`` of a protocol's full error system via python-control (reference).
 
-    States ``(e, delta, xi)``; ``A, B, C1, C2, D1, D2, E, F, G, Pi`` are the
-    block-diagonal stacks over the followers.
-    """
-    st = problem.stacked()
-    A, B, C1, D1, C2, D2, E, Pi = (st[k] for k in ("A", "B", "C1", "D1", "C2", "D2",
-                                                   "E", "Pi"))
-    Fb = sla.block_diag(*[np.asarray(f, float) for f in F])
-    Gb = sla.block_diag(*[np.asarray(g, float) for g in G])
-    S, R = problem.leader.S, problem.leader.R
-    L1 = problem.graph.L1_dense()
-    M = L1.shape[0]
-    nx, nv = A.shape[0], M * S.shape[0]
-    p = R.shape[0]
-    Z = np.zeros
-    Ao = np.block([
-        [A + Gb @ C1, Z((nx, nx)), Z((nx, nv))],
-        [-B @ Fb, A + B @ Fb, Pi],
-        [Z((nv, nx)), Z((nv, nx)),
-         np.kron(np.eye(M), S) - np.kron(L1, np.eye(S.shape[0]))],
-    ])
-    Eo = np.vstack([E + Gb @ D1, E, Z((nv, E.shape[1]))])
-    Lp = np.kron(L1, np.eye(p))
-    Co = np.hstack([-Lp @ D2 @ Fb, Lp @ (C2 + D2 @ Fb), np.kron(np.eye(M), R)])
-    return Ao, Eo, Co
-
-
-def full_cost(problem, F, G):
-    """``J`` of the paper's full error system via python-control (reference).
-
-    For heterogeneous problems the ``xi`` block of (compact_heter_containment)
-    receives no disturbance and nothing from ``(e, delta)``: it is exactly
-    unreachable from ``d`` (``xi(t) = 0`` in the impulse response) and is
-    removed before the norm is taken. Otherwise its exactly singular Gramian
-    block makes python-control's positivity test on the Gramian fail at
-    random (rounding-level negative eigenvalues), returning ``inf`` for a
-    stable system. The ``xi`` block still enters the stability test.
+    The error system is the protocol's (:mod:`h2lmi.protocols`), as printed
+    in the paper. For heterogeneous problems the ``xi`` block of
+    (compact_heter_containment) receives no disturbance and nothing from
+    ``(e, delta)``: it is exactly unreachable from ``d`` (``xi(t) = 0`` in
+    the impulse response) and is removed before the norm is taken.
+    Otherwise its exactly singular Gramian block makes python-control's
+    positivity test on the Gramian fail at random (rounding-level negative
+    eigenvalues), returning ``inf`` for a stable system. The ``xi`` block
+    still enters the stability test.
 
     Returns
     -------
@@ -86,13 +41,8 @@ def full_cost(problem, F, G):
         ``J = inf`` and ``stable = False`` when ``A_o`` has an eigenvalue
         with non-negative real part (within rounding).
     """
-    if problem.kind == "homogeneous":
-        Ao, Eo, Co = homogeneous_error_system(problem, F, G)
-        keep = Ao.shape[0]
-    else:
-        Ao, Eo, Co = heterogeneous_error_system(problem, F, G)
-        keep = 2 * sum(a.n for a in problem.followers)  # the (e, delta) states
-        assert not np.any(Eo[keep:]) and not np.any(Ao[keep:, :keep])
+    Ao, Eo, Co, keep = get_protocol(protocol, problem.kind).error_system(
+        problem, F, G)
     return system_h2(Ao, Eo, Co, keep=keep)
 
 
@@ -119,11 +69,10 @@ def system_h2(Ao, Eo, Co, *, keep=None):
     import control
 
     keep = Ao.shape[0] if keep is None else keep
-    alpha = float(np.linalg.eigvals(Ao).real.max())
-    if alpha >= -STABILITY_RTOL * (1.0 + np.linalg.norm(Ao)):
+    if (bad := first_unstable(Ao)) is not None:
         return H2Cost(np.inf, False, "full",
                       detail=f"error system not Hurwitz (spectral abscissa "
-                             f"{alpha:.3g})")
+                             f"{bad[1]:.3g})")
     A, E, C = Ao[:keep, :keep], Eo[:keep], Co[:, :keep]
     sys = control.ss(A, E, C, np.zeros((C.shape[0], E.shape[1])))
     with warnings.catch_warnings():

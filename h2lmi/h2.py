@@ -16,70 +16,26 @@ so the observer-error Gramian is shared by all modes and each mode costs one
 Heterogeneous problems (docs/theory.md section 4): ``J = sum_i (L1^2)_ii J_i`` with
 ``J_i`` the cost of follower i's own observer loop.
 
-The independent check through the full error system and python-control is
-:mod:`h2lmi.fullsystem`; :func:`h2_cost` switches between the two.
+Other protocols (:mod:`h2lmi.protocols`) are evaluated from their mode
+systems. The independent check through the full error system and
+python-control is :mod:`h2lmi.fullsystem`; :func:`h2_cost` switches between
+the two.
 """
 
 from __future__ import annotations
 
-from dataclasses import dataclass
-
 import numpy as np
 
-from .checks import spectral_abscissa
-from ._validation import gains
+from .checks import first_unstable as _first_unstable
+from ._validation import gains, problem_kind
 from .errors import NumericalError, ParameterError, ShapeError
+from .fullsystem import full_cost
+from .h2cost import H2Cost
 from .lyap import solve_lyapunov_batched, solve_sylvester_batched
+from .protocols import get_protocol
 
 __all__ = ["H2Cost", "h2_cost", "homogeneous_cost", "heterogeneous_cost",
-           "observer_loop_costs", "stack_cost", "STABILITY_RTOL"]
-
-#: A closed loop counts as stable when its spectral abscissa is below
-#: ``-STABILITY_RTOL * (1 + ||A_cl||)``.
-STABILITY_RTOL = 1e-12
-
-
-@dataclass(frozen=True, eq=False)
-class H2Cost:
-    """The exact H2 cost ``J = ||T||_H2^2`` of a protocol.
-
-    Attributes
-    ----------
-    J : float
-        The cost; ``inf`` when the closed loop is not internally stable
-        (as MATLAB's ``norm(sys, 2)``), never a finite wrong number.
-    stable : bool
-        Internal stability of the error system.
-    method : str
-        ``"modes"``, ``"followers"`` or ``"full"``.
-    contributions : ndarray or None
-        Per-mode costs ``J_i`` (homogeneous, in the order of the eigenvalues
-        of ``L1``) or weighted per-follower costs ``(L1^2)_ii J_i``
-        (heterogeneous); ``None`` for ``"full"``.
-    detail : str
-        Where instability was found, or solver notes.
-    """
-
-    J: float
-    stable: bool
-    method: str
-    contributions: np.ndarray | None = None
-    detail: str = ""
-
-    @property
-    def h2_norm(self):
-        """``||T||_H2 = sqrt(J)``."""
-        return float(np.sqrt(self.J))
-
-
-def _first_unstable(A):
-    """``(index, spectral abscissa)`` of the first non-Hurwitz matrix in the
-    stack ``A`` (within rounding of the imaginary axis), or ``None``."""
-    A = np.asarray(A)
-    alpha = np.atleast_1d(spectral_abscissa(A))
-    norms = np.atleast_1d(np.linalg.norm(A, axis=(-2, -1)))
-    bad = np.flatnonzero(alpha >= -STABILITY_RTOL * (1.0 + norms))
-    return None if bad.size == 0 else (int(bad[0]), float(alpha[bad[0]]))
+           "observer_loop_costs", "stack_cost"]
 
 
 def observer_loop_costs(Ac, K, Ae, E1, E2, Cx, Ce, *, method="auto", refine=1):
@@ -264,20 +220,15 @@ def h2_cost(problem, F, G, *, method="structured", protocol="paper"):
     -------
     H2Cost
     """
-    if protocol not in ("paper", "li2017"):
-        raise ParameterError(f"unknown protocol {protocol!r} (use 'paper' or "
-                             f"'li2017')")
     if method not in ("structured", "full"):
         raise ParameterError(f"unknown method {method!r} (use 'structured' or "
                              f"'full')")
+    proto = get_protocol(protocol, problem_kind(problem, "h2_cost"))
     F, G = gains(problem, F, G)
-    if protocol == "li2017":
-        from .peers import li2017_cost
-        return li2017_cost(problem, F, G, method=method)
-    if method == "structured":
-        if problem.kind == "homogeneous":
-            return homogeneous_cost(problem, F, G)
-        return heterogeneous_cost(problem, F, G)
     if method == "full":
-        from .fullsystem import full_cost
-        return full_cost(problem, F, G)
+        return full_cost(problem, F, G, protocol=proto)
+    if not proto.observer_form:
+        return stack_cost(*proto.mode_systems(problem, F, G))
+    if problem.kind == "homogeneous":
+        return homogeneous_cost(problem, F, G)
+    return heterogeneous_cost(problem, F, G)

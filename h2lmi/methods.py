@@ -13,7 +13,7 @@ from dataclasses import dataclass
 
 from ._validation import problem_kind
 from .design import Result
-from .errors import ParameterError
+from .errors import H2LMIError, ParameterError
 from .h2 import h2_cost
 from . import certified, descent, peers, tuners
 from .riccati import paper_heterogeneous_design, paper_homogeneous_design
@@ -31,6 +31,11 @@ class Method:
     summary: str
     homogeneous: object = None
     heterogeneous: object = None
+    #: The protocol whose gains the method designs (:mod:`h2lmi.protocols`).
+    protocol: str = "paper"
+    #: The method takes ``initial=[(name, F, G), ...]`` starting gains
+    #: (homogeneous problems), so a comparison can hand it the designs it has.
+    accepts_starts: bool = False
 
     def function(self, kind):
         """The design function for a problem kind."""
@@ -47,6 +52,52 @@ class Method:
             from .lmi import SolverSettings
             names += [f.name for f in fields(SolverSettings)]
         return tuple(names)
+
+
+#: Methods whose designs seed ``descent`` (plus the Riccati-based scalings
+#: of :func:`h2lmi.descent.riccati_starts`).
+DEFAULT_STARTS = ("certified", "lmi-free", "riccati", "lmi")
+
+
+def _descent_starts(problem, methods, settings):
+    """``(name, F, G)`` of the designs of ``methods`` (failures skipped)."""
+    out = []
+    for name in methods:
+        opts = {"settings": settings} if settings is not None and name != "riccati" \
+            else {}
+        if name == "certified":
+            opts["refine"] = False   # its refinement is a descent itself
+        try:
+            des = METHODS[name].homogeneous(problem, **opts)
+        except H2LMIError:
+            continue
+        out.append((name, des.F, des.G))
+    return out
+
+
+def descent_method(problem, *, starts=DEFAULT_STARTS, initial=None,
+                   max_starts=None, gain_cap=1e4, maxiter=1000, rel_gap=1e-7,
+                   settings=None):
+    """Method ``descent`` for homogeneous problems: BFGS on the exact cost
+    (:func:`h2lmi.descent.descent_homogeneous`) from the designs of the
+    ``starts`` methods, or from ``initial`` gains ``[(name, F, G), ...]``
+    when given, plus :func:`h2lmi.descent.riccati_starts`.
+
+    ``settings`` (a :class:`~h2lmi.lmi.SolverSettings`) goes to the LMI
+    starting designs; the other options to the descent itself.
+    """
+    if isinstance(starts, str):
+        starts = (starts,)
+    unknown = set(starts) - set(DEFAULT_STARTS)
+    if unknown:
+        raise ParameterError(f"descent: unknown start method(s) "
+                             f"{', '.join(sorted(unknown))} (choose from "
+                             f"{', '.join(DEFAULT_STARTS)})")
+    if initial is None:
+        initial = _descent_starts(problem, starts, settings)
+    return descent.descent_homogeneous(
+        problem, list(initial) + descent.riccati_starts(problem),
+        max_starts=max_starts, gain_cap=gain_cap, maxiter=maxiter, rel_gap=rel_gap)
 
 
 #: Registry of design methods (name -> :class:`Method`), in display order.
@@ -74,7 +125,7 @@ METHODS = {
     "li2017": Method(
         "li2017", ("homogeneous",),
         "peer: Li & Duan's observer-type protocol (LQR K, Riccati L, c = 1/l_1)",
-        homogeneous=peers.li2017_design),
+        homogeneous=peers.li2017_design, protocol="li2017"),
     "qin2018": Method(
         "qin2018", ("heterogeneous",),
         "peer: the heterogeneous protocol with Qin et al.'s identity-weight gains",
@@ -82,8 +133,8 @@ METHODS = {
     "descent": Method(
         "descent", ("homogeneous", "heterogeneous"),
         "BFGS on the exact J(F, G) from the other designs; a-posteriori certificate",
-        homogeneous=descent.descent_homogeneous,
-        heterogeneous=descent.descent_heterogeneous),
+        homogeneous=descent_method,
+        heterogeneous=descent.descent_heterogeneous, accepts_starts=True),
 }
 
 

@@ -1,24 +1,10 @@
 """The peer protocols the paper compares against: ``li2017`` and ``qin2018``.
 
-``li2017`` (homogeneous; Li & Duan, *Cooperative Control of Multi-Agent
-Systems*, observer-type containment protocol)::
-
-    v_i' = (A + B K) v_i + c L sum_j a_ij [C1 (v_i - v_j) - (y_i - y_j)]
-    u_i  = K v_i                      (leaders carry no observer state)
-
-with ``K`` an LQR gain (``A + B K`` Hurwitz), ``L = -Y C1^T R_L^{-1}`` from
-``A Y + Y A^T - Y C1^T R_L^{-1} C1 Y + Q_L = 0`` and ``c = 1 / l_1``. In
-the error coordinates ``xi_x = (L1 x) + (L2 x_l)`` the closed loop is
-
-    xi_x' = (I (x) A) xi_x + (L1 (x) B K) v + (L1 (x) E) d
-    v'    = (I (x) (A + B K) + c L1 (x) L C1) v - c (I (x) L C1) xi_x
-            - c (L1 (x) L D1) d
-    eps   = (I (x) C2) xi_x + (L1 (x) D2 K) v,
-
-which splits by the eigenvalues ``l_i`` of ``L1`` into ``M`` mode systems
-``[[A, l B K], [-cL C1, A + B K + l cL C1]]`` with input
-``[l E; -l cL D1]`` and output ``[C2, l D2 K]``; only ``K`` and ``cL = c L``
-enter, so a ``li2017`` design stores ``F = K`` and ``G = c L``.
+``li2017`` (homogeneous): Li & Duan's observer-type containment protocol
+(:mod:`h2lmi.protocols.li2017`) with ``K`` an LQR gain (``A + B K``
+Hurwitz), ``L = -Y C1^T R_L^{-1}`` from
+``A Y + Y A^T - Y C1^T R_L^{-1} C1 Y + Q_L = 0`` and ``c = 1 / l_1``; a
+design stores ``F = K`` and ``G = c L``.
 
 ``qin2018`` (heterogeneous; Qin et al. 2018) uses the paper's own protocol
 structure (heter_dynamicprotocol) with the peer's gain choice: Riccati
@@ -38,76 +24,9 @@ from ._validation import as_matrix, positive_scalar
 from .are import control_are, filter_are
 from .checks import Certificate, check_hurwitz
 from .design import Design
-from .errors import ShapeError
-from .h2 import stack_cost
+from .h2 import h2_cost
 
-__all__ = ["li2017_mode_systems", "li2017_error_system", "li2017_cost",
-           "li2017_design", "qin2018_design"]
-
-
-def _gains(problem, K, cL):
-    ag = problem.agent
-    K = np.asarray(K, float)
-    cL = np.asarray(cL, float)
-    if K.shape != (ag.m, ag.n) or cL.shape != (ag.n, ag.r):
-        raise ShapeError(f"li2017 gains need K of shape {(ag.m, ag.n)} and c L "
-                         f"of shape {(ag.n, ag.r)}, got {K.shape} and {cL.shape}")
-    return K, cL
-
-
-def li2017_mode_systems(problem, K, cL):
-    """Mode systems of the ``li2017`` error system (module docstring).
-
-    Returns
-    -------
-    A : (M, 2n, 2n), E : (M, 2n, q), C : (M, p, 2n)
-    """
-    ag = problem.agent
-    K, cL = _gains(problem, K, cL)
-    lam = np.asarray(problem.graph.eigenvalues)[:, None, None]
-    A, B, E, C1, D1, C2, D2 = ag.A, ag.B, ag.E, ag.C1, ag.D1, ag.C2, ag.D2
-    n, M = ag.n, lam.shape[0]
-    Am = np.empty((M, 2 * n, 2 * n))
-    Am[:, :n, :n] = A
-    Am[:, :n, n:] = lam * (B @ K)
-    Am[:, n:, :n] = -(cL @ C1)
-    Am[:, n:, n:] = A + B @ K + lam * (cL @ C1)
-    Em = np.concatenate([lam * E, -lam * (cL @ D1)], axis=1)
-    Cm = np.concatenate([np.broadcast_to(C2, (M,) + C2.shape), lam * (D2 @ K)],
-                        axis=2)
-    return Am, Em, Cm
-
-
-def li2017_error_system(problem, K, cL):
-    """``(A_o, E_o, C_o)`` of the full ``li2017`` error system (``2 M n``
-    states, module docstring)."""
-    ag = problem.agent
-    K, cL = _gains(problem, K, cL)
-    L1 = problem.graph.L1_dense()
-    I = np.eye(L1.shape[0])
-    A, B, E, C1, D1, C2, D2 = ag.A, ag.B, ag.E, ag.C1, ag.D1, ag.C2, ag.D2
-    Ao = np.block([[np.kron(I, A), np.kron(L1, B @ K)],
-                   [-np.kron(I, cL @ C1),
-                    np.kron(I, A + B @ K) + np.kron(L1, cL @ C1)]])
-    Eo = np.vstack([np.kron(L1, E), -np.kron(L1, cL @ D1)])
-    Co = np.hstack([np.kron(I, C2), np.kron(L1, D2 @ K)])
-    return Ao, Eo, Co
-
-
-def li2017_cost(problem, K, cL, *, method="structured"):
-    """Exact H2 cost of the ``li2017`` protocol.
-
-    ``method="structured"`` sums the mode systems; ``"full"`` takes the
-    ``2 M n``-state error system through python-control.
-    """
-    if problem.kind != "homogeneous":
-        raise ShapeError("li2017 is a homogeneous protocol")
-    if method == "structured":
-        return stack_cost(*li2017_mode_systems(problem, K, cL))
-    if method == "full":
-        from .fullsystem import system_h2
-        return system_h2(*li2017_error_system(problem, K, cL))
-    raise ValueError(f"unknown method {method!r}")
+__all__ = ["li2017_design", "qin2018_design"]
 
 
 def _weight(name, value, default, agent):
@@ -177,7 +96,6 @@ def li2017_design(problem, *, c=None, Q_K=None, R_K=None, Q_L=None, R_L=None):
                       ag.A[None] + np.asarray(gr.eigenvalues)[:, None, None]
                       * (cL @ ag.C1)[None]))
     # the paper's own protocol with the gains of this recipe
-    from .h2 import h2_cost
     paper_J = {"F = K, G = L": h2_cost(problem, K, L).J,
                "F = K, G = c L": h2_cost(problem, K, cL).J}
     return Design("li2017", "homogeneous", K, cL, post.gamma, "certified",

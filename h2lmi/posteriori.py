@@ -18,14 +18,13 @@ from dataclasses import dataclass
 import numpy as np
 
 from .certify import MARGIN_FACTOR
-from .checks import Certificate, Check, check_hurwitz, spectral_abscissa
-from ._validation import gains
-from .errors import CertificateError, ParameterError
-from .h2 import STABILITY_RTOL
+from .checks import Certificate, Check, check_hurwitz, first_unstable
+from ._validation import gains, problem_kind
+from .errors import CertificateError
 from .lyap import solve_lyapunov_batched
+from .protocols import get_protocol
 
-__all__ = ["Posteriori", "mode_systems", "follower_systems",
-           "a_posteriori_certificate"]
+__all__ = ["Posteriori", "a_posteriori_certificate"]
 
 
 @dataclass(frozen=True, eq=False)
@@ -56,46 +55,6 @@ class Posteriori:
         if self.J > 0:
             return self.gamma / self.J - 1.0
         return 0.0 if self.gamma == 0 else float("inf")
-
-
-def mode_systems(problem, F, G):
-    """The ``M`` mode systems of docs/theory.md section 1 as stacked arrays.
-
-    Returns
-    -------
-    A : (M, 2n, 2n), E : (M, 2n, q), C : (p, 2n)
-        Mode ``i`` is ``x' = A_i x + E_i d``, ``z = C x`` with eigenvalue
-        ``l_i`` of ``L1`` (in ascending order).
-    """
-    ag = problem.agent
-    lam = np.asarray(problem.graph.eigenvalues)[:, None, None]
-    F, G = np.asarray(F, float), np.asarray(G, float)
-    A, B, E, C1, D1, C2, D2 = ag.A, ag.B, ag.E, ag.C1, ag.D1, ag.C2, ag.D2
-    n = ag.n
-    M = lam.shape[0]
-    Am = np.empty((M, 2 * n, 2 * n))
-    Am[:, :n, :n] = A
-    Am[:, :n, n:] = B @ F
-    Am[:, n:, :n] = -lam * (G @ C1)
-    Am[:, n:, n:] = A + G @ C1 + lam * (B @ F)
-    Em = np.concatenate([lam * E, -lam**2 * (G @ D1)], axis=1)
-    Cm = np.hstack([C2, D2 @ F])
-    return Am, Em, Cm
-
-
-def follower_systems(problem, F, G):
-    """Each follower's observer loop (decoupled_containment_dynamic).
-
-    Returns
-    -------
-    list of (A_i, E_i, C_i)
-    """
-    out = []
-    for a, f, g in zip(problem.followers, F, G):
-        f, g = np.asarray(f, float), np.asarray(g, float)
-        out.append((np.block([[a.A, a.B @ f], [-g @ a.C1, a.A + a.B @ f + g @ a.C1]]),
-                    np.vstack([a.E, -g @ a.D1]), np.hstack([a.C2, a.D2 @ f])))
-    return out
 
 
 def _certify_stack(A, E, C, weights, rel_gap, what):
@@ -200,18 +159,11 @@ def a_posteriori_certificate(problem, F, G, *, rel_gap=1e-7, protocol="paper"):
     ShapeError, ParameterError
         Gains of the wrong shape or type; not a problem; unknown protocol.
     """
-    if protocol not in ("paper", "li2017"):
-        raise ParameterError(f"unknown protocol {protocol!r} (use 'paper' or "
-                             f"'li2017')")
+    proto = get_protocol(protocol, problem_kind(problem, "a_posteriori_certificate"))
     F, G = gains(problem, F, G)
     if problem.kind == "homogeneous":
-        if protocol == "li2017":
-            from .peers import li2017_mode_systems
-            A, E, C = li2017_mode_systems(problem, F, G)
-        else:
-            A, E, C = mode_systems(problem, F, G)
-        if np.any(spectral_abscissa(A) >= -STABILITY_RTOL * (1 + np.linalg.norm(
-                A, axis=(-2, -1)))):
+        A, E, C = proto.mode_systems(problem, F, G)
+        if first_unstable(A) is not None:
             raise CertificateError("a-posteriori certificate: the closed loop is "
                                    "not stable, J = inf")
         gamma, J, eps, checks = _certify_stack(A, E, C, np.ones(A.shape[0]),
@@ -221,8 +173,8 @@ def a_posteriori_certificate(problem, F, G, *, rel_gap=1e-7, protocol="paper"):
         gamma = J = 0.0
         eps = 0.0
         checks = []
-        for i, (A, E, C) in enumerate(follower_systems(problem, F, G)):
-            if spectral_abscissa(A) >= -STABILITY_RTOL * (1 + np.linalg.norm(A)):
+        for i, (A, E, C) in enumerate(proto.follower_systems(problem, F, G)):
+            if first_unstable(A) is not None:
                 raise CertificateError(f"a-posteriori certificate: follower "
                                        f"{i + 1}'s loop is not stable, J = inf")
             g, j, e, chk = _certify_stack(A[None], E[None], C, w[i:i + 1], rel_gap,

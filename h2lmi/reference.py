@@ -56,20 +56,18 @@ def mp_cost(problem, F, G, *, protocol="paper", dps=40):
     """Extended-precision ``J(F, G)`` (homogeneous: by modes; heterogeneous:
     by followers with the weights ``(L1^2)_ii``). The closed loop must be
     stable (not checked). Returns a float."""
-    from .posteriori import follower_systems, mode_systems
+    from .protocols import get_protocol
 
+    proto = get_protocol(protocol, problem.kind)
     if problem.kind == "homogeneous":
-        if protocol == "li2017":
-            from .peers import li2017_mode_systems
-            A, E, C = li2017_mode_systems(problem, F, G)
-        else:
-            A, E, C = mode_systems(problem, F, G)
+        A, E, C = proto.mode_systems(problem, F, G)
         C = np.broadcast_to(C, (A.shape[0],) + np.shape(C)[-2:])
         return float(sum(mp_loop_cost(A[k], E[k], C[k], dps=dps)
                          for k in range(A.shape[0])))
     w = np.asarray(problem.graph.diag_L1_squared)
+    loops = proto.follower_systems(problem, F, G)
     return float(sum(w[i] * mp_loop_cost(A, E, C, dps=dps)
-                     for i, (A, E, C) in enumerate(follower_systems(problem, F, G))))
+                     for i, (A, E, C) in enumerate(loops)))
 
 
 def _mp_kron_solve(mp, Acl, W):

@@ -19,8 +19,9 @@ from itertools import combinations
 import numpy as np
 import scipy.linalg as sla
 
-from ._validation import as_matrix, positive_scalar, random_generator
-from .errors import GraphError, ParameterError, ShapeError
+from ._validation import as_matrix, positive_scalar, problem_kind, random_generator
+from .errors import ParameterError, ShapeError
+from .protocols import get_protocol
 
 __all__ = ["Scenario", "Trajectory", "closed_loop", "simulate", "hull_distance"]
 
@@ -104,114 +105,14 @@ class Scenario:
         return out
 
 
-@dataclass(frozen=True, eq=False)
-class ClosedLoop:
-    """``s' = A s + E d`` with named slices of ``s`` and output maps."""
-
-    A: np.ndarray
-    E: np.ndarray
-    blocks: dict        # name -> slice of the state
-    outputs: dict       # name -> matrix acting on s (no feedthrough from d)
-    n_followers: int
-    n_leaders: int
-
-
-def _require_leaders(problem):
-    if problem.graph.L2 is None:
-        raise GraphError("simulation needs the leader block L2 of the Laplacian "
-                         "(give the graph as a Laplacian, adjacency or edge list)")
-
-
 def closed_loop(problem, F, G, *, protocol="paper", E=None):
-    """The closed loop in original coordinates.
-
-    Homogeneous, ``protocol="paper"``: states ``(x_f, w_f, x_l)`` of
-    (containment_followersdynamic), (containment_dynamicprotocol_compact)
-    and the leaders; ``protocol="li2017"``: ``(x_f, v_f, x_l)`` with
-    ``F = K``, ``G = c L``. Heterogeneous: ``(x_f, w_f, v_f, x_l)`` of
-    (hcompact_systems) and (heter_dynamicprotocol_compact). Outputs
-    ``z_f``, ``z_l`` and ``eps``; ``E`` replaces the disturbance matrix.
-    """
-    _require_leaders(problem)
-    g = problem.graph
-    L1, L2 = g.L1_dense(), g.L2.toarray()
-    M, K = g.n_followers, g.n_leaders
-    kron = np.kron
-    if problem.kind == "homogeneous":
-        a = problem.agent
-        A, B, C1, D1, C2, D2 = a.A, a.B, a.C1, a.D1, a.C2, a.D2
-        Ed = a.E if E is None else as_matrix("E", E, rows=a.n, cols=a.q)
-        n = a.n
-        F, G = np.asarray(F, float), np.asarray(G, float)
-        IM, IK = np.eye(M), np.eye(K)
-        Z = np.zeros
-        if protocol == "paper":
-            Aw = kron(IM, A + G @ C1) + kron(L1, B @ F)
-            Acl = np.block([
-                [kron(IM, A), kron(IM, B @ F), Z((M * n, K * n))],
-                [-kron(L1, G @ C1), Aw, -kron(L2, G @ C1)],
-                [Z((K * n, 2 * M * n)), kron(IK, A)]])
-            Ecl = np.vstack([kron(IM, Ed), -kron(L1, G @ D1),
-                             Z((K * n, M * Ed.shape[1]))])
-            Dz = kron(IM, D2 @ F)
-        elif protocol == "li2017":
-            Kg, cL = F, G
-            Av = kron(IM, A + B @ Kg) + kron(L1, cL @ C1)
-            Acl = np.block([
-                [kron(IM, A), kron(IM, B @ Kg), Z((M * n, K * n))],
-                [-kron(L1, cL @ C1), Av, -kron(L2, cL @ C1)],
-                [Z((K * n, 2 * M * n)), kron(IK, A)]])
-            Ecl = np.vstack([kron(IM, Ed), -kron(L1, cL @ D1),
-                             Z((K * n, M * Ed.shape[1]))])
-            Dz = kron(IM, D2 @ Kg)
-        else:
-            raise ValueError(f"unknown protocol {protocol!r}")
-        N = 2 * M * n + K * n
-        zf = np.zeros((M * a.p, N))
-        zf[:, :M * n] = kron(IM, C2)
-        zf[:, M * n:2 * M * n] = Dz
-        zl = np.zeros((K * a.p, N))
-        zl[:, 2 * M * n:] = kron(IK, C2)
-        blocks = {"x_f": slice(0, M * n), "w_f": slice(M * n, 2 * M * n),
-                  "x_l": slice(2 * M * n, N)}
-        p = a.p
-    else:
-        if protocol != "paper":
-            raise ValueError("heterogeneous problems use the paper's protocol")
-        fol = problem.followers
-        S, R = problem.leader.S, problem.leader.R
-        nl, p = S.shape[0], R.shape[0]
-        bd = lambda mats: sla.block_diag(*mats)  # noqa: E731
-        st = problem.stacked()
-        A, B, C1, D1, C2, D2, Pi, Gam = (st[k] for k in (
-            "A", "B", "C1", "D1", "C2", "D2", "Pi", "Gamma"))
-        if E is None:
-            Ed = st["E"]
-        else:
-            Es = E if isinstance(E, (tuple, list)) else (E,) * M
-            Ed = bd([as_matrix(f"E[{i}]", e, rows=f.n, cols=f.q) for i, (e, f) in
-                     enumerate(zip(Es, fol))])
-        Fb = bd([np.asarray(f, float) for f in F])
-        Gb = bd([np.asarray(x, float) for x in G])
-        nx, nv = A.shape[0], M * nl
-        IM, IK = np.eye(M), np.eye(K)
-        Z = np.zeros
-        # u = F w + (Gamma - F Pi) v
-        Bu_w, Bu_v = B @ Fb, B @ (Gam - Fb @ Pi)
-        Acl = np.block([
-            [A, Bu_w, Bu_v, Z((nx, K * nl))],
-            [-Gb @ C1, A + Bu_w + Gb @ C1, Bu_v, Z((nx, K * nl))],
-            [Z((nv, 2 * nx)), kron(IM, S) - kron(L1, np.eye(nl)),
-             -kron(L2, np.eye(nl))],
-            [Z((K * nl, 2 * nx + nv)), kron(IK, S)]])
-        Ecl = np.vstack([Ed, -Gb @ D1, Z((nv + K * nl, Ed.shape[1]))])
-        N = Acl.shape[0]
-        zf = np.hstack([C2, D2 @ Fb, D2 @ (Gam - Fb @ Pi), Z((M * p, K * nl))])
-        zl = np.hstack([Z((K * p, 2 * nx + nv)), kron(IK, R)])
-        blocks = {"x_f": slice(0, nx), "w_f": slice(nx, 2 * nx),
-                  "v_f": slice(2 * nx, 2 * nx + nv), "x_l": slice(2 * nx + nv, N)}
-    eps = np.kron(L1, np.eye(p)) @ zf + np.kron(L2, np.eye(p)) @ zl
-    return ClosedLoop(Acl, Ecl, blocks, {"z_f": zf, "z_l": zl, "eps": eps}, M, K)
+    """The protocol's closed loop in original coordinates
+    (:attr:`h2lmi.protocols.Protocol.closed_loop`): states
+    ``(x_f, w_f, x_l)`` (homogeneous) or ``(x_f, w_f, v_f, x_l)``
+    (heterogeneous), outputs ``z_f``, ``z_l`` and ``eps``; ``E`` replaces
+    the disturbance matrix."""
+    return get_protocol(protocol, problem_kind(problem, "closed_loop")).closed_loop(
+        problem, F, G, E)
 
 
 def _zoh(A, E, h):

@@ -9,7 +9,8 @@ import h2lmi
 from h2lmi import compare, design, h2_cost
 from h2lmi.descent import bfgs, cost_and_gradient
 from h2lmi.errors import CertificateError, NumericalError, ParameterError
-from h2lmi.posteriori import a_posteriori_certificate, mode_systems
+from h2lmi.posteriori import a_posteriori_certificate
+from h2lmi.protocols.paper import mode_systems
 
 from .strategies import heterogeneous_problems, homogeneous_problems, moderate
 
@@ -212,8 +213,9 @@ def test_descent_reports_the_best_run_that_certifies(hom, monkeypatch):
         return real(problem, F, G, **kw)
 
     monkeypatch.setattr(descent_module, "a_posteriori_certificate", first_fails)
-    kw = dict(starts=("riccati",), maxiter=30)
-    des = descent_module.descent_homogeneous(hom, **kw)
+    r = design(hom, "riccati")
+    starts = [("riccati", r.F, r.G)] + descent_module.riccati_starts(hom)
+    des = descent_module.descent_homogeneous(hom, starts, maxiter=30)
     runs = sorted(des.data["starts"], key=lambda r: r["J"])
     skipped = des.data["uncertified_runs"]
     assert len(skipped) == 1 and skipped[0]["J"] == runs[0]["J"]
@@ -225,4 +227,4 @@ def test_descent_reports_the_best_run_that_certifies(hom, monkeypatch):
         raise CertificateError("pretend: fails re-verification")
     monkeypatch.setattr(descent_module, "a_posteriori_certificate", always_fails)
     with pytest.raises(CertificateError, match="pretend"):
-        descent_module.descent_homogeneous(hom, **kw)
+        descent_module.descent_homogeneous(hom, starts, maxiter=30)

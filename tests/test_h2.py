@@ -9,7 +9,7 @@ from hypothesis import strategies as st
 
 from h2lmi import design, h2_cost
 from h2lmi.errors import NumericalError, ShapeError
-from h2lmi.fullsystem import homogeneous_error_system
+from h2lmi.protocols.paper import homogeneous_error_system
 from h2lmi.generate import random_homogeneous
 from h2lmi.h2 import heterogeneous_cost, homogeneous_cost
 from h2lmi.lyap import solve_lyapunov_batched, solve_sylvester_batched

@@ -9,7 +9,7 @@ import h2lmi
 from h2lmi.checks import Certificate, Check
 from h2lmi.design import Design, Result, bound_status
 from h2lmi.errors import CertificateError, ParameterError
-from h2lmi.h2 import H2Cost
+from h2lmi.h2cost import H2Cost
 
 
 def test_public_api(hom):

@@ -7,7 +7,7 @@ from hypothesis import assume, given, settings
 import h2lmi
 from h2lmi import design, h2_cost
 from h2lmi.errors import NumericalError, ParameterError, ShapeError
-from h2lmi.peers import li2017_cost, li2017_error_system, li2017_mode_systems
+from h2lmi.protocols import li2017
 
 from .strategies import homogeneous_problems, moderate
 
@@ -38,8 +38,8 @@ def test_li2017_structured_equals_full(hom):
     full = h2_cost(hom, r.F, r.G, protocol="li2017", method="full")
     assert full.J == pytest.approx(r.J, rel=1e-9)
     # the mode systems are the full system block-diagonalised by U (x) I
-    A, E, C = li2017_mode_systems(hom, r.F, r.G)
-    Ao, Eo, Co = li2017_error_system(hom, r.F, r.G)
+    A, E, C = li2017.mode_systems(hom, r.F, r.G)
+    Ao, Eo, Co, _ = li2017.error_system(hom, r.F, r.G)
     assert np.sort(np.linalg.eigvals(A).ravel().real) == pytest.approx(
         np.sort(np.linalg.eigvals(Ao).real), rel=1e-8, abs=1e-10)
 
@@ -52,9 +52,13 @@ def test_li2017_structured_equals_full_random(problem):
     except NumericalError:
         assume(False)
     assume(moderate(r.F, r.G))
-    full = li2017_cost(problem, r.F, r.G, method="full")
+    full = h2_cost(problem, r.F, r.G, protocol="li2017", method="full")
     assert full.J == pytest.approx(r.J, rel=1e-9)
-    assert r.J >= h2lmi.lower_bound(problem) * (1 - 1e-7)
+    try:
+        lb = h2lmi.lower_bound(problem)
+    except NumericalError:     # an agent whose Riccati equations fail to 1e-8
+        assume(False)
+    assert r.J >= lb * (1 - 1e-7)
 
 
 def test_li2017_parameters(hom):
@@ -81,7 +85,7 @@ def test_li2017_parameters(hom):
 def test_li2017_unstable_gains_give_inf(hom):
     r = design(hom, "li2017")
     for method in ("structured", "full"):
-        c = li2017_cost(hom, -np.array(r.F), r.G, method=method)
+        c = h2_cost(hom, -np.array(r.F), r.G, protocol="li2017", method=method)
         assert c.J == np.inf and not c.stable
 
 

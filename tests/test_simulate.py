@@ -50,7 +50,7 @@ def test_closed_loop_matches_the_error_system(hom):
     with the paper's (compact_containment_dynamic)."""
     r = design(hom, "riccati")
     loop = closed_loop(hom, r.F, r.G)
-    from h2lmi.fullsystem import homogeneous_error_system
+    from h2lmi.protocols.paper import homogeneous_error_system
     Ao, Eo, Co = homogeneous_error_system(hom, r.F, r.G)
     L1, L2 = hom.graph.L1_dense(), hom.graph.L2.toarray()
     n = 3

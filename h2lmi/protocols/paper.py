@@ -1,0 +1,201 @@
+"""The paper's observer-based protocols.
+
+Homogeneous (containment_dynamicprotocol): follower ``i`` runs an observer
+``w_i`` driven by the relative measurements of its neighbours and applies
+``u_i = F w_i``; with ``L1 = U diag(l_i) U^T`` the error system
+(compact_containment_dynamic) is orthogonally equivalent to ``M`` mode
+systems (docs/theory.md section 1)::
+
+    [xi_x; xi_w]' = [[A, B F], [-l G C1, A + G C1 + l B F]] [xi_x; xi_w]
+                    + [l E; -l^2 G D1] d,       z = [C2, D2 F] [xi_x; xi_w].
+
+Heterogeneous (heter_dynamicprotocol): the cost is a weighted sum of each
+follower's own observer loop ``[[A_i, B_i F_i], [-G_i C1_i, A_i + B_i F_i +
+G_i C1_i]]`` with weights ``(L1^2)_ii`` (docs/theory.md section 4).
+"""
+
+from __future__ import annotations
+
+import numpy as np
+import scipy.linalg as sla
+
+from .._validation import as_matrix
+from .base import ClosedLoop, Protocol, observer_loop, require_leaders
+
+__all__ = ["PAPER", "mode_systems", "follower_systems", "error_system",
+           "homogeneous_error_system", "heterogeneous_error_system", "closed_loop"]
+
+
+def mode_systems(problem, F, G):
+    """The ``M`` mode systems of docs/theory.md section 1 as stacked arrays.
+
+    Returns
+    -------
+    A : (M, 2n, 2n), E : (M, 2n, q), C : (p, 2n)
+        Mode ``i`` is ``x' = A_i x + E_i d``, ``z = C x`` with eigenvalue
+        ``l_i`` of ``L1`` (in ascending order).
+    """
+    ag = problem.agent
+    lam = np.asarray(problem.graph.eigenvalues)[:, None, None]
+    F, G = np.asarray(F, float), np.asarray(G, float)
+    A, B, E, C1, D1, C2, D2 = ag.A, ag.B, ag.E, ag.C1, ag.D1, ag.C2, ag.D2
+    n = ag.n
+    M = lam.shape[0]
+    Am = np.empty((M, 2 * n, 2 * n))
+    Am[:, :n, :n] = A
+    Am[:, :n, n:] = B @ F
+    Am[:, n:, :n] = -lam * (G @ C1)
+    Am[:, n:, n:] = A + G @ C1 + lam * (B @ F)
+    Em = np.concatenate([lam * E, -lam**2 * (G @ D1)], axis=1)
+    Cm = np.hstack([C2, D2 @ F])
+    return Am, Em, Cm
+
+
+def follower_systems(problem, F, G):
+    """Each follower's observer loop (decoupled_containment_dynamic).
+
+    Returns
+    -------
+    list of (A_i, E_i, C_i)
+    """
+    out = []
+    for a, f, g in zip(problem.followers, F, G):
+        f, g = np.asarray(f, float), np.asarray(g, float)
+        out.append((np.block([[a.A, a.B @ f], [-g @ a.C1, a.A + a.B @ f + g @ a.C1]]),
+                    np.vstack([a.E, -g @ a.D1]), np.hstack([a.C2, a.D2 @ f])))
+    return out
+
+
+def homogeneous_error_system(problem, F, G):
+    """Matrices ``(A_o, E_o, C_o)`` of (compact_containment_dynamic).
+
+    States ``(xi_x, xi_w)`` of size ``2 M n``, input ``d`` of size ``M q``,
+    output ``eps`` of size ``M p``.
+    """
+    ag = problem.agent
+    F, G = np.asarray(F, float), np.asarray(G, float)
+    L1 = problem.graph.L1_dense()
+    I = np.eye(L1.shape[0])
+    A, B, E, C1, D1, C2, D2 = ag.A, ag.B, ag.E, ag.C1, ag.D1, ag.C2, ag.D2
+    Ao = np.block([[np.kron(I, A), np.kron(I, B @ F)],
+                   [-np.kron(L1, G @ C1),
+                    np.kron(I, A + G @ C1) + np.kron(L1, B @ F)]])
+    Eo = np.vstack([np.kron(L1, E), -np.kron(L1 @ L1, G @ D1)])
+    Co = np.hstack([np.kron(I, C2), np.kron(I, D2 @ F)])
+    return Ao, Eo, Co
+
+
+def heterogeneous_error_system(problem, F, G):
+    """Matrices ``(A_o, E_o, C_o)`` of (compact_heter_containment).
+
+    States ``(e, delta, xi)``; ``A, B, C1, C2, D1, D2, E, F, G, Pi`` are the
+    block-diagonal stacks over the followers.
+    """
+    st = problem.stacked()
+    A, B, C1, D1, C2, D2, E, Pi = (st[k] for k in ("A", "B", "C1", "D1", "C2", "D2",
+                                                   "E", "Pi"))
+    Fb = sla.block_diag(*[np.asarray(f, float) for f in F])
+    Gb = sla.block_diag(*[np.asarray(g, float) for g in G])
+    S, R = problem.leader.S, problem.leader.R
+    L1 = problem.graph.L1_dense()
+    M = L1.shape[0]
+    nx, nv = A.shape[0], M * S.shape[0]
+    p = R.shape[0]
+    Z = np.zeros
+    Ao = np.block([
+        [A + Gb @ C1, Z((nx, nx)), Z((nx, nv))],
+        [-B @ Fb, A + B @ Fb, Pi],
+        [Z((nv, nx)), Z((nv, nx)),
+         np.kron(np.eye(M), S) - np.kron(L1, np.eye(S.shape[0]))],
+    ])
+    Eo = np.vstack([E + Gb @ D1, E, Z((nv, E.shape[1]))])
+    Lp = np.kron(L1, np.eye(p))
+    Co = np.hstack([-Lp @ D2 @ Fb, Lp @ (C2 + D2 @ Fb), np.kron(np.eye(M), R)])
+    return Ao, Eo, Co
+
+
+def error_system(problem, F, G):
+    """``(A_o, E_o, C_o, keep)``: the full error system of either kind.
+
+    For heterogeneous problems the ``xi`` block of (compact_heter_containment)
+    receives no disturbance and nothing from ``(e, delta)``: only the first
+    ``keep`` states (``e, delta``) carry the impulse response. The ``xi``
+    block still enters the stability test.
+    """
+    if problem.kind == "homogeneous":
+        Ao, Eo, Co = homogeneous_error_system(problem, F, G)
+        return Ao, Eo, Co, Ao.shape[0]
+    Ao, Eo, Co = heterogeneous_error_system(problem, F, G)
+    keep = 2 * sum(a.n for a in problem.followers)
+    assert not np.any(Eo[keep:]) and not np.any(Ao[keep:, :keep])
+    return Ao, Eo, Co, keep
+
+
+def _heterogeneous_loop(problem, F, G, E):
+    g = problem.graph
+    L1, L2 = g.L1_dense(), g.L2.toarray()
+    M, K = g.n_followers, g.n_leaders
+    kron, Z = np.kron, np.zeros
+    fol = problem.followers
+    S, R = problem.leader.S, problem.leader.R
+    nl, p = S.shape[0], R.shape[0]
+    bd = lambda mats: sla.block_diag(*mats)  # noqa: E731
+    st = problem.stacked()
+    A, B, C1, D1, C2, D2, Pi, Gam = (st[k] for k in (
+        "A", "B", "C1", "D1", "C2", "D2", "Pi", "Gamma"))
+    if E is None:
+        Ed = st["E"]
+    else:
+        Es = E if isinstance(E, (tuple, list)) else (E,) * M
+        Ed = bd([as_matrix(f"E[{i}]", e, rows=f.n, cols=f.q) for i, (e, f) in
+                 enumerate(zip(Es, fol))])
+    Fb = bd([np.asarray(f, float) for f in F])
+    Gb = bd([np.asarray(x, float) for x in G])
+    nx, nv = A.shape[0], M * nl
+    IM, IK = np.eye(M), np.eye(K)
+    # u = F w + (Gamma - F Pi) v
+    Bu_w, Bu_v = B @ Fb, B @ (Gam - Fb @ Pi)
+    Acl = np.block([
+        [A, Bu_w, Bu_v, Z((nx, K * nl))],
+        [-Gb @ C1, A + Bu_w + Gb @ C1, Bu_v, Z((nx, K * nl))],
+        [Z((nv, 2 * nx)), kron(IM, S) - kron(L1, np.eye(nl)),
+         -kron(L2, np.eye(nl))],
+        [Z((K * nl, 2 * nx + nv)), kron(IK, S)]])
+    Ecl = np.vstack([Ed, -Gb @ D1, Z((nv + K * nl, Ed.shape[1]))])
+    N = Acl.shape[0]
+    zf = np.hstack([C2, D2 @ Fb, D2 @ (Gam - Fb @ Pi), Z((M * p, K * nl))])
+    zl = np.hstack([Z((K * p, 2 * nx + nv)), kron(IK, R)])
+    blocks = {"x_f": slice(0, nx), "w_f": slice(nx, 2 * nx),
+              "v_f": slice(2 * nx, 2 * nx + nv), "x_l": slice(2 * nx + nv, N)}
+    eps = kron(L1, np.eye(p)) @ zf + kron(L2, np.eye(p)) @ zl
+    return ClosedLoop(Acl, Ecl, blocks, {"z_f": zf, "z_l": zl, "eps": eps}, M, K)
+
+
+def closed_loop(problem, F, G, E=None):
+    """The closed loop in original coordinates.
+
+    Homogeneous: states ``(x_f, w_f, x_l)`` of (containment_followersdynamic),
+    (containment_dynamicprotocol_compact) and the leaders. Heterogeneous:
+    ``(x_f, w_f, v_f, x_l)`` of (hcompact_systems) and
+    (heter_dynamicprotocol_compact). Outputs ``z_f``, ``z_l`` and ``eps``;
+    ``E`` replaces the disturbance matrix.
+    """
+    require_leaders(problem)
+    if problem.kind == "heterogeneous":
+        return _heterogeneous_loop(problem, F, G, E)
+    a = problem.agent
+    Ed = a.E if E is None else as_matrix("E", E, rows=a.n, cols=a.q)
+    F, G = np.asarray(F, float), np.asarray(G, float)
+    L1 = problem.graph.L1_dense()
+    IM = np.eye(L1.shape[0])
+    Aw = np.kron(IM, a.A + G @ a.C1) + np.kron(L1, a.B @ F)
+    return observer_loop(problem, F, Aw, G, Ed)
+
+
+PAPER = Protocol(
+    "paper", ("homogeneous", "heterogeneous"),
+    "the paper's observer-based protocols (containment_dynamicprotocol, "
+    "heter_dynamicprotocol)",
+    mode_systems=mode_systems, error_system=error_system,
+    closed_loop=closed_loop, follower_systems=follower_systems,
+    observer_form=True)
