@@ -10,7 +10,7 @@ Run ``python -m benchmarks.apriori_certificates families [--count 200]``,
     of the ``riccati`` gains (reduction and automatic form) and the time.
     Every certified gamma is checked against python-control's full error
     system (``h2_cost(..., method="full")``); a gamma within 1e-6 of J is
-    arbitrated in 40-digit arithmetic (``h2lmi.reference.mp_cost``).
+    arbitrated in 40-digit arithmetic (``h2lmi.evaluate.reference.mp_cost``).
 ``robustness``
     The 500-instance suite of ``benchmarks.lmi_robustness`` (badly scaled,
     unstable agents, n up to 6, M up to 30) with method ``certified``:
@@ -23,7 +23,7 @@ Run ``python -m benchmarks.apriori_certificates families [--count 200]``,
     each at 10^6 followers): the graph quantities (l_1, l_M, tr(L1^k),
     k <= 4; sparse, no dense M x M array) and the certificate of gains
     designed on the paper's 6-follower example, rescaled to the tree's
-    spectrum by the Riccati recipe (``h2lmi.riccati`` with the tree's
+    spectrum by the Riccati recipe (``h2lmi.methods.riccati`` with the tree's
     ``l_1``, ``l_M``).
 """
 
@@ -37,10 +37,10 @@ from pathlib import Path
 import numpy as np
 
 from h2lmi import HomogeneousProblem, design, h2_cost, lower_bound
-from h2lmi.apriori import Spectrum, a_priori_certificate
+from h2lmi.evaluate.apriori import Spectrum, a_priori_certificate
 from h2lmi.errors import H2LMIError
-from h2lmi.generate import random_graph
-from h2lmi.reference import mp_cost
+from h2lmi.model.generate import random_graph
+from h2lmi.evaluate.reference import mp_cost
 
 from .record import Recorder
 
@@ -63,7 +63,7 @@ def _not_below_J(problem, gamma, F, G):
 
 def families(count=200, out=print, progress=None):
     """Certified gamma against the lower bound on the families spec."""
-    from h2lmi.spec import load_spec
+    from h2lmi.batch.spec import load_spec
     spec = load_spec(SPEC)
     rows, wrong = [], []
     out("# method certified on benchmarks/specs/families.toml")
@@ -153,7 +153,7 @@ def robustness(count=500, seed=0, out=print, progress=None):
 def tree(followers=1_000_000, leaders=3, share=0.3, degree=3, seed=0, exact=False,
          agent=None, out=print):
     """``certify``'s path on a huge sparse tree; returns timings."""
-    from h2lmi.io import builtin_problem
+    from h2lmi.model.io import builtin_problem
     links = max(1, int(round(share * followers / leaders)))
     t0 = time.perf_counter()
     g = random_graph(seed, followers=followers, leaders=leaders, family="tree",
@@ -165,8 +165,8 @@ def tree(followers=1_000_000, leaders=3, share=0.3, degree=3, seed=0, exact=Fals
     t_graph = time.perf_counter() - t0
     p = HomogeneousProblem(ag, g)
     # gains: the Riccati recipe at this graph's l_1, l_M (Theorem 8)
-    from h2lmi.riccati import cp_star, theorem8_gains
-    from h2lmi.are import control_are, filter_are
+    from h2lmi.methods.riccati import cp_star, theorem8_gains
+    from h2lmi.linalg.are import control_are, filter_are
     l1, lM = spec.lambda_min, spec.lambda_max
     c = cp_star(l1, lM)
     r_p = 2 * c * l1 - c**2 * l1**4

@@ -13,7 +13,7 @@ import statistics
 import time
 
 from h2lmi import builtin_problem, design
-from h2lmi.descent import cost_and_gradient
+from h2lmi.methods.descent import cost_and_gradient
 
 
 def run(repeat=3, out=print):

@@ -22,10 +22,10 @@ import numpy as np
 
 from h2lmi import HeterogeneousProblem, design, h2_cost
 from h2lmi.errors import NumericalError
-from h2lmi.generate import (random_follower, random_graph, random_homogeneous,
+from h2lmi.model.generate import (random_follower, random_graph, random_homogeneous,
                             random_leader)
-from h2lmi.optimal import agent_optimum
-from h2lmi.spectrum import all_eigenvalues
+from h2lmi.evaluate.optimal import agent_optimum
+from h2lmi.linalg.spectrum import all_eigenvalues
 
 from .record import Recorder
 

@@ -3,7 +3,7 @@ tr(L1^4), with no dense M x M matrix.
 
 Run ``python -m benchmarks.graph_bounds [--sizes 10000 100000 1000000]
 [--families tree erdos-renyi grid ring]``. l_1 and l_M come from
-:func:`h2lmi.spectrum.extreme_eigenvalue` (unrestarted Lanczos, shift-invert
+:func:`h2lmi.linalg.spectrum.extreme_eigenvalue` (unrestarted Lanczos, shift-invert
 for l_1 on narrow-band graphs), the traces from sparse products. Up to
 ``--check`` followers the eigenvalues are compared with a dense solve.
 """
@@ -16,7 +16,7 @@ import time
 
 import numpy as np
 
-from h2lmi.generate import random_graph
+from h2lmi.model.generate import random_graph
 
 from .record import Recorder
 

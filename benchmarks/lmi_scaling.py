@@ -20,7 +20,7 @@ import numpy as np
 
 from h2lmi import design
 from h2lmi.errors import H2LMIError
-from h2lmi.generate import random_homogeneous
+from h2lmi.model.generate import random_homogeneous
 
 from .record import Recorder
 

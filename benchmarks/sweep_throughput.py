@@ -14,7 +14,7 @@ import platform
 import tempfile
 from pathlib import Path
 
-from h2lmi.sweep import run_sweep
+from h2lmi.batch.sweep import run_sweep
 
 from .record import Recorder
 

@@ -13,24 +13,27 @@ Quick start
 (288.2621, 3.2966, 'claimed')
 """
 
-from . import errors, generate
-from .apriori import AprioriCertificate, Spectrum, a_priori_certificate
-from .compare import Comparison, compare
-from .design import Design, Result
-from .graph import Graph
-from .h2 import H2Cost, h2_cost
-from .io import builtin_problem, load_problem, problem_from_dict, save_problem
-from .methods import available_methods, design
-from .model import (Agent, HeterogeneousProblem, HomogeneousProblem, Leader,
+from . import errors
+
+from .model import generate
+from .evaluate.apriori import AprioriCertificate, Spectrum, a_priori_certificate
+from .studies.compare import Comparison, compare
+from .methods.result import Design, Result
+from .model.graph import Graph
+from .evaluate.h2 import h2_cost
+from .evaluate.h2cost import H2Cost
+from .model.io import builtin_problem, load_problem, problem_from_dict, save_problem
+from .methods.registry import available_methods, design
+from .model.problem import (Agent, HeterogeneousProblem, HomogeneousProblem, Leader,
                     solve_regulator_equations)
-from .lmi import SolverSettings
-from .optimal import lower_bound
-from .posteriori import a_posteriori_certificate
-from .results import read_rows
-from .riccati import paper_heterogeneous_design, paper_homogeneous_design
-from .spec import load_spec
-from .sweep import run_sweep
-from .tuners import lemma1_lmi
+from .linalg.sdp import SolverSettings
+from .evaluate.optimal import lower_bound
+from .evaluate.posteriori import a_posteriori_certificate
+from .batch.results import read_rows
+from .methods.riccati import paper_heterogeneous_design, paper_homogeneous_design
+from .batch.spec import load_spec
+from .batch.sweep import run_sweep
+from .methods.lmi_designs import lemma1_lmi
 
 from ._version import __version__  # noqa: E402
 

@@ -16,10 +16,10 @@ from pathlib import Path
 import numpy as np
 
 from . import __version__
-from .design import jsonable
+from ._json import dumps, jsonable
 from .errors import H2LMIError, ParameterError, ProblemFileError
-from .io import BUILTIN_PROBLEMS, dumps, load_problem
-from .methods import METHODS, design
+from .model.io import BUILTIN_PROBLEMS, load_problem
+from .methods.registry import METHODS, design
 
 __all__ = ["main"]
 
@@ -94,10 +94,10 @@ def _label(source):
 
 def cmd_paper(args, out):
     """Reproduce Section 5."""
-    from .paper import reproduce
+    from .studies.paper import reproduce
 
     if args.figures:
-        from .figures import paper_figures
+        from .studies.figures import paper_figures
         progress = (lambda msg: print(f"  {msg} ...", file=sys.stderr)  # noqa: E731
                     if sys.stderr.isatty() else None)
         try:
@@ -156,7 +156,7 @@ def cmd_tune(args, out):
 
 def cmd_compare(args, out):
     """Every method on one problem."""
-    from .compare import compare
+    from .studies.compare import compare
 
     source = args.file or DEFAULT_PROBLEM
     problem = load_problem(source)
@@ -177,7 +177,7 @@ def cmd_compare(args, out):
 
 def cmd_simulate(args, out):
     """Simulate a design; containment check without noise."""
-    from .simulate import simulate
+    from .studies.simulate import simulate
 
     source = args.file or DEFAULT_PROBLEM
     problem = load_problem(source)
@@ -204,7 +204,7 @@ def cmd_simulate(args, out):
             "rms_eps_second_half": float(np.sqrt(np.mean(
                 noisy.outputs["eps"][len(noisy.t) // 2:] ** 2)))}
     if args.figures:
-        from .figures import save, trajectory_figure
+        from .studies.figures import save, trajectory_figure
         stem = Path(args.figures) / f"{problem.name or 'problem'}_{res.method}"
         try:
             for tr, tag in ((quiet, "containment"), (noisy, "noise")):
@@ -239,7 +239,7 @@ def cmd_simulate(args, out):
 def _read_gains(path, problem):
     """``F, G`` from a ``tune -o`` / ``tune --json`` document."""
 
-    from .io import parse_document, read_capped
+    from .model.io import parse_document, read_capped
 
     raw = read_capped(path, "gains file", MAX_GAINS_BYTES)
     doc = parse_document(raw, ".json", f"gains file {path}")
@@ -263,8 +263,8 @@ def cmd_certify(args, out):
     """The a-priori certificate of given gains."""
     import time
 
-    from .apriori import DEFAULT_DEGREE, a_priori_certificate
-    from .graph import DENSE_EIG_LIMIT
+    from .evaluate.apriori import DEFAULT_DEGREE, a_priori_certificate
+    from .model.graph import DENSE_EIG_LIMIT
 
     source = args.file or DEFAULT_PROBLEM
     problem = load_problem(source)
@@ -289,7 +289,7 @@ def cmd_certify(args, out):
             raise ParameterError(f"--exact needs all eigenvalues of L1; the graph "
                                  f"has {problem.n_followers} > {DENSE_EIG_LIMIT} "
                                  f"followers")
-        from .h2 import h2_cost
+        from .evaluate.h2 import h2_cost
         doc["J"] = h2_cost(problem, F, G).J
     if args.json:
         print(dumps(jsonable(doc)), file=out)
@@ -329,7 +329,7 @@ def cmd_check(args, out):
 def _spec_with_overrides(args):
     """The spec of ``h2lmi generate``: a spec file and/or command-line
     options (options win)."""
-    from .spec import (HETEROGENEOUS_KEYS, HOMOGENEOUS_KEYS, load_spec,
+    from .batch.spec import (HETEROGENEOUS_KEYS, HOMOGENEOUS_KEYS, load_spec,
                        spec_from_dict)
 
     data = (load_spec(args.spec).to_dict() if args.spec else
@@ -357,7 +357,7 @@ def _spec_with_overrides(args):
 
 def cmd_generate(args, out):
     """Write seeded random instances as problem files."""
-    from .io import save_problem
+    from .model.io import save_problem
 
     spec = _spec_with_overrides(args)
     outdir = Path(args.out)
@@ -381,9 +381,9 @@ def cmd_generate(args, out):
 
 def cmd_sweep(args, out):
     """Every (instance, method) of a spec; resumable."""
-    from .report import summary_table
-    from .spec import load_spec
-    from .sweep import run_sweep
+    from .batch.report import summary_table
+    from .batch.spec import load_spec
+    from .batch.sweep import run_sweep
 
     spec = load_spec(args.spec)
     try:
@@ -405,7 +405,7 @@ def cmd_sweep(args, out):
 
 def cmd_report(args, out):
     """Summary tables and figures of a results table."""
-    from .report import load_report, report_figures, summarise
+    from .batch.report import load_report, report_figures, summarise
 
     rows, text = load_report(args.results)
     if args.json:

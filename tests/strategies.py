@@ -3,7 +3,7 @@
 import numpy as np
 from hypothesis import strategies as st
 
-from h2lmi.generate import (GRAPH_FAMILIES, random_heterogeneous,
+from h2lmi.model.generate import (GRAPH_FAMILIES, random_heterogeneous,
                             random_homogeneous)
 
 seeds = st.integers(min_value=0, max_value=2**32 - 1)

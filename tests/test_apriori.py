@@ -17,11 +17,11 @@ from scipy.stats import ortho_group
 
 import h2lmi
 from h2lmi import Graph, HomogeneousProblem, design, h2_cost, lower_bound
-from h2lmi.apriori import (Spectrum, a_priori_certificate, lukacs_coefficients,
+from h2lmi.evaluate.apriori import (Spectrum, a_priori_certificate, lukacs_coefficients,
                            project_grams, prove_positive)
 from h2lmi.cli import main
 from h2lmi.errors import ParameterError, ShapeError
-from h2lmi.reference import mp_cost
+from h2lmi.evaluate.reference import mp_cost
 
 from .strategies import homogeneous_problems, moderate
 
@@ -172,7 +172,7 @@ def test_one_certificate_holds_for_every_graph_sharing_the_moments(hom):
 def test_switching_topologies_worst_case(hom):
     """A family of graphs of different sizes: one P(l) on the hull of their
     spectra, gamma the worst graph's bound, above every graph's J."""
-    from h2lmi.generate import random_graph
+    from h2lmi.model.generate import random_graph
     graphs = [hom.graph] + [random_graph(s, followers=M, leaders=2)
                             for s, M in ((1, 5), (2, 9))]
     r = design(hom, "riccati")
@@ -309,8 +309,8 @@ def test_certify_cli_bad_input(tmp_path, capsys, case, fragment):
 def test_inertia_counts_agree_with_numpy(seed, M, family, shift):
     """eigenvalues_below (signs of sparse LDL^T pivots) against numpy's
     dense spectrum, at points away from the eigenvalues."""
-    from h2lmi.generate import random_graph
-    from h2lmi.spectrum import eigenvalues_below
+    from h2lmi.model.generate import random_graph
+    from h2lmi.linalg.spectrum import eigenvalues_below
     g = random_graph(seed, followers=M, leaders=2, family=family)
     lam = np.linalg.eigvalsh(g.L1.toarray())
     sigma = shift * lam[-1]
@@ -323,7 +323,7 @@ def test_enclosure_proved_by_inertia_contains_the_spectrum():
     """A near-tree of 3000 followers (above the dense limit): l_1, l_M by
     Lanczos / shift-invert, proved by inertia, and numpy's dense spectrum
     inside; a dense-ish graph gets the labelled Lanczos enclosure."""
-    from h2lmi.generate import random_graph
+    from h2lmi.model.generate import random_graph
     g = random_graph(4, followers=3000, leaders=3, family="tree",
                      extra_edges=3e-5)
     s = Spectrum.of(g, eigenvalues=False)

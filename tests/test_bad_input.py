@@ -15,7 +15,7 @@ import h2lmi
 from h2lmi import compare, design, h2_cost
 from h2lmi.cli import main
 from h2lmi.errors import InputError, NonFiniteError, ParameterError, ShapeError
-from h2lmi.results import normalise, read_rows, write_rows
+from h2lmi.batch.results import normalise, read_rows, write_rows
 
 ROOT = os.path.dirname(os.path.dirname(os.path.abspath(__file__)))
 PAPER = os.path.join(ROOT, "h2lmi", "data", "paper_homogeneous.json")
@@ -54,7 +54,7 @@ def _api_cases(hom, ric):
         ("load_problem(123)", lambda: h2lmi.load_problem(123), ParameterError),
         ("lower_bound(None)", lambda: h2lmi.lower_bound(None), ParameterError),
         ("simulate seed -1",
-         lambda: __import__("h2lmi.simulate", fromlist=["simulate"]).simulate(
+         lambda: __import__("h2lmi.studies.simulate", fromlist=["simulate"]).simulate(
              hom, F, G, seed=-1), ParameterError),
         ("generate seed 1.5",
          lambda: h2lmi.generate.random_graph(1.5, followers=3), ParameterError),
@@ -139,7 +139,7 @@ def test_devices_and_huge_files_are_refused(tmp_path, capsys):
     link.symlink_to("/dev/urandom")
     assert "not a regular file" in _one_line_exit(capsys, ["check", str(link)])
     from h2lmi.errors import ProblemFileError
-    from h2lmi.io import read_capped
+    from h2lmi.model.io import read_capped
     big = tmp_path / "big.json"
     big.write_bytes(b" " * 2048)
     with pytest.raises(ProblemFileError, match="larger than"):
@@ -236,8 +236,8 @@ def test_a_csv_cut_mid_row_is_not_a_complete_table(tmp_path):
 
 
 def test_binary_or_non_object_journal_lines_are_skipped(tmp_path):
-    from h2lmi.spec import spec_from_dict
-    from h2lmi.sweep import run_sweep
+    from h2lmi.batch.spec import spec_from_dict
+    from h2lmi.batch.sweep import run_sweep
     spec = spec_from_dict({"sweep": {"instances": 2, "methods": ["riccati"]},
                            "instance": {"followers": 3, "n": 2}})
     out = tmp_path / "r.csv"
@@ -249,14 +249,14 @@ def test_binary_or_non_object_journal_lines_are_skipped(tmp_path):
 
 
 def test_rows_of_another_h2lmi_version_are_not_mixed(tmp_path, monkeypatch):
-    from h2lmi.spec import spec_from_dict
-    from h2lmi.sweep import run_sweep
+    from h2lmi.batch.spec import spec_from_dict
+    from h2lmi.batch.sweep import run_sweep
     spec = spec_from_dict({"sweep": {"instances": 2, "methods": ["riccati"]},
                            "instance": {"followers": 3, "n": 2}})
     out = tmp_path / "r.csv"
     run_sweep(spec, out, workers=1, progress=False, limit=1)
     assert read_rows(out)[0]["h2lmi_version"] == h2lmi.__version__
-    import h2lmi.sweep as sw
+    import h2lmi.batch.sweep as sw
     monkeypatch.setattr(sw, "__version__", "99.0")
     with pytest.raises(ParameterError, match="h2lmi 0"):
         run_sweep(spec, out, workers=1, progress=False)
@@ -331,7 +331,7 @@ def test_fuzzed_specs_exit_0_or_2_in_one_line(key, value, tmp_path, capsys):
 def test_overflowing_gramians_are_a_certificate_error(hom, ric, monkeypatch):
     """The inflation of the a-posteriori certificate must not feed NaN to an
     eigensolver (LinAlgError): non-finite Gramians are CertificateError."""
-    import h2lmi.posteriori as post
+    import h2lmi.evaluate.posteriori as post
     from h2lmi.errors import CertificateError
 
     real = post.solve_lyapunov_batched

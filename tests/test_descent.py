@@ -7,9 +7,9 @@ from hypothesis import assume, given, settings
 
 import h2lmi
 from h2lmi import compare, design, h2_cost
-from h2lmi.descent import bfgs, cost_and_gradient
+from h2lmi.methods.descent import bfgs, cost_and_gradient
 from h2lmi.errors import CertificateError, NumericalError, ParameterError
-from h2lmi.posteriori import a_posteriori_certificate
+from h2lmi.evaluate.posteriori import a_posteriori_certificate
 from h2lmi.protocols.paper import mode_systems
 
 from .strategies import heterogeneous_problems, homogeneous_problems, moderate
@@ -201,7 +201,7 @@ def test_descent_reports_the_best_run_that_certifies(hom, monkeypatch):
     """When the a-posteriori certificate of the best run fails, the next
     best run is reported (never an uncertified number); when every run
     fails, the certificate's error is raised."""
-    import h2lmi.descent as descent_module
+    import h2lmi.methods.descent as descent_module
 
     real = descent_module.a_posteriori_certificate
     calls = []

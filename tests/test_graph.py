@@ -7,7 +7,7 @@ import scipy.sparse as sp
 
 from h2lmi import Graph
 from h2lmi.errors import GraphError
-from h2lmi.graph import DENSE_EIG_LIMIT
+from h2lmi.model.graph import DENSE_EIG_LIMIT
 
 L1_PAPER = np.array([[4, -1, -1, 0, -1, -1], [-1, 3, -1, 0, 0, 0],
                      [-1, -1, 4, -1, 0, 0], [0, 0, -1, 4, -1, 0],
@@ -141,8 +141,8 @@ def test_large_sparse_edge_list_stays_sparse():
 
 def test_trace_L1_fourth_in_row_blocks(monkeypatch):
     """Blocks of a few rows give the same trace as one product."""
-    import h2lmi.graph as graph_module
-    from h2lmi.generate import random_graph
+    import h2lmi.model.graph as graph_module
+    from h2lmi.model.generate import random_graph
 
     for family in ("tree", "star", "grid"):
         g = random_graph(4, followers=300, family=family)

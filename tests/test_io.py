@@ -8,7 +8,7 @@ import pytest
 from h2lmi import builtin_problem, load_problem, save_problem
 from h2lmi.errors import (GraphError, ProblemFileError, RegulatorEquationError,
                           ShapeError)
-from h2lmi.io import BUILTIN_PROBLEMS, problem_from_dict
+from h2lmi.model.io import BUILTIN_PROBLEMS, problem_from_dict
 from importlib import resources
 
 DATA = resources.files("h2lmi.data")

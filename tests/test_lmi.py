@@ -8,8 +8,8 @@ import h2lmi
 from h2lmi import SolverSettings, compare, design, h2_cost, lemma1_lmi
 from h2lmi.errors import (CertificateError, NumericalError, ParameterError,
                           SolverError)
-from h2lmi.lmi import solve
-from h2lmi.optimal import lower_bound
+from h2lmi.linalg.sdp import solve
+from h2lmi.evaluate.optimal import lower_bound
 
 from .strategies import heterogeneous_problems, homogeneous_problems
 from .test_mathnotes import regression_problem
@@ -18,8 +18,8 @@ from .test_mathnotes import regression_problem
 def common_P(problem, **options):
     """The common-P LMI alternation (the ``certified`` method before
     mode-dependent certificates; now its last fallback), evaluated."""
-    from h2lmi.methods import evaluate
-    from h2lmi.tuners import certified_common_P_design
+    from h2lmi.methods.registry import evaluate
+    from h2lmi.methods.lmi_designs import certified_common_P_design
     return evaluate(problem, certified_common_P_design(problem, **options))
 
 
@@ -43,7 +43,7 @@ def test_lmi_improves_the_paper_bound(hom_cmp):
     assert d["history"][0] == pytest.approx(288.2621, abs=1e-4)  # Riccati start
     assert all(b <= a * (1 + 1e-9) for a, b in zip(d["history"], d["history"][1:3]))
     # the bound is recomputed from the returned P and Q
-    from h2lmi.certify import paper_bound
+    from h2lmi.evaluate.inequalities import paper_bound
     assert paper_bound(h2lmi.builtin_problem("paper-homogeneous"), d["P"], d["Q"]) \
         == pytest.approx(r.gamma, rel=1e-14)
 
@@ -148,7 +148,7 @@ def test_lemma1_lmi_single_system(het):
     ag = het.followers[0]
     d = lemma1_lmi(ag)
     assert d.certificate.passed and d.info["iterations"] >= 1
-    from h2lmi.optimal import agent_optimum
+    from h2lmi.evaluate.optimal import agent_optimum
     opt = agent_optimum(ag).J
     J = h2_cost(h2lmi.HeterogeneousProblem(het.leader, (ag,) * 6, het.graph),
                 [d.F] * 6, [d.G] * 6).J / het.graph.diag_L1_squared.sum()
@@ -349,7 +349,7 @@ def test_a_solver_panic_is_a_solver_error(monkeypatch):
     import cvxpy as cp
 
     from h2lmi.errors import SolverError
-    from h2lmi.lmi import SolverSettings, solve
+    from h2lmi.linalg.sdp import SolverSettings, solve
 
     panic = type("PanicException", (BaseException,), {})
 

@@ -8,9 +8,9 @@ from hypothesis import assume, given
 from hypothesis import strategies as st
 
 from h2lmi import (Agent, Graph, HomogeneousProblem, design, h2_cost)
-from h2lmi.are import control_are, filter_are
+from h2lmi.linalg.are import control_are, filter_are
 from h2lmi.errors import NumericalError
-from h2lmi.optimal import agent_optimum, lower_bound
+from h2lmi.evaluate.optimal import agent_optimum, lower_bound
 
 from .strategies import heterogeneous_problems, homogeneous_problems, moderate
 
@@ -195,7 +195,7 @@ def test_section_5_free_gain_valid_bound_one_shot(hom):
     J = 4.570. Solved here directly with tight strictness."""
     import cvxpy as cp
 
-    from h2lmi.certify import valid_bound
+    from h2lmi.evaluate.inequalities import valid_bound
     a, g = hom.agent, hom.graph
     Qt = filter_are(a.A, a.C1, a.E @ a.E.T, a.R1)
     n, eps = a.n, 1e-9

@@ -4,7 +4,7 @@ import numpy as np
 import pytest
 
 from h2lmi import design
-from h2lmi.paper import reproduce
+from h2lmi.studies.paper import reproduce
 
 
 def r4(x):

@@ -11,7 +11,8 @@ from hypothesis import strategies as st
 import h2lmi
 from h2lmi import design
 from h2lmi.errors import GraphError, ParameterError, ProblemFileError
-from h2lmi.simulate import Scenario, closed_loop, hull_distance, simulate
+from h2lmi.model.scenario import Scenario
+from h2lmi.studies.simulate import closed_loop, hull_distance, simulate
 
 
 def test_scenarios_ship_with_the_paper_examples(hom, het):

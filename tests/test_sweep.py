@@ -10,11 +10,11 @@ from hypothesis import strategies as st
 
 from h2lmi.cli import main
 from h2lmi.errors import GraphError, ParameterError, ProblemFileError
-from h2lmi.generate import GRAPH_FAMILIES, random_graph
-from h2lmi.report import summarise, summary_table
-from h2lmi.results import COLUMNS, TIMING_COLUMNS, read_rows, write_rows
-from h2lmi.spec import spec_from_dict
-from h2lmi.sweep import run_sweep
+from h2lmi.model.generate import GRAPH_FAMILIES, random_graph
+from h2lmi.batch.report import summarise, summary_table
+from h2lmi.batch.results import COLUMNS, TIMING_COLUMNS, read_rows, write_rows
+from h2lmi.batch.spec import spec_from_dict
+from h2lmi.batch.sweep import run_sweep
 
 METHODS = ["riccati", "lmi", "certified", "li2017"]
 
@@ -92,7 +92,7 @@ def test_bad_graph_options():
     with pytest.raises(ParameterError, match="weights"):
         random_graph(0, family="ring", weights=(0, 1))
     with pytest.raises(GraphError):  # Graph itself still guards Assumption 1
-        from h2lmi.graph import Graph
+        from h2lmi.model.graph import Graph
         Graph.from_edges([[1, 2]], 3, 1)
 
 
@@ -253,7 +253,7 @@ def test_bad_sweep_arguments(tmp_path):
 
 # ------------------------------------------------------------------- report
 def _row(method, status, J, gamma, lb=1.0, error=""):
-    from h2lmi.results import normalise
+    from h2lmi.batch.results import normalise
     return normalise({"instance": 0, "method": method, "status": status, "J": J,
                       "gamma": gamma, "lower_bound": lb, "stable": status != "error",
                       "J_over_lower_bound": J / lb, "gamma_over_J": gamma / J,
@@ -324,21 +324,21 @@ def test_documented_specs_validate():
     import tomllib
     from pathlib import Path
 
-    import h2lmi.spec
-    from h2lmi.spec import load_spec
+    import h2lmi.batch.spec
+    from h2lmi.batch.spec import load_spec
 
     root = Path(__file__).resolve().parents[1]
     readme = (root / "README.md").read_text()
     block = readme.split("```toml\n", 1)[1].split("```", 1)[0]
     assert "descent" in spec_from_dict(tomllib.loads(block)).methods
-    doc = h2lmi.spec.__doc__.split("::\n\n", 1)[1].split("A scalar is", 1)[0]
+    doc = h2lmi.batch.spec.__doc__.split("::\n\n", 1)[1].split("A scalar is", 1)[0]
     assert spec_from_dict(tomllib.loads(textwrap.dedent(doc))).instances == 200
     for path in sorted((root / "benchmarks" / "specs").glob("*.toml")):
         assert load_spec(path).instances >= 50
 
 
 def test_cli_generate_from_options(tmp_path, capsys):
-    from h2lmi.io import load_problem
+    from h2lmi.model.io import load_problem
 
     out = tmp_path / "het"
     assert main(["generate", "--kind", "heterogeneous", "--followers", "3",

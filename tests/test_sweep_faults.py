@@ -9,7 +9,7 @@ import time
 import pytest
 
 from h2lmi.errors import ParameterError
-from h2lmi.sweep import _OutputLock, run_sweep
+from h2lmi.batch.sweep import _OutputLock, run_sweep
 
 from .test_sweep import _same, _spec
 
@@ -100,7 +100,7 @@ def test_second_writer_is_refused(tmp_path):
 def test_interrupt_stops_the_workers_and_keeps_finished_rows(tmp_path):
     """KeyboardInterrupt in the main loop: no waiting for running designs,
     no worker left behind, finished rows written."""
-    import h2lmi.sweep as sw
+    import h2lmi.batch.sweep as sw
     out = tmp_path / "i.csv"
     real = sw._local_results
 
@@ -119,7 +119,7 @@ def test_interrupt_stops_the_workers_and_keeps_finished_rows(tmp_path):
     finally:
         sw._local_results = real
     assert not _pool_workers()
-    from h2lmi.results import read_rows
+    from h2lmi.batch.results import read_rows
     assert len(read_rows(out)) == 2
 
 
@@ -173,7 +173,7 @@ def test_two_ctrl_c_end_the_cli_sweep_quickly(tmp_path):
     assert rc != 0
     time.sleep(1)
     assert not [w for w in workers if _alive(w)]
-    from h2lmi.results import read_rows
+    from h2lmi.batch.results import read_rows
     assert len(read_rows(out)) >= 2          # finished rows were kept
 
 
@@ -213,7 +213,7 @@ def test_dask_without_workers_ends_in_error_rows_not_a_hang(tmp_path, monkeypatc
     """The watchdog: when the scheduler reports no worker for
     WORKERLESS_SECONDS, the remaining tasks become error rows."""
     distributed = pytest.importorskip("distributed")
-    import h2lmi.sweep as sw
+    import h2lmi.batch.sweep as sw
     monkeypatch.setattr(sw, "WORKERLESS_SECONDS", 0.3)
     monkeypatch.setattr(sw, "POLL_SECONDS", 0.1)
     monkeypatch.setattr(distributed.Client, "scheduler_info",

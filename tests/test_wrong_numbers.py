@@ -4,7 +4,7 @@ a lower bound above the truth on badly scaled data, a filter Riccati
 mutable problems, and tolerances that switch checks off.
 
 Every expected number comes from outside the code under test: 60-digit
-Newton solves of the Riccati equations (``h2lmi.reference.mp_agent_optimum``,
+Newton solves of the Riccati equations (``h2lmi.evaluate.reference.mp_agent_optimum``,
 started from scipy) and 40-digit Kronecker solves of the mode systems."""
 
 import numpy as np
@@ -15,8 +15,8 @@ from hypothesis import strategies as st
 import h2lmi
 from h2lmi import Agent, Graph, HomogeneousProblem, design, h2_cost, lower_bound
 from h2lmi.errors import ParameterError, RiccatiError
-from h2lmi.optimal import agent_optimum
-from h2lmi.reference import mp_agent_optimum, mp_cost
+from h2lmi.evaluate.optimal import agent_optimum
+from h2lmi.evaluate.reference import mp_agent_optimum, mp_cost
 
 SCALES = (1e-6, 1e-3, 1e3, 1e6)
 
@@ -95,7 +95,7 @@ def test_filter_riccati_on_the_imaginary_axis_is_refused():
 
 def test_riccati_margin_keeps_a_slow_but_genuine_pole(hom):
     """E scaled by 1e-6 puts a filter pole at -3.0e-7: genuine, accepted."""
-    from h2lmi.are import solve_fare
+    from h2lmi.linalg.are import solve_fare
     a = hom.agent
     sol = solve_fare(a.A, a.C1, 1e-12 * a.E @ a.E.T, a.R1)
     assert -3.1e-7 < sol.abscissa < -2.9e-7

@@ -1,0 +1,3 @@
+"""Batch work: sweep specifications, sweeps on local cores or Dask, result
+tables and reports.
+"""

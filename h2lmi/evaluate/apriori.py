@@ -1,0 +1,1001 @@
+"""A-priori H2 certificates from a few numbers of the graph.
+
+The valid per-mode reduction (docs/theory.md, "Mode-dependent
+certificates"): for gains ``F`` and ``G = -Qt C1^T R1^{-1}``, if
+``Qt > 0`` satisfies the filter inequality
+
+    (A + G C1) Qt + Qt (A + G C1)^T + E E^T + G R1 G^T < 0
+
+and, for every eigenvalue ``l`` of ``L1``, some ``P(l) > 0`` satisfies
+
+    (A + l B F)^T P(l) + P(l) (A + l B F) + C2^T C2 / l^2 + F^T R2 F < 0,
+
+then ``J(F, G) < sum_i [ l_i^4 tr(G R1 G^T P(l_i)) + l_i^2 tr(C2 Qt C2^T) ]``.
+With ``P(l) = sum_{j<=d} P_j l^-j`` the right side is
+
+    gamma = sum_j tr(L1^{4-j}) tr(G R1 G^T P_j) + tr(L1^2) tr(C2 Qt C2^T),
+
+and asking the mode inequality on the whole interval ``[l_1, l_M]`` (a
+matrix polynomial inequality after multiplying by ``l^k``) makes ``gamma``
+depend on ``M``, ``l_1``, ``l_M`` and the moments ``tr(L1^k)``, ``k <= 4``,
+only: never on the eigenvalues, and it holds for every graph with those
+numbers. Polynomial positivity on an interval is exactly an LMI in Gram
+matrices (matrix Lukacs theorem); the certificate of given gains is one
+semidefinite program in ``(P_0, ..., P_d)`` plus one in ``Qt``.
+
+Nothing the solver returns is trusted. :func:`prove_positive` proves
+``N(t) > 0`` on the interval in floating point with explicit margins, in
+the original state coordinates: the returned Gram matrices give a Lukacs
+form ``L(t) >= mu I`` (``mu`` from their certified smallest eigenvalues),
+and the coefficient identity ``N = L + R`` leaves a residual ``R`` whose
+norm on the interval is bounded from its coefficients; the proof holds when
+``mu`` exceeds that bound plus the rounding margin. ``P(l) > 0`` is proved
+the same way, ``Qt`` by Cholesky, the filter inequality and
+``Qt C1^T = -G R1`` with margins; a grid of the interval and every known
+eigenvalue are checked too, for information.
+The spectrum enclosure ``[l_1, l_M]`` is widened beyond the eigensolvers'
+tolerance, and the rounding of the moments is added to ``gamma``.
+"""
+
+from __future__ import annotations
+
+import time
+from dataclasses import dataclass, field
+
+import numpy as np
+import scipy.linalg as sla
+
+from .._validation import frozen, gains, positive_int
+from .inequalities import MARGIN_FACTOR, inequality_check
+from ..linalg.checks import (Certificate, Check, check_positive_definite,
+                             spectral_abscissa)
+from ..errors import (CertificateError, NumericalError, ParameterError, SolverError)
+
+__all__ = ["Spectrum", "AprioriCertificate", "a_priori_certificate",
+           "prove_positive", "lukacs_coefficients", "grid_minimum",
+           "mode_polynomial", "side_certificates", "ModeFamily",
+           "DEFAULT_DEGREE", "MAX_DEGREE"]
+
+#: Degree of ``P(l)`` in ``1 / l`` used by default (benchmarks/apriori_degree).
+DEFAULT_DEGREE = 3
+#: Highest degree: ``tr(L1^{4-d})`` needs ``d <= 4``.
+MAX_DEGREE = 4
+#: Relative widening of the spectrum enclosure (100x the eigensolvers'
+#: tolerance of 1e-10).
+SPECTRUM_WIDENING = 1e-8
+_EPS = np.finfo(float).eps
+#: Solves per certificate: the Gram matrices' floor starts at ``FIRST_FLOOR``
+#: times ``rel_margin`` times the scale of the mode inequality and grows ten
+#: times after a solver failure or, after a failed proof, to four times what
+#: the proof lacked (a larger floor leaves room for the
+#: rounding and change-of-coordinates margins at a small cost in the bound).
+FLOOR_ATTEMPTS = 4
+#: The first floor, in units of ``rel_margin`` times that scale.
+FIRST_FLOOR = 10.0
+
+
+def _sym(X):
+    return (X + X.T) / 2
+
+
+# --------------------------------------------------------------- spectrum
+@dataclass(frozen=True, eq=False)
+class Spectrum:
+    """What a certificate uses from one graph.
+
+    Attributes
+    ----------
+    n_followers : int
+    lambda_min, lambda_max : float
+        An enclosure of the spectrum of ``L1`` (the computed extreme
+        eigenvalues widened by :data:`SPECTRUM_WIDENING` relative and by the
+        rounding of a dense eigensolver).
+    moments : tuple of float
+        ``tr(L1^k)``, ``k = 0..4``.
+    moment_error : float
+        Relative bound on the rounding of the moments.
+    eigenvalues : ndarray or None
+        All eigenvalues when the graph is small enough to have them (used
+        only for extra checks, never by the bound).
+    enclosure : {"eigenvalues", "inertia", "lanczos"}
+        How ``[lambda_min, lambda_max]`` is known to contain the spectrum:
+        from all eigenvalues (dense or banded solver); proved by Sylvester's
+        law of inertia on sparse ``L D L^T`` factors of ``L1 - sigma I`` at
+        both ends (low-fill graphs); or Lanczos estimates widened by
+        :data:`SPECTRUM_WIDENING` (graphs where a sparse factorisation is
+        too expensive: Lanczos converged to 1e-10, but a missed extreme
+        eigenvalue is not excluded by a proof).
+    """
+
+    n_followers: int
+    lambda_min: float
+    lambda_max: float
+    moments: tuple
+    moment_error: float
+    eigenvalues: np.ndarray | None = None
+    enclosure: str = "eigenvalues"
+
+    @classmethod
+    def of(cls, graph, *, eigenvalues=None):
+        """The spectrum data of a :class:`~h2lmi.model.graph.Graph` (no dense
+        matrix; all eigenvalues only when ``eigenvalues`` is True, or by
+        default when ``M <= DENSE_EIG_LIMIT``)."""
+        from ..model.graph import DENSE_EIG_LIMIT
+
+        M = graph.n_followers
+        l1, lM = graph.lambda_min, graph.lambda_max
+        lo = l1 * (1 - SPECTRUM_WIDENING) - 64 * M * _EPS * lM
+        hi = lM * (1 + SPECTRUM_WIDENING)
+        if eigenvalues is None:
+            eigenvalues = M <= DENSE_EIG_LIMIT
+        lam = np.asarray(graph.eigenvalues) if eigenvalues else None
+        how = "eigenvalues"
+        if lam is None:
+            lo, hi, how = _proved_enclosure(graph.L1, lo, hi)
+        err = 8 * (graph.L1.nnz + M + 8) * _EPS
+        return cls(M, float(lo), float(hi), tuple(float(m) for m in graph.moments()),
+                   float(err), None if lam is None else frozen(lam), how)
+
+    def to_dict(self):
+        """JSON-friendly summary."""
+        return {"M": self.n_followers, "lambda_min": self.lambda_min,
+                "lambda_max": self.lambda_max, "moments": list(self.moments),
+                "enclosure": self.enclosure}
+
+
+def _proved_enclosure(L1, lo, hi):
+    """``(lo, hi, how)``: the estimates proved by inertia counts on low-fill
+    graphs (lowered / raised until the counts prove them), else unchanged
+    with ``how = "lanczos"``."""
+    from ..linalg.spectrum import eigenvalues_below, low_fill
+
+    M = L1.shape[0]
+    if not low_fill(L1):
+        return lo, hi, "lanczos"
+    # the counts hold for L1 + Delta, ||Delta|| <= c eps ||L1||: keep that far
+    slack = 64 * M * _EPS * hi
+    for _ in range(30):
+        below = eigenvalues_below(L1, lo)
+        if below is None:
+            return lo, hi, "lanczos"
+        if below == 0:
+            break
+        lo = lo / 2                     # Lanczos missed an eigenvalue below
+    else:
+        return lo, hi, "lanczos"
+    for _ in range(30):
+        below = eigenvalues_below(L1, hi)
+        if below is None:
+            return lo, hi, "lanczos"
+        if below == M:
+            break
+        hi = hi * 1.5
+    else:
+        return lo, hi, "lanczos"
+    return max(lo - slack, 0.0), hi + slack, "inertia"
+
+
+# ------------------------------------------------------------ polynomials
+@dataclass(frozen=True, eq=False)
+class ModeFamily:
+    """The mode systems as one family in ``l``: state matrix ``A0 + l A1``,
+    output weight ``W0 + Wm2 / l^2`` and the input weight ``Min``, so that
+    ``P(l) > 0`` with
+
+        (A0 + l A1)^T P(l) + P(l) (A0 + l A1) + W0 + Wm2 / l^2 < 0
+
+    for all ``l`` in the spectrum gives ``J <= sum_i l_i^4 tr(Min P(l_i)) +
+    offset_i``.
+
+    The weights are kept as factors, ``W0 = W0f^T W0f``, ``Wm2 = Wm2f^T Wm2f``,
+    ``Min = Minf Minf^T``.
+
+    ``reduction``: the valid reduction, ``n x n``, ``A0 = A``, ``A1 = B F``,
+    ``W0 = F^T R2 F``, ``Wm2 = C2^T C2``, ``Min = G R1 G^T`` (plus the filter
+    term ``l^2 tr(C2 Qt C2^T)``).
+    ``full``: the ``2n`` mode system in the coordinates ``(l x, l x - w)``,
+    ``A0 = diag(A, A + G C1)``, ``A1 = [[B F, -B F], [0, 0]]``,
+    ``W0 = [[F^T R2 F, -F^T R2 F], [-F^T R2 F, F^T R2 F]]``,
+    ``Wm2 = diag(C2^T C2, 0)``, ``Min = [E; E + G D1] [E; E + G D1]^T``
+    (any gains; no filter term).
+    """
+
+    kind: str
+    A0: np.ndarray
+    A1: np.ndarray
+    W0f: np.ndarray
+    Wm2f: np.ndarray
+    Minf: np.ndarray
+
+    # the weights from their factors (formed once; the factors are what a
+    # change of coordinates transforms, which keeps its error small)
+    @property
+    def W0(self):
+        return self.W0f.T @ self.W0f
+
+    @property
+    def Wm2(self):
+        return self.Wm2f.T @ self.Wm2f
+
+    @property
+    def Min(self):
+        return self.Minf @ self.Minf.T
+
+    @property
+    def n(self):
+        return self.A0.shape[0]
+
+    @classmethod
+    def reduction(cls, agent, F, G):
+        L2 = np.linalg.cholesky(agent.R2).T          # R2 = L2^T L2
+        L1 = np.linalg.cholesky(agent.R1)            # R1 = L1 L1^T
+        return cls("reduction", agent.A, agent.B @ F, L2 @ F, agent.C2, G @ L1)
+
+    @classmethod
+    def full(cls, agent, F, G):
+        A, B, C1, E, D1, C2 = agent.A, agent.B, agent.C1, agent.E, agent.D1, agent.C2
+        n = agent.n
+        Z = np.zeros((n, n))
+        BF = B @ F
+        LF = np.linalg.cholesky(agent.R2).T @ F
+        return cls("full", np.block([[A, Z], [Z, A + G @ C1]]),
+                   np.block([[BF, -BF], [Z, Z]]), np.hstack([LF, -LF]),
+                   np.hstack([C2, np.zeros_like(C2)]), np.vstack([E, E + G @ D1]))
+
+    def transformed(self, T, Ti):
+        """The family in state coordinates ``x = T xt``."""
+        return ModeFamily(self.kind, Ti @ self.A0 @ T, Ti @ self.A1 @ T,
+                          self.W0f @ T, self.Wm2f @ T, Ti @ self.Minf)
+
+
+def mode_polynomial(fam, Ps, lam_max):
+    """Coefficients of the mode inequality as a polynomial in ``t = l / l_M``.
+
+    With ``P(t) = sum_j Ps[j] t^-j`` (so ``P_j = Ps[j] l_M^j`` in powers of
+    ``1 / l``) and ``k = max(d, 2)``,
+
+        N(t) = -t^k [ (A0 + t l_M A1)^T P(t) + P(t) (A0 + t l_M A1)
+                      + Wm2 / (l_M t)^2 + W0 ],
+
+    a matrix polynomial of degree ``k + 1`` (``fam`` a :class:`ModeFamily`).
+    Works on numpy arrays and on cvxpy expressions (``Ps``).
+
+    Returns
+    -------
+    list
+        ``coeffs[p]`` multiplies ``t^p``.
+    """
+    d = len(Ps) - 1
+    k = max(d, 2)
+    A, K = fam.A0, lam_max * fam.A1
+    out = [0] * (k + 2)
+    for q in range(d + 1):
+        Pq = Ps[d - q]                     # Pi(t) = t^d P(t) = sum_q Pi_q t^q
+        out[q + k - d] = out[q + k - d] - (A.T @ Pq + Pq @ A)
+        out[q + k - d + 1] = out[q + k - d + 1] - (K.T @ Pq + Pq @ K)
+    out[k - 2] = out[k - 2] - fam.Wm2 / lam_max**2
+    out[k] = out[k] - fam.W0
+    return out
+
+
+def _pi_polynomial(Ps):
+    """``t^d P(t) = sum_q Ps[d - q] t^q``."""
+    d = len(Ps) - 1
+    return [Ps[d - q] for q in range(d + 1)]
+
+
+def _gram_sizes(degree):
+    """Orders ``s`` of the sums of squares of a Lukacs representation of a
+    polynomial of ``degree`` (odd ``2s+1``: two of order ``s``; even ``2s``:
+    ``s`` and ``s - 1``)."""
+    if degree % 2:
+        return [(degree - 1) // 2] * 2
+    return [degree // 2] + ([degree // 2 - 1] if degree >= 2 else [])
+
+
+def lukacs_coefficients(grams, degree, n, a, b):
+    """Coefficients of the Lukacs form with Gram matrices ``grams``:
+    odd ``(t - a) S(t) + (b - t) T(t)``, even ``S(t) + (t - a)(b - t) T(t)``,
+    ``S(t) = V(t)^T Z V(t)`` with ``V(t) = [I; t I; ...; t^s I]``. Works on
+    numpy arrays and cvxpy expressions; ``coeffs[p]`` multiplies ``t^p``."""
+    def sos(Z):
+        s = Z.shape[0] // n - 1
+        blk = lambda i, j: Z[i * n:(i + 1) * n, j * n:(j + 1) * n]  # noqa: E731
+        return [sum(blk(i, p - i) for i in range(max(0, p - s), min(p, s) + 1))
+                for p in range(2 * s + 1)]
+
+    out = [0] * (degree + 1)
+    S = sos(grams[0])
+    if degree % 2:
+        T = sos(grams[1])
+        for p, c in enumerate(S):          # (t - a) S
+            out[p + 1] = out[p + 1] + c
+            out[p] = out[p] - a * c
+        for p, c in enumerate(T):          # (b - t) T
+            out[p] = out[p] + b * c
+            out[p + 1] = out[p + 1] - c
+    else:
+        for p, c in enumerate(S):
+            out[p] = out[p] + c
+        if len(grams) > 1:
+            for p, c in enumerate(sos(grams[1])):   # (-t^2 + (a+b) t - a b) T
+                out[p + 2] = out[p + 2] - c
+                out[p + 1] = out[p + 1] + (a + b) * c
+                out[p] = out[p] - a * b * c
+    return out
+
+
+def _dense(coeffs, n):
+    return np.asarray([np.asarray(c, float) if np.ndim(c) == 2
+                       else np.full((n, n), float(c)) for c in coeffs])
+
+
+def prove_positive(coeffs, grams, a, b, *, terms=None, perturbation=None):
+    """Prove ``N(t) = sum_p coeffs[p] t^p > 0`` on ``[a, b]`` (``0 < a < b``)
+    from Gram matrices of its Lukacs form, in floating point.
+
+    ``N(t) = L(t) + R(t)`` with ``L`` the Lukacs form of ``grams`` and ``R``
+    the residual of the coefficient identity. ``L(t) >= mu I`` with
+    ``mu = (b - a) min_i lambda_min(Z_i)`` (odd degree) or
+    ``lambda_min(Z_S)`` (even, ``Z_T >= 0``), since ``V(t)^T V(t) >= I``;
+    ``||R(t)|| <= sum_p ||R_p|| b^p``. Proved when ``mu`` exceeds the residual
+    bound plus a rounding margin (``MARGIN_FACTOR n eps`` times the
+    coefficients' and Gram matrices' sizes; ``terms`` gives the sizes of the
+    terms the coefficients were summed from). ``perturbation[p]`` bounds
+    ``||N_p - coeffs[p]||`` for the exact polynomial ``N`` whose positivity is
+    claimed (e.g. the error of a change of coordinates).
+
+    Returns
+    -------
+    ok : bool
+    mu : float
+        The certified lower bound on the smallest eigenvalue (before the
+        residual).
+    residual : float
+        The bound on ``||R(t)||`` plus the margin.
+    """
+    n = coeffs_n(coeffs)
+    degree = len(coeffs) - 1
+    C = _dense(coeffs, n)
+    Rep = _dense(lukacs_coefficients(grams, degree, n, a, b), n)
+    R = C - Rep
+    tp = b ** np.arange(degree + 1)
+    lam = []
+    for Z in grams:
+        Z = _sym(np.asarray(Z, float))
+        lam.append(float(np.linalg.eigvalsh(Z)[0])
+                   - MARGIN_FACTOR * Z.shape[0] * _EPS * np.linalg.norm(Z, 2))
+    if degree % 2:
+        mu = (b - a) * min(lam)
+    else:
+        mu = lam[0] if len(lam) == 1 or lam[1] >= 0 else -np.inf
+    size = (np.linalg.norm(C, 2, axis=(-2, -1)) + np.linalg.norm(Rep, 2, axis=(-2, -1)))
+    if terms is not None:
+        size = size + np.asarray(terms, float)
+    res = float(np.linalg.norm(R, 2, axis=(-2, -1)) @ tp
+                + MARGIN_FACTOR * n * _EPS * (size @ tp))
+    if perturbation is not None:
+        res += float(np.asarray(perturbation, float) @ tp)
+    return bool(mu > res), float(mu), res
+
+
+def project_grams(coeffs, grams, a, b):
+    """Gram matrices that reproduce ``coeffs`` exactly (to rounding): the
+    solver's ``grams`` plus a correction of the coefficient identity's
+    residual ``R(t)``. Even degree: ``R`` goes into ``S`` (of degree ``>= D``).
+    Odd degree: ``R(t) = (t - a) Q(t) + R(a)`` and
+    ``R(a) = R(a) ((t - a) + (b - t)) / (b - a)``, so ``S += Q + R(a) / (b -
+    a)``, ``T += R(a) / (b - a)``. A polynomial correction enters a Gram
+    matrix spread evenly over its anti-diagonal blocks. The correction moves
+    the smallest eigenvalues by at most its norm, so a solver residual well
+    below the Gram matrices' floor costs nothing, while the proof of
+    :func:`prove_positive` no longer depends on how accurately the solver
+    met the equalities."""
+    n = coeffs_n(coeffs)
+    degree = len(coeffs) - 1
+    grams = [_sym(np.asarray(Z, float)) for Z in grams]
+    R = _dense(coeffs, n) - _dense(lukacs_coefficients(grams, degree, n, a, b), n)
+    R = (R + np.swapaxes(R, -1, -2)) / 2
+
+    def spread(Z, poly):
+        s = Z.shape[0] // n - 1
+        Z = Z.copy()
+        for p, c in enumerate(poly):
+            idx = [(i, p - i) for i in range(max(0, p - s), min(p, s) + 1)]
+            for i, j in idx:
+                Z[i * n:(i + 1) * n, j * n:(j + 1) * n] += c / len(idx)
+        return _sym(Z)
+
+    if degree % 2 == 0:
+        return [spread(grams[0], R)] + grams[1:]
+    # synthetic division of R by (t - a): R = (t - a) Q + R(a)
+    Q = np.zeros_like(R[:-1])
+    acc = np.zeros((n, n))
+    for p in range(degree, 0, -1):
+        acc = R[p] + a * acc
+        Q[p - 1] = acc
+    Ra = R[0] + a * acc
+    c = Ra / (b - a)
+    Q[0] = Q[0] + c
+    return [spread(grams[0], Q), spread(grams[1], [c])]
+
+
+def coeffs_n(coeffs):
+    """The matrix size of a coefficient list."""
+    return next(np.shape(c)[-1] for c in coeffs if np.ndim(c) == 2)
+
+
+def grid_minimum(coeffs, a, b, points=257, extra=()):
+    """``min lambda_min(N(t))`` over a grid of ``[a, b]`` and ``extra``
+    points, relative to ``max ||N(t)||`` (information, not a proof)."""
+    n = coeffs_n(coeffs)
+    C = _dense(coeffs, n)
+    t = np.concatenate([np.linspace(a, b, points), np.asarray(extra, float)])
+    N = np.einsum("ip,pab->iab", t[:, None] ** np.arange(C.shape[0]), C)
+    lam = np.linalg.eigvalsh(N)[:, 0]
+    return float(lam.min() / max(np.linalg.norm(N, 2, axis=(-2, -1)).max(), 1e-300))
+
+
+# ----------------------------------------------------------- certificate
+@dataclass(frozen=True, eq=False)
+class AprioriCertificate:
+    """A spectrum-dependent (a-priori) certificate ``J(F, G) < gamma``.
+
+    Attributes
+    ----------
+    gamma : float or None
+        The certified bound; ``None`` when no certificate was found (see
+        ``reason``).
+    status : {"certified", "not-applicable", "failed"}
+        ``not-applicable``: the gains do not fit the reduction (``G`` is not
+        ``-Qt C1^T R1^{-1}`` for any ``Qt``, or a closed loop is unstable);
+        ``failed``: they do, but no verified certificate was found.
+    degree : int
+        ``d`` in ``P(l) = sum_{j<=d} P_j l^-j``.
+    reason : str
+    spectra : tuple of Spectrum
+        The graph numbers used (one per graph of a family).
+    P : tuple of ndarray
+        ``P_j`` (multiplying ``l^-j``), original coordinates.
+    Qt : ndarray or None
+    terms : dict
+        ``control`` (the ``P`` part) and ``filter`` (``tr(L1^2) tr(C2 Qt
+        C2^T)``) of ``gamma`` for the worst graph, and ``per_graph`` bounds.
+    certificate : Certificate
+        Every floating-point check.
+    seconds : float
+    """
+
+    gamma: float | None
+    status: str
+    degree: int
+    reason: str = ""
+    spectra: tuple = ()
+    P: tuple = ()
+    Qt: np.ndarray | None = None
+    terms: dict = field(default_factory=dict)
+    certificate: Certificate = field(default_factory=lambda: Certificate(()))
+    seconds: float = 0.0
+
+    @property
+    def certified(self):
+        """True when ``gamma`` is a verified bound."""
+        return self.status == "certified"
+
+    def to_dict(self):
+        """The ``h2lmi certify --json`` document (without matrices)."""
+        sp = self.spectra[0] if len(self.spectra) == 1 else None
+        d = {"a_priori_gamma": self.gamma, "degree": self.degree,
+             "status": self.status, "reason": self.reason or None,
+             "seconds": self.seconds, "terms": dict(self.terms),
+             "checks": self.certificate.to_list()}
+        if sp is not None:
+            d.update(M=sp.n_followers, lambda_min=sp.lambda_min,
+                     lambda_max=sp.lambda_max, moments=list(sp.moments),
+                     enclosure=sp.enclosure)
+        else:
+            d["graphs"] = [s.to_dict() for s in self.spectra]
+        return d
+
+
+def _nothing(status, degree, reason, spectra, t0):
+    return AprioriCertificate(None, status, degree, reason, tuple(spectra),
+                              seconds=time.perf_counter() - t0)
+
+
+def _settings(settings):
+    from ..linalg.sdp import SolverSettings
+    return settings if settings is not None else SolverSettings()
+
+
+def _filter_part(agent, G, Qt_candidate, settings):
+    """A verified ``Qt`` with ``Qt C1^T = -G R1`` for ``G``: the candidate
+    if it verifies, else the solution of ``min tr(C2 Qt C2^T)`` over
+    ``Qt = Q0 + W N W^T`` (``W`` a basis of ``ker C1``).
+
+    Returns ``(Qt, checks)`` or raises ``_NotApplicable`` / ``CertificateError``.
+    """
+    A, C1, E, C2, R1 = agent.A, agent.C1, agent.E, agent.C2, agent.R1
+    H = -G @ R1
+    CH = C1 @ H
+    asym = np.linalg.norm(CH - CH.T) / max(np.linalg.norm(C1) * np.linalg.norm(H),
+                                           1e-300)
+    if asym > 1e-9:
+        raise _NotApplicable(f"G is not of the form -Qt C1^T R1^-1 (C1 G R1 is "
+                             f"not symmetric: relative asymmetry {asym:.1e}); "
+                             f"the reduction needs an observer gain of that form")
+    Acl = A + G @ C1
+    if not spectral_abscissa(Acl) < 0:
+        raise _NotApplicable("A + G C1 is not Hurwitz")
+    base = E @ E.T + G @ R1 @ G.T
+
+    def checks_for(Qt):
+        res = np.linalg.norm(Qt @ C1.T - H) / max(
+            np.linalg.norm(Qt) * np.linalg.norm(C1) + np.linalg.norm(H), 1e-300)
+        return [check_positive_definite("Qt > 0", Qt),
+                inequality_check("(A + G C1) Qt + Qt (A + G C1)^T + E E^T + "
+                                 "G R1 G^T < 0", [Acl @ Qt, Qt @ Acl.T, base]),
+                Check("Qt C1^T = -G R1", float(res), 1e-11, res < 1e-11,
+                      "relative residual of the equality")]
+
+    if Qt_candidate is not None:
+        chk = checks_for(_sym(np.asarray(Qt_candidate, float)))
+        if all(c.passed for c in chk):
+            return _sym(np.asarray(Qt_candidate, float)), chk
+    import cvxpy as cp
+
+    K1 = np.linalg.pinv(C1)                      # C1 K1 = I for full row rank
+    CHs = _sym(CH)
+    Q0 = _sym(H @ K1.T + K1 @ H.T - K1 @ CHs @ K1.T)
+    W = sla.null_space(C1)
+    Xs = sla.solve_continuous_lyapunov(Acl, -base)      # the Gramian of e
+    scale = max(np.linalg.norm(base, 2), 2 * np.linalg.norm(Acl, 2)
+                * np.linalg.norm(Xs, 2), 1e-300)
+    last = None
+    for factor in (1.0, 10.0, 100.0):
+        eps = settings.rel_margin * factor * scale
+        if W.shape[1]:
+            Nv = cp.Variable((W.shape[1], W.shape[1]), symmetric=True)
+            Qt = Q0 + W @ Nv @ W.T
+        else:
+            Qt = cp.Constant(Q0)
+        L = Acl @ Qt + Qt @ Acl.T + base
+        cons = [(L + L.T) / 2 << -eps * np.eye(agent.n),
+                (Qt + Qt.T) / 2 >> eps / max(np.linalg.norm(Acl, 2), 1e-300)
+                * np.eye(agent.n)]
+        prob = cp.Problem(cp.Minimize(cp.trace(C2 @ Qt @ C2.T)), cons)
+        try:
+            from ..linalg.sdp import solve
+            solve(prob, settings, "a-priori certificate, filter part")
+        except SolverError as exc:
+            last = str(exc)
+            continue
+        Qv = _sym(Q0 + (W @ Nv.value @ W.T if W.shape[1] else 0))
+        chk = checks_for(Qv)
+        if all(c.passed for c in chk):
+            return Qv, chk
+        last = ", ".join(c.name for c in chk if not c.passed)
+    raise CertificateError(f"no verified Qt for the filter part ({last})")
+
+
+class _NotApplicable(Exception):
+    pass
+
+
+def _balance(fam, lam_max):
+    """A state transformation ``T`` making the certificate's matrices well
+    scaled: the Lyapunov solutions of the mode at ``l = l_M`` for the output
+    weight and for ``Min`` (dual), balanced as in
+    :meth:`h2lmi.methods.alternation.AgentView.balanced`. Identity when that fails."""
+    n = fam.n
+    try:
+        Ac = fam.A0 + lam_max * fam.A1
+        W = fam.W0 + fam.Wm2 / lam_max**2
+        P1 = sla.solve_continuous_lyapunov(
+            Ac.T, -(W + 1e-12 * max(np.trace(W), 1e-300) * np.eye(n)))
+        X1 = sla.solve_continuous_lyapunov(
+            Ac, -(fam.Min + 1e-12 * max(np.trace(fam.Min), 1e-300) * np.eye(n)))
+        L = np.linalg.cholesky(_sym(X1))
+        mu, V = np.linalg.eigh(_sym(L.T @ P1 @ L))
+        if mu[0] <= 0 or not np.all(np.isfinite(mu)):
+            raise np.linalg.LinAlgError
+        T = L @ V * mu ** -0.25
+        Ti = np.linalg.inv(T)
+        if not np.all(np.isfinite(Ti)) or np.linalg.cond(T) > 1e10:
+            raise np.linalg.LinAlgError
+        return T, Ti
+    except (np.linalg.LinAlgError, ValueError):
+        return np.eye(n), np.eye(n)
+
+
+def _transform_errors(fam, T, Ti):
+    """Bounds on how far the computed balanced family ``fam.transformed(T,
+    Ti)`` is from the exact transform with ``S = Ti^-1`` (the exact inverse
+    of the computed ``Ti``, so ``P = Ti^T Pt Ti`` is the certificate):
+    ``Ti A S`` versus ``fl(Ti A T)``, ``(Wf S)^T (Wf S)`` versus the weight
+    formed from ``fl(Wf T)``, and the rounding of ``fl(Ti Minf)``.
+
+    With ``e = ||Ti T - I||`` (plus its rounding), ``X S - X T = X S (I - Ti
+    T)`` is at most ``||X T|| e / (1 - e)``: relative to the *balanced*
+    matrices, which stay small even when ``T`` is ill-conditioned. Returns
+    ``(dA0, dA1, dW0, dWm2, dMin)`` (2-norms) or ``None`` when ``e >= 1/2``."""
+    n = fam.n
+    E = Ti @ T - np.eye(n)
+    e = np.linalg.norm(E, 2) + 4 * n * _EPS * np.linalg.norm(np.abs(Ti) @ np.abs(T), 2)
+    if not e < 0.5:
+        return None
+    r = e / (1 - e)
+    g = 4 * (n + 2) * _EPS
+
+    def sim(X):       # || Ti X S - fl(Ti X T) ||
+        XT = Ti @ X @ T
+        return (np.linalg.norm(XT, 2) * r
+                + g * np.linalg.norm(np.abs(Ti) @ np.abs(X) @ np.abs(T), 2))
+
+    def weight(Wf):   # || (Wf S)^T (Wf S) - fl(Wf T)^T fl(Wf T) ||
+        WT = Wf @ T
+        d = np.linalg.norm(WT, 2) * r + g * np.linalg.norm(np.abs(Wf) @ np.abs(T), 2)
+        return (2 * np.linalg.norm(WT, 2) + d) * d + g * np.linalg.norm(WT, 2) ** 2
+
+    def dual(Mf):     # rounding of fl(Ti Mf) in Min = (Ti Mf)(Ti Mf)^T
+        MT = Ti @ Mf
+        d = g * np.linalg.norm(np.abs(Ti) @ np.abs(Mf), 2)
+        return (2 * np.linalg.norm(MT, 2) + d) * d + g * np.linalg.norm(MT, 2) ** 2
+    return (sim(fam.A0), sim(fam.A1), weight(fam.W0f), weight(fam.Wm2f),
+            dual(fam.Minf))
+
+
+def _control_part(fam, spectra, degree, q_filter, settings):
+    """Solve for ``P_0..P_d`` of the family ``fam`` and verify; returns
+    ``(Ps (original coordinates, powers of 1/l), gamma, per_graph, checks)``.
+
+    The SDP is solved, and its solution verified, in balanced coordinates
+    ``x = T xt`` (where the matrices are well scaled); the verification adds
+    the error of the change of coordinates to its margins, so the
+    certificate ``P_j = Ti^T Pt_j Ti`` holds for the original system."""
+    import cvxpy as cp
+
+    from ..linalg.sdp import solve
+
+    n = fam.n
+    l1 = min(s.lambda_min for s in spectra)
+    lM = max(s.lambda_max for s in spectra)
+    a = l1 / lM
+    T, Ti = _balance(fam, lM)
+    ft = fam.transformed(T, Ti)
+    errs = _transform_errors(fam, T, Ti)
+    if errs is None:
+        T, Ti = np.eye(n), np.eye(n)
+        ft, errs = fam, (0.0,) * 5
+    mus = [np.array(s.moments) / lM ** np.arange(5) for s in spectra]
+    qterm = [s.moments[2] * q_filter for s in spectra]
+    d = degree
+    D = max(d, 2) + 1
+    # normalise the objective by the reduction's value at the start scale
+    scale = max(np.linalg.norm(ft.Wm2, 2) / lM**2 + np.linalg.norm(ft.W0, 2), 1e-300)
+    onorm = max(float(np.trace(ft.Min)) * scale, 1e-300)
+    last = None
+    def build(floor):
+        """The SDP for one Gram floor (rebuilt per floor: with the floor as
+        a cvxpy Parameter, Clarabel failed on the full form)."""
+        Ps = [cp.Variable((n, n), symmetric=True) for _ in range(d + 1)]
+        coeffs = mode_polynomial(ft, Ps, lM)
+        grams = [cp.Variable((n * (s + 1), n * (s + 1)), PSD=True)
+                 for s in _gram_sizes(D)]
+        rep = lukacs_coefficients(grams, D, n, a, 1.0)
+        cons = [Z >> floor * np.eye(Z.shape[0]) for Z in grams]
+        cons += [coeffs[p] == rep[p] for p in range(D + 1)
+                 if not (np.isscalar(coeffs[p]) and np.isscalar(rep[p]))]
+        pi = _pi_polynomial(Ps)
+        grams2 = [cp.Variable((n * (s + 1), n * (s + 1)), PSD=True)
+                  for s in _gram_sizes(d)]
+        rep2 = lukacs_coefficients(grams2, d, n, a, 1.0)
+        cons += [Z >> floor * np.eye(Z.shape[0]) for Z in grams2]
+        cons += [pi[p] == rep2[p] for p in range(d + 1)]
+        # gamma / l_M^4 per graph: sum_j mu_{4-j} tr(Min P_j) + filter term
+        ctrl = [sum(mu[4 - j] * cp.trace(ft.Min @ Ps[j]) for j in range(d + 1))
+                for mu in mus]
+        tau = cp.Variable()
+        cons += [tau >= (c + qt / lM**4) / onorm for c, qt in zip(ctrl, qterm)]
+        return cp.Problem(cp.Minimize(tau), cons), Ps, grams, grams2
+
+    # how the certified eigenvalue bound mu follows the floor (odd degree:
+    # (b - a) floor; even: floor)
+    gain = {D: (1 - a) if D % 2 else 1.0, d: (1 - a) if d % 2 else 1.0}
+    value = settings.rel_margin * scale
+    failures = 0
+    for _ in range(FLOOR_ATTEMPTS):
+        if failures > 2:
+            break
+        prob, Ps, grams, grams2 = build(value)
+        try:
+            solve(prob, settings, f"a-priori certificate, degree {d}")
+            if any(v.value is None for v in Ps + grams + grams2):
+                raise SolverError("the solver returned no values")
+        except SolverError as exc:
+            # interior-point methods struggle when the floor leaves the
+            # optimum nearly degenerate: retry with a larger floor
+            last = str(exc)
+            failures += 1
+            value *= 10
+            continue
+        Pb = [_sym(P.value) for P in Ps]
+        chk, gam, per = _verify_control(ft, Pb, [Z.value for Z in grams],
+                                        [Z.value for Z in grams2], spectra, qterm,
+                                        l1, lM, errs)
+        if all(c.passed for c in chk):
+            # the certificate in the original coordinates, powers of 1 / l
+            Porig = [_sym(Ti.T @ P @ Ti) * lM**j for j, P in enumerate(Pb)]
+            return Porig, gam, per, chk
+        last = ", ".join(f"{c.name} ({c.value:.3g} !< {c.threshold:.3g})"
+                         for c in chk if not c.passed)
+        # the floor the failed proofs needed, with room to spare
+        need = max([value + (c.value - c.threshold) / gain[D if i == 0 else d]
+                    for i, c in enumerate(chk[:2]) if not c.passed] + [0.0])
+        value = max(8 * value, 4 * need) if np.isfinite(need) else 10 * value
+    raise CertificateError(f"no verified P(l) of degree {d} ({last})")
+
+
+def _verify_control(fam, Pt, grams, grams_pi, spectra, qterm, l1, lM, errs):
+    """Re-verify the control part from the returned ``Pt_j`` (multiplying
+    ``t^-j``, ``t = l / l_M``, in the coordinates of ``fam``) and Gram
+    matrices, with ``errs`` (:func:`_transform_errors`) the distance of
+    ``fam`` from the exact transform of the original family; recompute
+    gamma."""
+    d = len(Pt) - 1
+    k = max(d, 2)
+    a = l1 / lM
+    coeffs = mode_polynomial(fam, Pt, lM)
+    dA0, dA1, dW0, dWm2, dMin = errs
+    nA0, nK = np.linalg.norm(fam.A0, 2), lM * np.linalg.norm(fam.A1, 2)
+    tsize = np.zeros(len(coeffs))
+    pert = np.zeros(len(coeffs))
+    for q in range(d + 1):
+        nP = np.linalg.norm(Pt[d - q], 2)
+        tsize[q + k - d] += 2 * nA0 * nP
+        tsize[q + k - d + 1] += 2 * nK * nP
+        pert[q + k - d] += 2 * dA0 * nP
+        pert[q + k - d + 1] += 2 * lM * dA1 * nP
+    pert[k - 2] += dWm2 / lM**2
+    pert[k] += dW0
+    grams = project_grams(coeffs, grams, a, 1.0)
+    ok, mu, res = prove_positive(coeffs, grams, a, 1.0, terms=tsize,
+                                 perturbation=pert)
+    checks = [Check(f"mode inequality < 0 on [l_1, l_M] (degree {d}, {fam.kind})",
+                    res, mu, ok,
+                    "Lukacs form in balanced coordinates: value = residual of the "
+                    "Gram identity + rounding margin + change-of-coordinates "
+                    "error, threshold = certified smallest eigenvalue of the sum "
+                    "of squares")]
+    grams_pi = project_grams(_pi_polynomial(Pt), grams_pi, a, 1.0)
+    ok2, mu2, res2 = prove_positive(_pi_polynomial(Pt), grams_pi, a, 1.0)
+    checks.append(Check("P(l) > 0 on [l_1, l_M]", res2, mu2, ok2,
+                        "Lukacs form, as above (a congruence keeps it)"))
+    extra = []
+    for s in spectra:
+        if s.eigenvalues is not None:
+            extra.extend((np.asarray(s.eigenvalues) / lM).tolist())
+    g = grid_minimum(coeffs, a, 1.0, extra=extra)
+    checks.append(Check("mode inequality on a 257-point grid"
+                        + (f" and at all {len(extra)} eigenvalues" if extra else ""),
+                        -g, 0.0, g > -1e-12, "information: -min relative "
+                                              "lambda_min (balanced coordinates)"))
+    # tr(Min_orig P_orig) = tr(Ti Min Ti^T Pt): the rounding of the balanced Min
+    # (dMin) enters each trace with the nuclear norm of Pt
+    traces = [float(np.trace(fam.Min @ P)) * lM**j for j, P in enumerate(Pt)]
+    tr_err = [dMin * float(np.abs(np.linalg.eigvalsh(P)).sum()) * lM**j
+              for j, P in enumerate(Pt)]
+    per = []
+    for s, qt in zip(spectra, qterm):
+        m = s.moments
+        val = sum(m[4 - j] * traces[j] for j in range(d + 1)) + qt
+        val += (s.moment_error + 8 * (d + 2) * _EPS) * (
+            sum(abs(m[4 - j] * traces[j]) for j in range(d + 1)) + abs(qt))
+        val += sum(m[4 - j] * tr_err[j] for j in range(d + 1))
+        per.append(float(val))
+    return checks, max(per), per
+
+
+def _as_spectra(problem, graphs):
+    from ..model.graph import Graph
+
+    if graphs is None:
+        return [Spectrum.of(problem.graph)]
+    if isinstance(graphs, (Graph, Spectrum)):
+        graphs = [graphs]
+    try:
+        graphs = list(graphs)
+    except TypeError:
+        raise ParameterError("graphs must be a Graph or a sequence of Graphs") from None
+    if not graphs:
+        raise ParameterError("graphs must not be empty")
+    out = []
+    for g in graphs:
+        if isinstance(g, Spectrum):
+            out.append(g)
+        elif isinstance(g, Graph):
+            out.append(Spectrum.of(g))
+        else:
+            raise ParameterError(f"graphs must be h2lmi.Graph objects, got "
+                                 f"{type(g).__name__}")
+    return out
+
+
+def a_priori_certificate(problem, F, G, *, degree=DEFAULT_DEGREE, graphs=None,
+                         form="auto", Qt=None, settings=None):
+    """Certify ``J(F, G) < gamma`` from ``M``, ``l_1``, ``l_M`` and the
+    moments ``tr(L1^k)``, ``k <= 4`` (module docstring).
+
+    Parameters
+    ----------
+    problem : HomogeneousProblem
+        Its agent (and, unless ``graphs`` is given, its graph).
+    F : (m, n) array_like
+    G : (n, r) array_like
+    degree : int
+        ``d`` in ``P(l) = sum_{j<=d} P_j l^-j``, ``0 <= d <= 4`` (``d = 0`` is
+        one common ``P``). When the proof at ``d`` fails, ``d - 1`` and
+        ``d - 2`` (not below 1) are tried; the result's ``degree`` is the one
+        that verified.
+    graphs : Graph or sequence of Graph, optional
+        Certify the worst case over several graphs (switching topologies;
+        any sizes): ``P(l)`` must work on the hull of their spectra and
+        ``gamma`` is the largest of their bounds.
+    form : {"auto", "reduction", "full"}
+        ``"reduction"``: the valid reduction (``n x n`` matrices), which needs
+        ``G = -Qt C1^T R1^{-1}`` for a ``Qt`` satisfying the filter
+        inequality (the paper's gains and the LMI designs are of that form;
+        descent's generally are not: then ``status = "not-applicable"``).
+        ``"full"``: the ``2n`` mode system, for any gains (see
+        :class:`ModeFamily`). ``"auto"``: the reduction when it applies and
+        verifies, else the full form; the better bound when both do.
+    Qt : (n, n) array_like, optional
+        A candidate filter matrix for the reduction (tried first).
+    settings : SolverSettings, optional
+
+    Returns
+    -------
+    AprioriCertificate
+
+    Raises
+    ------
+    ShapeError
+        Gains of the wrong shape.
+    ParameterError
+        A bad degree, form or graph list, or a heterogeneous problem.
+    """
+    t0 = time.perf_counter()
+    if getattr(problem, "kind", None) != "homogeneous":
+        raise ParameterError("a_priori_certificate needs a HomogeneousProblem "
+                             "(heterogeneous bounds are exact per follower)")
+    degree = positive_int("degree", degree, minimum=0, maximum=MAX_DEGREE)
+    if form not in ("auto", "reduction", "full"):
+        raise ParameterError(f"form must be 'auto', 'reduction' or 'full', got "
+                             f"{form!r}")
+    agent = problem.agent
+    F, G = gains(problem, F, G)
+    F, G = np.array(F), np.array(G)
+    spectra = _as_spectra(problem, graphs)
+    settings = _settings(settings)
+    l1 = min(s.lambda_min for s in spectra)
+    lM = max(s.lambda_max for s in spectra)
+    if not l1 > 0:
+        return _nothing("failed", degree, f"the spectrum enclosure [{l1:.3g}, "
+                        f"{lM:.3g}] reaches 0", spectra, t0)
+    # stability on the whole interval is necessary for P(l) to exist
+    ts = np.linspace(l1, lM, 257)
+    if np.any(spectral_abscissa(agent.A[None] + ts[:, None, None] * (agent.B @ F)[None])
+              >= 0):
+        return _nothing("not-applicable", degree, "A + l B F is not Hurwitz for "
+                        "some l in [l_1, l_M]", spectra, t0)
+    if not spectral_abscissa(agent.A + G @ agent.C1) < 0:
+        return _nothing("not-applicable", degree, "A + G C1 is not Hurwitz",
+                        spectra, t0)
+    found, reasons = [], []
+    # the requested degree first; when its proof fails, up to two lower ones
+    # (cheaper and better conditioned)
+    degrees = [x for x in (degree, degree - 1, degree - 2) if x >= min(degree, 1)]
+    if form in ("auto", "reduction"):
+        try:
+            Qv, fchecks = _filter_part(agent, G, Qt, settings)
+            q = float(np.trace(agent.C2 @ Qv @ agent.C2.T))
+            fam = ModeFamily.reduction(agent, F, G)
+            for d in degrees:
+                try:
+                    Ps, gamma, per, cchecks = _control_part(fam, spectra, d, q,
+                                                            settings)
+                    found.append(("reduction", d, gamma, per, Ps, Qv, q,
+                                  tuple(fchecks) + tuple(cchecks)))
+                    break
+                except (CertificateError, NumericalError) as exc:
+                    reasons.append(("failed", f"reduction, degree {d}: {exc}"))
+        except _NotApplicable as exc:
+            reasons.append(("not-applicable", f"reduction: {exc}"))
+        except (CertificateError, NumericalError) as exc:
+            reasons.append(("failed", f"reduction: {exc}"))
+    if form == "full" or (form == "auto" and (not found or degree >= 1)):
+        fam = ModeFamily.full(agent, F, G)
+        for d in degrees:
+            try:
+                Ps, gamma, per, cchecks = _control_part(fam, spectra, d, 0.0,
+                                                        settings)
+                found.append(("full", d, gamma, per, Ps, None, 0.0, tuple(cchecks)))
+                break
+            except (CertificateError, NumericalError) as exc:
+                reasons.append(("failed", f"full, degree {d}: {exc}"))
+    if not found:
+        status = "failed" if any(s == "failed" for s, _ in reasons) \
+            else "not-applicable"
+        return _nothing(status, degree, "; ".join(r for _, r in reasons), spectra, t0)
+    kind, used, gamma, per, Ps, Qv, q, checks = min(found, key=lambda f: f[2])
+    worst = int(np.argmax(per))
+    filt = spectra[worst].moments[2] * q
+    terms = {"form": kind, "control": per[worst] - filt, "filter": filt,
+             "per_graph": per,
+             "other_forms": {f[0]: f[2] for f in found if f[0] != kind},
+             "not_used": [r for _, r in reasons]}
+    return AprioriCertificate(gamma, "certified", used, "", tuple(spectra),
+                              tuple(frozen(P) for P in Ps),
+                              None if Qv is None else frozen(Qv), terms,
+                              Certificate(checks), time.perf_counter() - t0)
+
+
+def side_certificates(problem, result, *, degree=DEFAULT_DEGREE, settings=None):
+    """The a-priori and a-posteriori bounds of a design's gains, beside its
+    own ``gamma`` (the ``a_priori_gamma`` / ``a_posteriori_gamma`` of
+    ``compare`` rows and sweep tables).
+
+    Parameters
+    ----------
+    problem : HomogeneousProblem or HeterogeneousProblem
+    result : h2lmi.Result
+
+    Returns
+    -------
+    dict
+        ``a_priori_gamma`` (float or None), ``a_priori_form``,
+        ``a_priori_reason`` (why there is none) and ``a_posteriori_gamma``
+        (None when the graph is too large for all eigenvalues or the
+        certificate fails).
+    """
+    from ..errors import H2LMIError
+    from ..model.graph import DENSE_EIG_LIMIT
+    from .posteriori import a_posteriori_certificate
+    from ..protocols import get_protocol
+
+    des = result.design
+    out = {"a_priori_gamma": None, "a_priori_form": "", "a_priori_reason": "",
+           "a_posteriori_gamma": None}
+    if not result.stable:
+        out["a_priori_reason"] = "unstable closed loop"
+        return out
+    if "a_posteriori" in des.bounds:
+        out["a_posteriori_gamma"] = float(des.bounds["a_posteriori"])
+    elif problem.graph.n_followers <= DENSE_EIG_LIMIT:
+        try:
+            out["a_posteriori_gamma"] = a_posteriori_certificate(
+                problem, des.F, des.G, protocol=des.protocol).gamma
+        except H2LMIError:
+            pass
+    if problem.kind != "homogeneous":
+        out["a_priori_reason"] = "heterogeneous: the bounds are exact per follower"
+        return out
+    if not get_protocol(des.protocol).observer_form:
+        out["a_priori_reason"] = (f"{des.protocol}: the a-priori certificate needs "
+                                  f"the paper's observer form")
+        return out
+    if des.method == "certified" and des.data.get("source") != "common-P":
+        out.update(a_priori_gamma=float(des.gamma),
+                   a_priori_form=str(des.data.get("form") or ""))
+        return out
+    try:
+        c = a_priori_certificate(problem, des.F, des.G, degree=degree,
+                                 settings=settings)
+    except H2LMIError as exc:
+        out["a_priori_reason"] = str(exc)
+        return out
+    if c.certified:
+        out.update(a_priori_gamma=float(c.gamma), a_priori_form=c.terms["form"])
+    else:
+        out["a_priori_reason"] = f"{c.status}: {c.reason}"
+    return out

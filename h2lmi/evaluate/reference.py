@@ -1,0 +1,135 @@
+"""Extended-precision references (need the optional ``mpmath``).
+
+Used to arbitrate when two double-precision evaluations disagree, and as
+the independent truth of tests: the mode systems of docs/theory.md (or each
+follower's loop) are solved in ``dps``-digit arithmetic through their
+Kronecker form, and Riccati equations by Newton's method in ``dps`` digits
+(:func:`mp_care`), which converges quadratically from any stabilizing
+start, so the double-precision start only saves iterations.
+"""
+
+from __future__ import annotations
+
+import numpy as np
+
+__all__ = ["mp_loop_cost", "mp_cost", "mp_care", "mp_agent_optimum"]
+
+
+def _mp():
+    try:
+        import mpmath
+    except ImportError:
+        raise ImportError("h2lmi.evaluate.reference needs mpmath (pip install "
+                          "mpmath; it "
+                          "is part of the test extra)") from None
+    return mpmath
+
+
+def mp_loop_cost(A, E, C, *, dps=40):
+    """``tr(C X C^T)`` with ``A X + X A^T + E E^T = 0``, in ``dps`` digits.
+
+    Returns
+    -------
+    mpmath.mpf
+    """
+    mp = _mp()
+    with mp.workdps(dps):
+        N = A.shape[0]
+        A_ = mp.matrix(np.asarray(A, float).tolist())
+        W = mp.matrix((np.asarray(E, float) @ np.asarray(E, float).T).tolist())
+        K = mp.zeros(N * N, N * N)
+        for i in range(N):
+            for j in range(N):
+                for k in range(N):
+                    K[i * N + j, k * N + j] += A_[i, k]
+                    K[i * N + j, i * N + k] += A_[j, k]
+        x = mp.lu_solve(K, mp.matrix([-W[i, j] for i in range(N) for j in range(N)]))
+        X = mp.matrix(N, N)
+        for i in range(N):
+            for j in range(N):
+                X[i, j] = x[i * N + j]
+        C_ = mp.matrix(np.asarray(C, float).tolist())
+        Y = C_ * X * C_.T
+        return sum(Y[i, i] for i in range(Y.rows))
+
+
+def mp_cost(problem, F, G, *, protocol="paper", dps=40):
+    """Extended-precision ``J(F, G)`` (homogeneous: by modes; heterogeneous:
+    by followers with the weights ``(L1^2)_ii``). The closed loop must be
+    stable (not checked). Returns a float."""
+    from ..protocols import get_protocol
+
+    proto = get_protocol(protocol, problem.kind)
+    if problem.kind == "homogeneous":
+        A, E, C = proto.mode_systems(problem, F, G)
+        C = np.broadcast_to(C, (A.shape[0],) + np.shape(C)[-2:])
+        return float(sum(mp_loop_cost(A[k], E[k], C[k], dps=dps)
+                         for k in range(A.shape[0])))
+    w = np.asarray(problem.graph.diag_L1_squared)
+    loops = proto.follower_systems(problem, F, G)
+    return float(sum(w[i] * mp_loop_cost(A, E, C, dps=dps)
+                     for i, (A, E, C) in enumerate(loops)))
+
+
+def _mp_kron_solve(mp, Acl, W):
+    """``Acl^T X + X Acl + W = 0`` in mpmath (Kronecker form)."""
+    n = Acl.rows
+    K = mp.zeros(n * n, n * n)
+    for i in range(n):
+        for j in range(n):
+            for k in range(n):
+                K[i * n + j, k * n + j] += Acl[k, i]
+                K[i * n + j, i * n + k] += Acl[k, j]
+    x = mp.lu_solve(K, mp.matrix([-W[i, j] for i in range(n) for j in range(n)]))
+    X = mp.matrix(n, n)
+    for i in range(n):
+        for j in range(n):
+            X[i, j] = x[i * n + j]
+    return X
+
+
+def mp_care(A, B, Q, R, X0, *, dps=60, steps=40):
+    """Stabilizing solution of ``A^T X + X A - X B R^{-1} B^T X + Q = 0`` by
+    Newton's method in ``dps`` digits, from a stabilizing ``X0``.
+
+    Returns
+    -------
+    mpmath.matrix
+        Stops when the Newton step is below ``10^(-dps + 5)`` relative.
+    """
+    mp = _mp()
+    with mp.workdps(dps):
+        A_, B_, Q_, R_ = (mp.matrix(np.asarray(x, float).tolist())
+                          for x in (A, B, Q, R))
+        X = mp.matrix(np.asarray(X0, float).tolist())
+        S = B_ * mp.inverse(R_) * B_.T
+        tol = mp.mpf(10) ** (-dps + 5)
+        for _ in range(steps):
+            res = A_.T * X + X * A_ - X * S * X + Q_
+            D = _mp_kron_solve(mp, A_ - S * X, res)
+            X = X + D
+            if mp.mnorm(D, 1) <= tol * mp.mnorm(X, 1):
+                break
+        return X
+
+
+def mp_agent_optimum(agent, *, dps=60):
+    """The single-agent H2 optimum ``J0*`` in ``dps`` digits (returns an
+    ``mpmath.mpf``): Newton-refined Riccati solutions of the control and
+    filter equations and ``tr(C2 Q C2^T) + tr(C1 Q P Q C1^T R1^{-1})``.
+    The double-precision starts come from scipy, not from h2lmi."""
+    import scipy.linalg as sla
+
+    mp = _mp()
+    a = agent
+    P0 = sla.solve_continuous_are(a.A, a.B, a.C2.T @ a.C2, a.R2)
+    Q0 = sla.solve_continuous_are(a.A.T, a.C1.T, a.E @ a.E.T, a.R1)
+    P = mp_care(a.A, a.B, a.C2.T @ a.C2, a.R2, P0, dps=dps)
+    Q = mp_care(a.A.T, a.C1.T, a.E @ a.E.T, a.R1, Q0, dps=dps)
+    with mp.workdps(dps):
+        C1, C2, R1 = (mp.matrix(np.asarray(x, float).tolist())
+                      for x in (a.C1, a.C2, a.R1))
+        T1 = C2 * Q * C2.T
+        T2 = C1 * Q * P * Q * C1.T * mp.inverse(R1)
+        return (sum(T1[i, i] for i in range(T1.rows))
+                + sum(T2[i, i] for i in range(T2.rows)))

@@ -1,0 +1,173 @@
+"""Semidefinite programs through cvxpy: solver settings and one solve.
+
+:class:`SolverSettings` holds the solver, its tolerances, the strictness
+margins and the retry ladder every LMI design and certificate uses;
+:func:`solve` runs one cvxpy problem and turns solver failures (exceptions,
+panics, statuses other than optimal) into :class:`~h2lmi.errors.SolverError`.
+A returned solution is never trusted: callers re-verify it in floating point.
+"""
+
+from __future__ import annotations
+
+import functools
+import warnings
+from dataclasses import dataclass, replace
+
+import numpy as np
+
+from ..errors import ParameterError, SolverError
+
+__all__ = ["SolverSettings", "solve"]
+
+
+@dataclass(frozen=True)
+class SolverSettings:
+    """Conic solver and alternation settings.
+
+    Attributes
+    ----------
+    solver : str
+        cvxpy solver name (``"CLARABEL"``; ``"SCS"`` for cross-checks).
+    tol_gap_abs, tol_gap_rel, tol_feas : float
+        Clarabel's termination tolerances.
+    max_iter : int
+        Clarabel's iteration limit per solve.
+    rel_margin : float
+        Strictness of the LMIs: ``LMI <= -rel_margin * scale * I`` with
+        ``scale`` the 2-norm of the LMI at the starting point.
+    max_alternations : int
+        Limit on P/Q alternations.
+    rtol : float
+        Stop when an alternation decreases the bound by less than
+        ``rtol`` relative.
+    retry : bool
+        When a step's solution fails (solver error, bad status, or a
+        solution that fails re-verification), retry it down a ladder:
+        tighter tolerances, margins x10 and x100, SCS, then feasibility
+        problems with the objective bounded 50, 20, 5 and 1 % below its
+        current value (a coarse bisection on the bound: interior solutions
+        verify where boundary optima do not).
+    fallback : {"start", "raise"}
+        When no LMI step at all can be verified: return the verified
+        starting point (a certificate never worse than the constructive or
+        Riccati one; ``data["lmi_steps"] == 0`` and ``stop_reason`` lists
+        what was tried), or raise :class:`~h2lmi.errors.SolverError`.
+    """
+
+    solver: str = "CLARABEL"
+    tol_gap_abs: float = 1e-8
+    tol_gap_rel: float = 1e-8
+    tol_feas: float = 1e-8
+    max_iter: int = 200
+    rel_margin: float = 1e-7
+    max_alternations: int = 50
+    rtol: float = 1e-6
+    retry: bool = True
+    fallback: str = "start"
+
+    def __post_init__(self):
+        if not isinstance(self.solver, str):
+            raise ParameterError(f"solver must be a cvxpy solver name, got "
+                                 f"{self.solver!r}")
+        if self.solver.upper() not in _installed_solvers():
+            raise ParameterError(f"solver {self.solver!r} is not installed (installed "
+                                 f"conic solvers: "
+                                 f"{', '.join(sorted(_installed_solvers()))})")
+        object.__setattr__(self, "solver", self.solver.upper())
+        if self.fallback not in ("start", "raise"):
+            raise ParameterError("fallback must be 'start' or 'raise'")
+        for name in ("tol_gap_abs", "tol_gap_rel", "tol_feas", "rel_margin", "rtol"):
+            v = getattr(self, name)
+            if not (isinstance(v, (int, float)) and np.isfinite(v) and v > 0):
+                raise ParameterError(f"{name} must be a positive number, got {v!r}")
+        for name in ("max_iter", "max_alternations"):
+            v = getattr(self, name)
+            if isinstance(v, bool) or not isinstance(v, (int, np.integer)) or v < 1:
+                raise ParameterError(f"{name} must be a positive integer, got {v!r}")
+
+    def ladder(self):
+        """The retry ladder: ``(label, settings, margin factor, mode)`` rungs,
+        mode ``"min"`` (minimise) or ``"feasibility"`` (bisection levels)."""
+        rungs = [(self.solver.lower(), self, 1.0, "min")]
+        if not self.retry:
+            return rungs
+        tight = replace(self, tol_gap_abs=min(self.tol_gap_abs, 1e-10),
+                        tol_gap_rel=min(self.tol_gap_rel, 1e-10),
+                        tol_feas=min(self.tol_feas, 1e-10),
+                        max_iter=max(self.max_iter, 1000))
+        rungs += [(f"{self.solver.lower()}, tolerances 1e-10", tight, 1.0, "min"),
+                  ("margins x10", self, 10.0, "min"),
+                  ("margins x100", self, 100.0, "min")]
+        if self.solver != "SCS" and _has_scs():
+            scs = replace(self, solver="SCS", tol_feas=1e-9)
+            rungs.append(("scs", scs, 1.0, "min"))
+        rungs.append(("feasibility below the bound", self, 10.0, "feasibility"))
+        return rungs
+
+    def solver_options(self):
+        """Keyword options for ``Problem.solve``."""
+        if self.solver == "CLARABEL":
+            return {"tol_gap_abs": self.tol_gap_abs, "tol_gap_rel": self.tol_gap_rel,
+                    "tol_feas": self.tol_feas, "max_iter": self.max_iter}
+        if self.solver == "SCS":
+            return {"eps": self.tol_feas, "max_iters": 100 * self.max_iter}
+        return {}
+
+    @classmethod
+    def from_options(cls, settings=None, **overrides):
+        """Settings from an existing object and keyword overrides."""
+        base = settings if settings is not None else cls()
+        if not isinstance(base, cls):
+            raise ParameterError("settings must be an h2lmi.SolverSettings")
+        overrides = {k: v for k, v in overrides.items() if v is not None}
+        try:
+            return replace(base, **overrides)
+        except TypeError as exc:
+            raise ParameterError(str(exc)) from None
+
+
+@functools.cache
+def _installed_solvers():
+    """cvxpy's installed solvers (asking cvxpy tries ~30 imports: once per
+    process)."""
+    import cvxpy as cp
+    return frozenset(cp.installed_solvers())
+
+
+def _has_scs():
+    return "SCS" in _installed_solvers()
+
+
+def solve(problem, settings, what):
+    """Solve a cvxpy problem and return its status.
+
+    Raises
+    ------
+    SolverError
+        The solver raised, or returned a status other than ``optimal`` /
+        ``optimal_inaccurate`` (the latter is only usable after
+        re-verification, which the caller does).
+    """
+    import cvxpy as cp
+
+    try:
+        with warnings.catch_warnings():
+            # the status is handled (and the solution re-verified) by callers
+            warnings.filterwarnings("ignore", message="Solution may be inaccurate")
+            problem.solve(solver=settings.solver, **settings.solver_options())
+    except cp.error.SolverError as exc:
+        raise SolverError(f"{what}: {settings.solver} failed ({exc})") from None
+    except BaseException as exc:
+        # Clarabel (Rust) reports internal failures such as "Eigval error" as
+        # pyo3's PanicException, a BaseException: a solver failure like any
+        # other, so that the retry ladder goes on (and pickling to a sweep's
+        # parent process does not fail)
+        if type(exc).__name__ != "PanicException":
+            raise
+        raise SolverError(f"{what}: {settings.solver} panicked "
+                          f"({' '.join(str(exc).split())[:200]})") from None
+    status = problem.status
+    if status not in (cp.OPTIMAL, cp.OPTIMAL_INACCURATE):
+        raise SolverError(f"{what}: {settings.solver} returned status "
+                          f"'{status}'")
+    return status

@@ -1,0 +1,492 @@
+"""The LMI alternation engine (cvxpy + Clarabel): minimise a trace bound over
+P, Q (and c_p); the formulations are in :mod:`h2lmi.methods.lmi_designs`.
+
+All bounds of the paper have the shape ``wP tr(C1 Q P Q C1^T R1^{-1}) +
+wQ tr(C2 Q C2^T)`` subject to Riccati inequalities in ``P`` (with the gain
+structure of the method) and a filter inequality in ``Q``. With
+``X = P^{-1}`` the ``P`` inequalities are LMIs (docs/theory.md section 5) and, for
+fixed ``Q``, the trace term is an LMI in ``(W, X)``; for fixed ``P`` the
+objective is a convex quadratic in ``Q`` and the filter inequality becomes
+an LMI after linearising ``-Q C1^T R1^{-1} C1 Q`` around the current
+``Q_k`` (the linearisation bounds the true left side from above, so every
+iterate stays feasible). :class:`Alternation` alternates the two convex
+steps from a verified starting point until the bound stops decreasing.
+
+Nothing a solver returns is trusted: every iterate is re-verified in
+floating point with :mod:`h2lmi.evaluate.inequalities` (original, non-Schur
+inequalities, Cholesky tests, Hurwitz tests, the bound recomputed from ``P``
+and ``Q``) and the best *verified* iterate is returned. Clarabel statuses other than
+``optimal`` -- and ``optimal_inaccurate`` solutions that fail
+re-verification -- end the alternation; when not a single LMI step
+succeeded a :class:`~h2lmi.errors.SolverError` is raised.
+"""
+
+from __future__ import annotations
+
+import time
+from dataclasses import dataclass, field
+
+import numpy as np
+
+from ..evaluate.inequalities import trace_bound
+from ..errors import NumericalError, SolverError
+from ..linalg.sdp import SolverSettings, solve
+
+__all__ = ["Alternation", "AlternationResult", "Step", "AgentView", "sym_psd_sqrt"]
+
+
+def _sym(X):
+    return (X + X.T) / 2
+
+
+@dataclass(frozen=True, eq=False)
+class AgentView:
+    """An agent's matrices in balanced state coordinates ``x = T xt``.
+
+    ``A_t = T^{-1} A T``, ``B_t = T^{-1} B``, ``E_t = T^{-1} E``,
+    ``C1_t = C1 T``, ``C2_t = C2 T`` (``D1``, ``D2``, ``R1``, ``R2``
+    unchanged). ``P = T^{-T} P_t T^{-1}``, ``Q = T Q_t T^T``,
+    ``F = F_t T^{-1}``, ``G = T G_t``. Not an :class:`~h2lmi.model.Agent`:
+    the transformed data is not re-validated.
+    """
+
+    A: np.ndarray
+    B: np.ndarray
+    E: np.ndarray
+    C1: np.ndarray
+    D1: np.ndarray
+    C2: np.ndarray
+    D2: np.ndarray
+    R1: np.ndarray
+    R2: np.ndarray
+    T: np.ndarray
+    Tinv: np.ndarray
+
+    n = property(lambda self: self.A.shape[0])
+    m = property(lambda self: self.B.shape[1])
+    r = property(lambda self: self.C1.shape[0])
+    p = property(lambda self: self.C2.shape[0])
+
+    @classmethod
+    def balanced(cls, agent, X0, Q0):
+        """Coordinates in which ``X0 = P0^{-1}`` and ``Q0`` are diagonal and
+        balanced (``X_t0 = diag(mu^{-1/2})``, ``Q_t0 = diag(mu^{1/2})``), the
+        analogue of a balanced realisation for the two Gramian-like
+        matrices of the problem."""
+        L = np.linalg.cholesky(_sym(X0))
+        Li = np.linalg.inv(L)
+        mu, V = np.linalg.eigh(_sym(Li @ Q0 @ Li.T))
+        if mu[0] <= 0:
+            raise NumericalError("Q is not positive definite")
+        T = L @ V * mu**0.25
+        Ti = np.linalg.inv(T)
+        return cls(Ti @ agent.A @ T, Ti @ agent.B, Ti @ agent.E, agent.C1 @ T,
+                   agent.D1, agent.C2 @ T, agent.D2, agent.R1, agent.R2, T, Ti)
+
+    def to_t(self, P, Q, F):
+        """``(P, Q, F)`` in the balanced coordinates."""
+        T, Ti = self.T, self.Tinv
+        return _sym(T.T @ P @ T), _sym(Ti @ Q @ Ti.T), F @ T
+
+    def from_t(self, Pt, Ft):
+        """``P`` and ``F`` back in the original coordinates."""
+        return _sym(self.Tinv.T @ Pt @ self.Tinv), Ft @ self.Tinv
+
+    def Q_from_t(self, Qt):
+        """``Q`` back in the original coordinates."""
+        return _sym(self.T @ Qt @ self.T.T)
+
+
+def sym_psd_sqrt(P):
+    """Symmetric square root of a symmetric positive definite matrix."""
+    w, V = np.linalg.eigh((P + P.T) / 2)
+    if w[0] <= 0:
+        raise NumericalError("P is not positive definite")
+    return (V * np.sqrt(w)) @ V.T
+
+
+@dataclass(frozen=True, eq=False)
+class Step:
+    """One verified iterate of an alternation: ``label`` is ``"start"``,
+    ``"P k"`` or ``"Q k"``; ``gamma`` the recomputed bound; ``F``, ``G`` the
+    gains of that iterate."""
+
+    label: str
+    gamma: float
+    F: np.ndarray
+    G: np.ndarray
+
+
+@dataclass(frozen=True, eq=False)
+class AlternationResult:
+    """Best verified iterate of an :class:`Alternation`.
+
+    Attributes
+    ----------
+    P, Q, F, G : ndarray
+    gamma : float
+        The bound recomputed in floating point from ``P`` and ``Q``.
+    extra : dict
+        Method-specific values of the best iterate (e.g. ``c_p``).
+    certificate : Certificate
+        The re-verification of the best iterate.
+    steps : tuple of Step
+        The start and every verified step, in order.
+    iterations : int
+        Completed P/Q alternations.
+    stop_reason : str
+    statuses : tuple of str
+        Solver statuses of every solve.
+    margins : dict
+        The LMI strictness margins used (relative to the LMIs' scale).
+    seconds : float
+        Wall time of the whole alternation (problem construction included).
+    solve_seconds : tuple of float
+        Wall time of each conic solve (the first one includes cvxpy's
+        compilation of the parametrised problem).
+    log : tuple of str
+        Per step, what the retry ladder tried and what was verified.
+    """
+
+    P: np.ndarray
+    Q: np.ndarray
+    F: np.ndarray
+    G: np.ndarray
+    gamma: float
+    extra: dict
+    certificate: object
+    steps: tuple
+    iterations: int
+    stop_reason: str
+    statuses: tuple
+    margins: dict
+    seconds: float = 0.0
+    solve_seconds: tuple = ()
+    log: tuple = ()
+
+    @property
+    def history(self):
+        """The bound after the start and after every verified step."""
+        return tuple(s.gamma for s in self.steps)
+
+    @property
+    def decrease(self):
+        """Relative decrease of the bound from the starting point."""
+        return (self.history[0] - self.gamma) / self.history[0]
+
+    def info(self):
+        """A JSON-friendly summary for a Design's ``data``."""
+        return {"iterations": self.iterations, "history": list(self.history),
+                "decrease": self.decrease, "stop_reason": self.stop_reason,
+                "solver_statuses": list(self.statuses), "margins": dict(self.margins),
+                "lmi_seconds": self.seconds, "solve_seconds": list(self.solve_seconds),
+                "lmi_steps": len(self.steps) - 1, "ladder_log": list(self.log)}
+
+
+@dataclass(eq=False)
+class Alternation:
+    """Alternate a convex P step and a convex Q step for one bound.
+
+    Parameters
+    ----------
+    agent : Agent
+        Supplies ``A, C1, E, C2, R1`` for the Q step.
+    build_p_step : callable
+        ``build_p_step(cp, ag, X, x, extra0) -> (extra_exprs, lmis,
+        constraints)``: the P-step LMIs (symmetric cvxpy expressions required
+        to be negative definite, in the order of ``start_lmis``), further
+        constraints, and a dict of extra cvxpy expressions. ``ag`` is an
+        :class:`AgentView` (balanced coordinates: build everything from its
+        matrices), ``X`` the (scaled) expression standing for ``P^{-1}``,
+        ``x`` its scale, ``extra0`` the start's extra values (to scale
+        further variables with).
+    recover : callable
+        ``recover(ag, X_value, extra_values, Q) -> (P, F, extra)``, in the
+        coordinates of ``ag``.
+    start_lmis : callable
+        ``start_lmis(ag, X0, extra0) -> list of ndarrays``: the P-step LMIs
+        at the starting point (sets the margins' scale).
+    start : tuple
+        ``(P0, Q0, F0, extra0)``: a starting point satisfying the method's
+        inequalities strictly (verified before anything else).
+    verify : callable
+        ``verify(P, Q, F, G, extra) -> list of Check``, in the original
+        coordinates (every iterate is mapped back before it is verified).
+    wP, wQ : float
+        The bound minimised is ``wP tr(C1 Q P Q C1^T R1^{-1}) +
+        wQ tr(C2 Q C2^T)`` (:func:`h2lmi.evaluate.inequalities.trace_bound`), recomputed
+        in the original coordinates for every iterate.
+    E_scale : float
+        The filter inequality uses ``E_scale^2 E E^T``.
+    settings : SolverSettings
+    what : str
+        Name used in messages.
+    """
+
+    agent: object
+    build_p_step: object
+    recover: object
+    start_lmis: object
+    start: tuple
+    verify: object
+    wP: float
+    wQ: float
+    E_scale: float
+    settings: SolverSettings = field(default_factory=SolverSettings)
+    what: str = "LMI"
+
+    def _build(self, cp, ag, start_t):
+        """Both convex problems, in balanced coordinates and scaled variables.
+
+        ``ag`` is the :class:`AgentView` in balanced coordinates and
+        ``start_t`` the start in them. ``X = x Xh``, ``W = w Wh`` and
+        ``Q = q Qh`` with ``x, w, q`` the norms at the start, every LMI
+        divided by its norm at the start and the Q objective by its start
+        value, so that the solver works on O(1) numbers whatever the
+        problem's scale. Margins (cvxpy parameters, so the retry ladder can
+        change them without rebuilding) are relative to those scales and by
+        default capped at half the start's own slack.
+        """
+        n, r = ag.n, ag.r
+        A, C1, C2, E = ag.A, ag.C1, ag.C2, ag.E
+        R1h = np.linalg.inv(sym_psd_sqrt(ag.R1))  # R1^{-1/2}
+        S = C1.T @ np.linalg.solve(ag.R1, C1)
+        P0, Q0, F0, extra0 = start_t
+        X0 = _sym(np.linalg.inv(P0))
+        rel = self.settings.rel_margin
+        x = np.linalg.norm(X0, 2)
+        q = np.linalg.norm(Q0, 2)
+        W0 = R1h @ C1 @ Q0 @ P0 @ Q0 @ C1.T @ R1h
+        w = max(np.linalg.norm(W0, 2), np.finfo(float).tiny)
+        g0 = max(trace_bound(ag, P0, Q0, self.wP, self.wQ), np.finfo(float).tiny)
+
+        def margin(M0, what):
+            s = max(np.linalg.norm(M0, 2), np.finfo(float).tiny)
+            slack = -np.linalg.eigvalsh(_sym(M0))[-1] / s
+            if not slack > 0:
+                raise NumericalError(f"{self.what}: the starting point is not "
+                                     f"strictly feasible for the {what} "
+                                     f"(relative slack {slack:.3g})")
+            return s, min(rel, slack / 2)
+
+        self._margins = []  # (parameter, base value)
+
+        def mparam(value):
+            par = cp.Parameter(nonneg=True, value=value)
+            self._margins.append((par, value))
+            return par
+
+        # ---- P step: min tr(Wh) s.t. P-LMIs, [[Wh, C1Qs], [., Xh]] >= 0
+        Xh = cp.Variable((n, n), symmetric=True)
+        Wh = cp.Variable((r, r), symmetric=True)
+        C1Qs = cp.Parameter((r, n))
+        extra, lmis, cons = self.build_p_step(cp, ag, x * Xh, x, extra0)
+        cons = list(cons)
+        rel_margins = []
+        for L, L0 in zip(lmis, self.start_lmis(ag, X0, extra0)):
+            sL, mL = margin(L0, "P inequalities")
+            cons.append(L / sL << -mparam(mL) * np.eye(L.shape[0]))
+            rel_margins.append(mL)
+        _, mX = margin(-X0, "P > 0 constraint")
+        cons.append(Xh >> mparam(mX) * np.eye(n))
+        cons.append(cp.bmat([[Wh, C1Qs], [C1Qs.T, Xh]]) >> 0)
+        tP = cp.Parameter(nonneg=True)
+        self._p = cp.Problem(cp.Minimize(cp.trace(Wh)), cons)
+        self._p_feas = cp.Problem(cp.Minimize(0), cons + [cp.trace(Wh) <= tP])
+        self._pvars = (Xh, x, C1Qs, np.sqrt(w * x), extra, w, tP)
+
+        # ---- Q step: min wP ||R1h C1 Q P^1/2||^2 + wQ tr(C2 Q C2^T)
+        Qh = cp.Variable((n, n), symmetric=True)
+        Qv = q * Qh
+        Ph = cp.Parameter((n, n))
+        QkS = cp.Parameter((n, n))
+        QkSQk = cp.Parameter((n, n), symmetric=True)
+        lin = (A @ Qv + Qv @ A.T - QkS @ Qv - Qv @ QkS.T + QkSQk
+               + self.E_scale**2 * E @ E.T)
+        lin0 = A @ Q0 + Q0 @ A.T - Q0 @ S @ Q0 + self.E_scale**2 * E @ E.T
+        sQ, mQ = margin(lin0, "filter inequality")
+        _, mQp = margin(-Q0, "Q > 0 constraint")
+        obj = (self.wP * cp.sum_squares(R1h @ C1 @ Qv @ Ph)
+               + self.wQ * cp.trace(C2 @ Qv @ C2.T)) / g0
+        qcons = [(lin + lin.T) / (2 * sQ) << -mparam(mQ) * np.eye(n),
+                 Qh >> mparam(mQp) * np.eye(n)]
+        tQ = cp.Parameter(nonneg=True)
+        self._q = cp.Problem(cp.Minimize(obj), qcons)
+        self._q_feas = cp.Problem(cp.Minimize(0), qcons + [obj <= tQ])
+        self._qvars = (Qh, q, Ph, QkS, QkSQk, g0, tQ)
+        self.margins = {"P_step_relative": float(min(rel_margins)),
+                        "Q_step_relative": float(mQ)}
+        self._R1h, self._S = R1h, S
+
+    def _set_margins(self, factor):
+        for par, base in self._margins:
+            par.value = base * factor
+
+    def _ladder(self, step, problems, level, candidate):
+        """Solve one step down the retry ladder.
+
+        ``problems = (minimisation, feasibility)``, ``level(frac)`` sets the
+        feasibility problem's objective bound to ``(1 - frac)`` times the
+        current value, ``candidate(status)`` maps the solution to the
+        original coordinates and re-verifies it, returning ``(ok, value,
+        detail)``. Returns ``(value or None, statuses, tries)``.
+        """
+        statuses, tries = [], []
+        for label, st, factor, mode in self.settings.ladder():
+            self._set_margins(factor)
+            fracs = (None,) if mode == "min" else (0.5, 0.2, 0.05, 0.01)
+            for frac in fracs:
+                prob = problems[0] if frac is None else problems[1]
+                if frac is not None:
+                    level(frac)
+                tag = label if frac is None else f"{label} ({frac:.0%} lower)"
+                ts = time.perf_counter()
+                try:
+                    status = solve(prob, st, f"{self.what}: {step}")
+                except SolverError as exc:
+                    tries.append(f"{tag}: {str(exc).split(': ', 2)[-1]}")
+                    continue
+                finally:
+                    self._solve_times.append(time.perf_counter() - ts)
+                statuses.append(status)
+                try:
+                    ok, value, detail = candidate(status)
+                except (np.linalg.LinAlgError, NumericalError) as exc:
+                    ok, value, detail = False, None, f"unusable solution ({exc})"
+                if ok:
+                    self._set_margins(1.0)
+                    return value, statuses, tries + [f"{tag}: verified"]
+                tries.append(f"{tag}: '{status}', {detail}")
+        self._set_margins(1.0)
+        return None, statuses, tries
+
+    def run(self):
+        """Alternate until the bound stops decreasing.
+
+        Returns
+        -------
+        AlternationResult
+
+        Raises
+        ------
+        CertificateError
+            The starting point itself fails re-verification.
+        NumericalError
+            The starting point is not strictly feasible for the LMIs.
+        SolverError
+            No LMI step could be verified and ``settings.fallback == "raise"``.
+        """
+        import cvxpy as cp
+
+        from ..evaluate.inequalities import require
+        from ..linalg.checks import Certificate
+
+        ag0 = self.agent
+
+        def bound(P, Q):
+            return trace_bound(ag0, P, Q, self.wP, self.wQ)
+
+        def verdict(checks, value):
+            """``candidate`` result: the value when every check passed."""
+            if all(c.passed for c in checks):
+                return True, (*value, Certificate(tuple(checks))), ""
+            failed = ", ".join(c.name for c in checks if not c.passed)
+            return False, None, f"fails re-verification ({failed})"
+
+        def record(label, P, Q, F, G, extra, cert):
+            nonlocal best
+            g = bound(P, Q)
+            steps.append(Step(label, g, F, G))
+            if g < best[0]:
+                best = (g, P, Q, F, G, dict(extra), cert)
+
+        t0 = time.perf_counter()
+        self._solve_times = []
+        R1inv = np.linalg.inv(ag0.R1)
+        P, Q, F, extra = self.start
+        G = -Q @ ag0.C1.T @ R1inv
+        cert = require(self.what, "the starting point",
+                       self.verify(P, Q, F, G, extra))
+        view = AgentView.balanced(ag0, np.linalg.inv(P), Q)
+        Pt, Qt, Ft = view.to_t(P, Q, F)
+        self._build(cp, view, (Pt, Qt, Ft, extra))
+        Xh, x, C1Qs, c1scale, xvars, w, tP = self._pvars
+        Qh, q, Ph, QkS, QkSQk, g0, tQ = self._qvars
+        best = (bound(P, Q), P, Q, F, G, dict(extra), cert)
+        steps = [Step("start", best[0], F, G)]
+        statuses, log = [], []
+        stop = "max_alternations"
+        it = 0
+        prev = best[0]
+        for it in range(1, self.settings.max_alternations + 1):
+            # ---------------- P step (Q fixed)
+            C1Qs.value = self._R1h @ view.C1 @ Qt / c1scale
+            trW = float(np.trace(self._R1h @ view.C1 @ Qt @ Pt @ Qt @ view.C1.T
+                                 @ self._R1h)) / w
+
+            def p_level(frac, trW=trW):
+                tP.value = (1 - frac) * trW
+
+            def p_candidate(status, Q=Q, G=G, Qt=Qt):
+                if Xh.value is None or any(v.value is None for v in xvars.values()):
+                    return False, None, "no solution values returned"
+                Pt_n, Ft_n, extra_n = self.recover(
+                    view, x * _sym(Xh.value),
+                    {k: v.value for k, v in xvars.items()}, Qt)
+                Pn, Fn = view.from_t(Pt_n, Ft_n)
+                return verdict(self.verify(Pn, Q, Fn, G, extra_n),
+                               (Pt_n, Pn, Fn, extra_n))
+
+            value, st, tries = self._ladder("P step", (self._p, self._p_feas),
+                                            p_level, p_candidate)
+            statuses += st
+            log.append(f"P {it}: " + "; ".join(tries))
+            p_ok = value is not None
+            if p_ok:  # a P step that cannot be verified is skipped, not fatal
+                Pt, P, F, extra, cert_p = value
+                record(f"P {it}", P, Q, F, G, extra, cert_p)
+            # ---------------- Q step (P fixed)
+            Ph.value = sym_psd_sqrt(Pt)
+            QkS.value = Qt @ self._S
+            QkSQk.value = _sym(Qt @ self._S @ Qt)
+            objQ = bound(P, Q) / g0
+
+            def q_level(frac, objQ=objQ):
+                tQ.value = (1 - frac) * objQ
+
+            def q_candidate(status, P=P, F=F, extra=extra, Pt=Pt):
+                if Qh.value is None:
+                    return False, None, "no solution values returned"
+                Qt_n = q * _sym(Qh.value)
+                Qn = view.Q_from_t(Qt_n)
+                Gn = -Qn @ ag0.C1.T @ R1inv
+                return verdict(self.verify(P, Qn, F, Gn, extra), (Qt_n, Qn, Gn))
+
+            value, st, tries = self._ladder("Q step", (self._q, self._q_feas),
+                                            q_level, q_candidate)
+            statuses += st
+            log.append(f"Q {it}: " + "; ".join(tries))
+            q_ok = value is not None
+            if q_ok:
+                Qt, Q, G, cert_q = value
+                record(f"Q {it}", P, Q, F, G, extra, cert_q)
+            if not (p_ok or q_ok):
+                stop = f"alternation {it}: neither step could be verified"
+                break
+            g = bound(P, Q)
+            if prev - g <= self.settings.rtol * abs(prev):
+                stop = "converged" if g <= prev else "bound stopped decreasing"
+                break
+            prev = g
+        if len(steps) == 1:
+            msg = (f"{self.what}: no LMI step could be verified; tried "
+                   + " | ".join(log))
+            if self.settings.fallback == "raise":
+                raise SolverError(msg)
+            stop = "no LMI step could be verified: the design is the verified " \
+                   "starting point"
+        g, P, Q, F, G, extra, cert = best
+        return AlternationResult(P, Q, F, G, g, extra, cert, tuple(steps), it,
+                                 stop, tuple(statuses), self.margins,
+                                 time.perf_counter() - t0, tuple(self._solve_times),
+                                 tuple(log))

@@ -1,0 +1,417 @@
+"""Method ``certified`` (homogeneous): the best a-priori certified bound.
+
+Three steps (docs/theory.md, "Mode-dependent certificates"):
+
+1. ``G`` is the observer gain of the filter Riccati equation with a small
+   regularisation, ``A Qe + Qe A^T - Qe C1^T R1^-1 C1 Qe + E E^T + eta I = 0``,
+   ``G = -Qe C1^T R1^-1``: then ``Qt = Qe`` satisfies the filter inequality
+   of the reduction strictly (by ``eta I``) and ``Qt C1^T = -G R1`` holds by
+   construction; with ``eta -> 0`` this is the Kalman gain, for which the
+   reduction with exact per-mode Gramians equals ``J``.
+2. ``F`` minimises the reduction's exact value
+   ``f(F) = sum_i l_i^4 tr(G R1 G^T P_i(F))`` (``P_i`` the observability
+   Gramian of mode ``i``), by BFGS with the adjoint gradient
+   ``sum_i l_i^4 (2 l_i B^T P_i X_i + 2 R2 F X_i)`` (``X_i`` the dual
+   Gramian of ``G R1 G^T``): two ``n x n`` Lyapunov solves per mode, batched.
+   Graphs too large for all eigenvalues use a two-node Gauss rule built
+   from the moments ``tr(L1^k)``, ``k <= 3``.
+3. :func:`h2lmi.evaluate.apriori.a_priori_certificate` certifies the gains with a
+   mode-dependent ``P(l)`` of degree ``d``; ``gamma`` needs only ``M``,
+   ``l_1``, ``l_M`` and ``tr(L1^k)``, ``k <= 4``.
+
+Unless a candidate is already within :data:`TIGHT` of the lower bound, the
+gains of the paper's recipe (``riccati``) are certified too (on spread
+spectra they can be far better than the Kalman structure), and the best
+certified candidate is reported. When the recipe's gains are the best so
+far (or nothing verified), descent from them is tried too, then the
+common-``P`` LMI alternation of
+:mod:`h2lmi.methods.lmi_designs` (``data["fallback"]`` says why).
+"""
+
+from __future__ import annotations
+
+import time
+
+import numpy as np
+
+from ..evaluate.apriori import DEFAULT_DEGREE, MAX_DEGREE, a_priori_certificate
+from .._validation import positive_int, positive_scalar
+from ..linalg.are import control_are, solve_fare
+from ..linalg.checks import spectral_abscissa
+from .result import Design
+from ..errors import CertificateError, NumericalError, ParameterError, RiccatiError
+from ..linalg.lyap import solve_lyapunov_batched
+
+__all__ = ["certified_homogeneous_design", "regularised_kalman_gain",
+           "reduction_cost", "optimise_reduction", "spectral_nodes"]
+
+#: Filter regularisations tried, relative to max(||E E^T||, ||A|| ||Q0||).
+ETA_LADDER = (1e-9, 1e-7, 1e-5, 1e-3)
+
+
+def regularised_kalman_gain(agent, eta_rel):
+    """``(G, Qe)`` of the filter Riccati equation with ``E E^T + eta I``."""
+    EE = agent.E @ agent.E.T
+    base = max(np.linalg.norm(EE, 2), 1e-300)
+    try:
+        Q0 = solve_fare(agent.A, agent.C1, EE, agent.R1, name="Q0").X
+        base = max(base, np.linalg.norm(agent.A, 2) * np.linalg.norm(Q0, 2))
+    except RiccatiError:
+        pass
+    eta = eta_rel * base
+    Qe = solve_fare(agent.A, agent.C1, EE + eta * np.eye(agent.n), agent.R1,
+                    name="Qt").X
+    G = -Qe @ agent.C1.T @ np.linalg.inv(agent.R1)
+    return G, Qe
+
+
+def spectral_nodes(spectrum):
+    """Nodes and weights standing for the eigenvalues of ``L1`` in the
+    reduction's cost: all eigenvalues (weight 1) when known, otherwise the
+    two-node Gauss rule of the moments (exact for polynomials of degree 3
+    in ``l``) plus ``l_1`` and ``l_M`` with zero weight (so stability is
+    enforced at the ends)."""
+    if spectrum.eigenvalues is not None:
+        lam = np.asarray(spectrum.eigenvalues, float)
+        return lam, np.ones_like(lam)
+    m = np.asarray(spectrum.moments[:4], float)
+    s = spectrum.lambda_max
+    mu = m / s ** np.arange(4)                    # moments of t = l / l_M
+    a0 = mu[1] / mu[0]
+    b1 = max(mu[2] / mu[0] - a0**2, 0.0)
+    if b1 <= 1e-14 * a0**2:
+        nodes, weights = np.array([a0]), np.array([mu[0]])
+    else:
+        a1 = (mu[3] - 2 * a0 * mu[2] + a0**2 * mu[1]) / (mu[0] * b1)
+        J = np.array([[a0, np.sqrt(b1)], [np.sqrt(b1), a1]])
+        nodes, V = np.linalg.eigh(J)
+        weights = mu[0] * V[0] ** 2
+    nodes = np.concatenate([nodes * s, [spectrum.lambda_min, spectrum.lambda_max]])
+    return nodes, np.concatenate([weights, [0.0, 0.0]])
+
+
+def reduction_cost(agent, M_, F, lam, w):
+    """``f(F) = sum_i w_i l_i^4 tr(M_ P_i)`` and its gradient.
+
+    ``P_i`` solves ``(A + l_i B F)^T P + P (A + l_i B F) + C2^T C2 / l_i^2 +
+    F^T R2 F = 0``; ``inf`` (and ``None``) when some ``A + l_i B F`` is not
+    Hurwitz."""
+    A, B, C2, R2 = agent.A, agent.B, agent.C2, agent.R2
+    Ai = A[None] + lam[:, None, None] * (B @ F)[None]
+    if np.any(spectral_abscissa(Ai) >= -1e-12 * (1 + np.linalg.norm(Ai, axis=(1, 2)))):
+        return np.inf, None
+    Wp = (C2.T @ C2)[None] / lam[:, None, None] ** 2 + (F.T @ R2 @ F)[None]
+    P = solve_lyapunov_batched(np.swapaxes(Ai, 1, 2), Wp)
+    X = solve_lyapunov_batched(Ai, np.broadcast_to(M_, Ai.shape))
+    c = w * lam**4
+    f = float(c @ np.einsum("ij,kji->k", M_, P))
+    PX = P @ X
+    grad = (2 * np.einsum("k,kij->ij", c * lam, B.T[None] @ PX)
+            + 2 * np.einsum("k,kij->ij", c, (R2 @ F)[None] @ X))
+    return f, grad
+
+
+def optimise_reduction(agent, M_, node_sets, *, gain_cap=1e4, maxiter=500):
+    """``F`` minimising the sum over ``node_sets`` (``(l, w)`` pairs) of the
+    reduction's cost, by BFGS from ``F = -R2^-1 B^T P0 / ell`` for several
+    ``ell`` (``P0`` the control Riccati solution); returns ``(F, f, info)``."""
+    from .descent import bfgs
+
+    m, n = agent.m, agent.n
+
+    def fg(x):
+        F = x.reshape(m, n)
+        tot, grad = 0.0, np.zeros((m, n))
+        for lam, w in node_sets:
+            f, g = reduction_cost(agent, M_, F, lam, w)
+            if not np.isfinite(f):
+                return np.inf, None
+            tot, grad = tot + f, grad + g
+        return tot, grad.ravel()
+
+    P0 = control_are(agent.A, agent.B, agent.C2.T @ agent.C2 + 1e-12 * np.eye(n)
+                     * max(np.linalg.norm(agent.C2, 2) ** 2, 1e-300), agent.R2,
+                     name="P0")
+    F0 = -np.linalg.solve(agent.R2, agent.B.T @ P0)
+    lam_all = np.concatenate([lam[w > 0] if np.any(w > 0) else lam
+                              for lam, w in node_sets])
+    ells = sorted(set(np.geomspace(lam_all.min(), lam_all.max(), 5).tolist()
+                      + [float(np.sqrt(np.mean(lam_all**2)))]))
+    starts = []
+    for ell in ells:
+        x0 = (F0 / ell).ravel()
+        f0 = fg(x0)[0]
+        if np.isfinite(f0) and np.linalg.norm(x0) <= gain_cap:
+            starts.append((f0, ell, x0))
+    if not starts:
+        raise CertificateError("certified: no stabilizing start F = -R2^-1 B^T "
+                               "P0 / l for the reduction")
+    starts.sort(key=lambda s: s[0])
+    best = None
+    for _, ell, x0 in starts[:2]:
+        res = bfgs(fg, x0, cap=gain_cap, norms=lambda x: (np.linalg.norm(x),),
+                   maxiter=maxiter, ftol=1e-13, gtol=1e-10)
+        if best is None or res["f"] < best[1]["f"]:
+            best = (ell, res)
+    ell, res = best
+    return res["x"].reshape(m, n), res["f"], {
+        "iterations": res["iterations"], "stop_reason": res["stop_reason"],
+        "start_ell": ell, "history": res["history"]}
+
+
+def _check_degree(degree):
+    return positive_int("degree", degree, minimum=0, maximum=MAX_DEGREE)
+
+
+#: Gain cap of the reduction's optimisation of F (Kalman route).
+KALMAN_GAIN_CAP = 1e4
+
+
+def _kalman_candidate(problem, spectra, node_sets, degree, graphs, st, tried,
+                      cap=KALMAN_GAIN_CAP):
+    """Steps 1-3 with the regularisation ladder: ``(cert, F, G, info)`` or
+    ``None``."""
+    agent = problem.agent
+    for eta_rel in ETA_LADDER:
+        try:
+            G, Qe = regularised_kalman_gain(agent, eta_rel)
+        except RiccatiError as exc:
+            tried.append(f"kalman, eta {eta_rel:.0e}: {exc}")
+            continue
+        M_ = (G @ agent.R1 @ G.T + (G @ agent.R1 @ G.T).T) / 2
+        try:
+            F, f, info = optimise_reduction(agent, M_, node_sets, gain_cap=cap)
+        except CertificateError as exc:
+            tried.append(f"kalman, eta {eta_rel:.0e}: {exc}")
+            continue
+        info = dict(info, eta_rel=eta_rel, reduction_value=f + spectra[0].moments[2]
+                    * float(np.trace(agent.C2 @ Qe @ agent.C2.T)))
+        # with the Kalman-type G the reduction is exact up to the degree of
+        # P(l), so the (costlier) full form cannot do better
+        cert = a_priori_certificate(problem, F, G, degree=degree, graphs=graphs,
+                                    form="reduction", Qt=Qe, settings=st)
+        if cert.certified:
+            return cert, F, G, info
+        tried.append(f"kalman, eta {eta_rel:.0e}, degree {degree}: {cert.status}: "
+                     f"{cert.reason}")
+        # the gains are fine; only the certificate failed: later etas would
+        # give nearly the same gains
+        return None, F, G, info
+    return None, None, None, None
+
+
+#: Gain caps of the refinement, relative to ``gain_cap``: a smaller cap
+#: gives a slightly higher J but gains whose certificate verifies more often.
+CAP_LADDER = (1.0, 0.1)
+#: Above this state dimension the full form (``2n x 2n`` blocks, Gram
+#: matrices of order ``2n (d/2 + 1)``) is certified at degree <= 2 only: one
+#: conic solve at n = 6 takes 1-3 s at degree 2 and more at 3 and 4
+#: (benchmarks/apriori_families).
+FULL_DEGREE_N = 4
+#: A certificate within this relative distance of the a-posteriori bound
+#: (or of the lower bound) is not worth more work.
+TIGHT = 1e-3
+
+
+def _refined_candidate(problem, F, G, degree, gain_cap, maxiter, st, tried):
+    """Descent on the exact J from ``(F, G)`` under decreasing gain caps; each
+    result is certified in the full form at ``degree`` (or the lower degrees
+    :func:`h2lmi.evaluate.apriori.a_priori_certificate` falls back to); a verified
+    but loose one gets one try at degree 4. The first cap with a verified
+    certificate gives the candidate."""
+    from .descent import descent_homogeneous, riccati_starts
+
+    base = 1.01 * float(max(np.linalg.norm(F), np.linalg.norm(G)))
+    for rel in CAP_LADDER:
+        cap = max(gain_cap * rel, base)
+        try:
+            starts = [("start", F, G)] + riccati_starts(problem)
+            d = descent_homogeneous(problem, starts, gain_cap=cap, maxiter=maxiter)
+        except (CertificateError, NumericalError) as exc:
+            tried.append(f"refined, cap {cap:.3g}: {exc}")
+            continue
+        top = degree if problem.agent.n <= FULL_DEGREE_N else min(degree, 2)
+        # a_priori_certificate itself falls back to lower degrees
+        c = a_priori_certificate(problem, d.F, d.G, degree=top, form="full",
+                                 settings=st)
+        best = c if c.certified else None
+        if best is None:
+            tried.append(f"refined, cap {cap:.3g}, degree {top}: {c.status}: "
+                         f"{c.reason}")
+        if best is not None and best.gamma > (1 + TIGHT) * d.gamma \
+                and best.degree < MAX_DEGREE and problem.agent.n <= FULL_DEGREE_N:
+            c = a_priori_certificate(problem, d.F, d.G, degree=MAX_DEGREE,
+                                     form="full", settings=st)
+            if c.certified and c.gamma < best.gamma:
+                best = c
+        if best is not None:
+            return ("refined", best, np.asarray(d.F), np.asarray(d.G))
+        if cap == base:
+            break
+    return None
+
+
+def _riccati_gains(problem, tried):
+    """The paper's recipe gains ``(F, G)`` (Theorem 8 with Remark 4), or
+    ``None``."""
+    from .riccati import paper_homogeneous_design
+    try:
+        d = paper_homogeneous_design(problem)
+    except (RiccatiError, CertificateError, NumericalError) as exc:
+        tried.append(f"riccati gains: {exc}")
+        return None
+    return np.asarray(d.F), np.asarray(d.G)
+
+
+def _riccati_candidate(problem, degree, st, tried):
+    """The certificate of the paper's recipe gains (its observer gain is
+    regularised with ``E E^T / l_1^2``, its ``F`` scaled by ``c_p``: on
+    spread spectra these gains can beat the Kalman structure by a wide
+    margin, measured on the families spec)."""
+    gains = _riccati_gains(problem, tried)
+    if gains is None:
+        return None
+    F, G = gains
+    top = degree if problem.agent.n <= FULL_DEGREE_N else min(degree, 2)
+    c = a_priori_certificate(problem, F, G, degree=top, settings=st)
+    if not c.certified:
+        tried.append(f"riccati gains, degree {top}: {c.status}: {c.reason}")
+        return None
+    return ("riccati", c, F, G)
+
+
+def _near_optimal(problem, cert):
+    """True when ``cert`` is within :data:`TIGHT` of the lower bound (no
+    refinement can gain more than that)."""
+    if cert is None:
+        return False
+    from ..evaluate.optimal import lower_bound
+    try:
+        return cert.gamma <= (1 + TIGHT) * lower_bound(problem)
+    except (RiccatiError, NumericalError):
+        return False
+
+
+def certified_homogeneous_design(problem, *, degree=DEFAULT_DEGREE, graphs=None,
+                                 refine=True, gain_cap=1e3, maxiter=200,
+                                 settings=None, **solver):
+    """Method ``certified`` (homogeneous): see the module docstring.
+
+    Parameters
+    ----------
+    problem : HomogeneousProblem
+    degree : int
+        Degree of the mode-dependent ``P(l)`` (0..4; 0 is one common ``P``).
+    graphs : sequence of Graph, optional
+        Design for a family of graphs (switching topologies): ``F`` minimises
+        the sum of the reductions' costs, and ``gamma`` certifies the worst
+        graph.
+    refine : bool
+        Also refine the Kalman-type gains by descent on the exact ``J``
+        (``maxiter`` BFGS steps, gains below ``gain_cap``, then a tenth and a
+        thirtieth of it until a certificate verifies) and certify the result
+        in the full form (degrees ``degree`` and 4); the better certified
+        bound is reported.
+        On spread spectra the Kalman structure costs a lot (the best
+        common ``F`` with the Kalman ``G`` is several times the lower bound
+        on some of the families instances, descent's free ``G`` 1.0x-1.1x).
+        Not used for graph families.
+    settings : SolverSettings, optional
+        Conic solver settings (also as keyword options, e.g. ``solver``).
+
+    Returns
+    -------
+    Design
+        ``bound = "certified"``; ``data`` has the ``a_priori`` certificate
+        record (degree, form, spectrum numbers, terms), ``source``
+        (``"kalman"``, ``"refined"``, ``"kalman-capped"``, ``"refined-capped"``,
+        ``"riccati"`` or ``"refined-riccati"``),
+        the candidates' bounds, the
+        optimisation record and what was tried.
+    """
+    from ..linalg.sdp import SolverSettings
+
+    degree = _check_degree(degree)
+    gain_cap = positive_scalar("gain_cap", gain_cap)
+    maxiter = positive_int("maxiter", maxiter, minimum=0)
+    if not isinstance(refine, bool):
+        raise ParameterError(f"refine must be True or False, got {refine!r}")
+    st = SolverSettings.from_options(settings, **solver)
+    t0 = time.perf_counter()
+    from ..evaluate.apriori import _as_spectra
+    spectra = _as_spectra(problem, graphs)
+    node_sets = [spectral_nodes(s) for s in spectra]
+    tried, cands = [], []
+    cert, F, G, info = _kalman_candidate(problem, spectra, node_sets, degree,
+                                         graphs, st, tried)
+    if cert is not None:
+        cands.append(("kalman", cert, F, G))
+    if refine and graphs is None and F is not None and not _near_optimal(
+            problem, cert):
+        ref = _refined_candidate(problem, F, G, degree, gain_cap, maxiter, st, tried)
+        if ref is not None:
+            cands.append(ref)
+        elif max(np.linalg.norm(F), np.linalg.norm(G)) > gain_cap:
+            # the Kalman gains are above the refinement's cap, where the
+            # full-form SDP fails (Clarabel): the Kalman route again with F
+            # capped, and its refinement (families instance 0: 1.05 -> 1.001
+            # x the lower bound)
+            c2, F2, G2, _ = _kalman_candidate(problem, spectra, node_sets, degree,
+                                              graphs, st, tried, cap=gain_cap)
+            if c2 is not None:
+                cands.append(("kalman-capped", c2, F2, G2))
+            if F2 is not None and not _near_optimal(problem, c2):
+                ref = _refined_candidate(problem, F2, G2, degree, gain_cap,
+                                         maxiter, st, tried)
+                if ref is not None:
+                    cands.append(("refined-capped",) + ref[1:])
+    if graphs is None and not _near_optimal(
+            problem, min((c[1] for c in cands), key=lambda c: c.gamma,
+                         default=None)):
+        rec = _riccati_candidate(problem, degree, st, tried)
+        if rec is not None:
+            cands.append(rec)
+        best = min(cands, key=lambda c: c[1].gamma, default=None)
+        if refine and (best is None or best[0] == "riccati"):
+            # the Kalman route gave nothing better than the recipe: descend
+            # from the recipe's gains too
+            start = (rec[2], rec[3]) if rec is not None else _riccati_gains(
+                problem, tried)
+            if start is not None:
+                ref = _refined_candidate(problem, *start, degree, gain_cap,
+                                         maxiter, st, tried)
+                if ref is not None:
+                    cands.append(("refined-riccati",) + ref[1:])
+    common = None
+    if not cands and graphs is None:
+        # neither worked: the common-P LMI design, and descent from its gains
+        from .lmi_designs import certified_common_P_design
+        common = certified_common_P_design(problem, settings=st)
+        if refine:
+            ref = _refined_candidate(problem, np.asarray(common.F),
+                                     np.asarray(common.G), degree, gain_cap,
+                                     maxiter, st, tried)
+            if ref is not None:
+                cands.append(ref)
+    if cands:
+        source, cert, F, G = min(cands, key=lambda c: c[1].gamma)
+        return Design(
+            "certified", "homogeneous", F, G, cert.gamma, "certified",
+            cert.certificate,
+            {"a_priori": cert.gamma, **{f"a_priori_{c[0]}": c[1].gamma
+                                        for c in cands}},
+            {"a_priori": cert.to_dict(), "degree": cert.degree, "source": source,
+             "form": cert.terms.get("form"), "P": cert.P, "Q": cert.Qt,
+             "optimisation": info, "lambda_min": spectra[0].lambda_min,
+             "lambda_max": spectra[0].lambda_max,
+             "moments": list(spectra[0].moments), "graphs": len(spectra),
+             "tried": tried, "design_seconds": time.perf_counter() - t0})
+    if graphs is not None:
+        raise CertificateError("certified: no verified certificate for the graph "
+                               "family; tried " + "; ".join(tried))
+    des = common
+    data = dict(des.data)
+    data.update(fallback="no mode-dependent certificate verified; common-P LMI "
+                         "alternation used", tried=tried, source="common-P")
+    return Design(des.method, des.kind, des.F, des.G, des.gamma, des.bound,
+                  des.certificate, des.bounds, data)

@@ -1,0 +1,282 @@
+"""Method ``descent``: minimise the exact H2 cost ``J(F, G)`` itself.
+
+Homogeneous problems: ``J = sum_i J_i`` over the mode systems of docs/theory.md
+section 1, and each ``J_i = tr(C X_i C^T)`` has the Levine-Athans gradient
+``dJ_i = <2 Y_i X_i, dA_i> + <2 Y_i E_i, dE_i> + <2 C X_i, dC>`` with
+``X_i`` the controllability Gramian and ``Y_i`` the observability Gramian
+(adjoint) of mode ``i``: two Lyapunov solves per mode, batched over the
+modes. A BFGS iteration with an Armijo backtracking line search descends
+on ``J``; steps that make any mode unstable (``J = inf``) or push a gain
+beyond the gain-norm cap are rejected by backtracking. The infimum can need
+growing gains, so the result says when the cap is active.
+
+Heterogeneous problems: ``J = sum_i (L1^2)_ii J_i(F_i, G_i)`` and each
+follower's observer-based H2-optimal gains minimise their own term, so they
+are globally optimal (docs/theory.md section 4): ``descent`` returns them and says
+so.
+
+Either way the reported ``gamma`` is an a-posteriori certificate
+(:mod:`h2lmi.evaluate.posteriori`): re-verified, within about 1e-7 of ``J``.
+"""
+
+from __future__ import annotations
+
+import time
+
+import numpy as np
+
+from .._validation import positive_int, positive_scalar
+from ..linalg.checks import first_unstable
+from .result import Design
+from ..errors import CertificateError, H2LMIError, NumericalError, ParameterError
+from ..linalg.lyap import solve_lyapunov_batched
+from ..evaluate.optimal import agent_optimum, lower_bound
+from ..evaluate.posteriori import a_posteriori_certificate
+from ..protocols.paper import mode_systems
+
+__all__ = ["cost_and_gradient", "descent_homogeneous", "descent_heterogeneous",
+           "riccati_starts", "bfgs"]
+
+def cost_and_gradient(problem, F, G):
+    """Exact ``J(F, G)`` and its gradient (homogeneous problems).
+
+    Returns
+    -------
+    J : float
+        ``inf`` when a mode is unstable (the gradient is then ``None``).
+    dF : (m, n) ndarray
+    dG : (n, r) ndarray
+    """
+    ag = problem.agent
+    n = ag.n
+    F, G = np.asarray(F, float), np.asarray(G, float)
+    A, E, C = mode_systems(problem, F, G)
+    if first_unstable(A) is not None:
+        return np.inf, None, None
+    lam = np.asarray(problem.graph.eigenvalues)
+    X = solve_lyapunov_batched(A, E @ np.swapaxes(E, -1, -2))
+    Y = solve_lyapunov_batched(np.swapaxes(A, -1, -2),
+                               np.broadcast_to(C.T @ C, A.shape))
+    J = float(np.einsum("kii->", C @ X @ C.T))
+    Gam = 2 * Y @ X                       # d J / d A_i
+    YE = 2 * Y @ E                        # d J / d E_i
+    CX = 2 * C @ X                        # d J / d C (per mode)
+    B, C1, D1, D2 = ag.B, ag.C1, ag.D1, ag.D2
+    l = lam[:, None, None]
+    dF = (B.T @ (Gam[:, :n, n:] + l * Gam[:, n:, n:])).sum(axis=0) \
+        + D2.T @ CX[:, :, n:].sum(axis=0)
+    dG = ((Gam[:, n:, n:] - l * Gam[:, n:, :n]) @ C1.T
+          - l**2 * YE[:, n:, :] @ D1.T).sum(axis=0)
+    return J, dF, dG
+
+
+def bfgs(fg, x0, *, cap=np.inf, norms=None, maxiter=1000, ftol=1e-12, gtol=1e-9):
+    """BFGS with an Armijo backtracking line search and step rejection.
+
+    Parameters
+    ----------
+    fg : callable
+        ``fg(x) -> (f, g)``; ``f = inf`` marks an inadmissible point
+        (unstable loop), which the line search backtracks from.
+    x0 : ndarray
+        An admissible starting point.
+    cap : float
+        Admissible points satisfy ``max(norms(x)) <= cap``.
+    norms : callable
+        ``norms(x) -> sequence of floats`` (the gain norms).
+
+    Returns
+    -------
+    dict
+        ``x, f, g, iterations, history, stop_reason, cap_hit``.
+    """
+    x = np.asarray(x0, float).copy()
+    f, g = fg(x)
+    if not np.isfinite(f):
+        raise NumericalError("descent: the starting point is not stabilizing")
+    H = np.eye(x.size) / max(np.linalg.norm(g), 1e-300) * max(np.linalg.norm(x), 1.0)
+    history = [f]
+    stop, cap_hit, small = "maxiter", False, 0
+    it = 0
+    for it in range(1, maxiter + 1):
+        p = -H @ g
+        slope = g @ p
+        if not slope < 0:  # lost descent direction: restart from steepest descent
+            H = (np.eye(x.size) * max(np.linalg.norm(x), 1.0)
+                 / max(np.linalg.norm(g), 1e-300))
+            p = -H @ g
+            slope = g @ p
+        t, accepted, capped = 1.0, False, False
+        while t > 1e-14:
+            xn = x + t * p
+            if norms is not None and max(norms(xn)) > cap:
+                capped = True
+                t *= 0.5
+                continue
+            fn, gn = fg(xn)
+            if np.isfinite(fn) and fn <= f + 1e-4 * t * slope:
+                accepted = True
+                break
+            t *= 0.5
+        if not accepted:
+            stop = "gain cap reached" if capped else "line search failed"
+            cap_hit = capped
+            break
+        cap_hit = cap_hit or capped
+        s, y = xn - x, gn - g
+        sy = s @ y
+        if sy > 1e-300:
+            if it == 1:
+                H = np.eye(x.size) * sy / (y @ y)
+            rho = 1.0 / sy
+            V = np.eye(x.size) - rho * np.outer(s, y)
+            H = V @ H @ V.T + rho * np.outer(s, s)
+        decrease = f - fn
+        x, f, g = xn, fn, gn
+        history.append(f)
+        small = small + 1 if decrease <= ftol * abs(f) else 0
+        if small >= 3:
+            stop = "converged (no decrease)"
+            break
+        if np.linalg.norm(g) * max(np.linalg.norm(x), 1.0) <= gtol * abs(f):
+            stop = "converged (gradient)"
+            break
+    return {"x": x, "f": f, "g": g, "iterations": it, "history": history,
+            "stop_reason": stop, "cap_hit": cap_hit}
+
+
+def riccati_starts(problem):
+    """The Riccati-based starting gains ``F = -R2^{-1} B^T P0 / l``,
+    ``G = -Q0 C1^T R1^{-1}`` (``l`` from ``l_1`` to ``l_M`` and
+    ``sqrt(mean l_i^2)``) as ``(name, F, G)``; none when the single-agent
+    Riccati equations have no stabilizing solution."""
+    gr = problem.graph
+    try:
+        opt = agent_optimum(problem.agent)
+    except H2LMIError:
+        return []
+    lam = np.asarray(gr.eigenvalues)
+    ells = sorted(set(np.geomspace(gr.lambda_min, gr.lambda_max, 4).tolist()
+                      + [float(np.sqrt(np.mean(lam**2)))]))
+    return [(f"are/l={ell:.4g}", opt.F / ell, opt.G) for ell in ells]
+
+
+def descent_homogeneous(problem, initial, *, max_starts=None, gain_cap=1e4,
+                        maxiter=1000, rel_gap=1e-7):
+    """Method ``descent`` for homogeneous problems (see module docstring).
+
+    Parameters
+    ----------
+    problem : HomogeneousProblem
+    initial : sequence of (name, F, G)
+        The starting gains (the registered method ``descent`` passes the
+        designs of other methods and :func:`riccati_starts`); unstable ones
+        and ones above ``gain_cap`` are skipped.
+    max_starts : int, optional
+        Run from only this many of the lowest-cost candidates (default: all;
+        the lowest starting cost is a poor predictor of the final one).
+    gain_cap : float
+        Bound on ``||F||_F`` and ``||G||_F``.
+    maxiter : int
+        BFGS iterations per start.
+    rel_gap : float
+        Target gap of the a-posteriori certificate.
+
+    Returns
+    -------
+    Design
+        ``gamma`` the a-posteriori certificate (``bound = "certified"``);
+        ``data`` holds ``iterations``, ``history``, ``stop_reason``,
+        ``best_start``, ``starts`` (each start's J before and after),
+        ``cap_active``, ``gain_cap``, ``gradient_norm`` and ``lower_bound``
+        (the result's ``ratio_to_lower_bound`` is ``J / lower_bound``).
+    """
+    gain_cap = positive_scalar("gain_cap", gain_cap)
+    maxiter = positive_int("maxiter", maxiter, minimum=0)
+    rel_gap = positive_scalar("rel_gap", rel_gap, upper=1.0)
+    if max_starts is not None:
+        max_starts = positive_int("max_starts", max_starts)
+    ag = problem.agent
+    m, n, r = ag.m, ag.n, ag.r
+    split = m * n
+
+    def unpack(x):
+        return x[:split].reshape(m, n), x[split:].reshape(n, r)
+
+    def fg(x):
+        F, G = unpack(x)
+        J, dF, dG = cost_and_gradient(problem, F, G)
+        if not np.isfinite(J):
+            return np.inf, None
+        return J, np.concatenate([dF.ravel(), dG.ravel()])
+
+    def norms(x):
+        F, G = unpack(x)
+        return (np.linalg.norm(F), np.linalg.norm(G))
+
+    t0 = time.perf_counter()
+    cands = []
+    for name, F0, G0 in initial:
+        x0 = np.concatenate([np.asarray(F0, float).ravel(),
+                             np.asarray(G0, float).ravel()])
+        if x0.size != split + n * r:
+            raise ParameterError(f"descent: start {name!r} has gains of the wrong "
+                                 f"size ({x0.size} numbers, need {split + n * r})")
+        if max(norms(x0)) > gain_cap:
+            continue
+        J0 = fg(x0)[0]
+        if np.isfinite(J0):
+            cands.append((J0, name, x0))
+    cands.sort(key=lambda c: c[0])
+    runs, results = [], []
+    for _, name, x0 in cands[:None if max_starts is None else max(1, int(max_starts))]:
+        res = bfgs(fg, x0, cap=gain_cap, norms=norms, maxiter=maxiter)
+        runs.append({"start": name, "J_start": res["history"][0], "J": res["f"],
+                     "iterations": res["iterations"],
+                     "stop_reason": res["stop_reason"]})
+        results.append((name, res))
+    if not results:
+        raise NumericalError("descent: no stabilizing starting point (every "
+                             "starting design failed or is unstable)")
+    # the best run whose a-posteriori certificate verifies (the very best can
+    # end so close to instability that its Gramian inequality fails in
+    # floating point; then the next best is reported, and the skip recorded)
+    results.sort(key=lambda nr: nr[1]["f"])
+    skipped, first_error = [], None
+    for name, res in results:
+        F, G = unpack(res["x"])
+        try:
+            post = a_posteriori_certificate(problem, F, G, rel_gap=rel_gap)
+            break
+        except CertificateError as exc:
+            skipped.append({"start": name, "J": res["f"], "error": str(exc)})
+            first_error = first_error or exc
+    else:
+        raise first_error
+    cap_active = bool(res["cap_hit"] or max(norms(res["x"])) >= 0.999 * gain_cap)
+    return Design(
+        "descent", "homogeneous", F, G, post.gamma, "certified", post.certificate,
+        {"a_posteriori": post.gamma},
+        {"iterations": res["iterations"], "history": res["history"],
+         "stop_reason": res["stop_reason"], "best_start": name, "starts": runs,
+         "cap_active": cap_active, "gain_cap": gain_cap,
+         "gradient_norm": float(np.linalg.norm(res["g"])),
+         "lower_bound": lower_bound(problem), "certificate_rel_gap": post.rel_gap,
+         "uncertified_runs": skipped,
+         "descent_seconds": time.perf_counter() - t0})
+
+
+def descent_heterogeneous(problem, *, rel_gap=1e-7):
+    """Method ``descent`` for heterogeneous problems: the per-follower
+    observer-based H2-optimal gains, which are globally optimal (docs/theory.md
+    section 4), with an a-posteriori certificate."""
+    opts = [agent_optimum(a, name=a.name) for a in problem.followers]
+    F, G = tuple(o.F for o in opts), tuple(o.G for o in opts)
+    post = a_posteriori_certificate(problem, F, G, rel_gap=rel_gap)
+    return Design(
+        "descent", "heterogeneous", F, G, post.gamma, "certified", post.certificate,
+        {"a_posteriori": post.gamma},
+        {"optimal": True, "iterations": 0,
+         "note": "per-follower H2-optimal gains are globally optimal for this "
+                 "protocol (J = sum_i (L1^2)_ii J_i); no descent needed",
+         "lower_bound": lower_bound(problem), "certificate_rel_gap": post.rel_gap})

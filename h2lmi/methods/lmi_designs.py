@@ -1,0 +1,467 @@
+"""The LMI design methods ``lmi``, ``lmi-free``, the common-``P`` bound and
+heterogeneous ``certified``.
+
+Homogeneous problems (docs/theory.md sections 2, 3, 5):
+
+``lmi``
+    The paper's own inequalities (Theorem 8) as LMIs, minimising the
+    paper's bound ``M (tr(C1 Q P Q C1^T R1^{-1}) + l_M^4 tr(C2 Q C2^T))``
+    jointly over ``P``, ``Q`` and ``c_p`` (``F = -c_p R2^{-1} B^T P``) from
+    the Riccati recipe. The bound is the paper's: *claimed*.
+``lmi-free``
+    The same bound with a free gain ``F = Z X^{-1}`` (Lemma 9 with a common
+    ``P``; the mode LMIs are convex in ``l``, so ``l_1`` and ``l_M`` imply all
+    modes). *Claimed*.
+common ``P`` (:func:`certified_common_P_design`)
+    The valid per-mode reduction with one ``P`` for every mode: minimise
+    ``tr(L1^4) tr(C1 Qt P Qt C1^T R1^{-1}) + tr(L1^2) tr(C2 Qt C2^T)`` over
+    ``(X, Z)`` and ``Qt`` (filter inequality with ``E``, not ``E / l_1``),
+    from a starting point that is feasible by construction (docs/theory.md
+    section 5). A theorem: *certified*, never below the exact ``J``; the
+    fallback of method ``certified`` (:mod:`h2lmi.methods.certified`, mode-dependent
+    ``P(l)``), which is far tighter.
+
+Heterogeneous problems (docs/theory.md section 4), per follower with Lemma 1:
+
+``lmi``
+    Theorem 2's inequalities (``F_i = -R2^{-1} B_i^T P_i``) as LMIs, each
+    ``S_i`` minimised; ``gamma = M l_M^2 max_i S_i``. *Certified*.
+``lmi-free``
+    The same with free ``F_i``. *Certified*.
+``certified``
+    Free ``F_i`` and the exact weighting ``gamma = sum_i (L1^2)_ii S_i``,
+    started from the Riccati solutions with small regularisation.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+
+import numpy as np
+
+from ..linalg.are import control_are, filter_are
+from ..evaluate.inequalities import (check_lemma1, common_P_checks, lemma1_weights,
+                      paper_weights, require, theorem8_checks, valid_weights)
+from ..linalg.checks import Certificate
+from .result import Design
+from ..errors import CertificateError, RiccatiError
+from ..linalg.sdp import SolverSettings
+from .alternation import Alternation
+from .riccati import (follower_riccati, lemma9_sum, paper_homogeneous_design,
+                      theorem2_bounds)
+
+__all__ = ["lmi_homogeneous_design", "lmi_free_homogeneous_design",
+           "certified_common_P_design", "lmi_heterogeneous_design",
+           "lmi_free_heterogeneous_design", "certified_heterogeneous_design",
+           "lemma1_lmi", "Lemma1Design", "constructive_start",
+           "verified_constructive_start", "verified_riccati_start"]
+
+
+def _sym(X):
+    return (X + X.T) / 2
+
+
+def _inv_sym(X):
+    return _sym(np.linalg.inv(_sym(X)))
+
+
+# ------------------------------------------------------------- homogeneous
+def _theorem8_verify(problem):
+    def verify(P, Q, F, G, extra):
+        return theorem8_checks(problem, P, Q, F, G, extra["c_p"])
+    return verify
+
+
+def _free_verify(problem, reduction):
+    def verify(P, Q, F, G, extra):
+        return common_P_checks(problem, P, Q, F, G, reduction=reduction)
+    return verify
+
+
+def _settings(settings, solver):
+    return SolverSettings.from_options(settings, **solver)
+
+
+#: Growth of the Riccati regularisation when the paper's recipe cannot be
+#: re-verified as a starting point (its slack is delta, which can be below
+#: what double precision resolves on badly scaled problems).
+START_LADDER = (1.0, 10.0, 100.0, 1e3, 1e4, 1e5)
+
+
+def verified_riccati_start(problem, delta, eta, method):
+    """The paper's recipe as a starting point, re-verified.
+
+    Tries ``delta, eta`` and then ten, a hundred, ... times larger values
+    (:data:`START_LADDER`) until the Theorem 8 solution passes every check.
+
+    Returns
+    -------
+    Design
+        The Riccati design used (``data["delta"]``, ``data["eta"]`` say which).
+
+    Raises
+    ------
+    CertificateError or RiccatiError
+        Naming the values tried, when none of them can be verified.
+    """
+    last = None
+    for f in START_LADDER:
+        try:
+            return paper_homogeneous_design(problem, delta=delta * f, eta=eta * f)
+        except (CertificateError, RiccatiError) as exc:
+            last = exc
+    tried = ", ".join(f"{delta * f:.0e}" for f in START_LADDER)
+    raise type(last)(f"{method}: no verifiable Riccati starting point (delta = eta "
+                     f"x {tried}); last: {last}")
+
+
+def lmi_homogeneous_design(problem, *, delta=1e-3, eta=1e-3, settings=None,
+                           **solver):
+    """Method ``lmi`` (homogeneous): Theorem 8 minimised over P, Q and c_p.
+
+    Parameters
+    ----------
+    problem : HomogeneousProblem
+    delta, eta : float
+        Regularisation of the Riccati starting point.
+    settings : SolverSettings, optional
+    **solver
+        Overrides of :class:`~h2lmi.linalg.sdp.SolverSettings` fields
+        (``tol_feas``, ``rel_margin``, ``max_alternations``...).
+
+    Returns
+    -------
+    Design
+        ``bound = "claimed"``; ``data`` holds ``P, Q, c_p, r_p`` and the
+        alternation record (``iterations``, ``history``, ``decrease``...).
+    """
+    st = _settings(settings, solver)
+    ag, gr = problem.agent, problem.graph
+    l1, lM = gr.lambda_min, gr.lambda_max
+    start = verified_riccati_start(problem, delta, eta, "lmi")
+    d0 = start.data
+
+    def lmi(bmat, v, X, r):
+        BRB = v.B @ np.linalg.solve(v.R2, v.B.T)
+        return bmat([[v.A @ X + X @ v.A.T - r * BRB, lM**2 * X @ v.C2.T],
+                     [lM**2 * v.C2 @ X, -np.eye(v.p)]])
+
+    def build(cp, v, X, x, e0):
+        c = e0["c_p"] * cp.Variable()
+        r = e0["r_p"] * cp.Variable()
+        # r <= 2 c l - c^2 l^4 at both endpoints (a second-order cone),
+        # divided by r0 so that the solver's tolerance on it is relative to r
+        # (P is re-verified with c alone, i.e. with min_l 2 c l - c^2 l^4)
+        cons = [(ell**4 * cp.square(c) + r - 2 * ell * c) / e0["r_p"] <= 0
+                for ell in (l1, lM)]
+        cons += [c >= 0, c <= 2 / lM**3]
+        L = lmi(cp.bmat, v, X, r)
+        return {"c": c, "r": r}, [(L + L.T) / 2], cons
+
+    def start_lmis(v, X0, e0):
+        return [lmi(np.block, v, X0, e0["r_p"])]
+
+    def recover(v, Xv, ev, Q):
+        P = _inv_sym(Xv)
+        c = float(ev["c"])
+        # report the r that c guarantees (what the certificate checks)
+        r_p = min(2 * c * ell - c**2 * ell**4 for ell in (l1, lM))
+        return P, -c * np.linalg.solve(v.R2, v.B.T @ P), {"c_p": c, "r_p": r_p}
+
+    alt = Alternation(
+        ag, build, recover, start_lmis,
+        (d0["P"], d0["Q"], start.F, {"c_p": d0["c_p"], "r_p": d0["r_p"]}),
+        _theorem8_verify(problem), *paper_weights(gr), E_scale=1 / l1,
+        settings=st, what="lmi")
+    res = alt.run()
+    bounds = {"paper": res.gamma, "riccati_start": start.gamma}
+    if (s := lemma9_sum(problem, res.P, res.Q)) is not None:
+        bounds["lemma9"] = s
+    return Design("lmi", "homogeneous", res.F, res.G, res.gamma, "claimed",
+                  res.certificate, bounds,
+                  {"P": res.P, "Q": res.Q, **res.extra, **res.info(),
+                   "steps": res.steps, "lambda_min": l1, "lambda_max": lM,
+                   "start_delta": start.data["delta"],
+                   "start_eta": start.data["eta"]})
+
+
+def constructive_start(problem, *, alpha_factor=2.0, eta=None):
+    """A certified starting point by construction (docs/theory.md section 5).
+
+    ``P0`` solves ``A^T P0 + P0 A - P0 B R2^{-1} B^T P0 + I = 0``,
+    ``F = -R2^{-1} B^T P0 / l_1`` and ``P = alpha P0`` with
+    ``alpha = alpha_factor * max(||C2||^2, 1) / l_1^2``; ``Qt`` is the
+    stabilizing filter solution with ``E E^T + eta I`` (``eta`` relative to
+    ``||E E^T||`` by default).
+
+    Returns
+    -------
+    P, Qt, F : ndarrays
+    """
+    ag, gr = problem.agent, problem.graph
+    l1 = gr.lambda_min
+    P0 = control_are(ag.A, ag.B, np.eye(ag.n), ag.R2, name="P0")
+    F = -np.linalg.solve(ag.R2, ag.B.T @ P0) / l1
+    alpha = alpha_factor * max(np.linalg.norm(ag.C2, 2)**2, 1.0) / l1**2
+    EE = ag.E @ ag.E.T
+    if eta is None:
+        eta = 1e-6 * max(np.linalg.norm(EE, 2), 1e-12)
+    Qt = filter_are(ag.A, ag.C1, EE + eta * np.eye(ag.n), ag.R1, name="Qt")
+    return alpha * P0, Qt, F
+
+
+def verified_constructive_start(problem):
+    """:func:`constructive_start`, re-verified; the filter regularisation
+    (1e-6 to 1 relative to ``||E E^T||``) and ``alpha`` (x2 to x100) grow
+    until the valid reduction's inequalities pass in floating point.
+
+    Raises
+    ------
+    CertificateError
+        Naming what was tried, when nothing passes.
+    """
+    EE = np.linalg.norm(problem.agent.E @ problem.agent.E.T, 2)
+    last = None
+    for eta_rel in (1e-6, 1e-4, 1e-2, 1.0):
+        for af in (2.0, 10.0, 100.0):
+            try:
+                P, Qt, F = constructive_start(problem, alpha_factor=af,
+                                              eta=eta_rel * max(EE, 1e-12))
+            except RiccatiError as exc:
+                last = exc
+                continue
+            G = -Qt @ problem.agent.C1.T @ np.linalg.inv(problem.agent.R1)
+            checks = common_P_checks(problem, P, Qt, F, G, reduction="valid")
+            if all(c.passed for c in checks):
+                return P, Qt, F
+            last = CertificateError(", ".join(c.name for c in checks
+                                              if not c.passed))
+    raise CertificateError(f"certified: no verifiable constructive start (filter "
+                           f"regularisation 1e-6 ... 1 x ||E E^T||, alpha x2 ... "
+                           f"x100); last failure: {last}")
+
+
+def _free_homogeneous(problem, reduction, start, settings, method):
+    ag, gr = problem.agent, problem.graph
+    l1, lM = gr.lambda_min, gr.lambda_max
+    paper = reduction == "paper"
+    ells = sorted({l1, lM})
+
+    def mode_lmi(bmat, v, X, Z, ell):
+        C = (ell**2 * (v.C2 @ X + v.D2 @ Z) if paper
+             else v.C2 @ X / ell + v.D2 @ Z)
+        return bmat([[v.A @ X + X @ v.A.T + ell * (v.B @ Z + Z.T @ v.B.T), C.T],
+                     [C, -np.eye(v.p)]])
+
+    def build(cp, v, X, x, e0):
+        Z = x * cp.Variable((v.m, v.n))
+        lmis = [mode_lmi(cp.bmat, v, X, Z, ell) for ell in ells]
+        return {"Z": Z}, [(L + L.T) / 2 for L in lmis], []
+
+    # the start's gain in balanced coordinates is recovered from X0 and F:
+    # Z0 = F_t X0_t, with F_t = F T
+    def start_lmis(v, X0, e0):
+        Z0 = (start[2] @ v.T) @ X0
+        return [mode_lmi(np.block, v, X0, Z0, ell) for ell in ells]
+
+    def recover(v, Xv, ev, Q):
+        P = _inv_sym(Xv)
+        return P, ev["Z"] @ P, {}
+
+    weights = paper_weights(gr) if paper else valid_weights(gr)
+    alt = Alternation(ag, build, recover, start_lmis, (*start, {}),
+                      _free_verify(problem, reduction), *weights,
+                      E_scale=1 / l1 if paper else 1.0, settings=settings,
+                      what=method)
+    return alt.run()
+
+
+def lmi_free_homogeneous_design(problem, *, delta=1e-3, eta=1e-3, settings=None,
+                                **solver):
+    """Method ``lmi-free`` (homogeneous): the paper's bound, free gain.
+
+    Starts from the Riccati recipe (``delta``, ``eta``); see
+    :func:`lmi_homogeneous_design` for the other parameters. ``bound =
+    "claimed"`` (the paper's reduction).
+    """
+    st = _settings(settings, solver)
+    s = verified_riccati_start(problem, delta, eta, "lmi-free")
+    res = _free_homogeneous(problem, "paper", (s.data["P"], s.data["Q"], s.F),
+                            st, "lmi-free")
+    bounds = {"paper": res.gamma, "riccati_start": s.gamma}
+    if (v := lemma9_sum(problem, res.P, res.Q)) is not None:
+        bounds["lemma9"] = v
+    gr = problem.graph
+    return Design("lmi-free", "homogeneous", res.F, res.G, res.gamma, "claimed",
+                  res.certificate, bounds,
+                  {"P": res.P, "Q": res.Q, **res.info(), "steps": res.steps,
+                   "lambda_min": gr.lambda_min, "lambda_max": gr.lambda_max,
+                   "start_delta": s.data["delta"], "start_eta": s.data["eta"]})
+
+
+def certified_common_P_design(problem, *, settings=None, **solver):
+    """The common-``P`` valid bound (the ``certified`` method before
+    mode-dependent certificates, now its fallback; see
+    :mod:`h2lmi.methods.certified`).
+
+    Minimises ``tr(L1^4) tr(C1 Qt P Qt C1^T R1^{-1}) + tr(L1^2)
+    tr(C2 Qt C2^T)`` over the free gain ``F = Z X^{-1}`` and ``Qt`` from the
+    constructive starting point (:func:`constructive_start`). The bound is a
+    theorem, re-verified: ``bound = "certified"``. ``bounds["first_step"]``
+    is the bound after the first P step (the ``Qt`` of the filter Riccati
+    equation; docs/theory.md's 34.46 on the paper's example).
+    """
+    st = _settings(settings, solver)
+    gr = problem.graph
+    start = verified_constructive_start(problem)
+    res = _free_homogeneous(problem, "valid", start, st, "certified")
+    bounds = {"valid": res.gamma, "constructive_start": res.history[0]}
+    if len(res.history) > 1:
+        bounds["first_step"] = res.history[1]
+    return Design("certified", "homogeneous", res.F, res.G, res.gamma,
+                  "certified", res.certificate, bounds,
+                  {"P": res.P, "Q": res.Q, **res.info(), "steps": res.steps,
+                   "lambda_min": gr.lambda_min, "lambda_max": gr.lambda_max,
+                   "trace_L1_squared": gr.trace_L1_squared,
+                   "trace_L1_fourth": gr.trace_L1_fourth})
+
+
+# ----------------------------------------------------------- single system
+@dataclass(frozen=True, eq=False)
+class Lemma1Design:
+    """Result of :func:`lemma1_lmi`.
+
+    Attributes
+    ----------
+    F, G, P, Q : ndarray
+    S : float
+        Lemma 1's bound ``tr(C1 Q P Q C1^T R1^{-1}) + tr(C2 Q C2^T)``,
+        certified: ``J(F, G) < S``.
+    certificate : Certificate
+    info : dict
+        The alternation record.
+    """
+
+    F: np.ndarray
+    G: np.ndarray
+    P: np.ndarray
+    Q: np.ndarray
+    S: float
+    certificate: Certificate
+    info: dict
+
+
+def lemma1_lmi(agent, *, gain="free", start=None, delta=1e-3, eta=1e-3,
+               settings=None, name="system", **solver):
+    """Lemma 1 LMI tuner for one system: minimise ``S`` over ``P``, ``Q``
+    (and ``F``).
+
+    Parameters
+    ----------
+    agent : Agent
+        The system ``(A, B, E, C1, D1, C2, D2)``.
+    gain : {"free", "riccati"}
+        ``"free"``: any ``F = Z X^{-1}``; ``"riccati"``: Theorem 2's
+        structure ``F = -R2^{-1} B^T P``.
+    start : tuple (P, Q, F), optional
+        A starting point satisfying Lemma 1 strictly; default Remark 1's
+        Riccati solutions with ``delta``, ``eta``.
+    settings, **solver
+        See :class:`~h2lmi.linalg.sdp.SolverSettings`.
+
+    Returns
+    -------
+    Lemma1Design
+    """
+    if gain not in ("free", "riccati"):
+        raise ValueError("gain must be 'free' or 'riccati'")
+    st = _settings(settings, solver)
+    if start is None:
+        F0, _, P0, Q0, _, _ = follower_riccati(agent, delta=delta, eta=eta,
+                                               name=name)
+    else:
+        P0, Q0, F0 = start
+    def lmi(bmat, v, X, Z):
+        if gain == "free":
+            C = v.C2 @ X + v.D2 @ Z
+            return bmat([[v.A @ X + X @ v.A.T + v.B @ Z + Z.T @ v.B.T, C.T],
+                         [C, -np.eye(v.p)]])
+        BRB = v.B @ np.linalg.solve(v.R2, v.B.T)
+        return bmat([[v.A @ X + X @ v.A.T - BRB, X @ v.C2.T],
+                     [v.C2 @ X, -np.eye(v.p)]])
+
+    def build(cp, v, X, x, e0):
+        Z = x * cp.Variable((v.m, v.n)) if gain == "free" else None
+        L = lmi(cp.bmat, v, X, Z)
+        return ({"Z": Z} if Z is not None else {}), [(L + L.T) / 2], []
+
+    def start_lmis(v, X0, e0):
+        return [lmi(np.block, v, X0, (F0 @ v.T) @ X0)]
+
+    def recover(v, Xv, ev, Q):
+        P = _inv_sym(Xv)
+        F = ev["Z"] @ P if gain == "free" else -np.linalg.solve(v.R2, v.B.T @ P)
+        return P, F, {}
+
+    def verify(P, Q, F, G, extra):
+        return check_lemma1(agent, P, Q, F, G, name=name)
+
+    alt = Alternation(agent, build, recover, start_lmis, (P0, Q0, F0, {}), verify,
+                      *lemma1_weights(), E_scale=1.0, settings=st,
+                      what=f"{name} (Lemma 1 LMI)")
+    res = alt.run()
+    return Lemma1Design(res.F, res.G, res.P, res.Q, res.gamma, res.certificate,
+                        res.info())
+
+
+# ----------------------------------------------------------- heterogeneous
+def _per_follower(problem, method, gain, delta, eta, settings):
+    designs, cache = [], {}
+    for i, ag in enumerate(problem.followers):
+        key = b"".join(getattr(ag, k).tobytes() + str(getattr(ag, k).shape).encode()
+                       for k in ("A", "B", "E", "C1", "D1", "C2", "D2"))
+        if key not in cache:
+            cache[key] = lemma1_lmi(ag, gain=gain, delta=delta, eta=eta,
+                                    settings=settings, name=f"follower {i + 1}")
+        designs.append(cache[key])
+    S = np.array([d.S for d in designs])
+    cert = Certificate(tuple(c for d in designs for c in d.certificate.checks))
+    require(method, "the per-follower Lemma 1 solutions", cert.checks)
+    return designs, S, cert
+
+
+def _het_design(problem, method, gain, gamma_key, delta, eta, settings):
+    designs, S, cert = _per_follower(problem, method, gain, delta, eta, settings)
+    bounds = theorem2_bounds(problem.graph, S)
+    data = {"P": tuple(d.P for d in designs), "Q": tuple(d.Q for d in designs),
+            "S": S, "lambda_max": problem.graph.lambda_max,
+            "iterations": [d.info["iterations"] for d in designs],
+            "stop_reason": [d.info["stop_reason"] for d in designs]}
+    return Design(method, "heterogeneous", tuple(d.F for d in designs),
+                  tuple(d.G for d in designs), bounds[gamma_key], "certified",
+                  cert, bounds, data)
+
+
+def lmi_heterogeneous_design(problem, *, delta=1e-3, eta=1e-3, settings=None,
+                             **solver):
+    """Method ``lmi`` (heterogeneous): Theorem 2 as LMIs, ``S_i`` minimised
+    per follower; ``gamma = M l_M^2 max_i S_i`` (certified)."""
+    return _het_design(problem, "lmi", "riccati", "theorem2", delta, eta,
+                       _settings(settings, solver))
+
+
+def lmi_free_heterogeneous_design(problem, *, delta=1e-3, eta=1e-3, settings=None,
+                                  **solver):
+    """Method ``lmi-free`` (heterogeneous): free ``F_i``;
+    ``gamma = M l_M^2 max_i S_i`` (certified)."""
+    return _het_design(problem, "lmi-free", "free", "theorem2", delta, eta,
+                       _settings(settings, solver))
+
+
+def certified_heterogeneous_design(problem, *, delta=1e-3, eta=1e-3,
+                                   settings=None, **solver):
+    """Method ``certified`` (heterogeneous): ``gamma = sum_i (L1^2)_ii S_i``
+    (docs/theory.md section 4) with free ``F_i``, each ``S_i`` minimised from the
+    Riccati solutions (``delta``, ``eta``)."""
+    return _het_design(problem, "certified", "free", "weighted", delta, eta,
+                       _settings(settings, solver))

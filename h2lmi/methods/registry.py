@@ -1,0 +1,204 @@
+"""Named design methods sharing one signature, and :func:`design`.
+
+Each method is a function ``f(problem, **options) -> Design`` registered
+under a name with the problem kinds it supports. Later methods are added by
+registering them here; the command line and :func:`design` pick them up.
+"""
+
+from __future__ import annotations
+
+import inspect
+import time
+from dataclasses import dataclass
+
+from .._validation import problem_kind
+from .result import Result
+from ..errors import H2LMIError, ParameterError
+from ..evaluate.h2 import h2_cost
+from . import certified, descent, lmi_designs, peers
+from .riccati import paper_heterogeneous_design, paper_homogeneous_design
+
+__all__ = ["Method", "METHODS", "available_methods", "get_method", "design",
+           "evaluate"]
+
+
+@dataclass(frozen=True)
+class Method:
+    """A registered design method."""
+
+    name: str
+    kinds: tuple
+    summary: str
+    homogeneous: object = None
+    heterogeneous: object = None
+    #: The protocol whose gains the method designs (:mod:`h2lmi.protocols`).
+    protocol: str = "paper"
+    #: The method takes ``initial=[(name, F, G), ...]`` starting gains
+    #: (homogeneous problems), so a comparison can hand it the designs it has.
+    accepts_starts: bool = False
+
+    def function(self, kind):
+        """The design function for a problem kind."""
+        return getattr(self, kind)
+
+    def options(self, kind):
+        """Keyword options accepted for ``kind`` (solver settings included
+        for the LMI methods)."""
+        params = list(inspect.signature(self.function(kind)).parameters.values())[1:]
+        names = [p.name for p in params if p.kind is not p.VAR_KEYWORD]
+        if any(p.kind is p.VAR_KEYWORD for p in params):
+            from dataclasses import fields
+
+            from ..linalg.sdp import SolverSettings
+            names += [f.name for f in fields(SolverSettings)]
+        return tuple(names)
+
+
+#: Methods whose designs seed ``descent`` (plus the Riccati-based scalings
+#: of :func:`h2lmi.methods.descent.riccati_starts`).
+DEFAULT_STARTS = ("certified", "lmi-free", "riccati", "lmi")
+
+
+def _descent_starts(problem, methods, settings):
+    """``(name, F, G)`` of the designs of ``methods`` (failures skipped)."""
+    out = []
+    for name in methods:
+        opts = {"settings": settings} if settings is not None and name != "riccati" \
+            else {}
+        if name == "certified":
+            opts["refine"] = False   # its refinement is a descent itself
+        try:
+            des = METHODS[name].homogeneous(problem, **opts)
+        except H2LMIError:
+            continue
+        out.append((name, des.F, des.G))
+    return out
+
+
+def descent_method(problem, *, starts=DEFAULT_STARTS, initial=None,
+                   max_starts=None, gain_cap=1e4, maxiter=1000, rel_gap=1e-7,
+                   settings=None):
+    """Method ``descent`` for homogeneous problems: BFGS on the exact cost
+    (:func:`h2lmi.methods.descent.descent_homogeneous`) from the designs of the
+    ``starts`` methods, or from ``initial`` gains ``[(name, F, G), ...]``
+    when given, plus :func:`h2lmi.methods.descent.riccati_starts`.
+
+    ``settings`` (a :class:`~h2lmi.linalg.sdp.SolverSettings`) goes to the LMI
+    starting designs; the other options to the descent itself.
+    """
+    if isinstance(starts, str):
+        starts = (starts,)
+    unknown = set(starts) - set(DEFAULT_STARTS)
+    if unknown:
+        raise ParameterError(f"descent: unknown start method(s) "
+                             f"{', '.join(sorted(unknown))} (choose from "
+                             f"{', '.join(DEFAULT_STARTS)})")
+    if initial is None:
+        initial = _descent_starts(problem, starts, settings)
+    return descent.descent_homogeneous(
+        problem, list(initial) + descent.riccati_starts(problem),
+        max_starts=max_starts, gain_cap=gain_cap, maxiter=maxiter, rel_gap=rel_gap)
+
+
+#: Registry of design methods (name -> :class:`Method`), in display order.
+METHODS = {
+    "riccati": Method(
+        "riccati", ("homogeneous", "heterogeneous"),
+        "the paper's recipe: Theorem 8 + Remark 4 / Theorem 2 + Remark 1",
+        homogeneous=paper_homogeneous_design,
+        heterogeneous=paper_heterogeneous_design),
+    "lmi": Method(
+        "lmi", ("homogeneous", "heterogeneous"),
+        "the paper's inequalities as LMIs, bound minimised over P, Q (and c_p)",
+        homogeneous=lmi_designs.lmi_homogeneous_design,
+        heterogeneous=lmi_designs.lmi_heterogeneous_design),
+    "lmi-free": Method(
+        "lmi-free", ("homogeneous", "heterogeneous"),
+        "the paper's bound with a free gain F = Z X^-1",
+        homogeneous=lmi_designs.lmi_free_homogeneous_design,
+        heterogeneous=lmi_designs.lmi_free_heterogeneous_design),
+    "certified": Method(
+        "certified", ("homogeneous", "heterogeneous"),
+        "the best a-priori certified bound: mode-dependent P(l), Kalman-type G",
+        homogeneous=certified.certified_homogeneous_design,
+        heterogeneous=lmi_designs.certified_heterogeneous_design),
+    "li2017": Method(
+        "li2017", ("homogeneous",),
+        "peer: Li & Duan's observer-type protocol (LQR K, Riccati L, c = 1/l_1)",
+        homogeneous=peers.li2017_design, protocol="li2017"),
+    "qin2018": Method(
+        "qin2018", ("heterogeneous",),
+        "peer: the heterogeneous protocol with Qin et al.'s identity-weight gains",
+        heterogeneous=peers.qin2018_design),
+    "descent": Method(
+        "descent", ("homogeneous", "heterogeneous"),
+        "BFGS on the exact J(F, G) from the other designs; a-posteriori certificate",
+        homogeneous=descent_method,
+        heterogeneous=descent.descent_heterogeneous, accepts_starts=True),
+}
+
+
+def available_methods(kind=None):
+    """Names of the registered methods (supporting ``kind`` if given)."""
+    return tuple(n for n, m in METHODS.items() if kind is None or kind in m.kinds)
+
+
+def get_method(name, kind):
+    """Look up a method, raising :class:`ParameterError` with the choices."""
+    try:
+        m = METHODS[name]
+    except KeyError:
+        raise ParameterError(f"unknown method {name!r} (available: "
+                             f"{', '.join(METHODS)})") from None
+    if kind not in m.kinds:
+        raise ParameterError(f"method {name!r} does not support {kind} "
+                             f"problems (it supports {', '.join(m.kinds)})")
+    return m
+
+
+def evaluate(problem, des, *, seconds=0.0, lower_bound=None):
+    """Evaluate a :class:`~h2lmi.methods.result.Design` exactly and wrap it (the
+    lower bound defaults to the one the method computed, if any)."""
+    t0 = time.perf_counter()
+    cost = h2_cost(problem, des.F, des.G, protocol=des.protocol)
+    if lower_bound is None:
+        lower_bound = des.data.get("lower_bound")
+    return Result(des, cost, seconds, time.perf_counter() - t0, lower_bound)
+
+
+def design(problem, method="riccati", **options):
+    """Design a protocol with a named method and evaluate it exactly.
+
+    Parameters
+    ----------
+    problem : HomogeneousProblem or HeterogeneousProblem
+    method : str
+        One of :func:`available_methods`.
+    **options
+        Method options (e.g. ``delta``, ``eta``, ``c_p`` for ``"riccati"``);
+        ``None`` values are dropped so callers can pass optional settings
+        through.
+
+    Returns
+    -------
+    Result
+
+    Raises
+    ------
+    ParameterError
+        Unknown method or option.
+    NumericalError
+        The method failed numerically.
+    """
+    kind = problem_kind(problem, "design")
+    m = get_method(method, kind)
+    options = {k: v for k, v in options.items() if v is not None}
+    allowed = m.options(problem.kind)
+    unknown = sorted(set(options) - set(allowed))
+    if unknown:
+        raise ParameterError(f"method {method!r} ({problem.kind}) does not take "
+                             f"option(s) {', '.join(unknown)} (it takes: "
+                             f"{', '.join(allowed) or 'none'})")
+    t0 = time.perf_counter()
+    des = m.function(problem.kind)(problem, **options)
+    return evaluate(problem, des, seconds=time.perf_counter() - t0)

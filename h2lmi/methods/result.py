@@ -1,0 +1,191 @@
+"""Result types shared by every design method.
+
+A method returns a :class:`Design` (gains, a bound ``gamma`` and how that
+bound is justified); :func:`h2lmi.methods.registry.design` evaluates it exactly and
+wraps both in a :class:`Result`, whose :attr:`Result.status` tells a reader
+how far to trust ``gamma``:
+
+``certified``
+    A valid theorem whose inequalities were re-verified in floating point
+    after the computation (``J < gamma`` is guaranteed).
+``claimed``
+    The paper's Theorem 7/8 reduction, which is not valid in general
+    (docs/theory.md section 3); it happened to hold here (``J <= gamma``).
+``violated``
+    Claimed, but the exact ``J`` exceeds ``gamma``.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass, field
+from types import MappingProxyType
+
+import numpy as np
+
+from .._json import jsonable
+from .._validation import frozen
+from ..linalg.checks import Certificate
+from ..errors import CertificateError
+from ..evaluate.h2cost import H2Cost
+from ..protocols import PROTOCOLS
+
+__all__ = ["Design", "Result", "bound_status"]
+
+
+def _freeze(x):
+    """Read-only copies of arrays (recursively through tuples)."""
+    if isinstance(x, np.ndarray):
+        return frozen(x, x.dtype)
+    if isinstance(x, (tuple, list)) and any(isinstance(v, np.ndarray) for v in x):
+        return tuple(_freeze(v) for v in x)
+    return x
+
+
+def _ro(mapping):
+    return MappingProxyType({k: _freeze(v) for k, v in dict(mapping or {}).items()})
+
+
+@dataclass(frozen=True, eq=False)
+class Design:
+    """Gains and bound produced by one design method.
+
+    Attributes
+    ----------
+    method : str
+        Registry name (``"riccati"``, ...).
+    kind : {"homogeneous", "heterogeneous"}
+    F, G : ndarray or tuple of ndarray
+        Protocol gains (one per follower for heterogeneous problems).
+    gamma : float
+        The method's bound on ``J``.
+    bound : {"certified", "claimed"}
+        How ``gamma`` is justified (before comparing with the exact ``J``).
+    certificate : Certificate
+        Every floating-point check that was run on the solution.
+    bounds : Mapping[str, float]
+        All bounds the method computed (``gamma`` is one of them).
+    data : Mapping[str, object]
+        Method-specific matrices and parameters (``P``, ``Q``, ``c_p``...).
+    protocol : {"paper", "li2017"}
+        Which protocol the gains belong to (the paper's, or Li & Duan's
+        observer-type protocol with ``F = K``, ``G = c L``).
+    """
+
+    method: str
+    kind: str
+    F: object
+    G: object
+    gamma: float
+    bound: str
+    certificate: Certificate
+    bounds: object = field(default_factory=dict)
+    data: object = field(default_factory=dict)
+    protocol: str = "paper"
+
+    def __post_init__(self):
+        if self.protocol not in PROTOCOLS:
+            raise ValueError(f"unknown protocol {self.protocol!r}")
+        if self.bound not in ("certified", "claimed"):
+            raise ValueError(f"bound must be 'certified' or 'claimed', got "
+                             f"{self.bound!r}")
+        object.__setattr__(self, "F", _freeze(self.F))
+        object.__setattr__(self, "G", _freeze(self.G))
+        object.__setattr__(self, "bounds", _ro(self.bounds))
+        object.__setattr__(self, "data", _ro(self.data))
+        if self.bound == "certified" and not self.certificate.passed:
+            failed = ", ".join(c.name for c in self.certificate.failed())
+            raise CertificateError(f"{self.method}: the certificate failed "
+                                   f"re-verification ({failed})")
+
+
+def bound_status(bound, gamma, J):
+    """Status of a bound given the exact cost (see module docstring).
+
+    Raises
+    ------
+    CertificateError
+        A certified bound below the exact cost: a numerical failure that
+        must never be reported as a number.
+    """
+    if bound == "certified":
+        if not J <= gamma:
+            raise CertificateError(f"certified bound {gamma:.6g} is not above "
+                                   f"the exact cost {J:.6g}")
+        return "certified"
+    return "claimed" if J <= gamma else "violated"
+
+
+@dataclass(frozen=True, eq=False)
+class Result:
+    """A design together with its exact evaluation.
+
+    Attributes
+    ----------
+    design : Design
+    cost : H2Cost
+        Exact ``J`` of the designed gains (structured evaluation).
+    seconds : float
+        Wall time of the design.
+    eval_seconds : float
+        Wall time of the exact evaluation.
+    lower_bound : float or None
+        ``tr(L1^2) J0*`` / ``sum_i (L1^2)_ii J_i*`` when computed.
+    """
+
+    design: Design
+    cost: H2Cost
+    seconds: float
+    eval_seconds: float = 0.0
+    lower_bound: float | None = None
+
+    def __post_init__(self):
+        # raises for a certified bound below J
+        object.__setattr__(self, "_status", bound_status(
+            self.design.bound, self.design.gamma, self.cost.J))
+
+    # convenient views
+    method = property(lambda self: self.design.method, doc="Method name.")
+    kind = property(lambda self: self.design.kind, doc="Problem kind.")
+    F = property(lambda self: self.design.F, doc="Gain F (or tuple).")
+    G = property(lambda self: self.design.G, doc="Gain G (or tuple).")
+    gamma = property(lambda self: self.design.gamma, doc="The bound.")
+    J = property(lambda self: self.cost.J, doc="Exact H2 cost.")
+    h2_norm = property(lambda self: self.cost.h2_norm, doc="sqrt(J).")
+    stable = property(lambda self: self.cost.stable, doc="Internal stability.")
+
+    @property
+    def status(self):
+        """``"certified"``, ``"claimed"`` or ``"violated"``."""
+        return self._status
+
+    @property
+    def ratio_to_lower_bound(self):
+        """``J / lower_bound`` (``None`` when no lower bound was computed)."""
+        if self.lower_bound is None:
+            return None
+        if self.lower_bound > 0:
+            return self.J / self.lower_bound
+        return 1.0 if self.J == 0 else float("inf")
+
+    def to_dict(self, *, matrices=True, checks=False):
+        """JSON-friendly dict (``inf`` becomes ``None``)."""
+        d = {"kind": self.kind, "method": self.method,
+             "protocol": self.design.protocol, "gamma": self.gamma,
+             "status": self.status, "J": self.J, "h2_norm": self.h2_norm,
+             "stable": self.stable}
+        if self.lower_bound is not None:
+            d["lower_bound"] = self.lower_bound
+            d["J_over_lower_bound"] = self.ratio_to_lower_bound
+        if matrices:
+            d["F"], d["G"] = self.F, self.G
+        d["seconds"] = self.seconds
+        d["eval_seconds"] = self.eval_seconds
+        d["bounds"] = dict(self.design.bounds)
+        if checks:
+            d["checks"] = self.design.certificate.to_list()
+        return jsonable(d)
+
+    def __repr__(self):
+        return (f"Result(method={self.method!r}, gamma={self.gamma:.6g}, "
+                f"status={self.status!r}, J={self.J:.6g}, "
+                f"h2_norm={self.h2_norm:.6g})")

@@ -1,0 +1,523 @@
+"""Communication graphs: Laplacian forms, Assumption 1 and spectral data.
+
+Nodes are numbered with the ``M`` followers first and the ``K`` leaders
+after them, as in the paper. The Laplacian is partitioned as
+``L = [[L1, L2], [0, 0]]`` with ``L1`` of size ``M x M``; only ``L1`` enters
+the H2 quantities, ``L2`` is needed for simulations and for the leader part
+of Assumption 1.
+
+``L1`` and ``L2`` are stored as :mod:`scipy.sparse` arrays so that graphs
+with tens of thousands of followers load without dense ``M x M`` matrices;
+dense copies are made only where an algorithm needs them (all eigenvalues).
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+from functools import cached_property
+
+import numpy as np
+import scipy.sparse as sp
+import scipy.sparse.csgraph as csgraph
+import scipy.sparse.linalg as spla
+
+from .._validation import as_matrix, frozen
+from ..errors import GraphError
+from ..linalg.spectrum import all_eigenvalues, extreme_eigenvalue
+
+__all__ = ["Graph"]
+
+#: Above this many followers, extreme eigenvalues are computed by sparse
+#: iterative eigensolvers instead of a dense symmetric eigendecomposition.
+DENSE_EIG_LIMIT = 2000
+#: Bound on the nonzeros of one row block of ``L1^2`` in ``trace_L1_fourth``.
+TRACE_BLOCK_NNZ = 2e7
+
+
+def _as_csr(name, value):
+    if sp.issparse(value):
+        # a private copy: the caller's matrix (possibly another graph's
+        # read-only blocks) is never written, and later writes to it cannot
+        # reach this graph
+        arr = sp.csr_array(value, dtype=float, copy=True)
+        if arr.ndim != 2:
+            raise GraphError(f"{name} must be a 2-D matrix")
+        if arr.nnz and not np.all(np.isfinite(arr.data)):
+            raise GraphError(f"{name} contains NaN or Inf")
+        arr.sum_duplicates()
+        arr.eliminate_zeros()
+        return arr
+    try:
+        dense = as_matrix(name, value)
+    except Exception as exc:  # ShapeError / NonFiniteError -> graph context
+        raise GraphError(str(exc)) from None
+    arr = sp.csr_array(dense)
+    arr.eliminate_zeros()
+    return arr
+
+
+@dataclass(frozen=True, eq=False)
+class Graph:
+    """A leader-follower communication graph satisfying Assumption 1.
+
+    Build one with :meth:`from_laplacian`, :meth:`from_adjacency`,
+    :meth:`from_edges` or :meth:`from_blocks`; all of them check
+    Assumption 1 and raise :class:`~h2lmi.errors.GraphError` naming every
+    violation found.
+
+    Attributes
+    ----------
+    L1 : scipy.sparse.csr_array, shape (M, M)
+        Follower block of the Laplacian (symmetric positive definite).
+    L2 : scipy.sparse.csr_array, shape (M, K), or None
+        Leader block (entries ``-a_ij``); ``None`` when only ``L1`` is known.
+    """
+
+    L1: sp.csr_array
+    L2: sp.csr_array | None = None
+
+    def __post_init__(self):
+        L1 = _as_csr("L1", self.L1)
+        if L1.shape[0] != L1.shape[1] or L1.shape[0] == 0:
+            raise GraphError(f"L1 must be a non-empty square matrix, got shape "
+                             f"{L1.shape}")
+        L2 = None
+        if self.L2 is not None:
+            L2 = _as_csr("L2", self.L2)
+            if L2.shape[0] != L1.shape[0]:
+                raise GraphError(f"L2 must have {L1.shape[0]} rows (one per "
+                                 f"follower), got shape {L2.shape}")
+        object.__setattr__(self, "L1", L1)
+        object.__setattr__(self, "L2", L2)
+        violations = _block_violations(L1, L2)
+        if violations:
+            raise GraphError(violations)
+        _freeze_csr(L1)
+        if L2 is not None:
+            _freeze_csr(L2)
+
+    # ---------------------------------------------------------------- build
+    @classmethod
+    def from_blocks(cls, L1, L2=None):
+        """Graph from the Laplacian blocks ``L1`` (and optionally ``L2``)."""
+        return cls(L1, L2)
+
+    @classmethod
+    def from_laplacian(cls, L, n_followers=None):
+        """Graph from the full ``N x N`` Laplacian, followers first.
+
+        Parameters
+        ----------
+        L : array_like or sparse, shape (N, N)
+            ``L = D - A`` with ``a_ij > 0`` when node i receives from node j.
+        n_followers : int, optional
+            ``M``. When omitted, the trailing all-zero rows are taken to be
+            the leaders.
+        """
+        L = _as_csr("Laplacian", L)
+        N = L.shape[0]
+        if L.shape[1] != N:
+            raise GraphError(f"the Laplacian must be square, got shape {L.shape}")
+        M = _n_followers(L, n_followers, "Laplacian")
+        viol = []
+        rows = np.abs(np.asarray(L.sum(axis=1)).ravel())
+        scale = max(1.0, float(abs(L).max()) if L.nnz else 1.0)
+        bad = np.flatnonzero(rows > 1e-12 * scale * N)
+        if bad.size:
+            viol.append(("not-laplacian",
+                         f"row {bad[0] + 1} of the Laplacian does not sum to zero"))
+        off = L - sp.diags_array(L.diagonal())
+        neg = off.tocoo()
+        pos = np.flatnonzero(neg.data > 0)
+        if pos.size:
+            i, j = neg.row[pos[0]], neg.col[pos[0]]
+            viol.append(("negative-weight",
+                         f"Laplacian entry ({i + 1}, {j + 1}) is positive "
+                         f"(a negative edge weight)"))
+        viol += _leader_row_violations(L[M:], M)
+        if viol:
+            raise GraphError(viol)
+        return cls(L[:M, :M], L[:M, M:])
+
+    @classmethod
+    def from_adjacency(cls, adjacency, n_followers=None):
+        """Graph from the ``N x N`` adjacency matrix (``a_ij = 1`` when i
+        receives from j), followers first.
+
+        ``n_followers`` as in :meth:`from_laplacian` (trailing all-zero rows
+        are the leaders when omitted).
+        """
+        Adj = _as_csr("adjacency", adjacency)
+        N = Adj.shape[0]
+        if Adj.shape[1] != N:
+            raise GraphError(f"the adjacency matrix must be square, got shape "
+                             f"{Adj.shape}")
+        M = _n_followers(Adj, n_followers, "adjacency matrix")
+        viol = []
+        coo = Adj.tocoo()
+        neg = np.flatnonzero(coo.data < 0)
+        if neg.size:
+            viol.append(("negative-weight",
+                         f"adjacency entry ({coo.row[neg[0]] + 1}, "
+                         f"{coo.col[neg[0]] + 1}) is negative"))
+        loops = np.flatnonzero(Adj.diagonal() != 0)
+        if loops.size:
+            viol.append(("self-loop", f"node {loops[0] + 1} has a self-loop"))
+        viol += _leader_row_violations(Adj[M:], M)
+        if viol:
+            raise GraphError(viol)
+        deg = np.asarray(Adj.sum(axis=1)).ravel()
+        L = sp.diags_array(deg) - Adj
+        L = sp.csr_array(L)
+        return cls(L[:M, :M], L[:M, M:])
+
+    @classmethod
+    def from_edges(cls, edges, n_followers, n_leaders, *, base=1):
+        """Graph from an edge list.
+
+        Parameters
+        ----------
+        edges : array_like, shape (E, 2) or (E, 3)
+            Node pairs ``[i, j]`` (optionally ``[i, j, weight]``), numbered
+            from ``base`` with the followers first. An edge between two
+            followers is undirected (one orientation is enough; giving both
+            is allowed). An edge between a leader and a follower carries
+            information from the leader to the follower, whichever way round
+            it is written. An edge between two leaders is an error.
+        n_followers, n_leaders : int
+            ``M`` and ``K``.
+        base : int
+            Number of the first node: 1 (the paper's and the file format's
+            convention) or 0.
+        """
+        M, K = _count("n_followers", n_followers, 1), _count("n_leaders", n_leaders, 0)
+        N = M + K
+        try:
+            e = np.asarray(edges, dtype=float)
+        except (TypeError, ValueError):
+            e = _ragged_edges(edges)
+        if e.size == 0:
+            e = e.reshape(0, 2)
+        if M > 10**6 and e.ndim == 2 and e.shape[0] < M:
+            # every follower needs an edge on its path to a leader: refuse a
+            # huge M before allocating anything of its size (small graphs get
+            # the specific diagnosis below)
+            raise GraphError(f"{M} followers need at least {M} edges to be "
+                             f"connected to the leaders (Assumption 1); the "
+                             f"edge list has {e.shape[0]}")
+        if e.ndim != 2 or e.shape[1] not in (2, 3):
+            raise GraphError(f"edges must have shape (E, 2) or (E, 3), got "
+                             f"{e.shape}")
+        if not np.all(np.isfinite(e)):
+            raise GraphError("edges contain NaN or Inf")
+        ij = e[:, :2]
+        if np.any(ij != np.round(ij)):
+            raise GraphError("edge end points must be integers")
+        ij = ij.astype(np.int64) - int(base)
+        w = e[:, 2] if e.shape[1] == 3 else np.ones(len(e))
+        viol = []
+        out = np.flatnonzero((ij < 0).any(axis=1) | (ij >= N).any(axis=1))
+        if out.size:
+            raise GraphError(f"edge {out[0] + 1} ({e[out[0], 0]:.0f}, "
+                             f"{e[out[0], 1]:.0f}) names a node outside "
+                             f"{base}..{N - 1 + base}")
+        if np.any(w <= 0):
+            k = int(np.flatnonzero(w <= 0)[0])
+            viol.append(("negative-weight", f"edge {k + 1} has weight {w[k]:g} "
+                                            f"(weights must be > 0)"))
+        loops = np.flatnonzero(ij[:, 0] == ij[:, 1])
+        if loops.size:
+            viol.append(("self-loop",
+                         f"edge {loops[0] + 1} is a self-loop at node "
+                         f"{ij[loops[0], 0] + base}"))
+        is_leader = ij >= M
+        ll = np.flatnonzero(is_leader.all(axis=1))
+        if ll.size:
+            a, b = ij[ll[0]] + base
+            viol.append(("leader-receives",
+                         f"edge ({a}, {b}) joins two leaders (leaders receive "
+                         f"no information)"))
+        if viol:
+            raise GraphError(viol)
+        # orient: follower-follower as (min, max); leader-follower as
+        # (follower, leader) = "follower receives from leader"
+        lo = ij.min(axis=1)
+        hi = ij.max(axis=1)
+        key = lo * N + hi
+        uniq, first = np.unique(key, return_index=True)
+        if uniq.size < key.size:
+            order = np.argsort(key, kind="stable")
+            ks, ws = key[order], w[order]
+            same = ks[1:] == ks[:-1]
+            if np.any(same & (ws[1:] != ws[:-1])):
+                k = int(np.flatnonzero(same & (ws[1:] != ws[:-1]))[0])
+                a, b = divmod(int(ks[k]), N)
+                raise GraphError(f"edge ({a + base}, {b + base}) is given twice "
+                                 f"with different weights")
+        lo, hi, w = lo[first], hi[first], w[first]
+        ff = hi < M
+        rows = np.concatenate([lo[ff], hi[ff]])
+        cols = np.concatenate([hi[ff], lo[ff]])
+        Aff = sp.csr_array((np.concatenate([w[ff], w[ff]]), (rows, cols)),
+                           shape=(M, M))
+        lf = ~ff
+        Afl = sp.csr_array((w[lf], (lo[lf], hi[lf] - M)), shape=(M, K))
+        deg = np.asarray(Aff.sum(axis=1)).ravel() + np.asarray(Afl.sum(axis=1)).ravel()
+        L1 = sp.csr_array(sp.diags_array(deg) - Aff)
+        return cls(L1, -Afl)
+
+    # ----------------------------------------------------------- properties
+    @property
+    def n_followers(self):
+        """Number of followers ``M``."""
+        return self.L1.shape[0]
+
+    @property
+    def n_leaders(self):
+        """Number of leaders ``K`` (``None`` when ``L2`` is unknown)."""
+        return None if self.L2 is None else self.L2.shape[1]
+
+    def L1_dense(self):
+        """``L1`` as a dense array (a copy)."""
+        return self.L1.toarray()
+
+    def laplacian(self):
+        """The full ``N x N`` Laplacian as a sparse array (needs ``L2``)."""
+        self._need_L2("the full Laplacian")
+        K = self.n_leaders
+        top = sp.hstack([self.L1, self.L2])
+        bottom = sp.csr_array((K, self.n_followers + K))
+        return sp.csr_array(sp.vstack([top, bottom]))
+
+    @cached_property
+    def eigenvalues(self):
+        """All eigenvalues ``0 < l_1 <= ... <= l_M`` of ``L1``.
+
+        A dense symmetric solve, or a banded one when ``L1`` has a narrow
+        band after reordering (:func:`h2lmi.linalg.spectrum.all_eigenvalues`).
+        Returns a read-only array.
+        """
+        return frozen(all_eigenvalues(self.L1))
+
+    @cached_property
+    def lambda_min(self):
+        """Smallest eigenvalue ``l_1`` of ``L1``."""
+        if self.n_followers <= DENSE_EIG_LIMIT:
+            return float(self.eigenvalues[0])
+        return extreme_eigenvalue(self.L1, smallest=True)
+
+    @cached_property
+    def lambda_max(self):
+        """Largest eigenvalue ``l_M`` of ``L1``."""
+        if self.n_followers <= DENSE_EIG_LIMIT:
+            return float(self.eigenvalues[-1])
+        return extreme_eigenvalue(self.L1, smallest=False)
+
+    @cached_property
+    def diag_L1_squared(self):
+        """Diagonal of ``L1^2`` (squared row norms of the symmetric ``L1``)."""
+        return frozen(np.asarray(self.L1.multiply(self.L1).sum(axis=1)).ravel())
+
+    @cached_property
+    def trace_L1_squared(self):
+        """``tr(L1^2)``."""
+        return float(self.diag_L1_squared.sum())
+
+    @cached_property
+    def _traces_3_4(self):
+        """``(tr(L1^3), tr(L1^4))`` from sparse products of row blocks
+        (``L1^2`` of a dense-ish graph with 10^6 followers would need tens of
+        GB; a block of rows at a time needs a bounded amount):
+        ``tr(L1^3) = sum (L1^2 o L1)``, ``tr(L1^4) = ||L1^2||_F^2``."""
+        L = sp.csr_array(self.L1)
+        M = L.shape[0]
+        deg = np.diff(L.indptr).astype(float)
+        # nnz of row i of L1^2 is at most the sum of its neighbours' degrees
+        row_bound = np.add.reduceat(deg[L.indices], L.indptr[:-1]) if L.nnz else deg
+        row_bound = np.where(np.diff(L.indptr) > 0, row_bound, 0.0)
+        t3 = t4 = 0.0
+        start = 0
+        cum = np.cumsum(row_bound)
+        while start < M:
+            base = cum[start - 1] if start else 0.0
+            stop = int(np.searchsorted(cum, base + TRACE_BLOCK_NNZ, side="right"))
+            stop = min(max(stop, start + 1), M)
+            rows = L[start:stop]
+            S = rows @ L
+            t3 += float(S.multiply(rows).sum())
+            t4 += float(S.multiply(S).sum())
+            start = stop
+        return t3, t4
+
+    @property
+    def trace_L1_cubed(self):
+        """``tr(L1^3)``."""
+        return self._traces_3_4[0]
+
+    @property
+    def trace_L1_fourth(self):
+        """``tr(L1^4) = ||L1^2||_F^2``."""
+        return self._traces_3_4[1]
+
+    def moments(self):
+        """``(tr(L1^0), ..., tr(L1^4))`` = ``(M, tr L1, tr L1^2, tr L1^3,
+        tr L1^4)``, without a dense matrix or any eigenvalue."""
+        return (float(self.n_followers), float(self.L1.diagonal().sum()),
+                self.trace_L1_squared, self.trace_L1_cubed, self.trace_L1_fourth)
+
+    def hull_weights(self):
+        """``-L1^{-1} L2`` (rows sum to one): the convex-hull weights."""
+        self._need_L2("the convex-hull weights")
+        W = spla.spsolve(sp.csc_array(self.L1), -self.L2.toarray())
+        return np.asarray(W).reshape(self.n_followers, self.n_leaders)
+
+    def to_dict(self):
+        """Schema representation (``edges`` form when ``L2`` is known,
+        otherwise ``L1``)."""
+        if self.L2 is None:
+            return {"L1": self.L1.toarray().tolist()}
+        M, K = self.n_followers, self.n_leaders
+        up = sp.triu(-self.L1, k=1).tocoo()
+        lf = (-self.L2).tocoo()
+        rows = [[int(i) + 1, int(j) + 1, float(w)] for i, j, w in
+                zip(up.row, up.col, up.data)]
+        rows += [[int(j) + M + 1, int(i) + 1, float(w)] for i, j, w in
+                 zip(lf.row, lf.col, lf.data)]
+        if all(r[2] == 1.0 for r in rows):
+            rows = [r[:2] for r in rows]
+        return {"followers": M, "leaders": K, "edges": rows}
+
+    def _need_L2(self, what):
+        if self.L2 is None:
+            raise GraphError(f"{what} needs L2 (the leader block of the "
+                             f"Laplacian), but the graph was given by L1 only")
+
+
+# ------------------------------------------------------------------ helpers
+def _freeze_csr(X):
+    """Make a CSR array immutable in place: its data, indices and indptr
+    move to ``bytes`` buffers that cannot be made writeable again, so a
+    cached spectrum can never go stale behind the graph's back."""
+    X.sort_indices()
+    X.data = frozen(X.data)
+    X.indices = frozen(X.indices, X.indices.dtype)
+    X.indptr = frozen(X.indptr, X.indptr.dtype)
+
+
+#: Most nodes a graph may have (sparse arrays of this size still fit in a
+#: few GB).
+MAX_NODES = 10**8
+
+
+def _count(name, value, minimum):
+    if isinstance(value, bool) or not isinstance(value, (int, np.integer)):
+        raise GraphError(f"{name} must be an integer, got {value!r}")
+    if value < minimum:
+        raise GraphError(f"{name} must be >= {minimum}, got {value}")
+    if value > MAX_NODES:
+        raise GraphError(f"{name} = {value} is more than h2lmi handles "
+                         f"({MAX_NODES:.0e} nodes)")
+    return int(value)
+
+
+def _ragged_edges(edges):
+    """Rows mixing ``[i, j]`` and ``[i, j, w]`` (weight 1 where omitted)."""
+    rows = []
+    try:
+        for row in edges:
+            row = list(row)
+            if len(row) not in (2, 3):
+                raise ValueError
+            rows.append([float(x) for x in row] + ([1.0] if len(row) == 2 else []))
+    except (TypeError, ValueError):
+        raise GraphError("edges must be a list of [i, j] or [i, j, weight] "
+                         "rows") from None
+    return np.array(rows).reshape(-1, 3)
+
+
+def _n_followers(L, n_followers, what):
+    N = L.shape[0]
+    if n_followers is not None:
+        M = _count("followers", n_followers, 1)
+        if M > N:
+            raise GraphError(f"{M} followers but the {what} has only {N} nodes")
+        return M
+    nnz_rows = np.diff(L.indptr)
+    nonzero = np.flatnonzero(nnz_rows)
+    M = int(nonzero[-1]) + 1 if nonzero.size else 0
+    if M == 0:
+        raise GraphError(f"the {what} is zero: no follower receives anything")
+    return M
+
+
+def _leader_row_violations(rows, M):
+    out = []
+    coo = rows.tocoo()
+    if coo.nnz:
+        k = int(np.argmin(coo.row))
+        out.append(("leader-receives",
+                    f"leader {coo.row[k] + M + 1} receives information from "
+                    f"node {coo.col[k] + 1}"))
+    return out
+
+
+def _block_violations(L1, L2):
+    M = L1.shape[0]
+    viol = []
+    scale = max(1.0, float(abs(L1).max()) if L1.nnz else 1.0)
+    asym = (L1 - L1.T).tocoo()
+    big = np.flatnonzero(np.abs(asym.data) > 1e-12 * scale)
+    if big.size:
+        i, j = asym.row[big[0]], asym.col[big[0]]
+        viol.append(("follower-directed",
+                     f"the follower graph is directed: a_{{{i + 1},{j + 1}}} != "
+                     f"a_{{{j + 1},{i + 1}}} (follower {i + 1} and follower "
+                     f"{j + 1})"))
+    off = sp.csr_array(L1 - sp.diags_array(L1.diagonal()))
+    off.eliminate_zeros()
+    coo = off.tocoo()
+    pos = np.flatnonzero(coo.data > 0)
+    if pos.size:
+        viol.append(("negative-weight",
+                     f"L1 entry ({coo.row[pos[0]] + 1}, {coo.col[pos[0]] + 1}) "
+                     f"is positive (a negative edge weight)"))
+    leader_links = np.asarray(L1.sum(axis=1)).ravel()
+    neg = np.flatnonzero(leader_links < -1e-12 * scale * M)
+    if neg.size:
+        viol.append(("not-laplacian",
+                     f"row {neg[0] + 1} of L1 sums to {leader_links[neg[0]]:g} < 0 "
+                     f"(diagonal smaller than the neighbour weights)"))
+    if M > 1:
+        ncomp, _ = csgraph.connected_components(off, directed=False)
+        if ncomp > 1:
+            viol.append(("follower-disconnected",
+                         f"the follower graph is disconnected ({ncomp} "
+                         f"components)"))
+    if L2 is not None:
+        coo2 = L2.tocoo()
+        pos2 = np.flatnonzero(coo2.data > 0)
+        if pos2.size:
+            viol.append(("negative-weight",
+                         f"L2 entry ({coo2.row[pos2[0]] + 1}, "
+                         f"{coo2.col[pos2[0]] + 1}) is positive (a negative "
+                         f"edge weight)"))
+        mism = np.abs(leader_links + np.asarray(L2.sum(axis=1)).ravel())
+        badrow = np.flatnonzero(mism > 1e-12 * scale * max(M, 1))
+        if badrow.size:
+            viol.append(("not-laplacian",
+                         f"row {badrow[0] + 1} of [L1 L2] does not sum to zero"))
+        talks = np.diff(sp.csc_array(L2).indptr)
+        silent = np.flatnonzero(talks == 0)
+        if silent.size:
+            viol.append(("leader-isolated",
+                         "leader" + ("s " if silent.size > 1 else " ")
+                         + ", ".join(str(M + k + 1) for k in silent[:5])
+                         + (" ..." if silent.size > 5 else "")
+                         + " talk" + ("" if silent.size > 1 else "s")
+                         + " to no follower"))
+        if L2.shape[1] == 0:
+            viol.append(("no-leader-link", "the graph has no leaders"))
+    if not viol and not np.any(leader_links > 1e-12 * scale):
+        viol.append(("no-leader-link",
+                     "no follower receives from a leader, so L1 is singular"))
+    return viol

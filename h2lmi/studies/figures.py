@@ -1,0 +1,280 @@
+"""Figures: trajectories, Monte Carlo over disturbance matrices, bound ladders.
+
+Every function returns a :class:`matplotlib.figure.Figure` built without
+pyplot (no global state); :func:`save` writes it as PNG and PDF.
+:func:`paper_figures` makes the analogues of the paper's Figures 2-7 plus a
+bound ladder for each example (``h2lmi paper --figures DIR``).
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+from pathlib import Path
+
+import numpy as np
+
+from .._validation import positive_int, random_generator
+
+__all__ = ["trajectory_figure", "monte_carlo", "MonteCarlo", "monte_carlo_figure",
+           "bound_ladder_figure", "save", "paper_figures"]
+
+_STATUS_STYLE = {"certified": ("s", "tab:green"), "claimed": ("^", "tab:orange"),
+                 "violated": ("X", "tab:red")}
+
+
+def _figure(rows, cols, width=10.0, height=None):
+    from matplotlib.figure import Figure
+    fig = Figure(figsize=(width, height or 2.4 * rows + 0.8), layout="constrained")
+    axes = fig.subplots(rows, cols, squeeze=False, sharex=True)
+    return fig, axes
+
+
+def save(fig, path_stem):
+    """Write ``path_stem.png`` and ``path_stem.pdf``; returns both paths."""
+    stem = Path(path_stem)
+    stem.parent.mkdir(parents=True, exist_ok=True)
+    out = []
+    for ext in ("png", "pdf"):
+        p = stem.with_suffix(f".{ext}")
+        fig.savefig(p, dpi=130 if ext == "png" else None)
+        out.append(p)
+    return out
+
+
+def _series(traj, what):
+    """(followers (T, M, d), leaders (T, K, d) or None, label)."""
+    if what == "eps":
+        return traj.outputs["eps"], None, "eps"
+    if traj.kind == "homogeneous":
+        return traj.block("x_f"), traj.block("x_l"), "x"
+    return traj.outputs["z_f"], traj.outputs["z_l"], "z"
+
+
+def trajectory_figure(trajectories, labels, *, what="state", title=None):
+    """Trajectories side by side (one column per design).
+
+    Parameters
+    ----------
+    trajectories : sequence of Trajectory
+    labels : sequence of str
+    what : {"state", "eps"}
+        ``"state"``: follower and leader states (homogeneous) or outputs
+        (heterogeneous), one row per component, the leaders' convex hull
+        (its projection on the component) shaded; ``"eps"``: the performance
+        output ``eps`` of every follower.
+    """
+    f0, _, sym = _series(trajectories[0], what)
+    d = f0.shape[2]
+    fig, axes = _figure(d, len(trajectories))
+    for j, (tr, lab) in enumerate(zip(trajectories, labels)):
+        fol, lead, sym = _series(tr, what)
+        t = tr.t
+        for k in range(d):
+            ax = axes[k, j]
+            if lead is not None:
+                lo, hi = lead[:, :, k].min(axis=1), lead[:, :, k].max(axis=1)
+                ax.fill_between(t, lo, hi, color="0.85", label="leaders' hull")
+                for i in range(lead.shape[1]):
+                    ax.plot(t, lead[:, i, k], "k--", lw=1.0,
+                            label="leaders" if i == 0 else None)
+            for i in range(fol.shape[1]):
+                ax.plot(t, fol[:, i, k], lw=1.0,
+                        label=f"follower {i + 1}" if k == 0 else None)
+            ylab = f"eps component {k + 1}" if what == "eps" else f"{sym}{k + 1}"
+            ax.set_ylabel(ylab)
+            if k == 0:
+                ax.set_title(lab)
+        axes[-1, j].set_xlabel("t")
+    axes[0, 0].legend(fontsize=7, ncol=2, loc="best")
+    if title:
+        fig.suptitle(title)
+    return fig
+
+
+@dataclass(frozen=True, eq=False)
+class MonteCarlo:
+    """Exact ``||T||_H2`` per random disturbance matrix and method.
+
+    Attributes
+    ----------
+    norms : dict of method -> (samples,) array (``nan`` where a method failed)
+    lower_bound : (samples,) array of ``sqrt(lower bound)``
+    E : list of the sampled disturbance matrices
+    """
+
+    kind: str
+    norms: dict
+    lower_bound: np.ndarray
+    E: list
+
+    def summary(self):
+        """Per method: median norm and the share of samples below each other."""
+        out = {}
+        for m, v in self.norms.items():
+            out[m] = {"median": float(np.nanmedian(v)),
+                      "failed": int(np.isnan(v).sum())}
+        return out
+
+
+def _random_E(problem, rng, amplitude=0.5):
+    """The paper's random disturbance structure (Section 5)."""
+    if problem.kind == "homogeneous":
+        e = rng.uniform(-amplitude, amplitude, 6)
+        return np.array([[e[0], 0, e[3]], [e[1], 0, e[4]], [e[2], 0, e[5]]])
+    return tuple(np.column_stack([np.zeros(3), rng.uniform(-amplitude, amplitude, 3)])
+                 for _ in problem.followers)
+
+
+def monte_carlo(problem, *, samples=100, seed=0, methods=None, amplitude=0.5,
+                progress=None, options=None):
+    """Redesign and evaluate for random disturbance matrices (paper Figs 2, 5).
+
+    Homogeneous: ``E = [[e1, 0, e4], [e2, 0, e5], [e3, 0, e6]]``;
+    heterogeneous: ``E_i = [[0, e1], [0, e2], [0, e3]]`` per follower, with
+    ``|e| <= amplitude``, the structure of the paper's examples (which keeps
+    ``D1 E^T = 0``).
+
+    Parameters
+    ----------
+    methods : sequence of str
+        Default ``("riccati", peer, "certified")`` with the peer
+        ``li2017`` / ``qin2018``.
+    options : dict, optional
+        Keyword options per method. Default: ``certified`` without the
+        descent refinement (``refine=False``, the Kalman-type design with its
+        mode-dependent certificate: 0.1-1 s per sample instead of seconds).
+    """
+    from ..errors import H2LMIError
+    from ..methods.registry import design
+    from ..model.problem import HeterogeneousProblem, HomogeneousProblem
+    from ..evaluate.optimal import lower_bound
+
+    samples = positive_int("samples", samples)
+    peer = "li2017" if problem.kind == "homogeneous" else "qin2018"
+    methods = tuple(methods or ("riccati", peer, "certified"))
+    if options is None:
+        options = {"certified": {"refine": False}} if problem.kind == "homogeneous" \
+            else {}
+    rng = random_generator(seed)
+    norms = {m: np.full(samples, np.nan) for m in methods}
+    lb = np.full(samples, np.nan)
+    Es = []
+    for s in range(samples):
+        if progress:
+            progress(s, samples)
+        E = _random_E(problem, rng, amplitude)
+        Es.append(E)
+        try:
+            if problem.kind == "homogeneous":
+                p = HomogeneousProblem(problem.agent.replace(E=E), problem.graph)
+            else:
+                p = HeterogeneousProblem(problem.leader, tuple(
+                    a.replace(E=e) for a, e in zip(problem.followers, E)),
+                    problem.graph)
+            lb[s] = np.sqrt(lower_bound(p))
+        except H2LMIError:
+            continue
+        for m in methods:
+            try:
+                norms[m][s] = design(p, m, **options.get(m, {})).h2_norm
+            except H2LMIError:
+                pass
+    return MonteCarlo(problem.kind, norms, lb, Es)
+
+
+def monte_carlo_figure(mc, *, labels=None, title=None):
+    """``||T||_H2`` per sample for each method, with the lower bound."""
+    from matplotlib.figure import Figure
+    fig = Figure(figsize=(9, 4.2), layout="constrained")
+    ax = fig.subplots()
+    x = np.arange(1, len(mc.lower_bound) + 1)
+    labels = labels or {}
+    markers = ["o", "s", "^", "D", "v"]
+    for k, (m, v) in enumerate(mc.norms.items()):
+        ax.plot(x, v, markers[k % len(markers)], ms=4, label=labels.get(m, m))
+    ax.plot(x, mc.lower_bound, "k_", ms=8,
+            label="lower bound (no protocol does better)")
+    ax.set_yscale("log")
+    ax.set_xlabel("random disturbance matrix")
+    ax.set_ylabel("exact ||T||_H2")
+    ax.legend(fontsize=8)
+    ax.grid(True, which="both", alpha=0.3)
+    if title:
+        ax.set_title(title)
+    return fig
+
+
+def bound_ladder_figure(comparison, *, title=None):
+    """Lower bound, exact ``J`` and ``gamma`` of every method, statuses marked."""
+    from matplotlib.figure import Figure
+    rows = [r for r in comparison.rows if r.result is not None]
+    fig = Figure(figsize=(8, 0.55 * len(rows) + 1.6), layout="constrained")
+    ax = fig.subplots()
+    y = np.arange(len(rows))[::-1]
+    seen = set()
+    for yi, row in zip(y, rows):
+        r = row.result
+        ax.plot([r.J, r.gamma], [yi, yi], color="0.7", lw=1, zorder=1)
+        ax.plot(r.J, yi, "o", color="tab:blue", ms=7, zorder=3,
+                label="exact J" if "J" not in seen else None)
+        seen.add("J")
+        mk, col = _STATUS_STYLE[r.status]
+        ax.plot(r.gamma, yi, mk, color=col, ms=9, zorder=2,
+                label=f"gamma ({r.status})" if r.status not in seen else None)
+        seen.add(r.status)
+    if comparison.lower_bound is not None:
+        ax.axvline(comparison.lower_bound, color="k", ls="--", lw=1,
+                   label="lower bound")
+    ax.set_yticks(y, [row.method for row in rows])
+    ax.set_xscale("log")
+    ax.set_xlabel("cost (J = ||T||_H2^2)")
+    ax.legend(fontsize=8, loc="best")
+    ax.grid(True, axis="x", which="both", alpha=0.3)
+    ax.set_title(title or f"bound ladder: {comparison.name or comparison.kind}")
+    return fig
+
+
+def paper_figures(outdir, *, samples=100, seed=0, progress=None):
+    """All figures for both paper examples; returns the written paths.
+
+    Per example: trajectories (states / outputs and ``eps``, with noise) of
+    the paper's design next to the peer's, the containment transient without
+    noise, the Monte Carlo comparison over ``samples`` random disturbance
+    matrices, and the bound ladder of :func:`h2lmi.compare`.
+    """
+    from .compare import compare
+    from ..model.io import builtin_problem
+    from ..methods.registry import design
+    from .simulate import simulate
+
+    samples = positive_int("samples", samples)
+    random_generator(seed)              # a bad seed fails before any figure
+    outdir = Path(outdir)
+    written = []
+    for name, peer, short in (("paper-homogeneous", "li2017", "homogeneous"),
+                              ("paper-heterogeneous", "qin2018", "heterogeneous")):
+        p = builtin_problem(name)
+        ours, other = design(p, "riccati"), design(p, peer)
+        trs = [simulate(p, r.F, r.G, protocol=r.design.protocol, seed=seed)
+               for r in (ours, other)]
+        labels = [f"ours (riccati), ||T|| = {ours.h2_norm:.4g}",
+                  f"{peer}, ||T|| = {other.h2_norm:.4g}"]
+        written += save(trajectory_figure(trs, labels, title=f"{name}: with noise"),
+                        outdir / f"{short}_trajectories")
+        written += save(trajectory_figure(trs, labels, what="eps",
+                                          title=f"{name}: eps with noise"),
+                        outdir / f"{short}_eps")
+        quiet = [simulate(p, r.F, r.G, protocol=r.design.protocol, noise=False)
+                 for r in (ours, other)]
+        written += save(trajectory_figure(quiet, labels,
+                                          title=f"{name}: without noise"),
+                        outdir / f"{short}_containment")
+        if progress:
+            progress(f"{name}: Monte Carlo ({samples} samples)")
+        mc = monte_carlo(p, samples=samples, seed=seed)
+        written += save(monte_carlo_figure(mc, labels={"riccati": "ours (riccati)"},
+                                           title=f"{name}: {samples} random E"),
+                        outdir / f"{short}_monte_carlo")
+        written += save(bound_ladder_figure(compare(p)),
+                        outdir / f"{short}_bound_ladder")
+    return written
