@@ -24,12 +24,13 @@ succeeded a :class:`~h2lmi.errors.SolverError` is raised.
 from __future__ import annotations
 
 import time
-from dataclasses import dataclass, field
+from dataclasses import dataclass, field, replace
 
 import numpy as np
 
 from ..evaluate.inequalities import trace_bound
 from ..errors import NumericalError, SolverError
+from ..linalg.checks import Certificate
 from ..linalg.sdp import SolverSettings, solve
 
 __all__ = ["Alternation", "AlternationResult", "Step", "AgentView", "sym_psd_sqrt"]
@@ -235,131 +236,6 @@ class Alternation:
     settings: SolverSettings = field(default_factory=SolverSettings)
     what: str = "LMI"
 
-    def _build(self, cp, ag, start_t):
-        """Both convex problems, in balanced coordinates and scaled variables.
-
-        ``ag`` is the :class:`AgentView` in balanced coordinates and
-        ``start_t`` the start in them. ``X = x Xh``, ``W = w Wh`` and
-        ``Q = q Qh`` with ``x, w, q`` the norms at the start, every LMI
-        divided by its norm at the start and the Q objective by its start
-        value, so that the solver works on O(1) numbers whatever the
-        problem's scale. Margins (cvxpy parameters, so the retry ladder can
-        change them without rebuilding) are relative to those scales and by
-        default capped at half the start's own slack.
-        """
-        n, r = ag.n, ag.r
-        A, C1, C2, E = ag.A, ag.C1, ag.C2, ag.E
-        R1h = np.linalg.inv(sym_psd_sqrt(ag.R1))  # R1^{-1/2}
-        S = C1.T @ np.linalg.solve(ag.R1, C1)
-        P0, Q0, F0, extra0 = start_t
-        X0 = _sym(np.linalg.inv(P0))
-        rel = self.settings.rel_margin
-        x = np.linalg.norm(X0, 2)
-        q = np.linalg.norm(Q0, 2)
-        W0 = R1h @ C1 @ Q0 @ P0 @ Q0 @ C1.T @ R1h
-        w = max(np.linalg.norm(W0, 2), np.finfo(float).tiny)
-        g0 = max(trace_bound(ag, P0, Q0, self.wP, self.wQ), np.finfo(float).tiny)
-
-        def margin(M0, what):
-            s = max(np.linalg.norm(M0, 2), np.finfo(float).tiny)
-            slack = -np.linalg.eigvalsh(_sym(M0))[-1] / s
-            if not slack > 0:
-                raise NumericalError(f"{self.what}: the starting point is not "
-                                     f"strictly feasible for the {what} "
-                                     f"(relative slack {slack:.3g})")
-            return s, min(rel, slack / 2)
-
-        self._margins = []  # (parameter, base value)
-
-        def mparam(value):
-            par = cp.Parameter(nonneg=True, value=value)
-            self._margins.append((par, value))
-            return par
-
-        # ---- P step: min tr(Wh) s.t. P-LMIs, [[Wh, C1Qs], [., Xh]] >= 0
-        Xh = cp.Variable((n, n), symmetric=True)
-        Wh = cp.Variable((r, r), symmetric=True)
-        C1Qs = cp.Parameter((r, n))
-        extra, lmis, cons = self.build_p_step(cp, ag, x * Xh, x, extra0)
-        cons = list(cons)
-        rel_margins = []
-        for L, L0 in zip(lmis, self.start_lmis(ag, X0, extra0)):
-            sL, mL = margin(L0, "P inequalities")
-            cons.append(L / sL << -mparam(mL) * np.eye(L.shape[0]))
-            rel_margins.append(mL)
-        _, mX = margin(-X0, "P > 0 constraint")
-        cons.append(Xh >> mparam(mX) * np.eye(n))
-        cons.append(cp.bmat([[Wh, C1Qs], [C1Qs.T, Xh]]) >> 0)
-        tP = cp.Parameter(nonneg=True)
-        self._p = cp.Problem(cp.Minimize(cp.trace(Wh)), cons)
-        self._p_feas = cp.Problem(cp.Minimize(0), cons + [cp.trace(Wh) <= tP])
-        self._pvars = (Xh, x, C1Qs, np.sqrt(w * x), extra, w, tP)
-
-        # ---- Q step: min wP ||R1h C1 Q P^1/2||^2 + wQ tr(C2 Q C2^T)
-        Qh = cp.Variable((n, n), symmetric=True)
-        Qv = q * Qh
-        Ph = cp.Parameter((n, n))
-        QkS = cp.Parameter((n, n))
-        QkSQk = cp.Parameter((n, n), symmetric=True)
-        lin = (A @ Qv + Qv @ A.T - QkS @ Qv - Qv @ QkS.T + QkSQk
-               + self.E_scale**2 * E @ E.T)
-        lin0 = A @ Q0 + Q0 @ A.T - Q0 @ S @ Q0 + self.E_scale**2 * E @ E.T
-        sQ, mQ = margin(lin0, "filter inequality")
-        _, mQp = margin(-Q0, "Q > 0 constraint")
-        obj = (self.wP * cp.sum_squares(R1h @ C1 @ Qv @ Ph)
-               + self.wQ * cp.trace(C2 @ Qv @ C2.T)) / g0
-        qcons = [(lin + lin.T) / (2 * sQ) << -mparam(mQ) * np.eye(n),
-                 Qh >> mparam(mQp) * np.eye(n)]
-        tQ = cp.Parameter(nonneg=True)
-        self._q = cp.Problem(cp.Minimize(obj), qcons)
-        self._q_feas = cp.Problem(cp.Minimize(0), qcons + [obj <= tQ])
-        self._qvars = (Qh, q, Ph, QkS, QkSQk, g0, tQ)
-        self.margins = {"P_step_relative": float(min(rel_margins)),
-                        "Q_step_relative": float(mQ)}
-        self._R1h, self._S = R1h, S
-
-    def _set_margins(self, factor):
-        for par, base in self._margins:
-            par.value = base * factor
-
-    def _ladder(self, step, problems, level, candidate):
-        """Solve one step down the retry ladder.
-
-        ``problems = (minimisation, feasibility)``, ``level(frac)`` sets the
-        feasibility problem's objective bound to ``(1 - frac)`` times the
-        current value, ``candidate(status)`` maps the solution to the
-        original coordinates and re-verifies it, returning ``(ok, value,
-        detail)``. Returns ``(value or None, statuses, tries)``.
-        """
-        statuses, tries = [], []
-        for label, st, factor, mode in self.settings.ladder():
-            self._set_margins(factor)
-            fracs = (None,) if mode == "min" else (0.5, 0.2, 0.05, 0.01)
-            for frac in fracs:
-                prob = problems[0] if frac is None else problems[1]
-                if frac is not None:
-                    level(frac)
-                tag = label if frac is None else f"{label} ({frac:.0%} lower)"
-                ts = time.perf_counter()
-                try:
-                    status = solve(prob, st, f"{self.what}: {step}")
-                except SolverError as exc:
-                    tries.append(f"{tag}: {str(exc).split(': ', 2)[-1]}")
-                    continue
-                finally:
-                    self._solve_times.append(time.perf_counter() - ts)
-                statuses.append(status)
-                try:
-                    ok, value, detail = candidate(status)
-                except (np.linalg.LinAlgError, NumericalError) as exc:
-                    ok, value, detail = False, None, f"unusable solution ({exc})"
-                if ok:
-                    self._set_margins(1.0)
-                    return value, statuses, tries + [f"{tag}: verified"]
-                tries.append(f"{tag}: '{status}', {detail}")
-        self._set_margins(1.0)
-        return None, statuses, tries
-
     def run(self):
         """Alternate until the bound stops decreasing.
 
@@ -379,114 +255,310 @@ class Alternation:
         import cvxpy as cp
 
         from ..evaluate.inequalities import require
-        from ..linalg.checks import Certificate
-
-        ag0 = self.agent
-
-        def bound(P, Q):
-            return trace_bound(ag0, P, Q, self.wP, self.wQ)
-
-        def verdict(checks, value):
-            """``candidate`` result: the value when every check passed."""
-            if all(c.passed for c in checks):
-                return True, (*value, Certificate(tuple(checks))), ""
-            failed = ", ".join(c.name for c in checks if not c.passed)
-            return False, None, f"fails re-verification ({failed})"
-
-        def record(label, P, Q, F, G, extra, cert):
-            nonlocal best
-            g = bound(P, Q)
-            steps.append(Step(label, g, F, G))
-            if g < best[0]:
-                best = (g, P, Q, F, G, dict(extra), cert)
 
         t0 = time.perf_counter()
-        self._solve_times = []
-        R1inv = np.linalg.inv(ag0.R1)
+        ag0 = self.agent
         P, Q, F, extra = self.start
-        G = -Q @ ag0.C1.T @ R1inv
+        G = -Q @ ag0.C1.T @ np.linalg.inv(ag0.R1)
         cert = require(self.what, "the starting point",
                        self.verify(P, Q, F, G, extra))
         view = AgentView.balanced(ag0, np.linalg.inv(P), Q)
         Pt, Qt, Ft = view.to_t(P, Q, F)
-        self._build(cp, view, (Pt, Qt, Ft, extra))
-        Xh, x, C1Qs, c1scale, xvars, w, tP = self._pvars
-        Qh, q, Ph, QkS, QkSQk, g0, tQ = self._qvars
-        best = (bound(P, Q), P, Q, F, G, dict(extra), cert)
-        steps = [Step("start", best[0], F, G)]
-        statuses, log = [], []
-        stop = "max_alternations"
-        it = 0
-        prev = best[0]
+        margins = _Margins()
+        pprog = self._build_p_step(cp, view, (Pt, Qt, Ft, extra), margins)
+        qprog = self._build_q_step(cp, view, (Pt, Qt, Ft, extra), margins)
+        state = _Iterate(P, Q, F, G, Pt, Qt, dict(extra))
+        track = _Track(self._bound(P, Q), state, cert)
+        stop, it, prev = "max_alternations", 0, track.best_gamma
         for it in range(1, self.settings.max_alternations + 1):
-            # ---------------- P step (Q fixed)
-            C1Qs.value = self._R1h @ view.C1 @ Qt / c1scale
-            trW = float(np.trace(self._R1h @ view.C1 @ Qt @ Pt @ Qt @ view.C1.T
-                                 @ self._R1h)) / w
-
-            def p_level(frac, trW=trW):
-                tP.value = (1 - frac) * trW
-
-            def p_candidate(status, Q=Q, G=G, Qt=Qt):
-                if Xh.value is None or any(v.value is None for v in xvars.values()):
-                    return False, None, "no solution values returned"
-                Pt_n, Ft_n, extra_n = self.recover(
-                    view, x * _sym(Xh.value),
-                    {k: v.value for k, v in xvars.items()}, Qt)
-                Pn, Fn = view.from_t(Pt_n, Ft_n)
-                return verdict(self.verify(Pn, Q, Fn, G, extra_n),
-                               (Pt_n, Pn, Fn, extra_n))
-
-            value, st, tries = self._ladder("P step", (self._p, self._p_feas),
-                                            p_level, p_candidate)
-            statuses += st
-            log.append(f"P {it}: " + "; ".join(tries))
-            p_ok = value is not None
-            if p_ok:  # a P step that cannot be verified is skipped, not fatal
-                Pt, P, F, extra, cert_p = value
-                record(f"P {it}", P, Q, F, G, extra, cert_p)
-            # ---------------- Q step (P fixed)
-            Ph.value = sym_psd_sqrt(Pt)
-            QkS.value = Qt @ self._S
-            QkSQk.value = _sym(Qt @ self._S @ Qt)
-            objQ = bound(P, Q) / g0
-
-            def q_level(frac, objQ=objQ):
-                tQ.value = (1 - frac) * objQ
-
-            def q_candidate(status, P=P, F=F, extra=extra, Pt=Pt):
-                if Qh.value is None:
-                    return False, None, "no solution values returned"
-                Qt_n = q * _sym(Qh.value)
-                Qn = view.Q_from_t(Qt_n)
-                Gn = -Qn @ ag0.C1.T @ R1inv
-                return verdict(self.verify(P, Qn, F, Gn, extra), (Qt_n, Qn, Gn))
-
-            value, st, tries = self._ladder("Q step", (self._q, self._q_feas),
-                                            q_level, q_candidate)
-            statuses += st
-            log.append(f"Q {it}: " + "; ".join(tries))
-            q_ok = value is not None
-            if q_ok:
-                Qt, Q, G, cert_q = value
-                record(f"Q {it}", P, Q, F, G, extra, cert_q)
+            p_ok = self._p_step(it, view, pprog, margins, state, track)
+            q_ok = self._q_step(it, view, qprog, margins, state, track)
             if not (p_ok or q_ok):
                 stop = f"alternation {it}: neither step could be verified"
                 break
-            g = bound(P, Q)
+            g = self._bound(state.P, state.Q)
             if prev - g <= self.settings.rtol * abs(prev):
                 stop = "converged" if g <= prev else "bound stopped decreasing"
                 break
             prev = g
-        if len(steps) == 1:
+        if len(track.steps) == 1:
             msg = (f"{self.what}: no LMI step could be verified; tried "
-                   + " | ".join(log))
+                   + " | ".join(track.log))
             if self.settings.fallback == "raise":
                 raise SolverError(msg)
             stop = "no LMI step could be verified: the design is the verified " \
                    "starting point"
-        g, P, Q, F, G, extra, cert = best
-        return AlternationResult(P, Q, F, G, g, extra, cert, tuple(steps), it,
-                                 stop, tuple(statuses), self.margins,
-                                 time.perf_counter() - t0, tuple(self._solve_times),
-                                 tuple(log))
+        b = track.best
+        return AlternationResult(
+            b.P, b.Q, b.F, b.G, track.best_gamma, dict(b.extra), track.best_cert,
+            tuple(track.steps), it, stop, tuple(track.statuses),
+            {"P_step_relative": pprog.rel_margin, "Q_step_relative": qprog.rel_margin},
+            time.perf_counter() - t0, tuple(track.solve_seconds), tuple(track.log))
+
+    def _bound(self, P, Q):
+        return trace_bound(self.agent, P, Q, self.wP, self.wQ)
+
+    def _scales(self, ag, start_t):
+        """``(x, q, w, g0)``: the norms of ``X0 = P0^{-1}``, ``Q0``,
+        ``W0 = R1^{-1/2} C1 Q0 P0 Q0 C1^T R1^{-1/2}`` and the start's bound."""
+        P0, Q0 = start_t[0], start_t[1]
+        R1h = np.linalg.inv(sym_psd_sqrt(ag.R1))
+        W0 = R1h @ ag.C1 @ Q0 @ P0 @ Q0 @ ag.C1.T @ R1h
+        tiny = np.finfo(float).tiny
+        return (np.linalg.norm(_sym(np.linalg.inv(P0)), 2), np.linalg.norm(Q0, 2),
+                max(np.linalg.norm(W0, 2), tiny),
+                max(trace_bound(ag, P0, Q0, self.wP, self.wQ), tiny))
+
+    def _margin(self, M0, what):
+        """``(scale, margin)`` of a start LMI ``M0 < 0``: its norm and the
+        relative margin, at most half the start's own relative slack."""
+        s = max(np.linalg.norm(M0, 2), np.finfo(float).tiny)
+        slack = -np.linalg.eigvalsh(_sym(M0))[-1] / s
+        if not slack > 0:
+            raise NumericalError(f"{self.what}: the starting point is not "
+                                 f"strictly feasible for the {what} "
+                                 f"(relative slack {slack:.3g})")
+        return s, min(self.settings.rel_margin, slack / 2)
+
+    def _build_p_step(self, cp, ag, start_t, margins):
+        """The P step ``min tr(Wh)`` s.t. the method's P-LMIs and
+        ``[[Wh, C1 Q R1^{-1/2}], [., Xh]] >= 0``, in balanced coordinates
+        (``ag``) and scaled variables ``X = x Xh``, ``W = w Wh``: every LMI
+        is divided by its norm at the start, so the solver works on O(1)
+        numbers whatever the problem's scale. Margins are cvxpy parameters
+        (the retry ladder changes them without rebuilding)."""
+        n, r = ag.n, ag.r
+        P0, _, _, extra0 = start_t
+        X0 = _sym(np.linalg.inv(P0))
+        x, _, w, _ = self._scales(ag, start_t)
+        Xh = cp.Variable((n, n), symmetric=True)
+        Wh = cp.Variable((r, r), symmetric=True)
+        C1Qs = cp.Parameter((r, n))
+        extra, lmis, cons = self.build_p_step(cp, ag, x * Xh, x, extra0)
+        cons = list(cons)
+        rel_margins = []
+        for L, L0 in zip(lmis, self.start_lmis(ag, X0, extra0)):
+            sL, mL = self._margin(L0, "P inequalities")
+            cons.append(L / sL << -margins.parameter(cp, mL) * np.eye(L.shape[0]))
+            rel_margins.append(mL)
+        _, mX = self._margin(-X0, "P > 0 constraint")
+        cons.append(Xh >> margins.parameter(cp, mX) * np.eye(n))
+        cons.append(cp.bmat([[Wh, C1Qs], [C1Qs.T, Xh]]) >> 0)
+        tP = cp.Parameter(nonneg=True)
+        return _PProgram(
+            cp.Problem(cp.Minimize(cp.trace(Wh)), cons),
+            cp.Problem(cp.Minimize(0), cons + [cp.trace(Wh) <= tP]),
+            Xh, x, C1Qs, np.sqrt(w * x), extra, w, tP,
+            np.linalg.inv(sym_psd_sqrt(ag.R1)), float(min(rel_margins)))
+
+    def _build_q_step(self, cp, ag, start_t, margins):
+        """The Q step ``min wP ||R1^{-1/2} C1 Q P^{1/2}||^2 + wQ tr(C2 Q C2^T)``
+        s.t. the filter inequality linearised at the current ``Q_k`` (an
+        upper bound of the true left side: iterates stay feasible), with
+        ``Q = q Qh`` and the objective divided by the start's bound."""
+        n = ag.n
+        A, C1, C2, E = ag.A, ag.C1, ag.C2, ag.E
+        R1h = np.linalg.inv(sym_psd_sqrt(ag.R1))
+        S = C1.T @ np.linalg.solve(ag.R1, C1)
+        _, Q0, _, _ = start_t
+        _, q, _, g0 = self._scales(ag, start_t)
+        Qh = cp.Variable((n, n), symmetric=True)
+        Qv = q * Qh
+        Ph = cp.Parameter((n, n))
+        QkS = cp.Parameter((n, n))
+        QkSQk = cp.Parameter((n, n), symmetric=True)
+        lin = (A @ Qv + Qv @ A.T - QkS @ Qv - Qv @ QkS.T + QkSQk
+               + self.E_scale**2 * E @ E.T)
+        lin0 = A @ Q0 + Q0 @ A.T - Q0 @ S @ Q0 + self.E_scale**2 * E @ E.T
+        sQ, mQ = self._margin(lin0, "filter inequality")
+        _, mQp = self._margin(-Q0, "Q > 0 constraint")
+        obj = (self.wP * cp.sum_squares(R1h @ C1 @ Qv @ Ph)
+               + self.wQ * cp.trace(C2 @ Qv @ C2.T)) / g0
+        qcons = [(lin + lin.T) / (2 * sQ) << -margins.parameter(cp, mQ) * np.eye(n),
+                 Qh >> margins.parameter(cp, mQp) * np.eye(n)]
+        tQ = cp.Parameter(nonneg=True)
+        return _QProgram(cp.Problem(cp.Minimize(obj), qcons),
+                         cp.Problem(cp.Minimize(0), qcons + [obj <= tQ]),
+                         Qh, q, Ph, QkS, QkSQk, g0, tQ, S, float(mQ))
+
+    def _verdict(self, checks, value):
+        """A ladder candidate's result: the value when every check passed."""
+        if all(c.passed for c in checks):
+            return True, (*value, Certificate(tuple(checks))), ""
+        failed = ", ".join(c.name for c in checks if not c.passed)
+        return False, None, f"fails re-verification ({failed})"
+
+    def _p_step(self, it, view, prog, margins, s, track):
+        """One P step with ``Q`` fixed; updates ``s`` when verified (a P step
+        that cannot be verified is skipped, not fatal)."""
+        prog.C1Qs.value = prog.R1h @ view.C1 @ s.Qt / prog.c1scale
+        trW = float(np.trace(prog.R1h @ view.C1 @ s.Qt @ s.Pt @ s.Qt @ view.C1.T
+                             @ prog.R1h)) / prog.w
+
+        def level(frac):
+            prog.tP.value = (1 - frac) * trW
+
+        def candidate(status):
+            if prog.Xh.value is None or any(v.value is None
+                                            for v in prog.extra.values()):
+                return False, None, "no solution values returned"
+            Pt_n, Ft_n, extra_n = self.recover(
+                view, prog.x * _sym(prog.Xh.value),
+                {k: v.value for k, v in prog.extra.items()}, s.Qt)
+            Pn, Fn = view.from_t(Pt_n, Ft_n)
+            return self._verdict(self.verify(Pn, s.Q, Fn, s.G, extra_n),
+                                 (Pt_n, Pn, Fn, extra_n))
+
+        value = self._ladder(f"P {it}", "P step", (prog.minimise, prog.feasibility),
+                             level, candidate, margins, track)
+        if value is None:
+            return False
+        s.Pt, s.P, s.F, s.extra, cert = value
+        track.record(f"P {it}", self._bound(s.P, s.Q), s, cert)
+        return True
+
+    def _q_step(self, it, view, prog, margins, s, track):
+        """One Q step with ``P`` fixed; updates ``s`` when verified."""
+        prog.Ph.value = sym_psd_sqrt(s.Pt)
+        prog.QkS.value = s.Qt @ prog.S
+        prog.QkSQk.value = _sym(s.Qt @ prog.S @ s.Qt)
+        objQ = self._bound(s.P, s.Q) / prog.g0
+        R1inv = np.linalg.inv(self.agent.R1)
+
+        def level(frac):
+            prog.tQ.value = (1 - frac) * objQ
+
+        def candidate(status):
+            if prog.Qh.value is None:
+                return False, None, "no solution values returned"
+            Qt_n = prog.q * _sym(prog.Qh.value)
+            Qn = view.Q_from_t(Qt_n)
+            Gn = -Qn @ self.agent.C1.T @ R1inv
+            return self._verdict(self.verify(s.P, Qn, s.F, Gn, s.extra),
+                                 (Qt_n, Qn, Gn))
+
+        value = self._ladder(f"Q {it}", "Q step", (prog.minimise, prog.feasibility),
+                             level, candidate, margins, track)
+        if value is None:
+            return False
+        s.Qt, s.Q, s.G, cert = value
+        track.record(f"Q {it}", self._bound(s.P, s.Q), s, cert)
+        return True
+
+    def _ladder(self, label, step, problems, level, candidate, margins, track):
+        """Solve one step down the retry ladder; returns the verified value
+        or ``None``, and logs what was tried in ``track``.
+
+        ``problems = (minimisation, feasibility)``, ``level(frac)`` sets the
+        feasibility problem's objective bound to ``(1 - frac)`` times the
+        current value, ``candidate(status)`` maps the solution to the
+        original coordinates and re-verifies it, returning ``(ok, value,
+        detail)``.
+        """
+        tries = []
+        try:
+            for rung, st, factor, mode in self.settings.ladder():
+                margins.scale(factor)
+                fracs = (None,) if mode == "min" else (0.5, 0.2, 0.05, 0.01)
+                for frac in fracs:
+                    prob = problems[0] if frac is None else problems[1]
+                    if frac is not None:
+                        level(frac)
+                    tag = rung if frac is None else f"{rung} ({frac:.0%} lower)"
+                    ts = time.perf_counter()
+                    try:
+                        status = solve(prob, st, f"{self.what}: {step}")
+                    except SolverError as exc:
+                        tries.append(f"{tag}: {str(exc).split(': ', 2)[-1]}")
+                        continue
+                    finally:
+                        track.solve_seconds.append(time.perf_counter() - ts)
+                    track.statuses.append(status)
+                    try:
+                        ok, value, detail = candidate(status)
+                    except (np.linalg.LinAlgError, NumericalError) as exc:
+                        ok, value, detail = False, None, f"unusable solution ({exc})"
+                    if ok:
+                        tries.append(f"{tag}: verified")
+                        return value
+                    tries.append(f"{tag}: '{status}', {detail}")
+            return None
+        finally:
+            margins.scale(1.0)
+            track.log.append(f"{label}: " + "; ".join(tries))
+
+
+class _Margins:
+    """The strictness margins of both steps: cvxpy parameters with their
+    base values, scaled together by the retry ladder."""
+
+    def __init__(self):
+        self._params = []
+
+    def parameter(self, cp, value):
+        par = cp.Parameter(nonneg=True, value=value)
+        self._params.append((par, value))
+        return par
+
+    def scale(self, factor):
+        for par, base in self._params:
+            par.value = base * factor
+
+
+@dataclass(frozen=True, eq=False)
+class _PProgram:
+    minimise: object
+    feasibility: object
+    Xh: object
+    x: float
+    C1Qs: object
+    c1scale: float
+    extra: dict
+    w: float
+    tP: object
+    R1h: np.ndarray
+    rel_margin: float
+
+
+@dataclass(frozen=True, eq=False)
+class _QProgram:
+    minimise: object
+    feasibility: object
+    Qh: object
+    q: float
+    Ph: object
+    QkS: object
+    QkSQk: object
+    g0: float
+    tQ: object
+    S: np.ndarray
+    rel_margin: float
+
+
+@dataclass(eq=False)
+class _Iterate:
+    """The current iterate, original (``P, Q, F, G``) and balanced
+    (``Pt, Qt``) coordinates."""
+
+    P: np.ndarray
+    Q: np.ndarray
+    F: np.ndarray
+    G: np.ndarray
+    Pt: np.ndarray
+    Qt: np.ndarray
+    extra: dict
+
+
+class _Track:
+    """The verified steps, the best one, solver statuses and the ladder log."""
+
+    def __init__(self, gamma, start, cert):
+        self.steps = [Step("start", gamma, start.F, start.G)]
+        self.best_gamma, self.best, self.best_cert = gamma, replace(start), cert
+        self.statuses, self.log, self.solve_seconds = [], [], []
+
+    def record(self, label, gamma, state, cert):
+        self.steps.append(Step(label, gamma, state.F, state.G))
+        if gamma < self.best_gamma:
+            self.best_gamma, self.best_cert = gamma, cert
+            self.best = replace(state, extra=dict(state.extra))
