@@ -37,10 +37,10 @@ from pathlib import Path
 import numpy as np
 
 from h2lmi import HomogeneousProblem, design, h2_cost, lower_bound
-from h2lmi.evaluate.apriori import Spectrum, a_priori_certificate
 from h2lmi.errors import H2LMIError
-from h2lmi.model.generate import random_graph
+from h2lmi.evaluate.apriori import Spectrum, a_priori_certificate
 from h2lmi.evaluate.reference import mp_cost
+from h2lmi.model.generate import random_graph
 
 from .record import Recorder
 
@@ -165,8 +165,8 @@ def tree(followers=1_000_000, leaders=3, share=0.3, degree=3, seed=0, exact=Fals
     t_graph = time.perf_counter() - t0
     p = HomogeneousProblem(ag, g)
     # gains: the Riccati recipe at this graph's l_1, l_M (Theorem 8)
-    from h2lmi.methods.riccati import cp_star, theorem8_gains
     from h2lmi.linalg.are import control_are, filter_are
+    from h2lmi.methods.riccati import cp_star, theorem8_gains
     l1, lM = spec.lambda_min, spec.lambda_max
     c = cp_star(l1, lM)
     r_p = 2 * c * l1 - c**2 * l1**4

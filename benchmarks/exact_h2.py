@@ -22,10 +22,14 @@ import numpy as np
 
 from h2lmi import HeterogeneousProblem, design, h2_cost
 from h2lmi.errors import NumericalError
-from h2lmi.model.generate import (random_follower, random_graph, random_homogeneous,
-                            random_leader)
 from h2lmi.evaluate.optimal import agent_optimum
 from h2lmi.linalg.spectrum import all_eigenvalues
+from h2lmi.model.generate import (
+    random_follower,
+    random_graph,
+    random_homogeneous,
+    random_leader,
+)
 
 from .record import Recorder
 

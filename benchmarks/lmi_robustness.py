@@ -28,8 +28,8 @@ import numpy as np
 
 from h2lmi import design, h2_cost
 from h2lmi.errors import H2LMIError, InputError
-from h2lmi.model.generate import random_homogeneous
 from h2lmi.evaluate.reference import mp_cost
+from h2lmi.model.generate import random_homogeneous
 
 METHODS = ("lmi", "lmi-free", "certified")
 

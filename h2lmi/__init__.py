@@ -14,28 +14,31 @@ Quick start
 """
 
 from . import errors
-
-from .model import generate
-from .evaluate.apriori import AprioriCertificate, Spectrum, a_priori_certificate
-from .studies.compare import Comparison, compare
-from .methods.result import Design, Result
-from .model.graph import Graph
-from .evaluate.h2 import h2_cost
-from .evaluate.h2cost import H2Cost
-from .model.io import builtin_problem, load_problem, problem_from_dict, save_problem
-from .methods.registry import available_methods, design
-from .model.problem import (Agent, HeterogeneousProblem, HomogeneousProblem, Leader,
-                    solve_regulator_equations)
-from .linalg.sdp import SolverSettings
-from .evaluate.optimal import lower_bound
-from .evaluate.posteriori import a_posteriori_certificate
+from ._version import __version__  # noqa: E402
 from .batch.results import read_rows
-from .methods.riccati import paper_heterogeneous_design, paper_homogeneous_design
 from .batch.spec import load_spec
 from .batch.sweep import run_sweep
+from .evaluate.apriori import AprioriCertificate, Spectrum, a_priori_certificate
+from .evaluate.h2 import h2_cost
+from .evaluate.h2cost import H2Cost
+from .evaluate.optimal import lower_bound
+from .evaluate.posteriori import a_posteriori_certificate
+from .linalg.sdp import SolverSettings
 from .methods.lmi_designs import lemma1_lmi
-
-from ._version import __version__  # noqa: E402
+from .methods.registry import available_methods, design
+from .methods.result import Design, Result
+from .methods.riccati import paper_heterogeneous_design, paper_homogeneous_design
+from .model import generate
+from .model.graph import Graph
+from .model.io import builtin_problem, load_problem, problem_from_dict, save_problem
+from .model.problem import (
+    Agent,
+    HeterogeneousProblem,
+    HomogeneousProblem,
+    Leader,
+    solve_regulator_equations,
+)
+from .studies.compare import Comparison, compare
 
 __all__ = [
     "errors", "Agent", "Leader", "Graph", "HomogeneousProblem",

@@ -18,8 +18,8 @@ import numpy as np
 from . import __version__
 from ._json import dumps, jsonable
 from .errors import H2LMIError, ParameterError, ProblemFileError
-from .model.io import BUILTIN_PROBLEMS, load_problem
 from .methods.registry import METHODS, design
+from .model.io import BUILTIN_PROBLEMS, load_problem
 
 __all__ = ["main"]
 
@@ -329,8 +329,12 @@ def cmd_check(args, out):
 def _spec_with_overrides(args):
     """The spec of ``h2lmi generate``: a spec file and/or command-line
     options (options win)."""
-    from .batch.spec import (HETEROGENEOUS_KEYS, HOMOGENEOUS_KEYS, load_spec,
-                       spec_from_dict)
+    from .batch.spec import (
+        HETEROGENEOUS_KEYS,
+        HOMOGENEOUS_KEYS,
+        load_spec,
+        spec_from_dict,
+    )
 
     data = (load_spec(args.spec).to_dict() if args.spec else
             {"sweep": {"name": "instances", "kind": args.kind or "homogeneous"},

@@ -3,8 +3,11 @@
 import numpy as np
 from hypothesis import strategies as st
 
-from h2lmi.model.generate import (GRAPH_FAMILIES, random_heterogeneous,
-                            random_homogeneous)
+from h2lmi.model.generate import (
+    GRAPH_FAMILIES,
+    random_heterogeneous,
+    random_homogeneous,
+)
 
 seeds = st.integers(min_value=0, max_value=2**32 - 1)
 

@@ -17,10 +17,15 @@ from scipy.stats import ortho_group
 
 import h2lmi
 from h2lmi import Graph, HomogeneousProblem, design, h2_cost, lower_bound
-from h2lmi.evaluate.apriori import (Spectrum, a_priori_certificate, lukacs_coefficients,
-                           project_grams, prove_positive)
 from h2lmi.cli import main
 from h2lmi.errors import ParameterError, ShapeError
+from h2lmi.evaluate.apriori import (
+    Spectrum,
+    a_priori_certificate,
+    lukacs_coefficients,
+    project_grams,
+    prove_positive,
+)
 from h2lmi.evaluate.reference import mp_cost
 
 from .strategies import homogeneous_problems, moderate
@@ -309,8 +314,8 @@ def test_certify_cli_bad_input(tmp_path, capsys, case, fragment):
 def test_inertia_counts_agree_with_numpy(seed, M, family, shift):
     """eigenvalues_below (signs of sparse LDL^T pivots) against numpy's
     dense spectrum, at points away from the eigenvalues."""
-    from h2lmi.model.generate import random_graph
     from h2lmi.linalg.spectrum import eigenvalues_below
+    from h2lmi.model.generate import random_graph
     g = random_graph(seed, followers=M, leaders=2, family=family)
     lam = np.linalg.eigvalsh(g.L1.toarray())
     sigma = shift * lam[-1]

@@ -13,9 +13,9 @@ from hypothesis import strategies as st
 
 import h2lmi
 from h2lmi import compare, design, h2_cost
+from h2lmi.batch.results import normalise, read_rows, write_rows
 from h2lmi.cli import main
 from h2lmi.errors import InputError, NonFiniteError, ParameterError, ShapeError
-from h2lmi.batch.results import normalise, read_rows, write_rows
 
 ROOT = os.path.dirname(os.path.dirname(os.path.abspath(__file__)))
 PAPER = os.path.join(ROOT, "h2lmi", "data", "paper_homogeneous.json")

@@ -7,9 +7,9 @@ from hypothesis import assume, given, settings
 
 import h2lmi
 from h2lmi import compare, design, h2_cost
-from h2lmi.methods.descent import bfgs, cost_and_gradient
 from h2lmi.errors import CertificateError, NumericalError, ParameterError
 from h2lmi.evaluate.posteriori import a_posteriori_certificate
+from h2lmi.methods.descent import bfgs, cost_and_gradient
 from h2lmi.protocols.paper import mode_systems
 
 from .strategies import heterogeneous_problems, homogeneous_problems, moderate

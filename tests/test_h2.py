@@ -9,11 +9,11 @@ from hypothesis import strategies as st
 
 from h2lmi import design, h2_cost
 from h2lmi.errors import NumericalError, ShapeError
-from h2lmi.protocols.paper import homogeneous_error_system
-from h2lmi.model.generate import random_homogeneous
 from h2lmi.evaluate.h2 import heterogeneous_cost, homogeneous_cost
-from h2lmi.linalg.lyap import solve_lyapunov_batched, solve_sylvester_batched
 from h2lmi.evaluate.reference import mp_cost
+from h2lmi.linalg.lyap import solve_lyapunov_batched, solve_sylvester_batched
+from h2lmi.model.generate import random_homogeneous
+from h2lmi.protocols.paper import homogeneous_error_system
 
 from .strategies import heterogeneous_problems, homogeneous_problems, moderate
 

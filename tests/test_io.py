@@ -1,15 +1,19 @@
 """Problem files: one schema in JSON and TOML, built-ins, schema errors."""
 
 import json
+from importlib import resources
 
 import numpy as np
 import pytest
 
 from h2lmi import builtin_problem, load_problem, save_problem
-from h2lmi.errors import (GraphError, ProblemFileError, RegulatorEquationError,
-                          ShapeError)
+from h2lmi.errors import (
+    GraphError,
+    ProblemFileError,
+    RegulatorEquationError,
+    ShapeError,
+)
 from h2lmi.model.io import BUILTIN_PROBLEMS, problem_from_dict
-from importlib import resources
 
 DATA = resources.files("h2lmi.data")
 

@@ -6,10 +6,9 @@ from hypothesis import assume, given, settings
 
 import h2lmi
 from h2lmi import SolverSettings, compare, design, h2_cost, lemma1_lmi
-from h2lmi.errors import (CertificateError, NumericalError, ParameterError,
-                          SolverError)
-from h2lmi.linalg.sdp import solve
+from h2lmi.errors import CertificateError, NumericalError, ParameterError, SolverError
 from h2lmi.evaluate.optimal import lower_bound
+from h2lmi.linalg.sdp import solve
 
 from .strategies import heterogeneous_problems, homogeneous_problems
 from .test_mathnotes import regression_problem
@@ -18,8 +17,8 @@ from .test_mathnotes import regression_problem
 def common_P(problem, **options):
     """The common-P LMI alternation (the ``certified`` method before
     mode-dependent certificates; now its last fallback), evaluated."""
-    from h2lmi.methods.registry import evaluate
     from h2lmi.methods.lmi_designs import certified_common_P_design
+    from h2lmi.methods.registry import evaluate
     return evaluate(problem, certified_common_P_design(problem, **options))
 
 

@@ -7,10 +7,10 @@ import scipy.linalg as sla
 from hypothesis import assume, given
 from hypothesis import strategies as st
 
-from h2lmi import (Agent, Graph, HomogeneousProblem, design, h2_cost)
-from h2lmi.linalg.are import control_are, filter_are
+from h2lmi import Agent, Graph, HomogeneousProblem, design, h2_cost
 from h2lmi.errors import NumericalError
 from h2lmi.evaluate.optimal import agent_optimum, lower_bound
+from h2lmi.linalg.are import control_are, filter_are
 
 from .strategies import heterogeneous_problems, homogeneous_problems, moderate
 

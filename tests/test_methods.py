@@ -6,10 +6,10 @@ import numpy as np
 import pytest
 
 import h2lmi
-from h2lmi.linalg.checks import Certificate, Check
-from h2lmi.methods.result import Design, Result, bound_status
 from h2lmi.errors import CertificateError, ParameterError
 from h2lmi.evaluate.h2cost import H2Cost
+from h2lmi.linalg.checks import Certificate, Check
+from h2lmi.methods.result import Design, Result, bound_status
 
 
 def test_public_api(hom):

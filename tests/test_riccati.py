@@ -7,8 +7,11 @@ from hypothesis import assume, given
 from h2lmi import HomogeneousProblem, design
 from h2lmi.errors import CertificateError, NumericalError, ParameterError
 from h2lmi.evaluate.inequalities import strictness_margin
-from h2lmi.methods.riccati import (cp_star, paper_heterogeneous_design,
-                           paper_homogeneous_design)
+from h2lmi.methods.riccati import (
+    cp_star,
+    paper_heterogeneous_design,
+    paper_homogeneous_design,
+)
 
 from .strategies import homogeneous_problems
 

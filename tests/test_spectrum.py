@@ -5,10 +5,14 @@ import numpy as np
 import pytest
 import scipy.sparse as sp
 
+from h2lmi.linalg.spectrum import (
+    _shift_invert,
+    all_eigenvalues,
+    bandwidth_ordering,
+    extreme_eigenvalue,
+    lanczos_extreme,
+)
 from h2lmi.model.generate import random_graph
-from h2lmi.linalg.spectrum import (all_eigenvalues, bandwidth_ordering,
-                            extreme_eigenvalue, lanczos_extreme)
-from h2lmi.linalg.spectrum import _shift_invert
 
 
 def _family(name, M, seed=0):

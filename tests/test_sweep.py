@@ -8,13 +8,13 @@ import pytest
 from hypothesis import given
 from hypothesis import strategies as st
 
-from h2lmi.cli import main
-from h2lmi.errors import GraphError, ParameterError, ProblemFileError
-from h2lmi.model.generate import GRAPH_FAMILIES, random_graph
 from h2lmi.batch.report import summarise, summary_table
 from h2lmi.batch.results import COLUMNS, TIMING_COLUMNS, read_rows, write_rows
 from h2lmi.batch.spec import spec_from_dict
 from h2lmi.batch.sweep import run_sweep
+from h2lmi.cli import main
+from h2lmi.errors import GraphError, ParameterError, ProblemFileError
+from h2lmi.model.generate import GRAPH_FAMILIES, random_graph
 
 METHODS = ["riccati", "lmi", "certified", "li2017"]
 

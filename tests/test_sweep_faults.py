@@ -8,8 +8,8 @@ import time
 
 import pytest
 
-from h2lmi.errors import ParameterError
 from h2lmi.batch.sweep import _OutputLock, run_sweep
+from h2lmi.errors import ParameterError
 
 from .test_sweep import _same, _spec
 

@@ -129,8 +129,8 @@ def run_instance(spec_data, index, methods):
         One row per method, never raising for a failing design.
     """
     from ..evaluate.apriori import side_certificates
-    from ..methods.registry import design
     from ..evaluate.optimal import lower_bound
+    from ..methods.registry import design
 
     spec = spec_from_dict(spec_data)
     inst = spec.instance_at(index)

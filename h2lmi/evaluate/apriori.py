@@ -46,10 +46,14 @@ import numpy as np
 import scipy.linalg as sla
 
 from .._validation import frozen, gains, positive_int
+from ..errors import CertificateError, NumericalError, ParameterError, SolverError
+from ..linalg.checks import (
+    Certificate,
+    Check,
+    check_positive_definite,
+    spectral_abscissa,
+)
 from .inequalities import MARGIN_FACTOR, inequality_check
-from ..linalg.checks import (Certificate, Check, check_positive_definite,
-                             spectral_abscissa)
-from ..errors import (CertificateError, NumericalError, ParameterError, SolverError)
 
 __all__ = ["Spectrum", "AprioriCertificate", "a_priori_certificate",
            "prove_positive", "lukacs_coefficients", "grid_minimum",
@@ -960,8 +964,8 @@ def side_certificates(problem, result, *, degree=DEFAULT_DEGREE, settings=None):
     """
     from ..errors import H2LMIError
     from ..model.graph import DENSE_EIG_LIMIT
-    from .posteriori import a_posteriori_certificate
     from ..protocols import get_protocol
+    from .posteriori import a_posteriori_certificate
 
     des = result.design
     out = {"a_priori_gamma": None, "a_priori_form": "", "a_priori_reason": "",

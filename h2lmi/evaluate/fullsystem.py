@@ -14,10 +14,10 @@ import warnings
 
 import numpy as np
 
-from ..linalg.checks import first_unstable
 from ..errors import NumericalError
-from .h2cost import H2Cost
+from ..linalg.checks import first_unstable
 from ..protocols import get_protocol
+from .h2cost import H2Cost
 
 __all__ = ["full_cost", "system_h2"]
 

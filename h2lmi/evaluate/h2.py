@@ -26,13 +26,13 @@ from __future__ import annotations
 
 import numpy as np
 
-from ..linalg.checks import first_unstable as _first_unstable
 from .._validation import gains, problem_kind
 from ..errors import NumericalError, ParameterError, ShapeError
-from .fullsystem import full_cost
-from .h2cost import H2Cost
+from ..linalg.checks import first_unstable as _first_unstable
 from ..linalg.lyap import solve_lyapunov_batched, solve_sylvester_batched
 from ..protocols import get_protocol
+from .fullsystem import full_cost
+from .h2cost import H2Cost
 
 __all__ = ["H2Cost", "h2_cost", "homogeneous_cost", "heterogeneous_cost",
            "observer_loop_costs", "stack_cost"]

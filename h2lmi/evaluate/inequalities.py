@@ -13,8 +13,12 @@ from __future__ import annotations
 
 import numpy as np
 
-from ..linalg.checks import (Certificate, check_hurwitz, check_negative_definite,
-                     check_positive_definite)
+from ..linalg.checks import (
+    Certificate,
+    check_hurwitz,
+    check_negative_definite,
+    check_positive_definite,
+)
 from ..model.graph import DENSE_EIG_LIMIT
 
 __all__ = [

@@ -21,8 +21,8 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from ..linalg.are import solve_care, solve_fare
 from ..errors import NumericalError
+from ..linalg.are import solve_care, solve_fare
 
 __all__ = ["AgentOptimum", "agent_optimum", "lower_bound"]
 

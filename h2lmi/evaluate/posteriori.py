@@ -17,12 +17,12 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from .inequalities import MARGIN_FACTOR
-from ..linalg.checks import Certificate, Check, check_hurwitz, first_unstable
 from .._validation import gains, problem_kind
 from ..errors import CertificateError
+from ..linalg.checks import Certificate, Check, check_hurwitz, first_unstable
 from ..linalg.lyap import solve_lyapunov_batched
 from ..protocols import get_protocol
+from .inequalities import MARGIN_FACTOR
 
 __all__ = ["Posteriori", "a_posteriori_certificate"]
 

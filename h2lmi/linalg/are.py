@@ -41,8 +41,8 @@ from dataclasses import dataclass
 import numpy as np
 import scipy.linalg as sla
 
-from .checks import spectral_abscissa
 from ..errors import RiccatiError
+from .checks import spectral_abscissa
 
 __all__ = ["RiccatiSolution", "solve_care", "solve_fare", "control_are", "filter_are",
            "care_residual", "stability_margin", "ARE_RTOL"]

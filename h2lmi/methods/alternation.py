@@ -28,8 +28,8 @@ from dataclasses import dataclass, field, replace
 
 import numpy as np
 
-from ..evaluate.inequalities import trace_bound
 from ..errors import NumericalError, SolverError
+from ..evaluate.inequalities import trace_bound
 from ..linalg.checks import Certificate
 from ..linalg.sdp import SolverSettings, solve
 

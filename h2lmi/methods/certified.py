@@ -31,16 +31,17 @@ common-``P`` LMI alternation of
 from __future__ import annotations
 
 import time
+from dataclasses import dataclass
 
 import numpy as np
 
-from ..evaluate.apriori import DEFAULT_DEGREE, MAX_DEGREE, a_priori_certificate
 from .._validation import positive_int, positive_scalar
+from ..errors import CertificateError, NumericalError, ParameterError, RiccatiError
+from ..evaluate.apriori import DEFAULT_DEGREE, MAX_DEGREE, a_priori_certificate
 from ..linalg.are import control_are, solve_fare
 from ..linalg.checks import spectral_abscissa
-from .result import Design
-from ..errors import CertificateError, NumericalError, ParameterError, RiccatiError
 from ..linalg.lyap import solve_lyapunov_batched
+from .result import Design
 
 __all__ = ["certified_homogeneous_design", "regularised_kalman_gain",
            "reduction_cost", "optimise_reduction", "spectral_nodes"]
@@ -213,7 +214,19 @@ FULL_DEGREE_N = 4
 TIGHT = 1e-3
 
 
-def _refined_candidate(problem, F, G, degree, gain_cap, maxiter, st, tried):
+@dataclass(frozen=True)
+class _Options:
+    """The options every candidate route shares; ``tried`` collects what
+    failed, for the design's record."""
+
+    degree: int
+    gain_cap: float
+    maxiter: int
+    settings: object
+    tried: list
+
+
+def _refined_candidate(problem, F, G, opts):
     """Descent on the exact J from ``(F, G)`` under decreasing gain caps; each
     result is certified in the full form at ``degree`` (or the lower degrees
     :func:`h2lmi.evaluate.apriori.a_priori_certificate` falls back to); a verified
@@ -221,6 +234,8 @@ def _refined_candidate(problem, F, G, degree, gain_cap, maxiter, st, tried):
     certificate gives the candidate."""
     from .descent import descent_homogeneous, riccati_starts
 
+    degree, gain_cap, maxiter, st, tried = (opts.degree, opts.gain_cap, opts.maxiter,
+                                            opts.settings, opts.tried)
     base = 1.01 * float(max(np.linalg.norm(F), np.linalg.norm(G)))
     for rel in CAP_LADDER:
         cap = max(gain_cap * rel, base)
@@ -329,6 +344,7 @@ def certified_homogeneous_design(problem, *, degree=DEFAULT_DEGREE, graphs=None,
         the candidates' bounds, the
         optimisation record and what was tried.
     """
+    from ..evaluate.apriori import _as_spectra
     from ..linalg.sdp import SolverSettings
 
     degree = _check_degree(degree)
@@ -338,50 +354,14 @@ def certified_homogeneous_design(problem, *, degree=DEFAULT_DEGREE, graphs=None,
         raise ParameterError(f"refine must be True or False, got {refine!r}")
     st = SolverSettings.from_options(settings, **solver)
     t0 = time.perf_counter()
-    from ..evaluate.apriori import _as_spectra
     spectra = _as_spectra(problem, graphs)
-    node_sets = [spectral_nodes(s) for s in spectra]
-    tried, cands = [], []
-    cert, F, G, info = _kalman_candidate(problem, spectra, node_sets, degree,
-                                         graphs, st, tried)
-    if cert is not None:
-        cands.append(("kalman", cert, F, G))
-    if refine and graphs is None and F is not None and not _near_optimal(
-            problem, cert):
-        ref = _refined_candidate(problem, F, G, degree, gain_cap, maxiter, st, tried)
-        if ref is not None:
-            cands.append(ref)
-        elif max(np.linalg.norm(F), np.linalg.norm(G)) > gain_cap:
-            # the Kalman gains are above the refinement's cap, where the
-            # full-form SDP fails (Clarabel): the Kalman route again with F
-            # capped, and its refinement (families instance 0: 1.05 -> 1.001
-            # x the lower bound)
-            c2, F2, G2, _ = _kalman_candidate(problem, spectra, node_sets, degree,
-                                              graphs, st, tried, cap=gain_cap)
-            if c2 is not None:
-                cands.append(("kalman-capped", c2, F2, G2))
-            if F2 is not None and not _near_optimal(problem, c2):
-                ref = _refined_candidate(problem, F2, G2, degree, gain_cap,
-                                         maxiter, st, tried)
-                if ref is not None:
-                    cands.append(("refined-capped",) + ref[1:])
+    tried = []
+    opts = _Options(degree, gain_cap, maxiter, st, tried)
+    cands, info = _kalman_route(problem, spectra, graphs, refine, opts)
     if graphs is None and not _near_optimal(
             problem, min((c[1] for c in cands), key=lambda c: c.gamma,
                          default=None)):
-        rec = _riccati_candidate(problem, degree, st, tried)
-        if rec is not None:
-            cands.append(rec)
-        best = min(cands, key=lambda c: c[1].gamma, default=None)
-        if refine and (best is None or best[0] == "riccati"):
-            # the Kalman route gave nothing better than the recipe: descend
-            # from the recipe's gains too
-            start = (rec[2], rec[3]) if rec is not None else _riccati_gains(
-                problem, tried)
-            if start is not None:
-                ref = _refined_candidate(problem, *start, degree, gain_cap,
-                                         maxiter, st, tried)
-                if ref is not None:
-                    cands.append(("refined-riccati",) + ref[1:])
+        cands += _riccati_route(problem, cands, refine, opts)
     common = None
     if not cands and graphs is None:
         # neither worked: the common-P LMI design, and descent from its gains
@@ -389,29 +369,85 @@ def certified_homogeneous_design(problem, *, degree=DEFAULT_DEGREE, graphs=None,
         common = certified_common_P_design(problem, settings=st)
         if refine:
             ref = _refined_candidate(problem, np.asarray(common.F),
-                                     np.asarray(common.G), degree, gain_cap,
-                                     maxiter, st, tried)
+                                     np.asarray(common.G), opts)
             if ref is not None:
                 cands.append(ref)
     if cands:
-        source, cert, F, G = min(cands, key=lambda c: c[1].gamma)
-        return Design(
-            "certified", "homogeneous", F, G, cert.gamma, "certified",
-            cert.certificate,
-            {"a_priori": cert.gamma, **{f"a_priori_{c[0]}": c[1].gamma
-                                        for c in cands}},
-            {"a_priori": cert.to_dict(), "degree": cert.degree, "source": source,
-             "form": cert.terms.get("form"), "P": cert.P, "Q": cert.Qt,
-             "optimisation": info, "lambda_min": spectra[0].lambda_min,
-             "lambda_max": spectra[0].lambda_max,
-             "moments": list(spectra[0].moments), "graphs": len(spectra),
-             "tried": tried, "design_seconds": time.perf_counter() - t0})
+        return _best_design(cands, info, spectra, tried, t0)
     if graphs is not None:
         raise CertificateError("certified: no verified certificate for the graph "
                                "family; tried " + "; ".join(tried))
-    des = common
-    data = dict(des.data)
+    data = dict(common.data)
     data.update(fallback="no mode-dependent certificate verified; common-P LMI "
                          "alternation used", tried=tried, source="common-P")
-    return Design(des.method, des.kind, des.F, des.G, des.gamma, des.bound,
-                  des.certificate, des.bounds, data)
+    return Design(common.method, common.kind, common.F, common.G, common.gamma,
+                  common.bound, common.certificate, common.bounds, data)
+
+
+def _kalman_route(problem, spectra, graphs, refine, opts):
+    """The Kalman-type candidate, its refinement by descent, and (when the
+    Kalman gains exceed the refinement's cap) the capped variants; returns
+    ``(candidates, optimisation record)``."""
+    degree, gain_cap, st, tried = (opts.degree, opts.gain_cap, opts.settings,
+                                   opts.tried)
+    node_sets = [spectral_nodes(s) for s in spectra]
+    cands = []
+    cert, F, G, info = _kalman_candidate(problem, spectra, node_sets, degree,
+                                         graphs, st, tried)
+    if cert is not None:
+        cands.append(("kalman", cert, F, G))
+    if not (refine and graphs is None and F is not None
+            and not _near_optimal(problem, cert)):
+        return cands, info
+    ref = _refined_candidate(problem, F, G, opts)
+    if ref is not None:
+        cands.append(ref)
+    elif max(np.linalg.norm(F), np.linalg.norm(G)) > gain_cap:
+        # the Kalman gains are above the refinement's cap, where the
+        # full-form SDP fails (Clarabel): the Kalman route again with F
+        # capped, and its refinement (families instance 0: 1.05 -> 1.001
+        # x the lower bound)
+        c2, F2, G2, _ = _kalman_candidate(problem, spectra, node_sets, degree,
+                                          graphs, st, tried, cap=gain_cap)
+        if c2 is not None:
+            cands.append(("kalman-capped", c2, F2, G2))
+        if F2 is not None and not _near_optimal(problem, c2):
+            ref = _refined_candidate(problem, F2, G2, opts)
+            if ref is not None:
+                cands.append(("refined-capped",) + ref[1:])
+    return cands, info
+
+
+def _riccati_route(problem, cands, refine, opts):
+    """The recipe's gains certified, and refined by descent when the Kalman
+    route gave nothing better; returns the new candidates."""
+    degree, st, tried = opts.degree, opts.settings, opts.tried
+    out = []
+    rec = _riccati_candidate(problem, degree, st, tried)
+    if rec is not None:
+        out.append(rec)
+    best = min(cands + out, key=lambda c: c[1].gamma, default=None)
+    if refine and (best is None or best[0] == "riccati"):
+        start = (rec[2], rec[3]) if rec is not None else _riccati_gains(
+            problem, tried)
+        if start is not None:
+            ref = _refined_candidate(problem, *start, opts)
+            if ref is not None:
+                out.append(("refined-riccati",) + ref[1:])
+    return out
+
+
+def _best_design(cands, info, spectra, tried, t0):
+    """The Design of the candidate with the smallest certified bound."""
+    source, cert, F, G = min(cands, key=lambda c: c[1].gamma)
+    return Design(
+        "certified", "homogeneous", F, G, cert.gamma, "certified",
+        cert.certificate,
+        {"a_priori": cert.gamma, **{f"a_priori_{c[0]}": c[1].gamma
+                                    for c in cands}},
+        {"a_priori": cert.to_dict(), "degree": cert.degree, "source": source,
+         "form": cert.terms.get("form"), "P": cert.P, "Q": cert.Qt,
+         "optimisation": info, "lambda_min": spectra[0].lambda_min,
+         "lambda_max": spectra[0].lambda_max,
+         "moments": list(spectra[0].moments), "graphs": len(spectra),
+         "tried": tried, "design_seconds": time.perf_counter() - t0})

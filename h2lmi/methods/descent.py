@@ -26,13 +26,13 @@ import time
 import numpy as np
 
 from .._validation import positive_int, positive_scalar
-from ..linalg.checks import first_unstable
-from .result import Design
 from ..errors import CertificateError, H2LMIError, NumericalError, ParameterError
-from ..linalg.lyap import solve_lyapunov_batched
 from ..evaluate.optimal import agent_optimum, lower_bound
 from ..evaluate.posteriori import a_posteriori_certificate
+from ..linalg.checks import first_unstable
+from ..linalg.lyap import solve_lyapunov_batched
 from ..protocols.paper import mode_systems
+from .result import Design
 
 __all__ = ["cost_and_gradient", "descent_homogeneous", "descent_heterogeneous",
            "riccati_starts", "bfgs"]
@@ -161,6 +161,55 @@ def riccati_starts(problem):
     return [(f"are/l={ell:.4g}", opt.F / ell, opt.G) for ell in ells]
 
 
+class _GainVector:
+    """``(F, G)`` as one vector ``x`` for BFGS, with ``J`` and its gradient."""
+
+    def __init__(self, problem):
+        self.problem = problem
+        ag = problem.agent
+        self.shapes = ((ag.m, ag.n), (ag.n, ag.r))
+        self.split = ag.m * ag.n
+        self.size = self.split + ag.n * ag.r
+
+    def pack(self, name, F, G):
+        x = np.concatenate([np.asarray(F, float).ravel(), np.asarray(G, float).ravel()])
+        if x.size != self.size:
+            raise ParameterError(f"descent: start {name!r} has gains of the wrong "
+                                 f"size ({x.size} numbers, need {self.size})")
+        return x
+
+    def unpack(self, x):
+        return (x[:self.split].reshape(self.shapes[0]),
+                x[self.split:].reshape(self.shapes[1]))
+
+    def fg(self, x):
+        J, dF, dG = cost_and_gradient(self.problem, *self.unpack(x))
+        if not np.isfinite(J):
+            return np.inf, None
+        return J, np.concatenate([dF.ravel(), dG.ravel()])
+
+    def norms(self, x):
+        F, G = self.unpack(x)
+        return (np.linalg.norm(F), np.linalg.norm(G))
+
+
+def _best_certified(problem, gv, results, rel_gap):
+    """The best run whose a-posteriori certificate verifies (the very best can
+    end so close to instability that its Gramian inequality fails in floating
+    point; then the next best is reported, and the skip recorded); returns
+    ``(start name, run, certificate, skipped runs)``."""
+    skipped, first_error = [], None
+    for name, res in sorted(results, key=lambda nr: nr[1]["f"]):
+        try:
+            post = a_posteriori_certificate(problem, *gv.unpack(res["x"]),
+                                            rel_gap=rel_gap)
+            return name, res, post, skipped
+        except CertificateError as exc:
+            skipped.append({"start": name, "J": res["f"], "error": str(exc)})
+            first_error = first_error or exc
+    raise first_error
+
+
 def descent_homogeneous(problem, initial, *, max_starts=None, gain_cap=1e4,
                         maxiter=1000, rel_gap=1e-7):
     """Method ``descent`` for homogeneous problems (see module docstring).
@@ -196,41 +245,20 @@ def descent_homogeneous(problem, initial, *, max_starts=None, gain_cap=1e4,
     rel_gap = positive_scalar("rel_gap", rel_gap, upper=1.0)
     if max_starts is not None:
         max_starts = positive_int("max_starts", max_starts)
-    ag = problem.agent
-    m, n, r = ag.m, ag.n, ag.r
-    split = m * n
-
-    def unpack(x):
-        return x[:split].reshape(m, n), x[split:].reshape(n, r)
-
-    def fg(x):
-        F, G = unpack(x)
-        J, dF, dG = cost_and_gradient(problem, F, G)
-        if not np.isfinite(J):
-            return np.inf, None
-        return J, np.concatenate([dF.ravel(), dG.ravel()])
-
-    def norms(x):
-        F, G = unpack(x)
-        return (np.linalg.norm(F), np.linalg.norm(G))
-
+    gv = _GainVector(problem)
     t0 = time.perf_counter()
     cands = []
     for name, F0, G0 in initial:
-        x0 = np.concatenate([np.asarray(F0, float).ravel(),
-                             np.asarray(G0, float).ravel()])
-        if x0.size != split + n * r:
-            raise ParameterError(f"descent: start {name!r} has gains of the wrong "
-                                 f"size ({x0.size} numbers, need {split + n * r})")
-        if max(norms(x0)) > gain_cap:
+        x0 = gv.pack(name, F0, G0)
+        if max(gv.norms(x0)) > gain_cap:
             continue
-        J0 = fg(x0)[0]
+        J0 = gv.fg(x0)[0]
         if np.isfinite(J0):
             cands.append((J0, name, x0))
     cands.sort(key=lambda c: c[0])
     runs, results = [], []
     for _, name, x0 in cands[:None if max_starts is None else max(1, int(max_starts))]:
-        res = bfgs(fg, x0, cap=gain_cap, norms=norms, maxiter=maxiter)
+        res = bfgs(gv.fg, x0, cap=gain_cap, norms=gv.norms, maxiter=maxiter)
         runs.append({"start": name, "J_start": res["history"][0], "J": res["f"],
                      "iterations": res["iterations"],
                      "stop_reason": res["stop_reason"]})
@@ -238,22 +266,9 @@ def descent_homogeneous(problem, initial, *, max_starts=None, gain_cap=1e4,
     if not results:
         raise NumericalError("descent: no stabilizing starting point (every "
                              "starting design failed or is unstable)")
-    # the best run whose a-posteriori certificate verifies (the very best can
-    # end so close to instability that its Gramian inequality fails in
-    # floating point; then the next best is reported, and the skip recorded)
-    results.sort(key=lambda nr: nr[1]["f"])
-    skipped, first_error = [], None
-    for name, res in results:
-        F, G = unpack(res["x"])
-        try:
-            post = a_posteriori_certificate(problem, F, G, rel_gap=rel_gap)
-            break
-        except CertificateError as exc:
-            skipped.append({"start": name, "J": res["f"], "error": str(exc)})
-            first_error = first_error or exc
-    else:
-        raise first_error
-    cap_active = bool(res["cap_hit"] or max(norms(res["x"])) >= 0.999 * gain_cap)
+    name, res, post, skipped = _best_certified(problem, gv, results, rel_gap)
+    F, G = gv.unpack(res["x"])
+    cap_active = bool(res["cap_hit"] or max(gv.norms(res["x"])) >= 0.999 * gain_cap)
     return Design(
         "descent", "homogeneous", F, G, post.gamma, "certified", post.certificate,
         {"a_posteriori": post.gamma},

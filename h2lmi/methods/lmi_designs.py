@@ -39,16 +39,27 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from ..linalg.are import control_are, filter_are
-from ..evaluate.inequalities import (check_lemma1, common_P_checks, lemma1_weights,
-                      paper_weights, require, theorem8_checks, valid_weights)
-from ..linalg.checks import Certificate
-from .result import Design
 from ..errors import CertificateError, RiccatiError
+from ..evaluate.inequalities import (
+    check_lemma1,
+    common_P_checks,
+    lemma1_weights,
+    paper_weights,
+    require,
+    theorem8_checks,
+    valid_weights,
+)
+from ..linalg.are import control_are, filter_are
+from ..linalg.checks import Certificate
 from ..linalg.sdp import SolverSettings
 from .alternation import Alternation
-from .riccati import (follower_riccati, lemma9_sum, paper_homogeneous_design,
-                      theorem2_bounds)
+from .result import Design
+from .riccati import (
+    follower_riccati,
+    lemma9_sum,
+    paper_homogeneous_design,
+    theorem2_bounds,
+)
 
 __all__ = ["lmi_homogeneous_design", "lmi_free_homogeneous_design",
            "certified_common_P_design", "lmi_heterogeneous_design",

@@ -21,10 +21,10 @@ from __future__ import annotations
 import numpy as np
 
 from .._validation import as_matrix, positive_scalar
+from ..evaluate.h2 import h2_cost
 from ..linalg.are import control_are, filter_are
 from ..linalg.checks import Certificate, check_hurwitz
 from .result import Design
-from ..evaluate.h2 import h2_cost
 
 __all__ = ["li2017_design", "qin2018_design"]
 

@@ -12,10 +12,10 @@ import time
 from dataclasses import dataclass
 
 from .._validation import problem_kind
-from .result import Result
 from ..errors import H2LMIError, ParameterError
 from ..evaluate.h2 import h2_cost
 from . import certified, descent, lmi_designs, peers
+from .result import Result
 from .riccati import paper_heterogeneous_design, paper_homogeneous_design
 
 __all__ = ["Method", "METHODS", "available_methods", "get_method", "design",

@@ -24,9 +24,9 @@ import numpy as np
 
 from .._json import jsonable
 from .._validation import frozen
-from ..linalg.checks import Certificate
 from ..errors import CertificateError
 from ..evaluate.h2cost import H2Cost
+from ..linalg.checks import Certificate
 from ..protocols import PROTOCOLS
 
 __all__ = ["Design", "Result", "bound_status"]

@@ -28,11 +28,16 @@ from __future__ import annotations
 import numpy as np
 
 from .._validation import positive_scalar
+from ..evaluate.inequalities import (
+    check_lemma1,
+    lemma1_trace,
+    paper_bound,
+    require,
+    theorem8_checks,
+)
 from ..linalg.are import control_are, filter_are
-from ..evaluate.inequalities import (check_lemma1, lemma1_trace, paper_bound, require,
-                      theorem8_checks)
-from .result import Design
 from ..model.graph import DENSE_EIG_LIMIT
+from .result import Design
 
 __all__ = ["cp_star", "paper_homogeneous_design", "paper_heterogeneous_design",
            "follower_riccati", "theorem2_bounds"]

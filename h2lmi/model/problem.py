@@ -21,10 +21,16 @@ from typing import ClassVar
 import numpy as np
 
 from .._validation import DEFAULT_RTOL, as_matrix, frozen, tolerance
+from ..errors import (
+    CrossTermError,
+    DetectabilityError,
+    LeaderModelError,
+    RegularityError,
+    RegulatorEquationError,
+    ShapeError,
+    StabilizabilityError,
+)
 from ..linalg.checks import uncontrollable_modes
-from ..errors import (CrossTermError, DetectabilityError, LeaderModelError,
-                     RegularityError, RegulatorEquationError, ShapeError,
-                     StabilizabilityError)
 from .graph import Graph
 
 __all__ = ["Agent", "Leader", "HomogeneousProblem", "HeterogeneousProblem",

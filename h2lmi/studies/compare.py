@@ -12,9 +12,9 @@ import numpy as np
 from .._json import jsonable
 from .._validation import problem_kind
 from ..errors import H2LMIError, InputError, NumericalError, ParameterError
-from ..methods.registry import available_methods, design, get_method
 from ..evaluate.apriori import side_certificates
 from ..evaluate.optimal import lower_bound
+from ..methods.registry import available_methods, design, get_method
 
 __all__ = ["Comparison", "Row", "compare"]
 

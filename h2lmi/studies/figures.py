@@ -145,9 +145,9 @@ def monte_carlo(problem, *, samples=100, seed=0, methods=None, amplitude=0.5,
         mode-dependent certificate: 0.1-1 s per sample instead of seconds).
     """
     from ..errors import H2LMIError
+    from ..evaluate.optimal import lower_bound
     from ..methods.registry import design
     from ..model.problem import HeterogeneousProblem, HomogeneousProblem
-    from ..evaluate.optimal import lower_bound
 
     samples = positive_int("samples", samples)
     peer = "li2017" if problem.kind == "homogeneous" else "qin2018"
@@ -242,9 +242,9 @@ def paper_figures(outdir, *, samples=100, seed=0, progress=None):
     noise, the Monte Carlo comparison over ``samples`` random disturbance
     matrices, and the bound ladder of :func:`h2lmi.compare`.
     """
-    from .compare import compare
-    from ..model.io import builtin_problem
     from ..methods.registry import design
+    from ..model.io import builtin_problem
+    from .compare import compare
     from .simulate import simulate
 
     samples = positive_int("samples", samples)

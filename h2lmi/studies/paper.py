@@ -14,8 +14,8 @@ from dataclasses import dataclass
 import numpy as np
 
 from .._json import jsonable
-from ..model.io import builtin_problem
 from ..methods.registry import design
+from ..model.io import builtin_problem
 
 __all__ = ["Row", "Reproduction", "reproduce"]
 

@@ -21,8 +21,8 @@ import scipy.linalg as sla
 
 from .._validation import positive_scalar, problem_kind, random_generator
 from ..errors import ParameterError, ShapeError
-from ..protocols import get_protocol
 from ..model.scenario import Scenario
+from ..protocols import get_protocol
 
 __all__ = ["Scenario", "Trajectory", "closed_loop", "simulate", "hull_distance"]
 
