@@ -1,7 +1,7 @@
 """Robustness of the LMI methods on badly scaled, unstable random instances.
 
 Run ``python -m benchmarks.lmi_robustness [--count 500] [--seed 0]``
-(issue 7's suite): random homogeneous instances with n from 2 to 6, m and r
+(the robustness suite): random homogeneous instances with n from 2 to 6, m and r
 from 1 to 3, entries of A, B, C1, C2, E uniform in [-s, s] with s drawn
 from [1, 5] (A usually unstable), general D1 D1^T and D2^T D2, and random
 graphs with M from 2 to 30 followers. Each of ``lmi``, ``lmi-free`` and

@@ -191,8 +191,9 @@ def test_reference_costs_for_every_kind_and_protocol(hom, het):
 
 
 def test_robustness_suite_instance_where_python_control_drifts():
-    """Instance 452 of issue 7's suite (lmi-free, J ~ 1.1e9): python-control's
-    full system is 1e-5 off; the structured value matches 40 digits."""
+    """Instance 452 of the robustness suite (benchmarks/lmi_robustness.py;
+    lmi-free, J ~ 1.1e9): python-control's full system is 1e-5 off; the
+    structured value matches 40 digits."""
     from benchmarks.lmi_robustness import instance
     p = instance(452)
     r = design(p, "lmi-free")

@@ -1,4 +1,5 @@
-"""LMI methods: the numbers of issue 3, certificates, statuses, failures."""
+"""LMI methods: their numbers on the paper's examples, certificates, statuses,
+failures."""
 
 import numpy as np
 import pytest
@@ -334,7 +335,8 @@ def test_robustness_benchmark_small():
 
 @pytest.mark.slow
 def test_robustness_benchmark_full():
-    """Issue 7's suite: 500 instances; >= 99% success, no wrong numbers."""
+    """The robustness suite (benchmarks/lmi_robustness.py): 500 instances;
+    >= 99% success, no wrong numbers."""
     from benchmarks import lmi_robustness
     s = lmi_robustness.run(count=500)
     assert s["wrong_numbers"] == []
