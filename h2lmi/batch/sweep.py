@@ -80,6 +80,10 @@ class SweepRun:
 
 
 # ------------------------------------------------------------------ workers
+def _nan_if_none(x):
+    return math.nan if x is None else x
+
+
 def _summary(values):
     if values is None:
         return ""
@@ -131,6 +135,7 @@ def run_instance(spec_data, index, methods):
     from ..evaluate.apriori import side_certificates
     from ..evaluate.optimal import lower_bound
     from ..methods.registry import design
+    from ..methods.result import ratio_to_lower_bound
 
     spec = spec_from_dict(spec_data)
     inst = spec.instance_at(index)
@@ -160,7 +165,7 @@ def run_instance(spec_data, index, methods):
         row.update(status=res.status, gamma=res.gamma, J=J, h2_norm=res.h2_norm,
                    stable=res.stable, seconds=res.seconds,
                    eval_seconds=res.eval_seconds,
-                   J_over_lower_bound=(J / lb if lb > 0 else math.nan),
+                   J_over_lower_bound=_nan_if_none(ratio_to_lower_bound(J, lb)),
                    gamma_over_J=(res.gamma / J if 0 < J < math.inf else math.nan),
                    solver_status=_summary(data.get("solver_statuses")),
                    stop_reason=_summary(data.get("stop_reason")))

@@ -22,7 +22,7 @@ from dataclasses import dataclass
 import numpy as np
 
 from ..errors import NumericalError
-from ..linalg.are import solve_care, solve_fare
+from ..linalg.are import control_gain, observer_gain, solve_care, solve_fare
 
 __all__ = ["AgentOptimum", "agent_optimum", "lower_bound"]
 
@@ -86,7 +86,7 @@ def agent_optimum(agent, *, name="agent"):
     J = t1 + t2
     err = _J_error(P, Q, N, C2, Ps.error_matrix, Qs.error_matrix) \
         + 8 * (A.shape[0] + 2) ** 2 * _EPS * (abs(t1) + abs(t2))
-    return AgentOptimum(J, -np.linalg.solve(R2, B.T @ P), -Q @ C1.T @ R1inv, P, Q,
+    return AgentOptimum(J, control_gain(B, R2, P), observer_gain(C1, R1, Q), P, Q,
                         float(err))
 
 

@@ -45,7 +45,8 @@ from ..errors import RiccatiError
 from .checks import spectral_abscissa
 
 __all__ = ["RiccatiSolution", "solve_care", "solve_fare", "control_are", "filter_are",
-           "care_residual", "stability_margin", "ARE_RTOL"]
+           "care_residual", "stability_margin", "ARE_RTOL", "control_gain",
+           "observer_gain"]
 
 #: Relative backward error (residual) accepted for a Riccati solution.
 ARE_RTOL = 1e-8
@@ -305,3 +306,15 @@ def solve_fare(A, C, W, R, *, name="Q"):
     """:func:`solve_care` for the filter equation (see :func:`filter_are`)."""
     return solve_care(np.asarray(A, float).T, np.asarray(C, float).T, W, R,
                       name=name)
+
+
+def control_gain(B, R, P, scale=1.0):
+    """The state-feedback gain ``F = -scale R^{-1} B^T P`` of a control
+    Riccati solution ``P`` (``scale`` is the paper's coupling ``c_p``)."""
+    return -scale * np.linalg.solve(R, B.T @ P)
+
+
+def observer_gain(C, R, Q):
+    """The output-injection gain ``G = -Q C^T R^{-1}`` of a filter Riccati
+    solution ``Q``."""
+    return -Q @ C.T @ np.linalg.inv(R)

@@ -30,6 +30,7 @@ import numpy as np
 
 from ..errors import NumericalError, SolverError
 from ..evaluate.inequalities import trace_bound
+from ..linalg.are import observer_gain
 from ..linalg.checks import Certificate
 from ..linalg.sdp import SolverSettings, solve
 
@@ -259,7 +260,7 @@ class Alternation:
         t0 = time.perf_counter()
         ag0 = self.agent
         P, Q, F, extra = self.start
-        G = -Q @ ag0.C1.T @ np.linalg.inv(ag0.R1)
+        G = observer_gain(ag0.C1, ag0.R1, Q)
         cert = require(self.what, "the starting point",
                        self.verify(P, Q, F, G, extra))
         view = AgentView.balanced(ag0, np.linalg.inv(P), Q)
@@ -423,7 +424,6 @@ class Alternation:
         prog.QkS.value = s.Qt @ prog.S
         prog.QkSQk.value = _sym(s.Qt @ prog.S @ s.Qt)
         objQ = self._bound(s.P, s.Q) / prog.g0
-        R1inv = np.linalg.inv(self.agent.R1)
 
         def level(frac):
             prog.tQ.value = (1 - frac) * objQ
@@ -433,7 +433,7 @@ class Alternation:
                 return False, None, "no solution values returned"
             Qt_n = prog.q * _sym(prog.Qh.value)
             Qn = view.Q_from_t(Qt_n)
-            Gn = -Qn @ self.agent.C1.T @ R1inv
+            Gn = observer_gain(self.agent.C1, self.agent.R1, Qn)
             return self._verdict(self.verify(s.P, Qn, s.F, Gn, s.extra),
                                  (Qt_n, Qn, Gn))
 

@@ -38,7 +38,7 @@ import numpy as np
 from .._validation import positive_int, positive_scalar
 from ..errors import CertificateError, NumericalError, ParameterError, RiccatiError
 from ..evaluate.apriori import DEFAULT_DEGREE, MAX_DEGREE, a_priori_certificate
-from ..linalg.are import control_are, solve_fare
+from ..linalg.are import control_are, control_gain, observer_gain, solve_fare
 from ..linalg.checks import spectral_abscissa
 from ..linalg.lyap import solve_lyapunov_batched
 from .result import Design
@@ -62,7 +62,7 @@ def regularised_kalman_gain(agent, eta_rel):
     eta = eta_rel * base
     Qe = solve_fare(agent.A, agent.C1, EE + eta * np.eye(agent.n), agent.R1,
                     name="Qt").X
-    G = -Qe @ agent.C1.T @ np.linalg.inv(agent.R1)
+    G = observer_gain(agent.C1, agent.R1, Qe)
     return G, Qe
 
 
@@ -133,7 +133,7 @@ def optimise_reduction(agent, M_, node_sets, *, gain_cap=1e4, maxiter=500):
     P0 = control_are(agent.A, agent.B, agent.C2.T @ agent.C2 + 1e-12 * np.eye(n)
                      * max(np.linalg.norm(agent.C2, 2) ** 2, 1e-300), agent.R2,
                      name="P0")
-    F0 = -np.linalg.solve(agent.R2, agent.B.T @ P0)
+    F0 = control_gain(agent.B, agent.R2, P0)
     lam_all = np.concatenate([lam[w > 0] if np.any(w > 0) else lam
                               for lam, w in node_sets])
     ells = sorted(set(np.geomspace(lam_all.min(), lam_all.max(), 5).tolist()

@@ -49,7 +49,7 @@ from ..evaluate.inequalities import (
     theorem8_checks,
     valid_weights,
 )
-from ..linalg.are import control_are, filter_are
+from ..linalg.are import control_are, control_gain, filter_are, observer_gain
 from ..linalg.checks import Certificate
 from ..linalg.sdp import SolverSettings
 from .alternation import Alternation
@@ -177,7 +177,7 @@ def lmi_homogeneous_design(problem, *, delta=1e-3, eta=1e-3, settings=None,
         c = float(ev["c"])
         # report the r that c guarantees (what the certificate checks)
         r_p = min(2 * c * ell - c**2 * ell**4 for ell in (l1, lM))
-        return P, -c * np.linalg.solve(v.R2, v.B.T @ P), {"c_p": c, "r_p": r_p}
+        return P, control_gain(v.B, v.R2, P, c), {"c_p": c, "r_p": r_p}
 
     alt = Alternation(
         ag, build, recover, start_lmis,
@@ -241,7 +241,7 @@ def verified_constructive_start(problem):
             except RiccatiError as exc:
                 last = exc
                 continue
-            G = -Qt @ problem.agent.C1.T @ np.linalg.inv(problem.agent.R1)
+            G = observer_gain(problem.agent.C1, problem.agent.R1, Qt)
             checks = common_P_checks(problem, P, Qt, F, G, reduction="valid")
             if all(c.passed for c in checks):
                 return P, Qt, F
@@ -411,7 +411,7 @@ def lemma1_lmi(agent, *, gain="free", start=None, delta=1e-3, eta=1e-3,
 
     def recover(v, Xv, ev, Q):
         P = _inv_sym(Xv)
-        F = ev["Z"] @ P if gain == "free" else -np.linalg.solve(v.R2, v.B.T @ P)
+        F = ev["Z"] @ P if gain == "free" else control_gain(v.B, v.R2, P)
         return P, F, {}
 
     def verify(P, Q, F, G, extra):

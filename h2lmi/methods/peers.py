@@ -22,7 +22,7 @@ import numpy as np
 
 from .._validation import as_matrix, positive_scalar
 from ..evaluate.h2 import h2_cost
-from ..linalg.are import control_are, filter_are
+from ..linalg.are import control_are, control_gain, filter_are, observer_gain
 from ..linalg.checks import Certificate, check_hurwitz
 from .result import Design
 
@@ -85,9 +85,9 @@ def li2017_design(problem, *, c=None, Q_K=None, R_K=None, Q_L=None, R_L=None):
     Q_L = _weight("Q_L", Q_L, np.eye(n), ag)
     R_L = _weight("R_L", R_L, np.eye(r), ag)
     P = control_are(ag.A, ag.B, Q_K, R_K, name="li2017: K")
-    K = -np.linalg.solve(R_K, ag.B.T @ P)
+    K = control_gain(ag.B, R_K, P)
     Y = filter_are(ag.A, ag.C1, Q_L, R_L, name="li2017: L")
-    L = -Y @ ag.C1.T @ np.linalg.inv(R_L)
+    L = observer_gain(ag.C1, R_L, Y)
     cL = c * L
     post = _posteriori(problem, K, cL, "li2017", "li2017")
     checks = post.certificate.checks + (
@@ -128,8 +128,8 @@ def qin2018_design(problem, *, Q=None, R=None, W=None, V=None):
         Vw = _weight("V", V, np.eye(a.r), a)
         P = control_are(a.A, a.B, Qw, Rw, name=f"qin2018: {a.name}: P")
         Qf = filter_are(a.A, a.C1, Ww, Vw, name=f"qin2018: {a.name}: Q")
-        Fs.append(-np.linalg.solve(Rw, a.B.T @ P))
-        Gs.append(-Qf @ a.C1.T @ np.linalg.inv(Vw))
+        Fs.append(control_gain(a.B, Rw, P))
+        Gs.append(observer_gain(a.C1, Vw, Qf))
     F, G = tuple(Fs), tuple(Gs)
     post = _posteriori(problem, F, G, "paper", "qin2018")
     return Design("qin2018", "heterogeneous", F, G, post.gamma, "certified",

@@ -29,7 +29,7 @@ from ..evaluate.h2cost import H2Cost
 from ..linalg.checks import Certificate
 from ..protocols import PROTOCOLS
 
-__all__ = ["Design", "Result", "bound_status"]
+__all__ = ["Design", "Result", "bound_status", "ratio_to_lower_bound"]
 
 
 def _freeze(x):
@@ -98,6 +98,17 @@ class Design:
                                    f"re-verification ({failed})")
 
 
+def ratio_to_lower_bound(J, lower_bound):
+    """``J / lower_bound``: ``None`` without a lower bound (``None`` or NaN);
+    for a zero lower bound 1 when ``J = 0`` too (the bound is attained) and
+    ``inf`` otherwise."""
+    if lower_bound is None or lower_bound != lower_bound:
+        return None
+    if lower_bound > 0:
+        return J / lower_bound
+    return 1.0 if J == 0 else float("inf")
+
+
 def bound_status(bound, gamma, J):
     """Status of a bound given the exact cost (see module docstring).
 
@@ -160,12 +171,8 @@ class Result:
 
     @property
     def ratio_to_lower_bound(self):
-        """``J / lower_bound`` (``None`` when no lower bound was computed)."""
-        if self.lower_bound is None:
-            return None
-        if self.lower_bound > 0:
-            return self.J / self.lower_bound
-        return 1.0 if self.J == 0 else float("inf")
+        """``J / lower_bound`` (:func:`ratio_to_lower_bound`)."""
+        return ratio_to_lower_bound(self.J, self.lower_bound)
 
     def to_dict(self, *, matrices=True, checks=False):
         """JSON-friendly dict (``inf`` becomes ``None``)."""

@@ -35,7 +35,7 @@ from ..evaluate.inequalities import (
     require,
     theorem8_checks,
 )
-from ..linalg.are import control_are, filter_are
+from ..linalg.are import control_are, control_gain, filter_are, observer_gain
 from ..model.graph import DENSE_EIG_LIMIT
 from .result import Design
 
@@ -50,8 +50,8 @@ def cp_star(l1, lM):
 
 def theorem8_gains(agent, P, Q, c_p):
     """``F = -c_p R2^{-1} B^T P`` and ``G = -Q C1^T R1^{-1}``."""
-    F = -c_p * np.linalg.solve(agent.R2, agent.B.T @ P)
-    G = -Q @ agent.C1.T @ np.linalg.inv(agent.R1)
+    F = control_gain(agent.B, agent.R2, P, c_p)
+    G = observer_gain(agent.C1, agent.R1, Q)
     return F, G
 
 
@@ -143,8 +143,8 @@ def follower_riccati(agent, *, delta=1e-3, eta=1e-3, name="follower"):
     I = np.eye(agent.n)
     P = control_are(A, B, C2.T @ C2 + delta * I, agent.R2, name=f"{name}: P")
     Q = filter_are(A, C1, E @ E.T + eta * I, agent.R1, name=f"{name}: Q")
-    F = -np.linalg.solve(agent.R2, B.T @ P)
-    G = -Q @ C1.T @ np.linalg.inv(agent.R1)
+    F = control_gain(B, agent.R2, P)
+    G = observer_gain(C1, agent.R1, Q)
     return F, G, P, Q, lemma1_trace(agent, P, Q), check_lemma1(agent, P, Q, F, G,
                                                                name=name)
 

@@ -15,6 +15,7 @@ from ..errors import H2LMIError, InputError, NumericalError, ParameterError
 from ..evaluate.apriori import side_certificates
 from ..evaluate.optimal import lower_bound
 from ..methods.registry import available_methods, design, get_method
+from ..methods.result import ratio_to_lower_bound
 
 __all__ = ["Comparison", "Row", "compare"]
 
@@ -41,7 +42,7 @@ class Row:
         if r is not None:
             d.update(gamma=r.gamma, status=r.status, J=r.J, h2_norm=r.h2_norm,
                      stable=r.stable,
-                     J_over_lower_bound=(r.J / lower if lower else None))
+                     J_over_lower_bound=ratio_to_lower_bound(r.J, lower))
             if matrices:
                 d["F"], d["G"] = r.F, r.G
         return d
