@@ -28,6 +28,7 @@ from h2lmi.evaluate.apriori import (
 )
 from h2lmi.evaluate.reference import mp_cost
 
+from .reference_values import REFS, approx
 from .strategies import homogeneous_problems, moderate
 
 
@@ -66,9 +67,9 @@ def test_paper_example_kalman_design_numbers(hom):
     degree 3, 2.97421 (the prototype numbers of the issue)."""
     r = design(hom, "certified", refine=False)
     assert r.design.data["source"] == "kalman"
-    assert r.J == pytest.approx(2.97406, abs=5e-6)
+    assert r.J == approx(REFS["hom.common_F_kalman.J"])
     assert r.J <= r.gamma <= r.J * (1 + 1e-4)
-    assert r.gamma == pytest.approx(2.97421, abs=5e-5)
+    assert r.gamma == approx(REFS["hom.common_F_kalman.a_priori"])
 
 
 def test_riccati_gains_a_priori_within_fifteen_percent(hom):
@@ -77,7 +78,7 @@ def test_riccati_gains_a_priori_within_fifteen_percent(hom):
     r = design(hom, "riccati")
     red = a_priori_certificate(hom, r.F, r.G, degree=3, form="reduction")
     assert red.certified and r.J <= red.gamma <= 1.15 * r.J
-    assert red.gamma / r.J == pytest.approx(1.1036, abs=2e-3)
+    assert red.gamma / r.J == approx(REFS["hom.riccati.a_priori_over_J"])
     auto = a_priori_certificate(hom, r.F, r.G, degree=3)
     assert auto.certified and r.J <= auto.gamma <= 1.001 * r.J
     assert auto.terms["form"] == "full"
@@ -88,7 +89,7 @@ def test_degree_zero_is_the_common_P_bound(hom):
     valid bound of the riccati gains (7.92 x J in the issue's prototype)."""
     r = design(hom, "riccati")
     c = a_priori_certificate(hom, r.F, r.G, degree=0, form="reduction")
-    assert c.certified and c.gamma / r.J == pytest.approx(7.92, abs=0.01)
+    assert c.certified and c.gamma / r.J == approx(REFS["hom.riccati.common_P_over_J"])
 
 
 def test_certificate_needs_no_eigenvalues(hom, monkeypatch):

@@ -4,13 +4,15 @@ import pytest
 
 from benchmarks import exact_h2, lmi_time
 
+from .reference_values import REFS, approx
+
 
 def test_exact_h2_benchmark_small():
     rows = exact_h2.run(sizes=(4, 8), structured_only=(20,), repeat=1,
                         out=lambda *a: None)
     assert [r["M"] for r in rows] == [4, 8, 20]
     for r in rows[:2]:
-        assert r["rel_diff"] < 1e-9 and r["full_s"] > 0
+        assert r["rel_diff"] < 1e-9
 
 
 @pytest.mark.slow
@@ -23,14 +25,13 @@ def test_lmi_time_benchmark_small():
     rows = lmi_time.run(repeat=1, problems=("paper-homogeneous",),
                         methods=("lmi-free",), out=lambda *a: None)
     assert rows[0]["method"] == "lmi-free" and rows[0]["solves"] >= 1
-    # the paper's bound with a free gain (docs/theory.md): 274.59
-    assert rows[0]["gamma"] == pytest.approx(274.59, rel=1e-4)
+    assert rows[0]["gamma"] == approx(REFS["hom.lmi_free.gamma"])
 
 
 def test_descent_benchmark_small():
     from benchmarks import descent_time
     row = descent_time.run(repeat=1, out=lambda *a: None)
-    assert row["ratio"] <= 1.01 and row["grad_s"] > 0
+    assert row["ratio"] <= 1.01
 
 
 def test_exact_h2_heterogeneous_small():

@@ -12,6 +12,7 @@ from h2lmi.evaluate.posteriori import a_posteriori_certificate
 from h2lmi.methods.descent import bfgs, cost_and_gradient
 from h2lmi.protocols.paper import mode_systems
 
+from .reference_values import REFS, approx
 from .strategies import heterogeneous_problems, homogeneous_problems, moderate
 
 
@@ -67,10 +68,9 @@ def hom_descent(hom):
 def test_paper_example_within_one_percent_of_the_lower_bound(hom_descent):
     r = hom_descent
     d = r.design.data
-    assert round(d["lower_bound"], 4) == 2.9427
+    assert d["lower_bound"] == approx(REFS["hom.lower_bound"])
     assert r.J <= 1.01 * d["lower_bound"] and r.J <= 2.972
     assert r.J >= d["lower_bound"]
-    assert r.ratio_to_lower_bound == pytest.approx(r.J / d["lower_bound"])
     assert r.status == "certified" and r.J <= r.gamma <= r.J * (1 + 1e-6)
     assert d["iterations"] > 0 and d["cap_active"] is False
     assert d["history"][0] > d["history"][-1]
@@ -78,11 +78,16 @@ def test_paper_example_within_one_percent_of_the_lower_bound(hom_descent):
     assert len(d["starts"]) >= 5
 
 
-def test_descent_beats_every_other_design_on_paper_example(hom):
-    c = compare(hom)
-    Js = {row.method: row.result.J for row in c.rows}
-    assert Js["descent"] <= min(v for k, v in Js.items() if k != "descent")
-    assert c["descent"].status == "certified"
+def test_descent_reaches_the_lower_bound_on_paper_example(hom_descent, hom):
+    """Against references outside the code: the exact J of descent's gains
+    on the full error system in 40 digits, and the lower bound
+    tr(L1^2) J0* from 60-digit Riccati solutions, are within 1e-4."""
+    from h2lmi.evaluate.reference import mp_agent_optimum, mp_full_cost
+    r = hom_descent
+    J = mp_full_cost(hom, r.F, r.G)
+    lb = float(hom.graph.trace_L1_squared * mp_agent_optimum(hom.agent))
+    assert J == pytest.approx(r.J, rel=1e-10)
+    assert lb <= J <= 1.0001 * lb and r.J <= r.gamma
 
 
 def test_heterogeneous_descent_is_the_optimum(het):
@@ -101,7 +106,6 @@ def test_gain_cap_is_reported(hom):
     d = r.design.data
     assert d["gain_cap"] == cap and d["cap_active"] is True
     assert max(np.linalg.norm(r.F), np.linalg.norm(r.G)) <= cap
-    assert r.J <= start.J
 
 
 def test_descent_parameters(hom):

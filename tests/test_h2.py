@@ -10,7 +10,7 @@ from hypothesis import strategies as st
 from h2lmi import design, h2_cost
 from h2lmi.errors import NumericalError, ShapeError
 from h2lmi.evaluate.h2 import heterogeneous_cost, homogeneous_cost
-from h2lmi.evaluate.reference import mp_cost
+from h2lmi.evaluate.reference import mp_cost, mp_full_cost
 from h2lmi.linalg.lyap import solve_lyapunov_batched, solve_sylvester_batched
 from h2lmi.model.generate import random_homogeneous
 from h2lmi.protocols.paper import homogeneous_error_system
@@ -26,12 +26,14 @@ def rel(a, b):
 
 def _agree(problem, F, G, structured, full):
     """Structured and full agree to RTOL; where they do not, 40-digit
-    arithmetic arbitrates and must side with the structured value (the
-    dense 2Mn reference loses digits first on poorly conditioned loops;
-    the explore profile finds such draws, e.g. 1.8e-9 at J = 1.4e5)."""
+    arithmetic on the FULL error system (formed in 40 digits, no mode
+    decomposition: independent of the structured code) arbitrates and must
+    side with the structured value (the dense 2Mn double-precision reference
+    loses digits first on poorly conditioned loops; the explore profile
+    finds such draws, e.g. 1.8e-9 at J = 1.4e5)."""
     if rel(structured, full) < RTOL:
         return
-    exact = mp_cost(problem, F, G, dps=40)
+    exact = mp_full_cost(problem, F, G, dps=40)
     assert rel(structured, exact) < RTOL / 10 < rel(full, exact), (
         structured, full, exact)
 
@@ -184,10 +186,32 @@ def test_batched_sylvester_residuals(n, m, seed):
 
 
 def test_reference_costs_for_every_kind_and_protocol(hom, het):
-    for p, m in ((hom, "certified"), (het, "riccati"), (hom, "li2017")):
+    """Both extended-precision references (by modes / followers, and on the
+    full error system formed in 40 digits) agree with each other and with
+    the structured double-precision J, for every protocol and kind."""
+    for p, m in ((hom, "certified"), (het, "riccati"), (hom, "li2017"),
+                 (hom, "descent")):
         r = design(p, m)
         ref = mp_cost(p, r.F, r.G, protocol=r.design.protocol, dps=30)
+        full = mp_full_cost(p, r.F, r.G, protocol=r.design.protocol, dps=40)
+        # descent's high gains (||F|| ~ 1e3) amplify the rounding of the
+        # eigenvalues of L1 in the mode form to 2e-12 relative
+        assert rel(r.J, full) < 1e-11 and rel(ref, full) < 1e-11
         assert rel(r.J, ref) < 1e-10
+
+
+def test_full_reference_is_not_the_mode_reference():
+    """The arbiter can fail: a wrong cost is caught by the full-system
+    reference (here the cost of the paper's gains on a graph whose leaders
+    pull 1 % harder, L1 + 0.01 I: a right mode decomposition of the wrong
+    graph)."""
+    import h2lmi
+    hom = h2lmi.builtin_problem("paper-homogeneous")
+    r = design(hom, "riccati")
+    other = h2lmi.HomogeneousProblem(
+        hom.agent, h2lmi.Graph.from_blocks(hom.graph.L1_dense() + 0.01 * np.eye(6)))
+    wrong = h2_cost(other, r.F, r.G).J
+    assert rel(wrong, mp_full_cost(hom, r.F, r.G)) > 1e-4
 
 
 def test_robustness_suite_instance_where_python_control_drifts():

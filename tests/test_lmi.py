@@ -11,6 +11,7 @@ from h2lmi.errors import CertificateError, NumericalError, ParameterError, Solve
 from h2lmi.evaluate.optimal import lower_bound
 from h2lmi.linalg.sdp import solve
 
+from .reference_values import REFS, approx
 from .strategies import heterogeneous_problems, homogeneous_problems
 from .test_mathnotes import regression_problem
 
@@ -35,17 +36,21 @@ def het_cmp(het):
 
 def test_lmi_improves_the_paper_bound(hom_cmp):
     r = hom_cmp["lmi"]
-    assert r.gamma <= 283.9 and r.gamma == pytest.approx(283.81, abs=0.01)
+    assert r.gamma == approx(REFS["hom.lmi.gamma"])
     assert abs(r.design.data["c_p"] - 0.0089318) < 1e-4
     assert r.status == "claimed"
     d = r.design.data
     assert d["iterations"] >= 1 and d["decrease"] > 0.015
-    assert d["history"][0] == pytest.approx(288.2621, abs=1e-4)  # Riccati start
+    assert d["history"][0] == approx(REFS["hom.riccati.gamma"])  # Riccati start
     assert all(b <= a * (1 + 1e-9) for a, b in zip(d["history"], d["history"][1:3]))
-    # the bound is recomputed from the returned P and Q
-    from h2lmi.evaluate.inequalities import paper_bound
-    assert paper_bound(h2lmi.builtin_problem("paper-homogeneous"), d["P"], d["Q"]) \
-        == pytest.approx(r.gamma, rel=1e-14)
+    # the paper's bound M (tr(C1 Q P Q C1^T R1^-1) + l_M^4 tr(C2 Q C2^T)),
+    # written out here, from the returned P and Q
+    hom = h2lmi.builtin_problem("paper-homogeneous")
+    a, P, Q = hom.agent, np.asarray(d["P"]), np.asarray(d["Q"])
+    lM = np.linalg.eigvalsh(hom.graph.L1_dense())[-1]
+    paper = 6 * (np.trace(a.C1 @ Q @ P @ Q @ a.C1.T @ np.linalg.inv(a.R1))
+                 + lM**4 * np.trace(a.C2 @ Q @ a.C2.T))
+    assert paper == pytest.approx(r.gamma, rel=1e-10)
 
 
 def test_common_P_certified_on_paper_example(hom):
@@ -63,9 +68,9 @@ def test_common_P_certified_on_paper_example(hom):
 
 
 def test_lower_bound_on_paper_examples(hom_cmp, het_cmp):
-    assert round(hom_cmp.lower_bound, 4) == 2.9427
-    assert round(np.sqrt(hom_cmp.lower_bound), 4) == 1.7154
-    assert round(het_cmp.lower_bound, 3) == 39.607
+    assert hom_cmp.lower_bound == approx(REFS["hom.lower_bound"])
+    assert np.sqrt(hom_cmp.lower_bound) == approx(REFS["hom.lower_bound.norm"])
+    assert het_cmp.lower_bound == approx(REFS["het.lower_bound"])
     for c in (hom_cmp, het_cmp):
         for row in c.rows:
             assert row.result.J >= c.lower_bound * (1 - 1e-9)
@@ -83,7 +88,8 @@ def test_heterogeneous_certified_is_tight(het_cmp):
 def test_regression_instance_statuses():
     c = compare(regression_problem(), delta=1e-6, eta=1e-6)
     assert c["riccati"].status == "violated"
-    assert round(c["riccati"].gamma, 3) == 2.828 and round(c["riccati"].J, 3) == 4.205
+    assert c["riccati"].gamma == approx(REFS["s3.riccati.gamma"])
+    assert c["riccati"].J == approx(REFS["s3.riccati.J"])
     assert c["lmi"].status == "violated" and c["lmi"].gamma < c["lmi"].J
     cert = c["certified"]
     assert cert.status == "certified" and cert.J < cert.gamma

@@ -12,6 +12,7 @@ from h2lmi.errors import NumericalError
 from h2lmi.evaluate.optimal import agent_optimum, lower_bound
 from h2lmi.linalg.are import control_are, filter_are
 
+from .reference_values import REFS, approx
 from .strategies import heterogeneous_problems, homogeneous_problems, moderate
 
 
@@ -61,13 +62,13 @@ def test_lower_bound_and_table_of_section_6(hom):
     # the reported bound sits just below tr(L1^2) J0* (error bound subtracted)
     assert hom.graph.trace_L1_squared * opt.J * (1 - 1e-10) <= lb
     assert lb < hom.graph.trace_L1_squared * opt.J
-    assert round(lb, 4) == 2.9427
-    assert round(np.sqrt(lb), 4) == 1.7154
+    assert lb == approx(REFS["hom.lower_bound"])
+    assert np.sqrt(lb) == approx(REFS["hom.lower_bound.norm"])
     # F = -B^T P0 / l with l = sqrt(mean l_i^2), G = -Q0 C1^T: J = 2.982
     lam = hom.graph.eigenvalues
     ell = np.sqrt(np.mean(lam**2))
     J = h2_cost(hom, opt.F / ell, opt.G).J
-    assert round(J, 3) == 2.982
+    assert J == approx(REFS["hom.riccati_scaled.J"])
     assert J > lb
     # the lower bound is reached when all l_i are equal (one follower)
     one = HomogeneousProblem(hom.agent, Graph.from_blocks([[2.0]]))
@@ -89,8 +90,8 @@ def test_section_3_regression_instance_violates_theorem_8():
     assert p.graph.L1_dense().tolist() == [[2.0]]
     r = design(p, "riccati", delta=1e-6, eta=1e-6)
     assert r.design.data["c_p"] == pytest.approx(2 / (4 * 8))
-    assert round(r.gamma, 3) == 2.828
-    assert round(r.J, 3) == 4.205
+    assert r.gamma == approx(REFS["s3.riccati.gamma"])
+    assert r.J == approx(REFS["s3.riccati.J"])
     assert h2_cost(p, r.F, r.G, method="full").J == pytest.approx(r.J, rel=1e-9)
     assert r.status == "violated"
 
@@ -99,7 +100,7 @@ def test_section_4_heterogeneous_optimum(het):
     """J_min = sum_i (L1^2)_ii J_i* = 39.607 is attained by the per-follower
     optimal gains, and the paper's design is within 1e-4 relative of it."""
     lb = lower_bound(het)
-    assert round(lb, 3) == 39.607
+    assert lb == approx(REFS["het.lower_bound"])
     opts = [agent_optimum(a) for a in het.followers]
     J = h2_cost(het, [o.F for o in opts], [o.G for o in opts]).J
     assert J == pytest.approx(lb, rel=1e-10)

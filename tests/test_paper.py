@@ -6,6 +6,8 @@ import pytest
 from h2lmi import design
 from h2lmi.studies.paper import reproduce
 
+from .reference_values import REFS, approx
+
 
 def r4(x):
     return np.round(np.asarray(x, float), 4) + 0.0
@@ -23,17 +25,17 @@ def het_result(het):
 
 def test_homogeneous_numbers(hom_result):
     d = hom_result.design.data
-    assert r4(d["lambda_min"]) == 0.6856
-    assert r4(d["lambda_max"]) == 5.8245
-    assert r4(d["c_p"]) == 0.0089
+    assert d["lambda_min"] == approx(REFS["hom.lambda_min"])
+    assert d["lambda_max"] == approx(REFS["hom.lambda_max"])
+    assert d["c_p"] == approx(REFS["hom.c_p"])
     assert abs(d["c_p"] - 0.0089318) < 1e-7  # value quoted in docs/theory.md
     assert d["case"] == 2  # c_p = c_p* falls in the paper's case 2
     np.testing.assert_array_equal(r4(hom_result.F), [[-0.9439, -0.7750, -0.6738]])
     np.testing.assert_array_equal(r4(hom_result.G).ravel(),
                                   [-0.0502, -0.3429, -0.0337])
-    assert r4(hom_result.gamma) == 288.2621
-    assert r4(hom_result.h2_norm) == 3.2966
-    assert abs(hom_result.J - 10.867) < 5e-4  # docs/theory.md section 6
+    assert hom_result.gamma == approx(REFS["hom.riccati.gamma"])
+    assert hom_result.h2_norm == approx(REFS["hom.riccati.h2_norm"])
+    assert hom_result.J == approx(REFS["hom.riccati.J"])
     assert hom_result.status == "claimed"
 
 
@@ -52,12 +54,11 @@ def test_heterogeneous_numbers(het, het_result):
                                       -np.array(G_printed[k]))
         assert r4(S[i]) == S_printed[k]
     lM = het.graph.lambda_max
-    assert r4(lM) == 5.8245
-    assert r4(115 / (6 * lM**2)) == 0.5650
+    assert lM == approx(REFS["hom.lambda_max"])
+    assert 115 / (6 * lM**2) == approx(REFS["het.S_bound"])
     assert S.max() < 115 / (6 * lM**2)
-    assert r4(het_result.h2_norm) == 6.2937
-    # not printed, from docs/theory.md section 4
-    assert abs(het_result.J - 39.611) < 5e-4
+    assert het_result.h2_norm == approx(REFS["het.riccati.h2_norm"])
+    assert het_result.J == approx(REFS["het.riccati.J"])
     assert abs(het_result.gamma - 114.59) < 5e-3
     assert abs(het_result.design.bounds["theorem1"] - 87.51) < 5e-3
     assert het_result.status == "certified"

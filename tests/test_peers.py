@@ -9,6 +9,7 @@ from h2lmi import design, h2_cost
 from h2lmi.errors import NumericalError, ParameterError, ShapeError
 from h2lmi.protocols import li2017
 
+from .reference_values import REFS, approx
 from .strategies import homogeneous_problems, moderate
 
 
@@ -26,7 +27,7 @@ def test_li2017_defaults_and_structure(hom):
     Y = sla.solve_continuous_are(a.A.T, a.C1.T, np.eye(3), np.eye(1))
     np.testing.assert_allclose(d["L"], -Y @ a.C1.T, rtol=1e-10)
     assert r.J <= r.gamma <= r.J * (1 + 1e-6)
-    assert r.h2_norm == pytest.approx(19.5384, abs=1e-4)
+    assert r.h2_norm == approx(REFS["hom.li2017.h2_norm"])
     # the paper's protocol evaluated with this recipe's gains
     pj = d["paper_protocol_J"]
     assert pj["F = K, G = L"] == pytest.approx(h2_cost(hom, r.F, d["L"]).J)
@@ -92,13 +93,13 @@ def test_li2017_unstable_gains_give_inf(hom):
 def test_qin2018(het):
     r = design(het, "qin2018")
     assert r.status == "certified" and r.design.protocol == "paper"
-    assert r.h2_norm == pytest.approx(8.9725, abs=1e-4)
+    assert r.h2_norm == approx(REFS["het.qin2018.h2_norm"])
     assert r.J > design(het, "riccati").J  # the paper's design is better
     full = h2_cost(het, r.F, r.G, method="full")
     assert full.J == pytest.approx(r.J, rel=1e-9)
     r2 = design(het, "qin2018", Q=lambda a: a.C2.T @ a.C2 + 1e-6 * np.eye(a.n),
                 W=10.0)
-    assert r2.h2_norm == pytest.approx(15.0542, abs=1e-3)
+    assert r2.h2_norm == approx(REFS["het.qin2018_weighted.h2_norm"])
 
 
 def test_peers_are_registered_for_their_kind(hom, het):

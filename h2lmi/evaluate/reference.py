@@ -12,7 +12,7 @@ from __future__ import annotations
 
 import numpy as np
 
-__all__ = ["mp_loop_cost", "mp_cost", "mp_care", "mp_agent_optimum"]
+__all__ = ["mp_loop_cost", "mp_cost", "mp_full_cost", "mp_care", "mp_agent_optimum"]
 
 
 def _mp():
@@ -69,6 +69,101 @@ def mp_cost(problem, F, G, *, protocol="paper", dps=40):
     loops = proto.follower_systems(problem, F, G)
     return float(sum(w[i] * mp_loop_cost(A, E, C, dps=dps)
                      for i, (A, E, C) in enumerate(loops)))
+
+
+def _mp_homogeneous_system(mp, problem, F, G, protocol):
+    """The full homogeneous error system formed in ``mp`` arithmetic from the
+    exact double data (``A, B, ..., L1, F, G``), written again from the
+    equations of docs/theory.md section 1 (paper) and of
+    :mod:`h2lmi.protocols.li2017`, deliberately not through the code it
+    checks: object arrays of ``mpf`` through numpy's ``kron`` and ``@``."""
+    obj = np.vectorize(mp.mpf, otypes=[object])
+    a = problem.agent
+    A, B, E, C1, D1, C2, D2 = (obj(np.asarray(x, float)) for x in
+                               (a.A, a.B, a.E, a.C1, a.D1, a.C2, a.D2))
+    F, G = obj(np.asarray(F, float)), obj(np.asarray(G, float))
+    L1 = obj(problem.graph.L1_dense())
+    In = obj(np.eye(L1.shape[0]))
+    k = np.kron
+    if protocol == "paper":
+        Ao = np.block([[k(In, A), k(In, B @ F)],
+                       [-k(L1, G @ C1), k(In, A + G @ C1) + k(L1, B @ F)]])
+        Eo = np.vstack([k(L1, E), -k(L1 @ L1, G @ D1)])
+        Co = np.hstack([k(In, C2), k(In, D2 @ F)])
+    else:   # li2017: F = K, G = c L
+        Ao = np.block([[k(In, A), k(L1, B @ F)],
+                       [-k(In, G @ C1), k(In, A + B @ F) + k(L1, G @ C1)]])
+        Eo = np.vstack([k(L1, E), -k(L1, G @ D1)])
+        Co = np.hstack([k(In, C2), k(L1, D2 @ F)])
+    return Ao, Eo, Co
+
+
+def mp_full_cost(problem, F, G, *, protocol="paper", dps=40, max_states=80):
+    """Extended-precision ``J`` of the FULL error system, as printed in the
+    paper: independent of the mode / follower decomposition that
+    :func:`mp_cost` and the structured evaluation share, so it can arbitrate
+    between them.
+
+    Homogeneous problems: the system is formed in ``dps`` digits from the
+    exact double data (:func:`_mp_homogeneous_system`), so ``J`` is that of
+    the given gains, not of a rounded system (high-gain loops amplify the
+    rounding of the system's matrices: 2e-12 relative on the paper's
+    example at ``||F|| ~ 1e3``). Heterogeneous problems: the protocol's
+    double-precision error system (its blocks are products of at most two
+    matrices). ``A X + X A^T + E E^T = 0`` is solved by mixed-precision
+    iterative refinement: scipy's double-precision Bartels-Stewart solve of
+    each residual, residuals in ``dps`` digits, until the correction stops
+    decreasing. The closed loop must be stable (not checked).
+
+    Raises
+    ------
+    ValueError
+        More than ``max_states`` reachable states (the dense solve is meant
+        for small checks).
+    ArithmeticError
+        The refinement does not reach ``10^(10 - dps)`` relative (the
+        Lyapunov operator is too ill-conditioned for a double-precision
+        solve to be a contraction).
+    """
+    import scipy.linalg as sla
+
+    from ..protocols import get_protocol
+
+    mp = _mp()
+    proto = get_protocol(protocol, problem.kind)
+    with mp.workdps(dps):
+        if problem.kind == "homogeneous":
+            Ao, Eo, Co = _mp_homogeneous_system(mp, problem, F, G, proto.name)
+            keep = Ao.shape[0]
+        else:
+            Ao, Eo, Co, keep = proto.error_system(problem, F, G)
+        Ao, Eo, Co = Ao[:keep, :keep], Eo[:keep], Co[:, :keep]
+        N = Ao.shape[0]
+        if N > max_states:
+            raise ValueError(f"mp_full_cost: {N} states > max_states = "
+                             f"{max_states}")
+        A = np.array(Ao, dtype=float)
+        A_, E_, C_ = (mp.matrix(np.asarray(x, dtype=object).tolist())
+                      for x in (Ao, Eo, Co))
+        W = E_ * E_.T
+        Wd = np.array(W.tolist(), dtype=float)
+        X0 = sla.solve_continuous_lyapunov(A, -Wd)
+        X = mp.matrix(((X0 + X0.T) / 2).tolist())   # exactly symmetric
+        prev = np.inf
+        for _ in range(60):
+            R = A_ * X + X * A_.T + W
+            D = sla.solve_continuous_lyapunov(A, -np.array(R.tolist(), dtype=float))
+            D = (D + D.T) / 2
+            X = X + mp.matrix(D.tolist())
+            step = np.abs(D).max() / max(float(mp.mnorm(X, 1)), 1e-300)
+            if step >= prev / 2:      # stopped contracting: at the mp floor
+                break
+            prev = step
+        if not prev <= 10.0 ** (10 - dps):
+            raise ArithmeticError(f"mp_full_cost: iterative refinement stalled "
+                                  f"at {prev:.1e} relative")
+        Y = C_ * X * C_.T
+        return float(sum(Y[i, i] for i in range(Y.rows)))
 
 
 def _mp_kron_solve(mp, Acl, W):
