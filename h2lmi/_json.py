@@ -3,7 +3,7 @@
 from __future__ import annotations
 
 import json
-from types import MappingProxyType
+from collections.abc import Mapping
 
 import numpy as np
 
@@ -12,7 +12,7 @@ __all__ = ["jsonable", "dumps"]
 
 def jsonable(obj):
     """Recursively convert numpy data to JSON types; non-finite -> None."""
-    if isinstance(obj, dict) or isinstance(obj, MappingProxyType):
+    if isinstance(obj, Mapping):
         return {str(k): jsonable(v) for k, v in obj.items()}
     if isinstance(obj, (list, tuple)):
         return [jsonable(v) for v in obj]

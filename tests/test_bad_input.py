@@ -98,8 +98,7 @@ def test_true_and_huge_integers_in_a_matrix(tmp_path):
 def test_one_failing_method_is_an_error_row(hom, monkeypatch):
     """Any exception inside one method (here numpy's LinAlgError from an
     eigensolver) becomes that method's row; the others are computed."""
-    import sys
-    cmp = sys.modules["h2lmi.compare"]   # h2lmi.compare is the function
+    import h2lmi.studies.compare as cmp
     real = cmp.design
 
     def flaky(problem, name, **k):

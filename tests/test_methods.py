@@ -75,3 +75,24 @@ def test_results_are_immutable(hom, het):
     assert isinstance(rh.F, tuple)
     with pytest.raises(ValueError, match="read-only"):
         rh.F[0][0, 0] = 1.0
+
+
+def test_every_method_returns_a_typed_record(hom, het):
+    """Design.data of every built-in method is a Details record: fields as
+    attributes and keys alike, immutable, and one type per key across
+    methods (stop_reason a string, solver_statuses a tuple)."""
+    import dataclasses
+
+    from h2lmi.methods.details import Details
+    for p in (hom, het):
+        for name in h2lmi.available_methods(p.kind):
+            d = h2lmi.design(p, name).design.data
+            assert isinstance(d, Details), name
+            for key in d:
+                assert d[key] is getattr(d, key, d.extra.get(key)), (name, key)
+            assert isinstance(d.get("stop_reason", ""), str), name
+            assert isinstance(d.get("solver_statuses", ()), tuple), name
+            with pytest.raises(dataclasses.FrozenInstanceError):
+                d.extra = {}
+            arrays = [v for v in d.values() if isinstance(v, np.ndarray)]
+            assert all(not a.flags.writeable for a in arrays), name

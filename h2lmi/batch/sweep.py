@@ -40,6 +40,7 @@ from pathlib import Path
 from .._validation import positive_int
 from .._version import __version__
 from ..errors import ExecutorError, H2LMIError, ParameterError, ProblemFileError
+from ..methods.details import summarise_reasons
 from .results import normalise, read_rows, row_key, table_format, write_rows
 from .spec import SweepSpec, spec_from_dict
 
@@ -85,16 +86,8 @@ def _nan_if_none(x):
 
 
 def _summary(values):
-    if values is None:
-        return ""
-    if isinstance(values, str):
-        return values
-    counts = {}
-    for v in values:
-        counts[str(v)] = counts.get(str(v), 0) + 1
-    if len(counts) == 1:
-        return next(iter(counts))
-    return ",".join(f"{k}:{n}" for k, n in counts.items())
+    """Solver statuses (a sequence of strings) as one table cell."""
+    return summarise_reasons(values or ())
 
 
 def _base_row(spec, inst):
@@ -168,7 +161,7 @@ def run_instance(spec_data, index, methods):
                    J_over_lower_bound=_nan_if_none(ratio_to_lower_bound(J, lb)),
                    gamma_over_J=(res.gamma / J if 0 < J < math.inf else math.nan),
                    solver_status=_summary(data.get("solver_statuses")),
-                   stop_reason=_summary(data.get("stop_reason")))
+                   stop_reason=str(data.get("stop_reason") or ""))
         if spec.certificates:
             try:
                 extra = side_certificates(inst.problem, res)

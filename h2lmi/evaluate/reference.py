@@ -71,31 +71,37 @@ def mp_cost(problem, F, G, *, protocol="paper", dps=40):
                      for i, (A, E, C) in enumerate(loops)))
 
 
+def _mp_paper(k, In, L1, A, B, E, C1, D1, C2, D2, F, G):
+    """The paper's homogeneous error system (docs/theory.md section 1)."""
+    Ao = np.block([[k(In, A), k(In, B @ F)],
+                   [-k(L1, G @ C1), k(In, A + G @ C1) + k(L1, B @ F)]])
+    return Ao, np.vstack([k(L1, E), -k(L1 @ L1, G @ D1)]), \
+        np.hstack([k(In, C2), k(In, D2 @ F)])
+
+
+def _mp_li2017(k, In, L1, A, B, E, C1, D1, C2, D2, K, cL):
+    """Li & Duan's error system (:mod:`h2lmi.protocols.li2017`)."""
+    Ao = np.block([[k(In, A), k(L1, B @ K)],
+                   [-k(In, cL @ C1), k(In, A + B @ K) + k(L1, cL @ C1)]])
+    return Ao, np.vstack([k(L1, E), -k(L1, cL @ D1)]), \
+        np.hstack([k(In, C2), k(L1, D2 @ K)])
+
+
+#: The homogeneous error systems, written again from the equations, not
+#: through the code they check.
+_MP_SYSTEMS = {"paper": _mp_paper, "li2017": _mp_li2017}
+
+
 def _mp_homogeneous_system(mp, problem, F, G, protocol):
     """The full homogeneous error system formed in ``mp`` arithmetic from the
-    exact double data (``A, B, ..., L1, F, G``), written again from the
-    equations of docs/theory.md section 1 (paper) and of
-    :mod:`h2lmi.protocols.li2017`, deliberately not through the code it
-    checks: object arrays of ``mpf`` through numpy's ``kron`` and ``@``."""
+    exact double data (``A, B, ..., L1, F, G``): object arrays of ``mpf``
+    through numpy's ``kron`` and ``@``."""
     obj = np.vectorize(mp.mpf, otypes=[object])
     a = problem.agent
-    A, B, E, C1, D1, C2, D2 = (obj(np.asarray(x, float)) for x in
-                               (a.A, a.B, a.E, a.C1, a.D1, a.C2, a.D2))
-    F, G = obj(np.asarray(F, float)), obj(np.asarray(G, float))
+    mats = [obj(np.asarray(x, float)) for x in
+            (a.A, a.B, a.E, a.C1, a.D1, a.C2, a.D2, F, G)]
     L1 = obj(problem.graph.L1_dense())
-    In = obj(np.eye(L1.shape[0]))
-    k = np.kron
-    if protocol == "paper":
-        Ao = np.block([[k(In, A), k(In, B @ F)],
-                       [-k(L1, G @ C1), k(In, A + G @ C1) + k(L1, B @ F)]])
-        Eo = np.vstack([k(L1, E), -k(L1 @ L1, G @ D1)])
-        Co = np.hstack([k(In, C2), k(In, D2 @ F)])
-    else:   # li2017: F = K, G = c L
-        Ao = np.block([[k(In, A), k(L1, B @ F)],
-                       [-k(In, G @ C1), k(In, A + B @ F) + k(L1, G @ C1)]])
-        Eo = np.vstack([k(L1, E), -k(L1, G @ D1)])
-        Co = np.hstack([k(In, C2), k(L1, D2 @ F)])
-    return Ao, Eo, Co
+    return _MP_SYSTEMS[protocol](np.kron, obj(np.eye(L1.shape[0])), L1, *mats)
 
 
 def mp_full_cost(problem, F, G, *, protocol="paper", dps=40, max_states=80):

@@ -31,7 +31,7 @@ common-``P`` LMI alternation of
 from __future__ import annotations
 
 import time
-from dataclasses import dataclass
+from dataclasses import dataclass, replace
 
 import numpy as np
 
@@ -41,6 +41,7 @@ from ..evaluate.apriori import DEFAULT_DEGREE, MAX_DEGREE, a_priori_certificate
 from ..linalg.are import control_are, control_gain, observer_gain, solve_fare
 from ..linalg.checks import spectral_abscissa
 from ..linalg.lyap import solve_lyapunov_batched
+from .details import CertifiedDetails
 from .result import Design
 
 __all__ = ["certified_homogeneous_design", "regularised_kalman_gain",
@@ -377,9 +378,10 @@ def certified_homogeneous_design(problem, *, degree=DEFAULT_DEGREE, graphs=None,
     if graphs is not None:
         raise CertificateError("certified: no verified certificate for the graph "
                                "family; tried " + "; ".join(tried))
-    data = dict(common.data)
-    data.update(fallback="no mode-dependent certificate verified; common-P LMI "
-                         "alternation used", tried=tried, source="common-P")
+    data = replace(common.data, extra={
+        **common.data.extra, "source": "common-P", "tried": tuple(tried),
+        "fallback": "no mode-dependent certificate verified; common-P LMI "
+                    "alternation used"})
     return Design(common.method, common.kind, common.F, common.G, common.gamma,
                   common.bound, common.certificate, common.bounds, data)
 
@@ -445,9 +447,8 @@ def _best_design(cands, info, spectra, tried, t0):
         cert.certificate,
         {"a_priori": cert.gamma, **{f"a_priori_{c[0]}": c[1].gamma
                                     for c in cands}},
-        {"a_priori": cert.to_dict(), "degree": cert.degree, "source": source,
-         "form": cert.terms.get("form"), "P": cert.P, "Q": cert.Qt,
-         "optimisation": info, "lambda_min": spectra[0].lambda_min,
-         "lambda_max": spectra[0].lambda_max,
-         "moments": list(spectra[0].moments), "graphs": len(spectra),
-         "tried": tried, "design_seconds": time.perf_counter() - t0})
+        CertifiedDetails(cert.to_dict(), cert.degree, source,
+                         str(cert.terms.get("form") or ""), cert.P, cert.Qt, info,
+                         spectra[0].lambda_min, spectra[0].lambda_max,
+                         tuple(spectra[0].moments), len(spectra), tuple(tried),
+                         time.perf_counter() - t0))

@@ -32,6 +32,7 @@ from ..evaluate.posteriori import a_posteriori_certificate
 from ..linalg.checks import first_unstable
 from ..linalg.lyap import solve_lyapunov_batched
 from ..protocols.paper import mode_systems
+from .details import DescentDetails, OptimalFollowersDetails
 from .result import Design
 
 __all__ = ["cost_and_gradient", "descent_homogeneous", "descent_heterogeneous",
@@ -272,13 +273,10 @@ def descent_homogeneous(problem, initial, *, max_starts=None, gain_cap=1e4,
     return Design(
         "descent", "homogeneous", F, G, post.gamma, "certified", post.certificate,
         {"a_posteriori": post.gamma},
-        {"iterations": res["iterations"], "history": res["history"],
-         "stop_reason": res["stop_reason"], "best_start": name, "starts": runs,
-         "cap_active": cap_active, "gain_cap": gain_cap,
-         "gradient_norm": float(np.linalg.norm(res["g"])),
-         "lower_bound": lower_bound(problem), "certificate_rel_gap": post.rel_gap,
-         "uncertified_runs": skipped,
-         "descent_seconds": time.perf_counter() - t0})
+        DescentDetails(res["iterations"], tuple(res["history"]), res["stop_reason"],
+                       name, tuple(runs), cap_active, gain_cap,
+                       float(np.linalg.norm(res["g"])), lower_bound(problem),
+                       post.rel_gap, tuple(skipped), time.perf_counter() - t0))
 
 
 def descent_heterogeneous(problem, *, rel_gap=1e-7):
@@ -291,7 +289,7 @@ def descent_heterogeneous(problem, *, rel_gap=1e-7):
     return Design(
         "descent", "heterogeneous", F, G, post.gamma, "certified", post.certificate,
         {"a_posteriori": post.gamma},
-        {"optimal": True, "iterations": 0,
-         "note": "per-follower H2-optimal gains are globally optimal for this "
-                 "protocol (J = sum_i (L1^2)_ii J_i); no descent needed",
-         "lower_bound": lower_bound(problem), "certificate_rel_gap": post.rel_gap})
+        OptimalFollowersDetails(
+            True, 0, "per-follower H2-optimal gains are globally optimal for this "
+                     "protocol (J = sum_i (L1^2)_ii J_i); no descent needed",
+            lower_bound(problem), post.rel_gap))

@@ -53,6 +53,7 @@ from ..linalg.are import control_are, control_gain, filter_are, observer_gain
 from ..linalg.checks import Certificate
 from ..linalg.sdp import SolverSettings
 from .alternation import Alternation
+from .details import AlternationDetails, FollowersLMIDetails, summarise_reasons
 from .result import Design
 from .riccati import (
     follower_riccati,
@@ -190,10 +191,9 @@ def lmi_homogeneous_design(problem, *, delta=1e-3, eta=1e-3, settings=None,
         bounds["lemma9"] = s
     return Design("lmi", "homogeneous", res.F, res.G, res.gamma, "claimed",
                   res.certificate, bounds,
-                  {"P": res.P, "Q": res.Q, **res.extra, **res.info(),
-                   "steps": res.steps, "lambda_min": l1, "lambda_max": lM,
-                   "start_delta": start.data["delta"],
-                   "start_eta": start.data["eta"]})
+                  AlternationDetails.from_result(
+                      res, problem.graph, start_delta=start.data.delta,
+                      start_eta=start.data.eta))
 
 
 def constructive_start(problem, *, alpha_factor=2.0, eta=None):
@@ -297,7 +297,7 @@ def lmi_free_homogeneous_design(problem, *, delta=1e-3, eta=1e-3, settings=None,
     """
     st = _settings(settings, solver)
     s = verified_riccati_start(problem, delta, eta, "lmi-free")
-    res = _free_homogeneous(problem, "paper", (s.data["P"], s.data["Q"], s.F),
+    res = _free_homogeneous(problem, "paper", (s.data.P, s.data.Q, s.F),
                             st, "lmi-free")
     bounds = {"paper": res.gamma, "riccati_start": s.gamma}
     if (v := lemma9_sum(problem, res.P, res.Q)) is not None:
@@ -305,9 +305,8 @@ def lmi_free_homogeneous_design(problem, *, delta=1e-3, eta=1e-3, settings=None,
     gr = problem.graph
     return Design("lmi-free", "homogeneous", res.F, res.G, res.gamma, "claimed",
                   res.certificate, bounds,
-                  {"P": res.P, "Q": res.Q, **res.info(), "steps": res.steps,
-                   "lambda_min": gr.lambda_min, "lambda_max": gr.lambda_max,
-                   "start_delta": s.data["delta"], "start_eta": s.data["eta"]})
+                  AlternationDetails.from_result(res, gr, start_delta=s.data.delta,
+                                                 start_eta=s.data.eta))
 
 
 def certified_common_P_design(problem, *, settings=None, **solver):
@@ -331,10 +330,9 @@ def certified_common_P_design(problem, *, settings=None, **solver):
         bounds["first_step"] = res.history[1]
     return Design("certified", "homogeneous", res.F, res.G, res.gamma,
                   "certified", res.certificate, bounds,
-                  {"P": res.P, "Q": res.Q, **res.info(), "steps": res.steps,
-                   "lambda_min": gr.lambda_min, "lambda_max": gr.lambda_max,
-                   "trace_L1_squared": gr.trace_L1_squared,
-                   "trace_L1_fourth": gr.trace_L1_fourth})
+                  AlternationDetails.from_result(
+                      res, gr, trace_L1_squared=gr.trace_L1_squared,
+                      trace_L1_fourth=gr.trace_L1_fourth))
 
 
 # ----------------------------------------------------------- single system
@@ -444,10 +442,12 @@ def _per_follower(problem, method, gain, delta, eta, settings):
 def _het_design(problem, method, gain, gamma_key, delta, eta, settings):
     designs, S, cert = _per_follower(problem, method, gain, delta, eta, settings)
     bounds = theorem2_bounds(problem.graph, S)
-    data = {"P": tuple(d.P for d in designs), "Q": tuple(d.Q for d in designs),
-            "S": S, "lambda_max": problem.graph.lambda_max,
-            "iterations": [d.info["iterations"] for d in designs],
-            "stop_reason": [d.info["stop_reason"] for d in designs]}
+    reasons = tuple(d.info["stop_reason"] for d in designs)
+    data = FollowersLMIDetails(
+        tuple(d.P for d in designs), tuple(d.Q for d in designs), S,
+        problem.graph.lambda_max, tuple(d.info["iterations"] for d in designs),
+        reasons, summarise_reasons(reasons),
+        tuple(s for d in designs for s in d.info["solver_statuses"]))
     return Design(method, "heterogeneous", tuple(d.F for d in designs),
                   tuple(d.G for d in designs), bounds[gamma_key], "certified",
                   cert, bounds, data)

@@ -24,6 +24,7 @@ from .._validation import as_matrix, positive_scalar
 from ..evaluate.h2 import h2_cost
 from ..linalg.are import control_are, control_gain, filter_are, observer_gain
 from ..linalg.checks import Certificate, check_hurwitz
+from .details import Li2017Details, Qin2018Details
 from .result import Design
 
 __all__ = ["li2017_design", "qin2018_design"]
@@ -100,8 +101,8 @@ def li2017_design(problem, *, c=None, Q_K=None, R_K=None, Q_L=None, R_L=None):
                "F = K, G = c L": h2_cost(problem, K, cL).J}
     return Design("li2017", "homogeneous", K, cL, post.gamma, "certified",
                   Certificate(checks), {"a_posteriori": post.gamma},
-                  {"K": K, "L": L, "c": c, "Q_K": Q_K, "R_K": R_K, "Q_L": Q_L,
-                   "R_L": R_L, "paper_protocol_J": paper_J}, protocol="li2017")
+                  Li2017Details(K, L, c, Q_K, R_K, Q_L, R_L, paper_J),
+                  protocol="li2017")
 
 
 def qin2018_design(problem, *, Q=None, R=None, W=None, V=None):
@@ -134,5 +135,5 @@ def qin2018_design(problem, *, Q=None, R=None, W=None, V=None):
     post = _posteriori(problem, F, G, "paper", "qin2018")
     return Design("qin2018", "heterogeneous", F, G, post.gamma, "certified",
                   post.certificate, {"a_posteriori": post.gamma},
-                  {"weights": {k: ("callable" if callable(v) else v) for k, v in
-                               {"Q": Q, "R": R, "W": W, "V": V}.items()}})
+                  Qin2018Details({k: ("callable" if callable(v) else v) for k, v in
+                                  {"Q": Q, "R": R, "W": W, "V": V}.items()}))

@@ -28,6 +28,7 @@ from ..errors import CertificateError
 from ..evaluate.h2cost import H2Cost
 from ..linalg.checks import Certificate
 from ..protocols import PROTOCOLS
+from .details import Details
 
 __all__ = ["Design", "Result", "bound_status", "ratio_to_lower_bound"]
 
@@ -64,8 +65,11 @@ class Design:
         Every floating-point check that was run on the solution.
     bounds : Mapping[str, float]
         All bounds the method computed (``gamma`` is one of them).
-    data : Mapping[str, object]
-        Method-specific matrices and parameters (``P``, ``Q``, ``c_p``...).
+    data : Details or Mapping[str, object]
+        How the method made the design: a typed record of
+        :mod:`h2lmi.methods.details` for the built-in methods (fields read
+        as attributes or keys: ``P``, ``Q``, ``c_p``, ``stop_reason``...),
+        a read-only mapping for others.
     protocol : {"paper", "li2017"}
         Which protocol the gains belong to (the paper's, or Li & Duan's
         observer-type protocol with ``F = K``, ``G = c L``).
@@ -91,7 +95,8 @@ class Design:
         object.__setattr__(self, "F", _freeze(self.F))
         object.__setattr__(self, "G", _freeze(self.G))
         object.__setattr__(self, "bounds", _ro(self.bounds))
-        object.__setattr__(self, "data", _ro(self.data))
+        if not isinstance(self.data, Details):
+            object.__setattr__(self, "data", _ro(self.data))
         if self.bound == "certified" and not self.certificate.passed:
             failed = ", ".join(c.name for c in self.certificate.failed())
             raise CertificateError(f"{self.method}: the certificate failed "

@@ -37,6 +37,7 @@ from ..evaluate.inequalities import (
 )
 from ..linalg.are import control_are, control_gain, filter_are, observer_gain
 from ..model.graph import DENSE_EIG_LIMIT
+from .details import RiccatiDetails, RiccatiFollowersDetails
 from .result import Design
 
 __all__ = ["cp_star", "paper_homogeneous_design", "paper_heterogeneous_design",
@@ -121,9 +122,7 @@ def paper_homogeneous_design(problem, *, c_p=None, delta=1e-3, eta=1e-3):
     return Design(
         method="riccati", kind="homogeneous", F=F, G=G, gamma=gamma,
         bound="claimed", certificate=cert, bounds=bounds,
-        data={"P": P, "Q": Q, "c_p": c, "c_p_star": cstar, "r_p": r_p,
-              "case": case, "delta": delta, "eta": eta,
-              "lambda_min": l1, "lambda_max": lM})
+        data=RiccatiDetails(P, Q, c, cstar, r_p, case, delta, eta, l1, lM))
 
 
 def follower_riccati(agent, *, delta=1e-3, eta=1e-3, name="follower"):
@@ -188,6 +187,6 @@ def paper_heterogeneous_design(problem, *, delta=1e-3, eta=1e-3):
         method="riccati", kind="heterogeneous", F=tuple(Fs), G=tuple(Gs),
         gamma=bounds["theorem2"], bound="certified", certificate=cert,
         bounds=bounds,
-        data={"P": tuple(Ps), "Q": tuple(Qs), "S": np.array(Ss),
-              "delta": float(delta), "eta": float(eta),
-              "lambda_max": problem.graph.lambda_max})
+        data=RiccatiFollowersDetails(tuple(Ps), tuple(Qs), np.array(Ss),
+                                     float(delta), float(eta),
+                                     problem.graph.lambda_max))
