@@ -34,7 +34,8 @@ from ..linalg.are import observer_gain
 from ..linalg.checks import Certificate
 from ..linalg.sdp import SolverSettings, solve
 
-__all__ = ["Alternation", "AlternationResult", "Step", "AgentView", "sym_psd_sqrt"]
+__all__ = ["Formulation", "Alternation", "AlternationResult", "Step", "AgentView",
+           "sym_psd_sqrt"]
 
 
 def _sym(X):
@@ -185,6 +186,63 @@ class AlternationResult:
                 "lmi_steps": len(self.steps) - 1, "ladder_log": list(self.log)}
 
 
+class Formulation:
+    """What one LMI design minimises, for :class:`Alternation`.
+
+    A formulation names the P-step LMIs of its method (with its gain
+    structure) and how to verify an iterate; the alternation supplies the
+    Q step (the filter inequality), the scaling, the margins, the retry
+    ladder and the bookkeeping. Subclasses set the attributes and implement
+    the four methods.
+
+    Attributes
+    ----------
+    start : tuple
+        ``(P0, Q0, F0, extra0)``: a starting point satisfying the method's
+        inequalities strictly (verified before anything else).
+    wP, wQ : float
+        The bound minimised is ``wP tr(C1 Q P Q C1^T R1^{-1}) +
+        wQ tr(C2 Q C2^T)`` (:func:`h2lmi.evaluate.inequalities.trace_bound`),
+        recomputed in the original coordinates for every iterate.
+    E_scale : float
+        The filter inequality uses ``E_scale^2 E E^T``.
+    what : str
+        Name used in messages.
+    """
+
+    start: tuple
+    wP: float
+    wQ: float
+    E_scale: float = 1.0
+    what: str = "LMI"
+
+    def p_step(self, cp, ag, X, x, extra0):
+        """``(extra_exprs, lmis, constraints)``: the P-step LMIs (symmetric
+        cvxpy expressions required to be negative definite, in the order of
+        :meth:`start_lmis`), further constraints, and a dict of extra cvxpy
+        expressions. ``ag`` is an :class:`AgentView` (balanced coordinates:
+        build everything from its matrices), ``X`` the (scaled) expression
+        standing for ``P^{-1}``, ``x`` its scale, ``extra0`` the start's
+        extra values (to scale further variables with)."""
+        raise NotImplementedError
+
+    def start_lmis(self, ag, X0, extra0):
+        """The P-step LMIs at the starting point (list of ndarrays; they set
+        the margins' scale)."""
+        raise NotImplementedError
+
+    def recover(self, ag, X_value, extra_values, Qt):
+        """``(P, F, extra)`` from a P-step solution, in the coordinates of
+        ``ag``."""
+        raise NotImplementedError
+
+    def verify(self, P, Q, F, G, extra):
+        """The method's inequalities as a list of
+        :class:`~h2lmi.linalg.checks.Check`, in the original coordinates
+        (every iterate is mapped back before it is verified)."""
+        raise NotImplementedError
+
+
 @dataclass(eq=False)
 class Alternation:
     """Alternate a convex P step and a convex Q step for one bound.
@@ -193,49 +251,18 @@ class Alternation:
     ----------
     agent : Agent
         Supplies ``A, C1, E, C2, R1`` for the Q step.
-    build_p_step : callable
-        ``build_p_step(cp, ag, X, x, extra0) -> (extra_exprs, lmis,
-        constraints)``: the P-step LMIs (symmetric cvxpy expressions required
-        to be negative definite, in the order of ``start_lmis``), further
-        constraints, and a dict of extra cvxpy expressions. ``ag`` is an
-        :class:`AgentView` (balanced coordinates: build everything from its
-        matrices), ``X`` the (scaled) expression standing for ``P^{-1}``,
-        ``x`` its scale, ``extra0`` the start's extra values (to scale
-        further variables with).
-    recover : callable
-        ``recover(ag, X_value, extra_values, Q) -> (P, F, extra)``, in the
-        coordinates of ``ag``.
-    start_lmis : callable
-        ``start_lmis(ag, X0, extra0) -> list of ndarrays``: the P-step LMIs
-        at the starting point (sets the margins' scale).
-    start : tuple
-        ``(P0, Q0, F0, extra0)``: a starting point satisfying the method's
-        inequalities strictly (verified before anything else).
-    verify : callable
-        ``verify(P, Q, F, G, extra) -> list of Check``, in the original
-        coordinates (every iterate is mapped back before it is verified).
-    wP, wQ : float
-        The bound minimised is ``wP tr(C1 Q P Q C1^T R1^{-1}) +
-        wQ tr(C2 Q C2^T)`` (:func:`h2lmi.evaluate.inequalities.trace_bound`), recomputed
-        in the original coordinates for every iterate.
-    E_scale : float
-        The filter inequality uses ``E_scale^2 E E^T``.
+    formulation : Formulation
+        The method's P-step LMIs, start, recovery and verification.
     settings : SolverSettings
-    what : str
-        Name used in messages.
     """
 
     agent: object
-    build_p_step: object
-    recover: object
-    start_lmis: object
-    start: tuple
-    verify: object
-    wP: float
-    wQ: float
-    E_scale: float
+    formulation: Formulation
     settings: SolverSettings = field(default_factory=SolverSettings)
-    what: str = "LMI"
+
+    @property
+    def what(self):
+        return self.formulation.what
 
     def run(self):
         """Alternate until the bound stops decreasing.
@@ -259,10 +286,10 @@ class Alternation:
 
         t0 = time.perf_counter()
         ag0 = self.agent
-        P, Q, F, extra = self.start
+        P, Q, F, extra = self.formulation.start
         G = observer_gain(ag0.C1, ag0.R1, Q)
         cert = require(self.what, "the starting point",
-                       self.verify(P, Q, F, G, extra))
+                       self.formulation.verify(P, Q, F, G, extra))
         view = AgentView.balanced(ag0, np.linalg.inv(P), Q)
         Pt, Qt, Ft = view.to_t(P, Q, F)
         margins = _Margins()
@@ -297,7 +324,8 @@ class Alternation:
             time.perf_counter() - t0, tuple(track.solve_seconds), tuple(track.log))
 
     def _bound(self, P, Q):
-        return trace_bound(self.agent, P, Q, self.wP, self.wQ)
+        f = self.formulation
+        return trace_bound(self.agent, P, Q, f.wP, f.wQ)
 
     def _scales(self, ag, start_t):
         """``(x, q, w, g0)``: the norms of ``X0 = P0^{-1}``, ``Q0``,
@@ -308,7 +336,8 @@ class Alternation:
         tiny = np.finfo(float).tiny
         return (np.linalg.norm(_sym(np.linalg.inv(P0)), 2), np.linalg.norm(Q0, 2),
                 max(np.linalg.norm(W0, 2), tiny),
-                max(trace_bound(ag, P0, Q0, self.wP, self.wQ), tiny))
+                max(trace_bound(ag, P0, Q0, self.formulation.wP,
+                                self.formulation.wQ), tiny))
 
     def _margin(self, M0, what):
         """``(scale, margin)`` of a start LMI ``M0 < 0``: its norm and the
@@ -335,10 +364,10 @@ class Alternation:
         Xh = cp.Variable((n, n), symmetric=True)
         Wh = cp.Variable((r, r), symmetric=True)
         C1Qs = cp.Parameter((r, n))
-        extra, lmis, cons = self.build_p_step(cp, ag, x * Xh, x, extra0)
+        extra, lmis, cons = self.formulation.p_step(cp, ag, x * Xh, x, extra0)
         cons = list(cons)
         rel_margins = []
-        for L, L0 in zip(lmis, self.start_lmis(ag, X0, extra0)):
+        for L, L0 in zip(lmis, self.formulation.start_lmis(ag, X0, extra0)):
             sL, mL = self._margin(L0, "P inequalities")
             cons.append(L / sL << -margins.parameter(cp, mL) * np.eye(L.shape[0]))
             rel_margins.append(mL)
@@ -369,12 +398,12 @@ class Alternation:
         QkS = cp.Parameter((n, n))
         QkSQk = cp.Parameter((n, n), symmetric=True)
         lin = (A @ Qv + Qv @ A.T - QkS @ Qv - Qv @ QkS.T + QkSQk
-               + self.E_scale**2 * E @ E.T)
-        lin0 = A @ Q0 + Q0 @ A.T - Q0 @ S @ Q0 + self.E_scale**2 * E @ E.T
+               + self.formulation.E_scale**2 * E @ E.T)
+        lin0 = A @ Q0 + Q0 @ A.T - Q0 @ S @ Q0 + self.formulation.E_scale**2 * E @ E.T
         sQ, mQ = self._margin(lin0, "filter inequality")
         _, mQp = self._margin(-Q0, "Q > 0 constraint")
-        obj = (self.wP * cp.sum_squares(R1h @ C1 @ Qv @ Ph)
-               + self.wQ * cp.trace(C2 @ Qv @ C2.T)) / g0
+        obj = (self.formulation.wP * cp.sum_squares(R1h @ C1 @ Qv @ Ph)
+               + self.formulation.wQ * cp.trace(C2 @ Qv @ C2.T)) / g0
         qcons = [(lin + lin.T) / (2 * sQ) << -margins.parameter(cp, mQ) * np.eye(n),
                  Qh >> margins.parameter(cp, mQp) * np.eye(n)]
         tQ = cp.Parameter(nonneg=True)
@@ -403,11 +432,11 @@ class Alternation:
             if prog.Xh.value is None or any(v.value is None
                                             for v in prog.extra.values()):
                 return False, None, "no solution values returned"
-            Pt_n, Ft_n, extra_n = self.recover(
+            Pt_n, Ft_n, extra_n = self.formulation.recover(
                 view, prog.x * _sym(prog.Xh.value),
                 {k: v.value for k, v in prog.extra.items()}, s.Qt)
             Pn, Fn = view.from_t(Pt_n, Ft_n)
-            return self._verdict(self.verify(Pn, s.Q, Fn, s.G, extra_n),
+            return self._verdict(self.formulation.verify(Pn, s.Q, Fn, s.G, extra_n),
                                  (Pt_n, Pn, Fn, extra_n))
 
         value = self._ladder(f"P {it}", "P step", (prog.minimise, prog.feasibility),
@@ -434,7 +463,7 @@ class Alternation:
             Qt_n = prog.q * _sym(prog.Qh.value)
             Qn = view.Q_from_t(Qt_n)
             Gn = observer_gain(self.agent.C1, self.agent.R1, Qn)
-            return self._verdict(self.verify(s.P, Qn, s.F, Gn, s.extra),
+            return self._verdict(self.formulation.verify(s.P, Qn, s.F, Gn, s.extra),
                                  (Qt_n, Qn, Gn))
 
         value = self._ladder(f"Q {it}", "Q step", (prog.minimise, prog.feasibility),

@@ -52,7 +52,7 @@ from ..evaluate.inequalities import (
 from ..linalg.are import control_are, control_gain, filter_are, observer_gain
 from ..linalg.checks import Certificate
 from ..linalg.sdp import SolverSettings
-from .alternation import Alternation
+from .alternation import Alternation, Formulation
 from .details import AlternationDetails, FollowersLMIDetails, summarise_reasons
 from .result import Design
 from .riccati import (
@@ -62,7 +62,8 @@ from .riccati import (
     theorem2_bounds,
 )
 
-__all__ = ["lmi_homogeneous_design", "lmi_free_homogeneous_design",
+__all__ = ["CouplingFormulation", "FreeGainFormulation", "Lemma1Formulation",
+           "lmi_homogeneous_design", "lmi_free_homogeneous_design",
            "certified_common_P_design", "lmi_heterogeneous_design",
            "lmi_free_heterogeneous_design", "certified_heterogeneous_design",
            "lemma1_lmi", "Lemma1Design", "constructive_start",
@@ -77,19 +78,141 @@ def _inv_sym(X):
     return _sym(np.linalg.inv(_sym(X)))
 
 
+# ------------------------------------------------------------- formulations
+@dataclass(frozen=True, eq=False)
+class CouplingFormulation(Formulation):
+    """Method ``lmi`` (homogeneous): Theorem 8's inequality in ``X = P^{-1}``
+    with the coupling ``c_p`` and ``r_p <= 2 c l - c^2 l^4`` (at both ends
+    of the spectrum) as variables; ``F = -c_p R2^{-1} B^T P``."""
+
+    problem: object
+    start: tuple
+    wP: float
+    wQ: float
+    E_scale: float = 1.0
+    what: str = "lmi"
+
+    def _lmi(self, bmat, v, X, r):
+        lM = self.problem.graph.lambda_max
+        BRB = v.B @ np.linalg.solve(v.R2, v.B.T)
+        return bmat([[v.A @ X + X @ v.A.T - r * BRB, lM**2 * X @ v.C2.T],
+                     [lM**2 * v.C2 @ X, -np.eye(v.p)]])
+
+    def p_step(self, cp, v, X, x, e0):
+        gr = self.problem.graph
+        l1, lM = gr.lambda_min, gr.lambda_max
+        c = e0["c_p"] * cp.Variable()
+        r = e0["r_p"] * cp.Variable()
+        # r <= 2 c l - c^2 l^4 at both endpoints (a second-order cone),
+        # divided by r0 so that the solver's tolerance on it is relative to r
+        # (P is re-verified with c alone, i.e. with min_l 2 c l - c^2 l^4)
+        cons = [(ell**4 * cp.square(c) + r - 2 * ell * c) / e0["r_p"] <= 0
+                for ell in (l1, lM)]
+        cons += [c >= 0, c <= 2 / lM**3]
+        L = self._lmi(cp.bmat, v, X, r)
+        return {"c": c, "r": r}, [(L + L.T) / 2], cons
+
+    def start_lmis(self, v, X0, e0):
+        return [self._lmi(np.block, v, X0, e0["r_p"])]
+
+    def recover(self, v, Xv, ev, Q):
+        gr = self.problem.graph
+        P = _inv_sym(Xv)
+        c = float(ev["c"])
+        # report the r that c guarantees (what the certificate checks)
+        r_p = min(2 * c * ell - c**2 * ell**4 for ell in (gr.lambda_min,
+                                                          gr.lambda_max))
+        return P, control_gain(v.B, v.R2, P, c), {"c_p": c, "r_p": r_p}
+
+    def verify(self, P, Q, F, G, extra):
+        return theorem8_checks(self.problem, P, Q, F, G, extra["c_p"])
+
+
+@dataclass(frozen=True, eq=False)
+class FreeGainFormulation(Formulation):
+    """Methods ``lmi-free`` (``reduction="paper"``) and the common-``P``
+    bound (``"valid"``): the mode inequalities at ``l_1`` and ``l_M`` with a
+    free gain ``F = Z X^{-1}`` (docs/theory.md section 5)."""
+
+    problem: object
+    reduction: str
+    start: tuple
+    wP: float
+    wQ: float
+    E_scale: float = 1.0
+    what: str = "lmi-free"
+
+    def _mode_lmi(self, bmat, v, X, Z, ell):
+        C = (ell**2 * (v.C2 @ X + v.D2 @ Z) if self.reduction == "paper"
+             else v.C2 @ X / ell + v.D2 @ Z)
+        return bmat([[v.A @ X + X @ v.A.T + ell * (v.B @ Z + Z.T @ v.B.T), C.T],
+                     [C, -np.eye(v.p)]])
+
+    def _ells(self):
+        gr = self.problem.graph
+        return sorted({gr.lambda_min, gr.lambda_max})
+
+    def p_step(self, cp, v, X, x, e0):
+        Z = x * cp.Variable((v.m, v.n))
+        lmis = [self._mode_lmi(cp.bmat, v, X, Z, ell) for ell in self._ells()]
+        return {"Z": Z}, [(L + L.T) / 2 for L in lmis], []
+
+    def start_lmis(self, v, X0, e0):
+        # the start's gain in balanced coordinates is recovered from X0 and
+        # F: Z0 = F_t X0_t, with F_t = F T
+        Z0 = (self.start[2] @ v.T) @ X0
+        return [self._mode_lmi(np.block, v, X0, Z0, ell) for ell in self._ells()]
+
+    def recover(self, v, Xv, ev, Q):
+        P = _inv_sym(Xv)
+        return P, ev["Z"] @ P, {}
+
+    def verify(self, P, Q, F, G, extra):
+        return common_P_checks(self.problem, P, Q, F, G, reduction=self.reduction)
+
+
+@dataclass(frozen=True, eq=False)
+class Lemma1Formulation(Formulation):
+    """One system's Lemma 1 inequality: a free gain ``F = Z X^{-1}``
+    (``gain="free"``) or Theorem 2's ``F = -R2^{-1} B^T P``
+    (``"riccati"``)."""
+
+    agent: object
+    gain: str
+    start: tuple
+    wP: float
+    wQ: float
+    E_scale: float = 1.0
+    what: str = "Lemma 1 LMI"
+    name: str = "system"
+
+    def _lmi(self, bmat, v, X, Z):
+        if self.gain == "free":
+            C = v.C2 @ X + v.D2 @ Z
+            return bmat([[v.A @ X + X @ v.A.T + v.B @ Z + Z.T @ v.B.T, C.T],
+                         [C, -np.eye(v.p)]])
+        BRB = v.B @ np.linalg.solve(v.R2, v.B.T)
+        return bmat([[v.A @ X + X @ v.A.T - BRB, X @ v.C2.T],
+                     [v.C2 @ X, -np.eye(v.p)]])
+
+    def p_step(self, cp, v, X, x, e0):
+        Z = x * cp.Variable((v.m, v.n)) if self.gain == "free" else None
+        L = self._lmi(cp.bmat, v, X, Z)
+        return ({"Z": Z} if Z is not None else {}), [(L + L.T) / 2], []
+
+    def start_lmis(self, v, X0, e0):
+        return [self._lmi(np.block, v, X0, (self.start[2] @ v.T) @ X0)]
+
+    def recover(self, v, Xv, ev, Q):
+        P = _inv_sym(Xv)
+        F = ev["Z"] @ P if self.gain == "free" else control_gain(v.B, v.R2, P)
+        return P, F, {}
+
+    def verify(self, P, Q, F, G, extra):
+        return check_lemma1(self.agent, P, Q, F, G, name=self.name)
+
+
 # ------------------------------------------------------------- homogeneous
-def _theorem8_verify(problem):
-    def verify(P, Q, F, G, extra):
-        return theorem8_checks(problem, P, Q, F, G, extra["c_p"])
-    return verify
-
-
-def _free_verify(problem, reduction):
-    def verify(P, Q, F, G, extra):
-        return common_P_checks(problem, P, Q, F, G, reduction=reduction)
-    return verify
-
-
 def _settings(settings, solver):
     return SolverSettings.from_options(settings, **solver)
 
@@ -149,42 +272,12 @@ def lmi_homogeneous_design(problem, *, delta=1e-3, eta=1e-3, settings=None,
     """
     st = _settings(settings, solver)
     ag, gr = problem.agent, problem.graph
-    l1, lM = gr.lambda_min, gr.lambda_max
     start = verified_riccati_start(problem, delta, eta, "lmi")
     d0 = start.data
-
-    def lmi(bmat, v, X, r):
-        BRB = v.B @ np.linalg.solve(v.R2, v.B.T)
-        return bmat([[v.A @ X + X @ v.A.T - r * BRB, lM**2 * X @ v.C2.T],
-                     [lM**2 * v.C2 @ X, -np.eye(v.p)]])
-
-    def build(cp, v, X, x, e0):
-        c = e0["c_p"] * cp.Variable()
-        r = e0["r_p"] * cp.Variable()
-        # r <= 2 c l - c^2 l^4 at both endpoints (a second-order cone),
-        # divided by r0 so that the solver's tolerance on it is relative to r
-        # (P is re-verified with c alone, i.e. with min_l 2 c l - c^2 l^4)
-        cons = [(ell**4 * cp.square(c) + r - 2 * ell * c) / e0["r_p"] <= 0
-                for ell in (l1, lM)]
-        cons += [c >= 0, c <= 2 / lM**3]
-        L = lmi(cp.bmat, v, X, r)
-        return {"c": c, "r": r}, [(L + L.T) / 2], cons
-
-    def start_lmis(v, X0, e0):
-        return [lmi(np.block, v, X0, e0["r_p"])]
-
-    def recover(v, Xv, ev, Q):
-        P = _inv_sym(Xv)
-        c = float(ev["c"])
-        # report the r that c guarantees (what the certificate checks)
-        r_p = min(2 * c * ell - c**2 * ell**4 for ell in (l1, lM))
-        return P, control_gain(v.B, v.R2, P, c), {"c_p": c, "r_p": r_p}
-
-    alt = Alternation(
-        ag, build, recover, start_lmis,
-        (d0["P"], d0["Q"], start.F, {"c_p": d0["c_p"], "r_p": d0["r_p"]}),
-        _theorem8_verify(problem), *paper_weights(gr), E_scale=1 / l1,
-        settings=st, what="lmi")
+    form = CouplingFormulation(
+        problem, (d0["P"], d0["Q"], start.F, {"c_p": d0["c_p"], "r_p": d0["r_p"]}),
+        *paper_weights(gr), E_scale=1 / gr.lambda_min)
+    alt = Alternation(ag, form, settings=st)
     res = alt.run()
     bounds = {"paper": res.gamma, "riccati_start": start.gamma}
     if (s := lemma9_sum(problem, res.P, res.Q)) is not None:
@@ -253,38 +346,13 @@ def verified_constructive_start(problem):
 
 
 def _free_homogeneous(problem, reduction, start, settings, method):
-    ag, gr = problem.agent, problem.graph
-    l1, lM = gr.lambda_min, gr.lambda_max
+    gr = problem.graph
     paper = reduction == "paper"
-    ells = sorted({l1, lM})
-
-    def mode_lmi(bmat, v, X, Z, ell):
-        C = (ell**2 * (v.C2 @ X + v.D2 @ Z) if paper
-             else v.C2 @ X / ell + v.D2 @ Z)
-        return bmat([[v.A @ X + X @ v.A.T + ell * (v.B @ Z + Z.T @ v.B.T), C.T],
-                     [C, -np.eye(v.p)]])
-
-    def build(cp, v, X, x, e0):
-        Z = x * cp.Variable((v.m, v.n))
-        lmis = [mode_lmi(cp.bmat, v, X, Z, ell) for ell in ells]
-        return {"Z": Z}, [(L + L.T) / 2 for L in lmis], []
-
-    # the start's gain in balanced coordinates is recovered from X0 and F:
-    # Z0 = F_t X0_t, with F_t = F T
-    def start_lmis(v, X0, e0):
-        Z0 = (start[2] @ v.T) @ X0
-        return [mode_lmi(np.block, v, X0, Z0, ell) for ell in ells]
-
-    def recover(v, Xv, ev, Q):
-        P = _inv_sym(Xv)
-        return P, ev["Z"] @ P, {}
-
     weights = paper_weights(gr) if paper else valid_weights(gr)
-    alt = Alternation(ag, build, recover, start_lmis, (*start, {}),
-                      _free_verify(problem, reduction), *weights,
-                      E_scale=1 / l1 if paper else 1.0, settings=settings,
-                      what=method)
-    return alt.run()
+    form = FreeGainFormulation(problem, reduction, (*start, {}), *weights,
+                               E_scale=1 / gr.lambda_min if paper else 1.0,
+                               what=method)
+    return Alternation(problem.agent, form, settings=settings).run()
 
 
 def lmi_free_homogeneous_design(problem, *, delta=1e-3, eta=1e-3, settings=None,
@@ -390,34 +458,9 @@ def lemma1_lmi(agent, *, gain="free", start=None, delta=1e-3, eta=1e-3,
                                                name=name)
     else:
         P0, Q0, F0 = start
-    def lmi(bmat, v, X, Z):
-        if gain == "free":
-            C = v.C2 @ X + v.D2 @ Z
-            return bmat([[v.A @ X + X @ v.A.T + v.B @ Z + Z.T @ v.B.T, C.T],
-                         [C, -np.eye(v.p)]])
-        BRB = v.B @ np.linalg.solve(v.R2, v.B.T)
-        return bmat([[v.A @ X + X @ v.A.T - BRB, X @ v.C2.T],
-                     [v.C2 @ X, -np.eye(v.p)]])
-
-    def build(cp, v, X, x, e0):
-        Z = x * cp.Variable((v.m, v.n)) if gain == "free" else None
-        L = lmi(cp.bmat, v, X, Z)
-        return ({"Z": Z} if Z is not None else {}), [(L + L.T) / 2], []
-
-    def start_lmis(v, X0, e0):
-        return [lmi(np.block, v, X0, (F0 @ v.T) @ X0)]
-
-    def recover(v, Xv, ev, Q):
-        P = _inv_sym(Xv)
-        F = ev["Z"] @ P if gain == "free" else control_gain(v.B, v.R2, P)
-        return P, F, {}
-
-    def verify(P, Q, F, G, extra):
-        return check_lemma1(agent, P, Q, F, G, name=name)
-
-    alt = Alternation(agent, build, recover, start_lmis, (P0, Q0, F0, {}), verify,
-                      *lemma1_weights(), E_scale=1.0, settings=st,
-                      what=f"{name} (Lemma 1 LMI)")
+    form = Lemma1Formulation(agent, gain, (P0, Q0, F0, {}), *lemma1_weights(),
+                             what=f"{name} (Lemma 1 LMI)", name=name)
+    alt = Alternation(agent, form, settings=st)
     res = alt.run()
     return Lemma1Design(res.F, res.G, res.P, res.Q, res.gamma, res.certificate,
                         res.info())
