@@ -34,6 +34,7 @@ from ..evaluate.inequalities import (
     paper_bound,
     require,
     theorem8_checks,
+    trace_bound,
 )
 from ..linalg.are import control_are, control_gain, filter_are, observer_gain
 from ..model.graph import DENSE_EIG_LIMIT
@@ -68,8 +69,7 @@ def lemma9_sum(problem, P, Q):
     if g.n_followers > DENSE_EIG_LIMIT:
         return None
     lam = np.asarray(g.eigenvalues)
-    trPQ = np.trace(a.C1 @ Q @ P @ Q @ a.C1.T @ np.linalg.inv(a.R1))
-    return float(np.sum(trPQ + lam**4 * np.trace(a.C2 @ Q @ a.C2.T)))
+    return trace_bound(a, P, Q, float(g.n_followers), float(np.sum(lam**4)))
 
 
 def paper_homogeneous_design(problem, *, c_p=None, delta=1e-3, eta=1e-3):
