@@ -30,6 +30,7 @@ from .._validation import gains, problem_kind
 from ..errors import NumericalError, ParameterError, ShapeError
 from ..linalg.checks import first_unstable as _first_unstable
 from ..linalg.lyap import solve_lyapunov_batched, solve_sylvester_batched
+from ..model.problem import Gains, Problem
 from ..protocols import get_protocol
 from .fullsystem import full_cost
 from .h2cost import H2Cost
@@ -198,7 +199,8 @@ def heterogeneous_cost(problem, F, G, *, solver="auto"):
     return H2Cost(float(out.sum()), True, "followers", contributions=out)
 
 
-def h2_cost(problem, F, G, *, method="structured", protocol="paper"):
+def h2_cost(problem: Problem, F: Gains, G: Gains, *, method: str = "structured",
+            protocol: str = "paper") -> H2Cost:
     """Exact H2 cost ``J(F, G)`` of a protocol on ``problem``.
 
     Parameters
@@ -219,6 +221,29 @@ def h2_cost(problem, F, G, *, method="structured", protocol="paper"):
     Returns
     -------
     H2Cost
+        ``J = inf`` (``stable = False``) when the closed loop is not
+        internally stable.
+
+    Raises
+    ------
+    ParameterError
+        Unknown method or protocol, or a protocol that does not apply to the
+        problem's kind.
+    ShapeError, NonFiniteError
+        Gains of the wrong number, shape or type.
+    NumericalError
+        The Lyapunov equations are too ill-conditioned to give ``J`` to
+        working accuracy (never a wrong number).
+
+    Examples
+    --------
+    >>> import h2lmi
+    >>> p = h2lmi.builtin_problem("paper-homogeneous")
+    >>> r = h2lmi.design(p, "riccati")
+    >>> a = h2lmi.h2_cost(p, r.F, r.G)                   # by modes
+    >>> b = h2lmi.h2_cost(p, r.F, r.G, method="full")    # python-control
+    >>> a.method, b.method, abs(a.J - b.J) < 1e-9 * a.J
+    ('modes', 'full', True)
     """
     if method not in ("structured", "full"):
         raise ParameterError(f"unknown method {method!r} (use 'structured' or "

@@ -158,8 +158,8 @@ def lower_bound(problem):
     g = problem.graph
     safety = 1.0 - 4 * (g.L1.nnz + g.n_followers + 2) * _EPS
     if kind == "homogeneous":
-        return safety * g.trace_L1_squared * _checked(agent_optimum(problem.agent),
-                                                      "agent")
+        return float(safety * g.trace_L1_squared
+                     * _checked(agent_optimum(problem.agent), "agent"))
     w = g.diag_L1_squared
     cache = {}
     total = 0.0

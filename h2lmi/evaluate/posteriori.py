@@ -21,6 +21,7 @@ from .._validation import gains, problem_kind
 from ..errors import CertificateError
 from ..linalg.checks import Certificate, Check, check_hurwitz, first_unstable
 from ..linalg.lyap import solve_lyapunov_batched
+from ..model.problem import Gains, Problem
 from ..protocols import get_protocol
 from .inequalities import MARGIN_FACTOR
 
@@ -134,7 +135,9 @@ def _certify_stack(A, E, C, weights, rel_gap, what):
     return gamma, J, eps, checks
 
 
-def a_posteriori_certificate(problem, F, G, *, rel_gap=1e-7, protocol="paper"):
+def a_posteriori_certificate(problem: Problem, F: Gains, G: Gains, *,
+                             rel_gap: float = 1e-7,
+                             protocol: str = "paper") -> Posteriori:
     """Certify ``J(F, G) <= gamma`` for any gains, mode by mode.
 
     Parameters
@@ -158,6 +161,15 @@ def a_posteriori_certificate(problem, F, G, *, rel_gap=1e-7, protocol="paper"):
         inequalities cannot be verified.
     ShapeError, ParameterError
         Gains of the wrong shape or type; not a problem; unknown protocol.
+
+    Examples
+    --------
+    >>> import h2lmi
+    >>> p = h2lmi.builtin_problem("paper-homogeneous")
+    >>> r = h2lmi.design(p, "riccati")
+    >>> post = h2lmi.a_posteriori_certificate(p, r.F, r.G)
+    >>> post.certificate.passed, post.J <= post.gamma <= post.J * (1 + 1e-6)
+    (True, True)
     """
     proto = get_protocol(protocol, problem_kind(problem, "a_posteriori_certificate"))
     F, G = gains(problem, F, G)

@@ -14,6 +14,7 @@ from dataclasses import dataclass
 from .._validation import problem_kind
 from ..errors import H2LMIError, ParameterError
 from ..evaluate.h2 import h2_cost
+from ..model.problem import Problem
 from . import certified, descent, lmi_designs, peers
 from .result import Result
 from .riccati import paper_heterogeneous_design, paper_homogeneous_design
@@ -166,7 +167,7 @@ def evaluate(problem, des, *, seconds=0.0, lower_bound=None):
     return Result(des, cost, seconds, time.perf_counter() - t0, lower_bound)
 
 
-def design(problem, method="riccati", **options):
+def design(problem: Problem, method: str = "riccati", **options: object) -> Result:
     """Design a protocol with a named method and evaluate it exactly.
 
     Parameters
@@ -189,6 +190,16 @@ def design(problem, method="riccati", **options):
         Unknown method or option.
     NumericalError
         The method failed numerically.
+
+    Examples
+    --------
+    >>> import h2lmi
+    >>> problem = h2lmi.builtin_problem("paper-homogeneous")
+    >>> r = h2lmi.design(problem, "riccati")        # the paper's recipe
+    >>> r.status, round(r.gamma, 4), round(r.h2_norm, 4)
+    ('claimed', 288.2621, 3.2966)
+    >>> round(h2lmi.design(problem, "certified").gamma, 3)   # re-verified
+    2.944
     """
     kind = problem_kind(problem, "design")
     m = get_method(method, kind)

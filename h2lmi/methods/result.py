@@ -17,6 +17,7 @@ how far to trust ``gamma``:
 
 from __future__ import annotations
 
+from collections.abc import Mapping
 from dataclasses import dataclass, field
 from types import MappingProxyType
 
@@ -77,13 +78,13 @@ class Design:
 
     method: str
     kind: str
-    F: object
-    G: object
+    F: np.ndarray | tuple[np.ndarray, ...]
+    G: np.ndarray | tuple[np.ndarray, ...]
     gamma: float
     bound: str
     certificate: Certificate
-    bounds: object = field(default_factory=dict)
-    data: object = field(default_factory=dict)
+    bounds: Mapping[str, float] = field(default_factory=dict)
+    data: Details | Mapping[str, object] = field(default_factory=dict)
     protocol: str = "paper"
 
     def __post_init__(self):
@@ -153,29 +154,60 @@ class Result:
     seconds: float
     eval_seconds: float = 0.0
     lower_bound: float | None = None
+    _status: str = field(init=False, repr=False)
 
     def __post_init__(self):
         # raises for a certified bound below J
         object.__setattr__(self, "_status", bound_status(
             self.design.bound, self.design.gamma, self.cost.J))
 
-    # convenient views
-    method = property(lambda self: self.design.method, doc="Method name.")
-    kind = property(lambda self: self.design.kind, doc="Problem kind.")
-    F = property(lambda self: self.design.F, doc="Gain F (or tuple).")
-    G = property(lambda self: self.design.G, doc="Gain G (or tuple).")
-    gamma = property(lambda self: self.design.gamma, doc="The bound.")
-    J = property(lambda self: self.cost.J, doc="Exact H2 cost.")
-    h2_norm = property(lambda self: self.cost.h2_norm, doc="sqrt(J).")
-    stable = property(lambda self: self.cost.stable, doc="Internal stability.")
+    @property
+    def method(self) -> str:
+        """Method name."""
+        return self.design.method
 
     @property
-    def status(self):
+    def kind(self) -> str:
+        """Problem kind."""
+        return self.design.kind
+
+    @property
+    def F(self) -> np.ndarray | tuple[np.ndarray, ...]:
+        """Gain ``F`` (one per follower for heterogeneous problems)."""
+        return self.design.F
+
+    @property
+    def G(self) -> np.ndarray | tuple[np.ndarray, ...]:
+        """Gain ``G`` (one per follower for heterogeneous problems)."""
+        return self.design.G
+
+    @property
+    def gamma(self) -> float:
+        """The method's bound on ``J``."""
+        return self.design.gamma
+
+    @property
+    def J(self) -> float:
+        """Exact H2 cost ``||T||_2^2``."""
+        return self.cost.J
+
+    @property
+    def h2_norm(self) -> float:
+        """``sqrt(J)``."""
+        return self.cost.h2_norm
+
+    @property
+    def stable(self) -> bool:
+        """Internal stability of the closed loop."""
+        return self.cost.stable
+
+    @property
+    def status(self) -> str:
         """``"certified"``, ``"claimed"`` or ``"violated"``."""
         return self._status
 
     @property
-    def ratio_to_lower_bound(self):
+    def ratio_to_lower_bound(self) -> float | None:
         """``J / lower_bound`` (:func:`ratio_to_lower_bound`)."""
         return ratio_to_lower_bound(self.J, self.lower_bound)
 

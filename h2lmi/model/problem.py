@@ -15,6 +15,7 @@ applies to.
 
 from __future__ import annotations
 
+from collections.abc import Sequence
 from dataclasses import dataclass, field
 from typing import ClassVar
 
@@ -33,7 +34,8 @@ from ..errors import (
 from ..linalg.checks import uncontrollable_modes
 from .graph import Graph
 
-__all__ = ["Agent", "Leader", "HomogeneousProblem", "HeterogeneousProblem",
+__all__ = ["Agent", "Leader", "HomogeneousProblem", "HeterogeneousProblem", "Problem",
+           "Gains",
            "solve_regulator_equations"]
 
 _FIELDS = ("A", "B", "E", "C1", "D1", "C2", "D2")
@@ -421,3 +423,11 @@ class HeterogeneousProblem:
         if self.scenario is not None:
             d["simulation"] = self.scenario.to_dict()
         return d
+
+
+#: Either kind of problem (for type hints).
+Problem = HomogeneousProblem | HeterogeneousProblem
+
+#: Protocol gains: one matrix (homogeneous) or one matrix per follower
+#: (heterogeneous), anything ``numpy.asarray`` accepts.
+Gains = np.ndarray | Sequence[np.ndarray]

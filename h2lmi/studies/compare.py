@@ -5,6 +5,7 @@ from __future__ import annotations
 
 import html
 import time
+from collections.abc import Callable, Sequence
 from dataclasses import dataclass, replace
 
 import numpy as np
@@ -16,6 +17,7 @@ from ..evaluate.apriori import side_certificates
 from ..evaluate.optimal import lower_bound
 from ..methods.registry import available_methods, design, get_method
 from ..methods.result import ratio_to_lower_bound
+from ..model.problem import Problem
 
 __all__ = ["Comparison", "Row", "compare"]
 
@@ -160,7 +162,9 @@ class Comparison:
         return f"<table><tr>{head}</tr>{body}</table><p>{foot}</p>"
 
 
-def compare(problem, methods=None, *, progress=None, certificates=True, **options):
+def compare(problem: Problem, methods: Sequence[str] | None = None, *,
+            progress: Callable[[str], object] | None = None,
+            certificates: bool = True, **options: object) -> Comparison:
     """Run several design methods on ``problem`` and tabulate them.
 
     Parameters
@@ -184,6 +188,21 @@ def compare(problem, methods=None, *, progress=None, certificates=True, **option
     Comparison
         A method that fails numerically appears as a row with its error;
         bad input still raises.
+
+    Raises
+    ------
+    ParameterError
+        Unknown, repeated or no methods; an option no method accepts.
+
+    Examples
+    --------
+    >>> import h2lmi
+    >>> problem = h2lmi.builtin_problem("paper-homogeneous")
+    >>> c = h2lmi.compare(problem, ["riccati", "li2017"], certificates=False)
+    >>> [(row.method, row.result.status) for row in c.rows]
+    [('riccati', 'claimed'), ('li2017', 'certified')]
+    >>> round(c.lower_bound, 4)
+    2.9427
     """
     kind = problem_kind(problem, "compare")
     if methods is None:
