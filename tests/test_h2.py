@@ -109,7 +109,7 @@ def test_structured_matches_mpmath_on_a_badly_conditioned_design():
     # and the python-control reference is the one that drifts
     assert rel(h2_cost(p, r.F, r.G, method="full").J, J) > 1e-9
     for solver in ("kron", "schur"):
-        assert rel(homogeneous_cost(p, r.F, r.G, solver=solver).J, float(J)) < 1e-9
+        assert rel(homogeneous_cost(p, r.F, r.G, lyapunov=solver).J, float(J)) < 1e-9
 
 
 def test_mode_systems_of_math_md_section_1(hom):

@@ -87,19 +87,19 @@ def observer_loop_costs(Ac, K, Ae, E1, E2, Cx, Ce, *, method="auto", refine=1):
     return np.maximum(J, 0.0)
 
 
-def stack_cost(A, E, C, *, method="modes", solver="auto"):
+def stack_cost(A, E, C, *, label="modes", lyapunov="auto"):
     """H2 cost of a stack of loops ``x' = A_k x + E_k d, z = C_k x``, summed.
 
     ``C`` may be one matrix for all loops. Unstable loops give ``inf``.
     """
     if (bad := _first_unstable(A)) is not None:
-        return H2Cost(np.inf, False, method,
+        return H2Cost(np.inf, False, label,
                       detail=f"loop {bad[0] + 1} is not Hurwitz (spectral "
                              f"abscissa {bad[1]:.3g})")
-    X = solve_lyapunov_batched(A, E @ np.swapaxes(E, -1, -2), method=solver)
+    X = solve_lyapunov_batched(A, E @ np.swapaxes(E, -1, -2), method=lyapunov)
     C = np.broadcast_to(C, A.shape[:-2] + np.shape(C)[-2:])
     J = np.einsum("kii->k", C @ X @ np.swapaxes(C, -1, -2))
-    return H2Cost(float(J.sum()), True, method, contributions=J)
+    return H2Cost(float(J.sum()), True, label, contributions=J)
 
 
 def _check_gain(name, X, shape):
@@ -111,7 +111,7 @@ def _check_gain(name, X, shape):
     return X
 
 
-def homogeneous_cost(problem, F, G, *, solver="auto"):
+def homogeneous_cost(problem, F, G, *, lyapunov="auto"):
     """Exact ``J(F, G)`` of protocol (containment_dynamicprotocol), by modes.
 
     Parameters
@@ -119,8 +119,9 @@ def homogeneous_cost(problem, F, G, *, solver="auto"):
     problem : HomogeneousProblem
     F : (m, n) array_like
     G : (n, r) array_like
-    solver : {"auto", "kron", "schur"}
-        Passed to the batched Sylvester solver.
+    lyapunov : {"auto", "kron", "schur"}
+        The batched Lyapunov / Sylvester algorithm
+        (:func:`h2lmi.linalg.lyap.solve_sylvester_batched`).
 
     Returns
     -------
@@ -147,12 +148,12 @@ def homogeneous_cost(problem, F, G, *, solver="auto"):
     J = observer_loop_costs(Ac, -lam[:, None, None] * BF[None], Ae[None],
                             E[None], (E + G @ D1)[None],
                             C2[None] / lam[:, None, None] + (D2 @ F)[None],
-                            -(D2 @ F)[None], method=solver)
+                            -(D2 @ F)[None], method=lyapunov)
     J = lam**4 * J
     return H2Cost(float(J.sum()), True, "modes", contributions=J)
 
 
-def heterogeneous_cost(problem, F, G, *, solver="auto"):
+def heterogeneous_cost(problem, F, G, *, lyapunov="auto"):
     """Exact ``J(F, G)`` of protocol (heter_dynamicprotocol), by followers.
 
     Parameters
@@ -194,7 +195,7 @@ def heterogeneous_cost(problem, F, G, *, solver="auto"):
             Ac, st(lambda a, f, g: -a.B @ f), Ae,
             st(lambda a, f, g: a.E), st(lambda a, f, g: a.E + g @ a.D1),
             st(lambda a, f, g: a.C2 + a.D2 @ f), st(lambda a, f, g: -a.D2 @ f),
-            method=solver)
+            method=lyapunov)
         out[idx] = w[idx] * J
     return H2Cost(float(out.sum()), True, "followers", contributions=out)
 
