@@ -51,7 +51,7 @@ from ..linalg.checks import (
     Certificate,
     Check,
     check_positive_definite,
-    spectral_abscissa,
+    first_unstable,
 )
 from .inequalities import MARGIN_FACTOR, inequality_check
 
@@ -529,7 +529,7 @@ def _filter_part(agent, G, Qt_candidate, settings):
                              f"not symmetric: relative asymmetry {asym:.1e}); "
                              f"the reduction needs an observer gain of that form")
     Acl = A + G @ C1
-    if not spectral_abscissa(Acl) < 0:
+    if first_unstable(Acl) is not None:
         raise _NotApplicable("A + G C1 is not Hurwitz")
     base = E @ E.T + G @ R1 @ G.T
 
@@ -888,11 +888,11 @@ def a_priori_certificate(problem, F, G, *, degree=DEFAULT_DEGREE, graphs=None,
                         f"{lM:.3g}] reaches 0", spectra, t0)
     # stability on the whole interval is necessary for P(l) to exist
     ts = np.linspace(l1, lM, 257)
-    if np.any(spectral_abscissa(agent.A[None] + ts[:, None, None] * (agent.B @ F)[None])
-              >= 0):
+    if first_unstable(agent.A[None] + ts[:, None, None] * (agent.B @ F)[None]) \
+            is not None:
         return _nothing("not-applicable", degree, "A + l B F is not Hurwitz for "
                         "some l in [l_1, l_M]", spectra, t0)
-    if not spectral_abscissa(agent.A + G @ agent.C1) < 0:
+    if first_unstable(agent.A + G @ agent.C1) is not None:
         return _nothing("not-applicable", degree, "A + G C1 is not Hurwitz",
                         spectra, t0)
     found, reasons = [], []

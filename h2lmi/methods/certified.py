@@ -39,7 +39,7 @@ from .._validation import positive_int, positive_scalar
 from ..errors import CertificateError, NumericalError, ParameterError, RiccatiError
 from ..evaluate.apriori import DEFAULT_DEGREE, MAX_DEGREE, a_priori_certificate
 from ..linalg.are import control_are, control_gain, observer_gain, solve_fare
-from ..linalg.checks import spectral_abscissa
+from ..linalg.checks import first_unstable
 from ..linalg.lyap import solve_lyapunov_batched
 from .details import CertifiedDetails
 from .result import Design
@@ -100,7 +100,7 @@ def reduction_cost(agent, M_, F, lam, w):
     Hurwitz."""
     A, B, C2, R2 = agent.A, agent.B, agent.C2, agent.R2
     Ai = A[None] + lam[:, None, None] * (B @ F)[None]
-    if np.any(spectral_abscissa(Ai) >= -1e-12 * (1 + np.linalg.norm(Ai, axis=(1, 2)))):
+    if first_unstable(Ai) is not None:
         return np.inf, None
     Wp = (C2.T @ C2)[None] / lam[:, None, None] ** 2 + (F.T @ R2 @ F)[None]
     P = solve_lyapunov_batched(np.swapaxes(Ai, 1, 2), Wp)
