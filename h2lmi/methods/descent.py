@@ -30,7 +30,7 @@ from ..errors import CertificateError, H2LMIError, NumericalError, ParameterErro
 from ..evaluate.optimal import agent_optimum, lower_bound
 from ..evaluate.posteriori import a_posteriori_certificate
 from ..linalg.checks import first_unstable
-from ..linalg.lyap import solve_lyapunov_batched
+from ..linalg.lyap import solve_lyapunov_pair_batched
 from ..protocols.paper import mode_systems
 from .details import DescentDetails, OptimalFollowersDetails
 from .result import Design
@@ -55,9 +55,7 @@ def cost_and_gradient(problem, F, G):
     if first_unstable(A) is not None:
         return np.inf, None, None
     lam = np.asarray(problem.graph.eigenvalues)
-    X = solve_lyapunov_batched(A, E @ np.swapaxes(E, -1, -2))
-    Y = solve_lyapunov_batched(np.swapaxes(A, -1, -2),
-                               np.broadcast_to(C.T @ C, A.shape))
+    X, Y = solve_lyapunov_pair_batched(A, E @ np.swapaxes(E, -1, -2), C.T @ C)
     J = float(np.einsum("kii->", C @ X @ C.T))
     Gam = 2 * Y @ X                       # d J / d A_i
     YE = 2 * Y @ E                        # d J / d E_i
