@@ -44,7 +44,7 @@ from ..linalg.lyap import solve_lyapunov_batched
 from .details import CertifiedDetails
 from .result import Design
 
-__all__ = ["certified_homogeneous_design", "regularised_kalman_gain",
+__all__ = ["certified_homogeneous_design", "kalman_gains", "regularised_kalman_gain",
            "reduction_cost", "optimise_reduction", "spectral_nodes"]
 
 #: Filter regularisations tried, relative to max(||E E^T||, ||A|| ||Q0||).
@@ -167,6 +167,35 @@ def _check_degree(degree):
 
 #: Gain cap of the reduction's optimisation of F (Kalman route).
 KALMAN_GAIN_CAP = 1e4
+
+
+def kalman_gains(problem):
+    """The Kalman route's gains without their certificate: ``G`` of the
+    (least regularised solvable) filter Riccati equation and ``F``
+    minimising the reduction's exact cost over the eigenvalues of ``L1``
+    (the gains ``certified`` starts from; a cheap start for ``descent``).
+
+    Raises
+    ------
+    CertificateError or RiccatiError
+        No filter regularisation of :data:`ETA_LADDER` gives a stabilizing
+        ``F``.
+    """
+    from ..evaluate.apriori import _as_spectra
+
+    agent = problem.agent
+    node_sets = [spectral_nodes(s) for s in _as_spectra(problem, None)]
+    last = None
+    for eta_rel in ETA_LADDER:
+        try:
+            G, _ = regularised_kalman_gain(agent, eta_rel)
+            M_ = (G @ agent.R1 @ G.T + (G @ agent.R1 @ G.T).T) / 2
+            F, _, _ = optimise_reduction(agent, M_, node_sets,
+                                         gain_cap=KALMAN_GAIN_CAP)
+            return F, G
+        except (CertificateError, RiccatiError) as exc:
+            last = exc
+    raise last
 
 
 def _kalman_candidate(problem, spectra, node_sets, degree, graphs, st, tried,

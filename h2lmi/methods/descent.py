@@ -69,7 +69,8 @@ def cost_and_gradient(problem, F, G):
     return J, dF, dG
 
 
-def bfgs(fg, x0, *, cap=np.inf, norms=None, maxiter=1000, ftol=1e-12, gtol=1e-9):
+def bfgs(fg, x0, *, cap=np.inf, norms=None, maxiter=1000, ftol=1e-12, gtol=1e-9,
+         H0=None):
     """BFGS with an Armijo backtracking line search and step rejection.
 
     Parameters
@@ -83,17 +84,24 @@ def bfgs(fg, x0, *, cap=np.inf, norms=None, maxiter=1000, ftol=1e-12, gtol=1e-9)
         Admissible points satisfy ``max(norms(x)) <= cap``.
     norms : callable
         ``norms(x) -> sequence of floats`` (the gain norms).
+    H0 : ndarray, optional
+        Initial inverse-Hessian approximation (the ``H`` of an earlier run
+        from ``x0``, to resume it); default a scaled identity.
 
     Returns
     -------
     dict
-        ``x, f, g, iterations, history, stop_reason, cap_hit``.
+        ``x, f, g, iterations, history, stop_reason, cap_hit, H``.
     """
     x = np.asarray(x0, float).copy()
     f, g = fg(x)
     if not np.isfinite(f):
         raise NumericalError("descent: the starting point is not stabilizing")
-    H = np.eye(x.size) / max(np.linalg.norm(g), 1e-300) * max(np.linalg.norm(x), 1.0)
+    if H0 is not None:
+        H = np.array(H0, dtype=float)
+    else:
+        H = (np.eye(x.size) / max(np.linalg.norm(g), 1e-300)
+             * max(np.linalg.norm(x), 1.0))
     history = [f]
     stop, cap_hit, small = "maxiter", False, 0
     it = 0
@@ -125,7 +133,7 @@ def bfgs(fg, x0, *, cap=np.inf, norms=None, maxiter=1000, ftol=1e-12, gtol=1e-9)
         s, y = xn - x, gn - g
         sy = s @ y
         if sy > 1e-300:
-            if it == 1:
+            if it == 1 and H0 is None:
                 H = np.eye(x.size) * sy / (y @ y)
             rho = 1.0 / sy
             V = np.eye(x.size) - rho * np.outer(s, y)
@@ -141,7 +149,7 @@ def bfgs(fg, x0, *, cap=np.inf, norms=None, maxiter=1000, ftol=1e-12, gtol=1e-9)
             stop = "converged (gradient)"
             break
     return {"x": x, "f": f, "g": g, "iterations": it, "history": history,
-            "stop_reason": stop, "cap_hit": cap_hit}
+            "stop_reason": stop, "cap_hit": cap_hit, "H": H}
 
 
 def riccati_starts(problem):
@@ -192,6 +200,37 @@ class _GainVector:
         return (np.linalg.norm(F), np.linalg.norm(G))
 
 
+#: BFGS iterations every start gets before the schedule keeps the best
+#: :data:`KEEP` (benchmarks/descent_time.py).
+PROBE = None
+KEEP = 3
+
+
+def _run_starts(gv, cands, gain_cap, maxiter, probe, keep):
+    """``[(name, bfgs result)]``: every start probed, the best continued."""
+    run = lambda x0, n, H0=None: bfgs(gv.fg, x0, cap=gain_cap,  # noqa: E731
+                                      norms=gv.norms, maxiter=n, H0=H0)
+    if probe is None or probe >= maxiter:
+        return [(name, run(x0, maxiter)) for _, name, x0 in cands]
+    probed = [(name, run(x0, probe)) for _, name, x0 in cands]
+    ranked = sorted(range(len(probed)), key=lambda i: probed[i][1]["f"])
+    for i in ranked[:keep]:
+        name, res = probed[i]
+        if res["stop_reason"] != "maxiter":
+            continue                     # converged or stuck: nothing to resume
+        more = run(res["x"], maxiter - res["iterations"], res["H"])
+        more["history"] = res["history"] + more["history"][1:]
+        more["iterations"] += res["iterations"]
+        more["cap_hit"] = more["cap_hit"] or res["cap_hit"]
+        probed[i] = (name, more)
+    for i in ranked[keep:]:
+        name, res = probed[i]
+        if res["stop_reason"] == "maxiter":
+            probed[i] = (name, dict(res, stop_reason=f"probe ({probe} iterations), "
+                                                    f"not continued"))
+    return probed
+
+
 def _best_certified(problem, gv, results, rel_gap):
     """The best run whose a-posteriori certificate verifies (the very best can
     end so close to instability that its Gramian inequality fails in floating
@@ -210,7 +249,7 @@ def _best_certified(problem, gv, results, rel_gap):
 
 
 def descent_homogeneous(problem, initial, *, max_starts=None, gain_cap=1e4,
-                        maxiter=1000, rel_gap=1e-7):
+                        maxiter=1000, rel_gap=1e-7, probe=PROBE, keep=KEEP):
     """Method ``descent`` for homogeneous problems (see module docstring).
 
     Parameters
@@ -229,6 +268,11 @@ def descent_homogeneous(problem, initial, *, max_starts=None, gain_cap=1e4,
         BFGS iterations per start.
     rel_gap : float
         Target gap of the a-posteriori certificate.
+    probe, keep : int or None
+        Run every start for ``probe`` BFGS iterations, then continue only
+        the ``keep`` lowest to ``maxiter`` (resuming their quasi-Newton
+        matrices); ``probe=None`` runs every start to the end
+        (benchmarks/descent_time.py compares both).
 
     Returns
     -------
@@ -255,13 +299,11 @@ def descent_homogeneous(problem, initial, *, max_starts=None, gain_cap=1e4,
         if np.isfinite(J0):
             cands.append((J0, name, x0))
     cands.sort(key=lambda c: c[0])
-    runs, results = [], []
-    for _, name, x0 in cands[:None if max_starts is None else max(1, int(max_starts))]:
-        res = bfgs(gv.fg, x0, cap=gain_cap, norms=gv.norms, maxiter=maxiter)
-        runs.append({"start": name, "J_start": res["history"][0], "J": res["f"],
-                     "iterations": res["iterations"],
-                     "stop_reason": res["stop_reason"]})
-        results.append((name, res))
+    cands = cands[:None if max_starts is None else max(1, int(max_starts))]
+    results = _run_starts(gv, cands, gain_cap, maxiter, probe, keep)
+    runs = [{"start": name, "J_start": res["history"][0], "J": res["f"],
+             "iterations": res["iterations"], "stop_reason": res["stop_reason"]}
+            for name, res in results]
     if not results:
         raise NumericalError("descent: no stabilizing starting point (every "
                              "starting design failed or is unstable)")

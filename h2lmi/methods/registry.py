@@ -61,14 +61,18 @@ DEFAULT_STARTS = ("certified", "lmi-free", "riccati", "lmi")
 
 
 def _descent_starts(problem, methods, settings):
-    """``(name, F, G)`` of the designs of ``methods`` (failures skipped)."""
+    """``(name, F, G)`` of the designs of ``methods`` (failures skipped);
+    ``"certified"`` stands for its Kalman-route gains
+    (:func:`h2lmi.methods.certified.kalman_gains`, without the certificate,
+    which the descent does not need)."""
     out = []
     for name in methods:
-        opts = {"settings": settings} if settings is not None and name != "riccati" \
-            else {}
-        if name == "certified":
-            opts["refine"] = False   # its refinement is a descent itself
         try:
+            if name == "certified":
+                out.append((name, *certified.kalman_gains(problem)))
+                continue
+            opts = {"settings": settings} if settings is not None \
+                and name != "riccati" else {}
             des = METHODS[name].homogeneous(problem, **opts)
         except H2LMIError:
             continue
@@ -78,7 +82,7 @@ def _descent_starts(problem, methods, settings):
 
 def descent_method(problem, *, starts=DEFAULT_STARTS, initial=None,
                    max_starts=None, gain_cap=1e4, maxiter=1000, rel_gap=1e-7,
-                   settings=None):
+                   probe=descent.PROBE, keep=descent.KEEP, settings=None):
     """Method ``descent`` for homogeneous problems: BFGS on the exact cost
     (:func:`h2lmi.methods.descent.descent_homogeneous`) from the designs of the
     ``starts`` methods, or from ``initial`` gains ``[(name, F, G), ...]``
@@ -98,7 +102,8 @@ def descent_method(problem, *, starts=DEFAULT_STARTS, initial=None,
         initial = _descent_starts(problem, starts, settings)
     return descent.descent_homogeneous(
         problem, list(initial) + descent.riccati_starts(problem),
-        max_starts=max_starts, gain_cap=gain_cap, maxiter=maxiter, rel_gap=rel_gap)
+        max_starts=max_starts, gain_cap=gain_cap, maxiter=maxiter, rel_gap=rel_gap,
+        probe=probe, keep=keep)
 
 
 #: Registry of design methods (name -> :class:`Method`), in display order.
