@@ -31,7 +31,8 @@ def test_lmi_time_benchmark_small():
 def test_descent_benchmark_small():
     from benchmarks import descent_time
     row = descent_time.run(repeat=1, out=lambda *a: None)
-    assert row["ratio"] <= 1.01 and row["default"]["J"] == row["J"]
+    assert row["ratio"] <= 1.0001   # the issue target on the paper example
+    assert row["probe"]["J"] <= (1 + 1e-4) * row["default"]["J"]
     assert row["start"]["same_gains"]
 
 
