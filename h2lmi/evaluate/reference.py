@@ -34,20 +34,9 @@ def mp_loop_cost(A, E, C, *, dps=40):
     """
     mp = _mp()
     with mp.workdps(dps):
-        N = A.shape[0]
         A_ = mp.matrix(np.asarray(A, float).tolist())
         W = mp.matrix((np.asarray(E, float) @ np.asarray(E, float).T).tolist())
-        K = mp.zeros(N * N, N * N)
-        for i in range(N):
-            for j in range(N):
-                for k in range(N):
-                    K[i * N + j, k * N + j] += A_[i, k]
-                    K[i * N + j, i * N + k] += A_[j, k]
-        x = mp.lu_solve(K, mp.matrix([-W[i, j] for i in range(N) for j in range(N)]))
-        X = mp.matrix(N, N)
-        for i in range(N):
-            for j in range(N):
-                X[i, j] = x[i * N + j]
+        X = _mp_kron_solve(mp, A_.T, W)      # A X + X A^T + W = 0
         C_ = mp.matrix(np.asarray(C, float).tolist())
         Y = C_ * X * C_.T
         return sum(Y[i, i] for i in range(Y.rows))
