@@ -20,7 +20,8 @@ from dataclasses import dataclass
 
 import pytest
 
-__all__ = ["Ref", "REFS", "approx"]
+__all__ = ["Ref", "REFS", "approx", "PAPER_HOM_F", "PAPER_HOM_G", "PAPER_HET_F",
+           "PAPER_HET_G", "PAPER_HET_S"]
 
 
 @dataclass(frozen=True)
@@ -55,6 +56,10 @@ REFS = {
     "hom.lower_bound": Ref(2.9427, P4, "extended precision"),
     "hom.lower_bound.norm": Ref(1.7154, P4, "extended precision"),
     "het.lower_bound": Ref(39.607, 5e-4, "extended precision"),
+    "hom.c_p.full": Ref(0.0089318, 1e-7, "regression (docs/theory.md s. 6; the "
+                                          "paper prints 0.0089)"),
+    "hom.common_P.first_step": Ref(34.46, 0.02, "regression (docs/theory.md s. 6)"),
+    "hom.common_P.J": Ref(4.570, 5e-3, "regression (docs/theory.md s. 6)"),
     # ---- docs/theory.md section 6 (paper's homogeneous example)
     "hom.riccati_scaled.J": Ref(2.982, 5e-4,
                                 "regression (docs/theory.md s. 6: F = -B^T P0 / l)"),
@@ -77,3 +82,14 @@ REFS = {
     "het.qin2018_weighted.h2_norm": Ref(15.0542, 1e-3,
                                         "regression (benchmarks/peer_search.py)"),
 }
+
+#: The gains printed in the paper's Section 5 (heterogeneous: for followers
+#: 1-3; 4-6 repeat them; ``G_i`` printed with the opposite sign,
+#: docs/theory.md s. 8).
+PAPER_HOM_F = [[-0.9439, -0.7750, -0.6738]]
+PAPER_HOM_G = [-0.0502, -0.3429, -0.0337]
+PAPER_HET_F = {0: [-1.0005, -1.7329, -0.7326], 1: [-1.0005, -1.2345, -0.4951],
+               2: [-1.0005, -1.0327, -0.3982]}
+PAPER_HET_G = {0: [0.3051, 0.0433, 0.0157], 1: [0.2712, 0.0265, 0.0121],
+               2: [0.2534, 0.0187, 0.0111]}
+PAPER_HET_S = [0.5630, 0.3917, 0.3350]

@@ -11,6 +11,8 @@ import pytest
 
 from h2lmi.cli import main
 
+from .reference_values import REFS, approx
+
 DATA = resources.files("h2lmi.data")
 
 
@@ -38,10 +40,11 @@ def test_paper_json(capsys):
     assert set(ho) >= {"lambda_min", "lambda_max", "c_p", "F", "G", "gamma", "J",
                        "h2_norm"}
     assert set(he) >= {"lambda_max", "F", "G", "S", "gamma", "J", "h2_norm"}
-    assert round(ho["gamma"], 4) == 288.2621 and round(ho["h2_norm"], 4) == 3.2966
+    assert ho["gamma"] == approx(REFS["hom.riccati.gamma"])
+    assert ho["h2_norm"] == approx(REFS["hom.riccati.h2_norm"])
     assert np.shape(ho["F"]) == (1, 3) and np.shape(ho["G"]) == (3, 1)
     assert len(he["F"]) == 6 and np.shape(he["F"][0]) == (1, 3)
-    assert round(he["h2_norm"], 4) == 6.2937 and len(he["S"]) == 6
+    assert he["h2_norm"] == approx(REFS["het.riccati.h2_norm"]) and len(he["S"]) == 6
     assert all(row["agrees"] for row in doc["comparison"])
 
 
@@ -61,7 +64,8 @@ def test_tune_json(source, capsys, tmp_path):
     if doc["kind"] == "heterogeneous":
         assert len(doc["F"]) == 6 and doc["status"] == "certified"
     else:
-        assert round(doc["gamma"], 4) == 288.2621 and doc["status"] == "claimed"
+        assert doc["gamma"] == approx(REFS["hom.riccati.gamma"])
+        assert doc["status"] == "claimed"
 
 
 def test_tune_options_change_the_design(capsys):
@@ -249,7 +253,8 @@ def test_compare_table_and_json(capsys):
     rc, out, _ = run(["compare", "paper-heterogeneous", "--json",
                       "--methods", "riccati,certified"], capsys)
     doc = json.loads(out)
-    assert doc["kind"] == "heterogeneous" and round(doc["lower_bound"], 3) == 39.607
+    assert doc["kind"] == "heterogeneous"
+    assert doc["lower_bound"] == approx(REFS["het.lower_bound"])
     assert [m["method"] for m in doc["methods"]] == ["riccati", "certified"]
     for m in doc["methods"]:
         assert set(m) >= {"method", "gamma", "status", "J", "h2_norm", "stable",

@@ -37,7 +37,7 @@ def het_cmp(het):
 def test_lmi_improves_the_paper_bound(hom_cmp):
     r = hom_cmp["lmi"]
     assert r.gamma == approx(REFS["hom.lmi.gamma"])
-    assert abs(r.design.data["c_p"] - 0.0089318) < 1e-4
+    assert abs(r.design.data["c_p"] - REFS["hom.c_p.full"].value) < 1e-4
     assert r.status == "claimed"
     d = r.design.data
     assert d["iterations"] >= 1 and d["decrease"] > 0.015
@@ -58,13 +58,13 @@ def test_common_P_certified_on_paper_example(hom):
     assert r.status == "certified" and r.gamma <= 35
     assert r.J < r.gamma
     b = r.design.bounds
-    # first P step with the filter Riccati Qt: docs/theory.md section 5 (34.46, J 4.570)
-    assert b["first_step"] == pytest.approx(34.46, rel=1e-3)
+    # first P step with the filter Riccati Qt: docs/theory.md section 5
+    assert b["first_step"] == approx(REFS["hom.common_P.first_step"])
     first = r.design.data["steps"][1]
     assert first.label == "P 1"
-    assert round(h2_cost(hom, first.F, first.G).J, 2) == 4.57  # docs/theory.md: 4.570
+    assert h2_cost(hom, first.F, first.G).J == approx(REFS["hom.common_P.J"])
     # the alternation then improves both the bound and the design
-    assert r.gamma < b["first_step"] and r.J < 4.570
+    assert r.gamma < b["first_step"] and r.J < REFS["hom.common_P.J"].value
 
 
 def test_lower_bound_on_paper_examples(hom_cmp, het_cmp):

@@ -211,7 +211,7 @@ def test_section_5_free_gain_valid_bound_one_shot(hom):
         cons.append((L + L.T) / 2 << -eps * np.eye(n + a.p))
     cp.Problem(cp.Minimize(cp.trace(W)), cons).solve(solver="CLARABEL")
     P = np.linalg.inv(X.value)
-    assert valid_bound(hom, P, Qt) == pytest.approx(34.46, rel=5e-4)
+    assert valid_bound(hom, P, Qt) == approx(REFS["hom.common_P.first_step"])
     # the LMI's optimal gain is not unique: its J is 4.570 to within 0.1 %
     # (4.5719 from the Newton-refined Riccati Qt, 4.5704 from scipy's)
-    assert h2_cost(hom, Z.value @ P, -Qt @ a.C1.T).J == pytest.approx(4.570, rel=1e-3)
+    assert h2_cost(hom, Z.value @ P, -Qt @ a.C1.T).J == approx(REFS["hom.common_P.J"])

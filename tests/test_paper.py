@@ -6,7 +6,15 @@ import pytest
 from h2lmi import design
 from h2lmi.studies.paper import reproduce
 
-from .reference_values import REFS, approx
+from .reference_values import (
+    PAPER_HET_F,
+    PAPER_HET_G,
+    PAPER_HET_S,
+    PAPER_HOM_F,
+    PAPER_HOM_G,
+    REFS,
+    approx,
+)
 
 
 def r4(x):
@@ -28,11 +36,11 @@ def test_homogeneous_numbers(hom_result):
     assert d["lambda_min"] == approx(REFS["hom.lambda_min"])
     assert d["lambda_max"] == approx(REFS["hom.lambda_max"])
     assert d["c_p"] == approx(REFS["hom.c_p"])
-    assert abs(d["c_p"] - 0.0089318) < 1e-7  # value quoted in docs/theory.md
+    assert d["c_p"] == approx(REFS["hom.c_p.full"])
     assert d["case"] == 2  # c_p = c_p* falls in the paper's case 2
-    np.testing.assert_array_equal(r4(hom_result.F), [[-0.9439, -0.7750, -0.6738]])
+    np.testing.assert_array_equal(r4(hom_result.F), PAPER_HOM_F)
     np.testing.assert_array_equal(r4(hom_result.G).ravel(),
-                                  [-0.0502, -0.3429, -0.0337])
+                                  PAPER_HOM_G)
     assert hom_result.gamma == approx(REFS["hom.riccati.gamma"])
     assert hom_result.h2_norm == approx(REFS["hom.riccati.h2_norm"])
     assert hom_result.J == approx(REFS["hom.riccati.J"])
@@ -40,11 +48,7 @@ def test_homogeneous_numbers(hom_result):
 
 
 def test_heterogeneous_numbers(het, het_result):
-    F_printed = {0: [-1.0005, -1.7329, -0.7326], 1: [-1.0005, -1.2345, -0.4951],
-                 2: [-1.0005, -1.0327, -0.3982]}
-    G_printed = {0: [0.3051, 0.0433, 0.0157], 1: [0.2712, 0.0265, 0.0121],
-                 2: [0.2534, 0.0187, 0.0111]}
-    S_printed = [0.5630, 0.3917, 0.3350]
+    F_printed, G_printed, S_printed = PAPER_HET_F, PAPER_HET_G, PAPER_HET_S
     S = het_result.design.data["S"]
     for i in range(6):
         k = i % 3
