@@ -354,3 +354,19 @@ def test_cli_generate_from_options(tmp_path, capsys):
                  str(tmp_path / "again")]) == 0
     assert files[1].read_text() == (tmp_path / "again" / files[1].name).read_text()
     capsys.readouterr()
+
+
+def test_descent_starts_from_the_designs_of_its_instance(tmp_path):
+    """In a sweep, descent starts from the designs the instance already has
+    (as compare does): its J is that of design(..., initial=those gains),
+    and its record names exactly those starts (plus the Riccati scalings)."""
+    from h2lmi import design
+    spec = spec_from_dict(_spec(instances=1, methods=["riccati", "descent"]))
+    run_sweep(spec, tmp_path / "out.csv", workers=1, progress=False)
+    row = next(x for x in read_rows(tmp_path / "out.csv") if x["method"] == "descent")
+    problem = spec.instance_at(0).problem
+    r = design(problem, "riccati")
+    d = design(problem, "descent", initial=[("riccati", r.F, r.G)])
+    assert row["J"] == pytest.approx(d.J, rel=1e-12)
+    names = {s["start"] for s in d.design.data["starts"]}
+    assert "riccati" in names and not names & {"lmi", "lmi-free", "certified"}

@@ -127,7 +127,7 @@ def run_instance(spec_data, index, methods):
     """
     from ..evaluate.apriori import side_certificates
     from ..evaluate.optimal import lower_bound
-    from ..methods.registry import design
+    from ..methods.registry import METHODS, design
     from ..methods.result import ratio_to_lower_bound
 
     spec = spec_from_dict(spec_data)
@@ -140,12 +140,16 @@ def run_instance(spec_data, index, methods):
         lb = float(lower_bound(inst.problem))
     except H2LMIError:
         lb = math.nan
-    rows = []
+    rows, done = [], []
     for m in methods:
         row = {**base, "method": m, "lower_bound": lb}
         t0 = time.perf_counter()
+        opts = dict(spec.options.get(m, {}))
+        if METHODS[m].accepts_starts and spec.kind == "homogeneous" and done:
+            # start from the designs this instance already has (as compare)
+            opts.setdefault("initial", METHODS[m].starts_from(done))
         try:
-            res = design(inst.problem, m, **dict(spec.options.get(m, {})))
+            res = design(inst.problem, m, **opts)
         except (KeyboardInterrupt, SystemExit):
             raise
         except BaseException as exc:  # a failing design is a row, not a crash
@@ -153,6 +157,7 @@ def run_instance(spec_data, index, methods):
                        seconds=time.perf_counter() - t0)
             rows.append(normalise(row))
             continue
+        done.append(res)
         data = res.design.data
         J = res.J
         row.update(status=res.status, gamma=res.gamma, J=J, h2_norm=res.h2_norm,

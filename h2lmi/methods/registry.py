@@ -42,6 +42,12 @@ class Method:
         """The design function for a problem kind."""
         return getattr(self, kind)
 
+    def starts_from(self, results):
+        """``initial=`` starting gains from earlier results (those of this
+        method's protocol; ``None`` entries skipped)."""
+        return [(r.method, r.F, r.G) for r in results
+                if r is not None and r.design.protocol == self.protocol]
+
     def options(self, kind):
         """Keyword options accepted for ``kind`` (solver settings included
         for the LMI methods)."""

@@ -241,10 +241,7 @@ def compare(problem: Problem, methods: Sequence[str] | None = None, *,
         opts = {k: v for k, v in options.items() if k in m.options(problem.kind)}
         if m.accepts_starts and problem.kind == "homogeneous" and rows:
             # start from the designs this comparison already has
-            opts.setdefault("initial", [(r.method, r.result.F, r.result.G)
-                                        for r in rows if r.result is not None
-                                        and r.result.design.protocol
-                                        == m.protocol])
+            opts.setdefault("initial", m.starts_from(r.result for r in rows))
         t0 = time.perf_counter()
         try:
             res = design(problem, m.name, **opts)
