@@ -92,7 +92,8 @@ def descent_method(problem, *, starts=DEFAULT_STARTS, initial=None,
     """Method ``descent`` for homogeneous problems: BFGS on the exact cost
     (:func:`h2lmi.methods.descent.descent_homogeneous`) from the designs of the
     ``starts`` methods, or from ``initial`` gains ``[(name, F, G), ...]``
-    when given, plus :func:`h2lmi.methods.descent.riccati_starts`.
+    when given (plus the Kalman-route gains of ``certified``), plus
+    :func:`h2lmi.methods.descent.riccati_starts`.
 
     ``settings`` (a :class:`~h2lmi.linalg.sdp.SolverSettings`) goes to the LMI
     starting designs; the other options to the descent itself.
@@ -106,6 +107,11 @@ def descent_method(problem, *, starts=DEFAULT_STARTS, initial=None,
                              f"{', '.join(DEFAULT_STARTS)})")
     if initial is None:
         initial = _descent_starts(problem, starts, settings)
+    else:
+        # given designs (a comparison's, a sweep's): certified's is refined
+        # and so a local minimum; its Kalman-route gains often lead lower
+        initial = list(initial) + [("kalman", F, G) for _, F, G in
+                                   _descent_starts(problem, ("certified",), settings)]
     return descent.descent_homogeneous(
         problem, list(initial) + descent.riccati_starts(problem),
         max_starts=max_starts, gain_cap=gain_cap, maxiter=maxiter, rel_gap=rel_gap,
