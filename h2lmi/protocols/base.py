@@ -85,21 +85,21 @@ def require_leaders(problem):
                          "(give the graph as a Laplacian, adjacency or edge list)")
 
 
-def observer_loop(problem, F, Aw, Hobs, Ed):
+def observer_loop(problem, F, Aw, Gobs, Ed):
     """Homogeneous closed loop with states ``(x_f, w_f, x_l)`` for a protocol
-    whose observer states obey ``w' = Aw w - (L1 (x) H) x_f - (L2 (x) H)
-    x_l - (L1 (x) H D1) d`` and whose input is ``u_i = F w_i``.
+    whose observer states obey ``w' = Aw w - (L1 (x) Gobs C1) x_f -
+    (L2 (x) Gobs C1) x_l - (L1 (x) Gobs D1) d`` and whose input is
+    ``u_i = F w_i``.
 
-    ``Aw`` is the ``Mn x Mn`` observer matrix, ``H`` (``Hobs``) the
-    ``n x q`` output-injection gain (``G C1`` of the paper, ``c L C1`` of
-    Li & Duan, passed as the gain ``G`` so that ``H = G C1``).
+    ``Aw`` is the ``Mn x Mn`` observer matrix and ``Gobs`` the ``n x r``
+    observer gain (``G`` of the paper, ``c L`` of Li & Duan).
     """
     g, a = problem.graph, problem.agent
     L1, L2 = g.L1_dense(), g.L2.toarray()
     M, K, n, p = g.n_followers, g.n_leaders, a.n, a.p
     kron, Z = np.kron, np.zeros
     IM, IK = np.eye(M), np.eye(K)
-    GC1, GD1 = Hobs @ a.C1, Hobs @ a.D1
+    GC1, GD1 = Gobs @ a.C1, Gobs @ a.D1
     Acl = np.block([
         [kron(IM, a.A), kron(IM, a.B @ F), Z((M * n, K * n))],
         [-kron(L1, GC1), Aw, -kron(L2, GC1)],
