@@ -8,7 +8,10 @@ section 1, and each ``J_i = tr(C X_i C^T)`` has the Levine-Athans gradient
 modes. A BFGS iteration with an Armijo backtracking line search descends
 on ``J``; steps that make any mode unstable (``J = inf``) or push a gain
 beyond the gain-norm cap are rejected by backtracking. The infimum can need
-growing gains, so the result says when the cap is active.
+growing gains, so the result says when the cap is active. The function
+here takes its starting gains; the registered method
+(:func:`h2lmi.methods.registry.descent_method`) supplies the designs of
+other methods, and :func:`riccati_starts` adds Riccati-based scalings.
 
 Heterogeneous problems: ``J = sum_i (L1^2)_ii J_i(F_i, G_i)`` and each
 follower's observer-based H2-optimal gains minimise their own term, so they
@@ -37,6 +40,7 @@ from .result import Design
 
 __all__ = ["cost_and_gradient", "descent_homogeneous", "descent_heterogeneous",
            "riccati_starts", "bfgs"]
+
 
 def cost_and_gradient(problem, F, G):
     """Exact ``J(F, G)`` and its gradient (homogeneous problems).
