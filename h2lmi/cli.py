@@ -10,6 +10,7 @@ traceback.
 from __future__ import annotations
 
 import argparse
+import os
 import sys
 from pathlib import Path
 
@@ -102,7 +103,8 @@ def cmd_paper(args, out):
                     if sys.stderr.isatty() else None)
         try:
             paths = paper_figures(args.figures, samples=args.samples,
-                                  progress=progress)
+                                  progress=progress,
+                                  workers=args.workers or os.cpu_count() or 1)
         except OSError as exc:
             raise ProblemFileError(f"cannot write figures to {args.figures}: "
                                    f"{exc.strerror}") from None
@@ -456,6 +458,9 @@ def build_parser():
                    "(trajectories, Monte Carlo, bound ladders) as PNG and PDF")
     p.add_argument("--samples", type=int, default=100,
                    help="Monte Carlo samples for --figures (default 100)")
+    p.add_argument("--workers", type=int, default=None,
+                   help="processes for the Monte Carlo samples (default: all "
+                        "cores; the figures are the same for any number)")
     p.set_defaults(func=cmd_paper)
 
     p = sub.add_parser("simulate", help="simulate a design with and without "

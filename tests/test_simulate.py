@@ -154,3 +154,16 @@ def test_simulate_cli(capsys, tmp_path):
     out = capsys.readouterr().out
     assert "without noise" in out and "with noise" not in out
     assert main(["simulate", "--sample-time", "-1"]) == 2
+
+
+def test_monte_carlo_is_the_same_with_two_workers(hom):
+    """Samples are independent: two processes give the same numbers, in
+    the same order, as one."""
+    from h2lmi.studies.figures import monte_carlo
+    one = monte_carlo(hom, samples=3, seed=4, methods=["riccati", "li2017"])
+    two = monte_carlo(hom, samples=3, seed=4, methods=["riccati", "li2017"],
+                      workers=2)
+    np.testing.assert_array_equal(one.lower_bound, two.lower_bound)
+    for m in one.norms:
+        np.testing.assert_array_equal(one.norms[m], two.norms[m])
+    assert len(set(one.norms["riccati"])) == 3     # three different samples

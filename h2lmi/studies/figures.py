@@ -125,8 +125,37 @@ def _random_E(problem, rng, amplitude=0.5):
                  for _ in problem.followers)
 
 
+def _mc_sample(task):
+    """One Monte Carlo sample: ``(sqrt(lower bound), {method: ||T||})``,
+    ``nan`` where something failed (a top-level function: it runs in worker
+    processes too)."""
+    from ..errors import H2LMIError
+    from ..evaluate.optimal import lower_bound
+    from ..methods.registry import design
+    from ..model.problem import HeterogeneousProblem, HomogeneousProblem
+
+    problem, E, methods, options = task
+    norms = dict.fromkeys(methods, np.nan)
+    try:
+        if problem.kind == "homogeneous":
+            p = HomogeneousProblem(problem.agent.replace(E=E), problem.graph)
+        else:
+            p = HeterogeneousProblem(problem.leader, tuple(
+                a.replace(E=e) for a, e in zip(problem.followers, E)),
+                problem.graph)
+        lb = float(np.sqrt(lower_bound(p)))
+    except H2LMIError:
+        return np.nan, norms
+    for m in methods:
+        try:
+            norms[m] = design(p, m, **options.get(m, {})).h2_norm
+        except H2LMIError:
+            pass
+    return lb, norms
+
+
 def monte_carlo(problem, *, samples=100, seed=0, methods=None, amplitude=0.5,
-                progress=None, options=None):
+                progress=None, options=None, workers=1):
     """Redesign and evaluate for random disturbance matrices (paper Figs 2, 5).
 
     Homogeneous: ``E = [[e1, 0, e4], [e2, 0, e5], [e3, 0, e6]]``;
@@ -139,46 +168,43 @@ def monte_carlo(problem, *, samples=100, seed=0, methods=None, amplitude=0.5,
     methods : sequence of str
         Default ``("riccati", peer, "certified")`` with the peer
         ``li2017`` / ``qin2018``.
+    progress : callable, optional
+        Called as ``progress(done, samples)`` as samples finish.
     options : dict, optional
         Keyword options per method. Default: ``certified`` without the
         descent refinement (``refine=False``, the Kalman-type design with its
         mode-dependent certificate: 0.1-1 s per sample instead of seconds).
+    workers : int
+        Processes for the samples (they are independent; the same numbers
+        for any ``workers``: the matrices ``E`` are drawn first, in order).
     """
-    from ..errors import H2LMIError
-    from ..evaluate.optimal import lower_bound
-    from ..methods.registry import design
-    from ..model.problem import HeterogeneousProblem, HomogeneousProblem
+    from concurrent.futures import ProcessPoolExecutor
 
     samples = positive_int("samples", samples)
+    workers = positive_int("workers", workers)
     peer = "li2017" if problem.kind == "homogeneous" else "qin2018"
     methods = tuple(methods or ("riccati", peer, "certified"))
     if options is None:
         options = {"certified": {"refine": False}} if problem.kind == "homogeneous" \
             else {}
     rng = random_generator(seed)
-    norms = {m: np.full(samples, np.nan) for m in methods}
-    lb = np.full(samples, np.nan)
-    Es = []
-    for s in range(samples):
-        if progress:
-            progress(s, samples)
-        E = _random_E(problem, rng, amplitude)
-        Es.append(E)
-        try:
-            if problem.kind == "homogeneous":
-                p = HomogeneousProblem(problem.agent.replace(E=E), problem.graph)
-            else:
-                p = HeterogeneousProblem(problem.leader, tuple(
-                    a.replace(E=e) for a, e in zip(problem.followers, E)),
-                    problem.graph)
-            lb[s] = np.sqrt(lower_bound(p))
-        except H2LMIError:
-            continue
-        for m in methods:
-            try:
-                norms[m][s] = design(p, m, **options.get(m, {})).h2_norm
-            except H2LMIError:
-                pass
+    Es = [_random_E(problem, rng, amplitude) for _ in range(samples)]
+    tasks = [(problem, E, methods, options) for E in Es]
+    if workers == 1 or samples == 1:
+        results = []
+        for s, t in enumerate(tasks):
+            if progress:
+                progress(s, samples)
+            results.append(_mc_sample(t))
+    else:
+        with ProcessPoolExecutor(max_workers=min(workers, samples)) as pool:
+            results = []
+            for s, r in enumerate(pool.map(_mc_sample, tasks)):
+                if progress:
+                    progress(s, samples)
+                results.append(r)
+    lb = np.array([r[0] for r in results], dtype=float)
+    norms = {m: np.array([r[1][m] for r in results], dtype=float) for m in methods}
     return MonteCarlo(problem.kind, norms, lb, Es)
 
 
@@ -234,13 +260,14 @@ def bound_ladder_figure(comparison, *, title=None):
     return fig
 
 
-def paper_figures(outdir, *, samples=100, seed=0, progress=None):
+def paper_figures(outdir, *, samples=100, seed=0, progress=None, workers=1):
     """All figures for both paper examples; returns the written paths.
 
     Per example: trajectories (states / outputs and ``eps``, with noise) of
     the paper's design next to the peer's, the containment transient without
     noise, the Monte Carlo comparison over ``samples`` random disturbance
-    matrices, and the bound ladder of :func:`h2lmi.compare`.
+    matrices, and the bound ladder of :func:`h2lmi.compare`. ``workers``
+    processes share the Monte Carlo samples (:func:`monte_carlo`).
     """
     from ..methods.registry import design
     from ..model.io import builtin_problem
@@ -271,7 +298,7 @@ def paper_figures(outdir, *, samples=100, seed=0, progress=None):
                         outdir / f"{short}_containment")
         if progress:
             progress(f"{name}: Monte Carlo ({samples} samples)")
-        mc = monte_carlo(p, samples=samples, seed=seed)
+        mc = monte_carlo(p, samples=samples, seed=seed, workers=workers)
         written += save(monte_carlo_figure(mc, labels={"riccati": "ours (riccati)"},
                                            title=f"{name}: {samples} random E"),
                         outdir / f"{short}_monte_carlo")
