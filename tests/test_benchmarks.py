@@ -164,3 +164,9 @@ def test_apriori_tree_small_without_dense_matrices(monkeypatch):
     assert r["lambda_min"] <= lam[0] and lam[-1] <= r["lambda_max"]
     assert r["lambda_min"] == pytest.approx(lam[0], rel=1e-6)
     assert ref["J"] <= r["a_priori_gamma"] <= 1.01 * ref["J"]
+
+
+def test_paper_figures_benchmark_small():
+    from benchmarks import paper_figures_time
+    rows = paper_figures_time.run(samples=2, workers=(2,), out=lambda *a: None)
+    assert rows[0]["files"] == 20

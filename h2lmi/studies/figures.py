@@ -8,6 +8,9 @@ bound ladder for each example (``h2lmi paper --figures DIR``).
 
 from __future__ import annotations
 
+import contextlib
+import multiprocessing
+import os
 from dataclasses import dataclass
 from pathlib import Path
 
@@ -125,6 +128,28 @@ def _random_E(problem, rng, amplitude=0.5):
                  for _ in problem.followers)
 
 
+#: Thread counts of the BLAS / OpenMP runtimes in worker processes: one per
+#: process when the processes share the cores (two two-threaded OpenBLAS
+#: processes on two cores are slower than one).
+_THREAD_VARIABLES = ("OPENBLAS_NUM_THREADS", "OMP_NUM_THREADS", "MKL_NUM_THREADS")
+
+
+@contextlib.contextmanager
+def _single_threaded_children():
+    """Spawned children start with one BLAS thread; the parent's environment
+    is restored afterwards (its own BLAS is already loaded: unaffected)."""
+    saved = {k: os.environ.get(k) for k in _THREAD_VARIABLES}
+    os.environ.update(dict.fromkeys(_THREAD_VARIABLES, "1"))
+    try:
+        yield
+    finally:
+        for k, v in saved.items():
+            if v is None:
+                os.environ.pop(k, None)
+            else:
+                os.environ[k] = v
+
+
 def _mc_sample(task):
     """One Monte Carlo sample: ``(sqrt(lower bound), {method: ||T||})``,
     ``nan`` where something failed (a top-level function: it runs in worker
@@ -177,8 +202,19 @@ def monte_carlo(problem, *, samples=100, seed=0, methods=None, amplitude=0.5,
     workers : int
         Processes for the samples (they are independent; the same numbers
         for any ``workers``: the matrices ``E`` are drawn first, in order).
+        Workers are spawned with one BLAS thread each (``paper --figures``
+        at 100 samples: 67 s on 2 workers, 145 s for the previous sequential
+        code; benchmarks/paper_figures_time.py).
+
+    Raises
+    ------
+    ExecutorError
+        A worker process died (e.g. the main script is not importable).
     """
     from concurrent.futures import ProcessPoolExecutor
+    from concurrent.futures.process import BrokenProcessPool
+
+    from ..errors import ExecutorError
 
     samples = positive_int("samples", samples)
     workers = positive_int("workers", workers)
@@ -197,12 +233,20 @@ def monte_carlo(problem, *, samples=100, seed=0, methods=None, amplitude=0.5,
                 progress(s, samples)
             results.append(_mc_sample(t))
     else:
-        with ProcessPoolExecutor(max_workers=min(workers, samples)) as pool:
-            results = []
-            for s, r in enumerate(pool.map(_mc_sample, tasks)):
-                if progress:
-                    progress(s, samples)
-                results.append(r)
+        results = []
+        try:
+            with _single_threaded_children(), ProcessPoolExecutor(
+                    max_workers=min(workers, samples),
+                    mp_context=multiprocessing.get_context("spawn")) as pool:
+                for s, r in enumerate(pool.map(_mc_sample, tasks)):
+                    if progress:
+                        progress(s, samples)
+                    results.append(r)
+        except BrokenProcessPool:
+            raise ExecutorError("monte_carlo: a worker process died (spawned "
+                                "workers re-import the main script: run from "
+                                "a file or a notebook, not from standard "
+                                "input; or use workers=1)") from None
     lb = np.array([r[0] for r in results], dtype=float)
     norms = {m: np.array([r[1][m] for r in results], dtype=float) for m in methods}
     return MonteCarlo(problem.kind, norms, lb, Es)
