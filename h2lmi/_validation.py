@@ -3,13 +3,14 @@
 from __future__ import annotations
 
 import numbers
+from types import MappingProxyType
 
 import numpy as np
 
 from .errors import NonFiniteError, ParameterError, ShapeError
 
-__all__ = ["as_matrix", "frozen", "positive_scalar", "positive_int", "tolerance",
-           "problem_kind", "gains", "random_generator", "DEFAULT_RTOL"]
+__all__ = ["as_matrix", "frozen", "frozen_tree", "positive_scalar", "positive_int",
+           "tolerance", "problem_kind", "gains", "random_generator", "DEFAULT_RTOL"]
 
 #: Default relative tolerance for structural assumption checks
 #: (``||D1 E^T|| <= rtol ||D1|| ||E||`` and the like).
@@ -25,6 +26,19 @@ def frozen(a, dtype=float):
     """
     a = np.ascontiguousarray(a, dtype=dtype)
     return np.frombuffer(a.tobytes(), dtype=a.dtype).reshape(a.shape)
+
+
+def frozen_tree(x):
+    """Read-only copies of the arrays in ``x``, recursively through tuples,
+    lists (which become tuples) and dicts (which become read-only
+    mappings); anything else as it is."""
+    if isinstance(x, np.ndarray):
+        return frozen(x, x.dtype)
+    if isinstance(x, (tuple, list)) and any(isinstance(v, np.ndarray) for v in x):
+        return tuple(frozen_tree(v) for v in x)
+    if isinstance(x, dict):
+        return MappingProxyType({k: frozen_tree(v) for k, v in x.items()})
+    return x
 
 
 def tolerance(name, value):

@@ -85,11 +85,6 @@ def _nan_if_none(x):
     return math.nan if x is None else x
 
 
-def _summary(values):
-    """Solver statuses (a sequence of strings) as one table cell."""
-    return summarise_reasons(values or ())
-
-
 def _base_row(spec, inst):
     p = dict(inst.params)
     if spec.kind == "homogeneous":
@@ -144,10 +139,9 @@ def run_instance(spec_data, index, methods):
     for m in methods:
         row = {**base, "method": m, "lower_bound": lb}
         t0 = time.perf_counter()
-        opts = dict(spec.options.get(m, {}))
-        if METHODS[m].accepts_starts and spec.kind == "homogeneous" and done:
-            # start from the designs this instance already has (as compare)
-            opts.setdefault("initial", METHODS[m].starts_from(done))
+        # a method that takes starting gains starts from the designs this
+        # instance already has (as compare does)
+        opts = METHODS[m].with_starts(spec.kind, spec.options.get(m, {}), done)
         try:
             res = design(inst.problem, m, **opts)
         except (KeyboardInterrupt, SystemExit):
@@ -165,7 +159,7 @@ def run_instance(spec_data, index, methods):
                    eval_seconds=res.eval_seconds,
                    J_over_lower_bound=_nan_if_none(ratio_to_lower_bound(J, lb)),
                    gamma_over_J=(res.gamma / J if 0 < J < math.inf else math.nan),
-                   solver_status=_summary(data.get("solver_statuses")),
+                   solver_status=summarise_reasons(data.get("solver_statuses") or ()),
                    stop_reason=str(data.get("stop_reason") or ""))
         if spec.certificates:
             try:

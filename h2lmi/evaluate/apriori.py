@@ -52,6 +52,7 @@ from ..linalg.checks import (
     Check,
     check_positive_definite,
     first_unstable,
+    sym,
 )
 from .inequalities import MARGIN_FACTOR, inequality_check
 
@@ -76,10 +77,6 @@ _EPS = np.finfo(float).eps
 FLOOR_ATTEMPTS = 4
 #: The first floor, in units of ``rel_margin`` times that scale.
 FIRST_FLOOR = 10.0
-
-
-def _sym(X):
-    return (X + X.T) / 2
 
 
 # --------------------------------------------------------------- spectrum
@@ -366,7 +363,7 @@ def prove_positive(coeffs, grams, a, b, *, terms=None, perturbation=None):
     tp = b ** np.arange(degree + 1)
     lam = []
     for Z in grams:
-        Z = _sym(np.asarray(Z, float))
+        Z = sym(np.asarray(Z, float))
         lam.append(float(np.linalg.eigvalsh(Z)[0])
                    - MARGIN_FACTOR * Z.shape[0] * _EPS * np.linalg.norm(Z, 2))
     if degree % 2:
@@ -397,7 +394,7 @@ def project_grams(coeffs, grams, a, b):
     met the equalities."""
     n = coeffs_n(coeffs)
     degree = len(coeffs) - 1
-    grams = [_sym(np.asarray(Z, float)) for Z in grams]
+    grams = [sym(np.asarray(Z, float)) for Z in grams]
     R = _dense(coeffs, n) - _dense(lukacs_coefficients(grams, degree, n, a, b), n)
     R = (R + np.swapaxes(R, -1, -2)) / 2
 
@@ -408,7 +405,7 @@ def project_grams(coeffs, grams, a, b):
             idx = [(i, p - i) for i in range(max(0, p - s), min(p, s) + 1)]
             for i, j in idx:
                 Z[i * n:(i + 1) * n, j * n:(j + 1) * n] += c / len(idx)
-        return _sym(Z)
+        return sym(Z)
 
     if degree % 2 == 0:
         return [spread(grams[0], R)] + grams[1:]
@@ -543,14 +540,14 @@ def _filter_part(agent, G, Qt_candidate, settings):
                       "relative residual of the equality")]
 
     if Qt_candidate is not None:
-        chk = checks_for(_sym(np.asarray(Qt_candidate, float)))
+        chk = checks_for(sym(np.asarray(Qt_candidate, float)))
         if all(c.passed for c in chk):
-            return _sym(np.asarray(Qt_candidate, float)), chk
+            return sym(np.asarray(Qt_candidate, float)), chk
     import cvxpy as cp
 
     K1 = np.linalg.pinv(C1)                      # C1 K1 = I for full row rank
-    CHs = _sym(CH)
-    Q0 = _sym(H @ K1.T + K1 @ H.T - K1 @ CHs @ K1.T)
+    CHs = sym(CH)
+    Q0 = sym(H @ K1.T + K1 @ H.T - K1 @ CHs @ K1.T)
     W = sla.null_space(C1)
     Xs = sla.solve_continuous_lyapunov(Acl, -base)      # the Gramian of e
     scale = max(np.linalg.norm(base, 2), 2 * np.linalg.norm(Acl, 2)
@@ -574,7 +571,7 @@ def _filter_part(agent, G, Qt_candidate, settings):
         except SolverError as exc:
             last = str(exc)
             continue
-        Qv = _sym(Q0 + (W @ Nv.value @ W.T if W.shape[1] else 0))
+        Qv = sym(Q0 + (W @ Nv.value @ W.T if W.shape[1] else 0))
         chk = checks_for(Qv)
         if all(c.passed for c in chk):
             return Qv, chk
@@ -599,8 +596,8 @@ def _balance(fam, lam_max):
             Ac.T, -(W + 1e-12 * max(np.trace(W), 1e-300) * np.eye(n)))
         X1 = sla.solve_continuous_lyapunov(
             Ac, -(fam.Min + 1e-12 * max(np.trace(fam.Min), 1e-300) * np.eye(n)))
-        L = np.linalg.cholesky(_sym(X1))
-        mu, V = np.linalg.eigh(_sym(L.T @ P1 @ L))
+        L = np.linalg.cholesky(sym(X1))
+        mu, V = np.linalg.eigh(sym(L.T @ P1 @ L))
         if mu[0] <= 0 or not np.all(np.isfinite(mu)):
             raise np.linalg.LinAlgError
         T = L @ V * mu ** -0.25
@@ -723,13 +720,13 @@ def _control_part(fam, spectra, degree, q_filter, settings):
             failures += 1
             value *= 10
             continue
-        Pb = [_sym(P.value) for P in Ps]
+        Pb = [sym(P.value) for P in Ps]
         chk, gam, per = _verify_control(ft, Pb, [Z.value for Z in grams],
                                         [Z.value for Z in grams2], spectra, qterm,
                                         l1, lM, errs)
         if all(c.passed for c in chk):
             # the certificate in the original coordinates, powers of 1 / l
-            Porig = [_sym(Ti.T @ P @ Ti) * lM**j for j, P in enumerate(Pb)]
+            Porig = [sym(Ti.T @ P @ Ti) * lM**j for j, P in enumerate(Pb)]
             return Porig, gam, per, chk
         last = ", ".join(f"{c.name} ({c.value:.3g} !< {c.threshold:.3g})"
                          for c in chk if not c.passed)

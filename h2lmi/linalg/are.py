@@ -42,7 +42,7 @@ import numpy as np
 import scipy.linalg as sla
 
 from ..errors import RiccatiError
-from .checks import spectral_abscissa
+from .checks import spectral_abscissa, sym
 
 __all__ = ["RiccatiSolution", "solve_care", "solve_fare", "control_are", "filter_are",
            "care_residual", "stability_margin", "ARE_RTOL", "control_gain",
@@ -53,10 +53,6 @@ ARE_RTOL = 1e-8
 #: Newton refinement steps at most.
 NEWTON_STEPS = 8
 _EPS = np.finfo(float).eps
-
-
-def _sym(X):
-    return (X + X.T) / 2
 
 
 @dataclass(frozen=True, eq=False)
@@ -99,7 +95,7 @@ def _residual(A, Bs, Q, X):
     quadratic term from the factor, so cancellation inside ``X S`` is not
     multiplied by ``X`` again."""
     K = X @ Bs
-    return _sym(A.T @ X + X @ A - K @ K.T + Q)
+    return sym(A.T @ X + X @ A - K @ K.T + Q)
 
 
 def _rounding(A, Bs, Q, X):
@@ -128,7 +124,7 @@ def _error_matrix(Acl, res, rounding):
         Y = sla.solve_continuous_lyapunov(Acl.T, -np.diag(d))
     except (np.linalg.LinAlgError, ValueError):
         return np.full((n, n), np.inf)
-    Y = _sym(Y)
+    Y = sym(Y)
     if not np.all(np.isfinite(Y)):
         return np.full((n, n), np.inf)
     lam, V = np.linalg.eigh(Y)
@@ -173,7 +169,7 @@ def _newton(A, Bs, Q, X):
             break
         if not np.all(np.isfinite(D)):
             break
-        Xn = _sym(X + D)
+        Xn = sym(X + D)
         resn, rndn = _residual(A, Bs, Q, Xn), _rounding(A, Bs, Q, Xn)
         rn = excess(resn, rndn)
         if not rn < ratio:
@@ -226,8 +222,8 @@ def solve_care(A, B, Q, R, *, name="P"):
     """
     A = np.asarray(A, float)
     B = np.asarray(B, float)
-    Q = _sym(np.asarray(Q, float))
-    R = _sym(np.asarray(R, float))
+    Q = sym(np.asarray(Q, float))
+    R = sym(np.asarray(R, float))
     try:
         X = sla.solve_continuous_are(A, B, Q, R)
     except (np.linalg.LinAlgError, ValueError) as exc:
@@ -239,7 +235,7 @@ def solve_care(A, B, Q, R, *, name="P"):
     if asym > 1e-8:
         raise RiccatiError(f"the Riccati solution for {name} is not symmetric "
                            f"(relative asymmetry {asym:.1e})")
-    X = _sym(X)
+    X = sym(X)
     try:
         Lr = np.linalg.cholesky(R)
     except np.linalg.LinAlgError:

@@ -23,6 +23,7 @@ __all__ = [
     "check_hurwitz",
     "spectral_abscissa",
     "uncontrollable_modes",
+    "sym",
 ]
 
 
@@ -85,7 +86,8 @@ class Certificate:
         return [c.to_dict() for c in self.checks]
 
 
-def _sym(X):
+def sym(X):
+    """The symmetric part ``(X + X^T) / 2``."""
     return (X + X.T) / 2
 
 
@@ -95,7 +97,7 @@ def check_positive_definite(name, X, *, rtol=1e-12):
     The margin is ``rtol * ||X||_2``; the reported value is the smallest
     eigenvalue of the symmetric part (for information).
     """
-    X = _sym(np.asarray(X, dtype=float))
+    X = sym(np.asarray(X, dtype=float))
     scale = max(np.linalg.norm(X, 2), np.finfo(float).tiny)
     margin = rtol * scale
     try:
@@ -111,7 +113,7 @@ def check_positive_definite(name, X, *, rtol=1e-12):
 
 def check_negative_definite(name, X, *, margin):
     """Check ``lambda_max(sym(X)) < -margin``."""
-    X = _sym(np.asarray(X, dtype=float))
+    X = sym(np.asarray(X, dtype=float))
     lam_max = float(np.linalg.eigvalsh(X)[-1])
     return Check(name, lam_max, -margin, lam_max < -margin,
                  "largest eigenvalue of the symmetric part")

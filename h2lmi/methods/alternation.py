@@ -31,15 +31,11 @@ import numpy as np
 from ..errors import NumericalError, SolverError
 from ..evaluate.inequalities import trace_bound
 from ..linalg.are import observer_gain
-from ..linalg.checks import Certificate
+from ..linalg.checks import Certificate, sym
 from ..linalg.sdp import SolverSettings, solve
 
 __all__ = ["Formulation", "Alternation", "AlternationResult", "Step", "AgentView",
            "sym_psd_sqrt"]
-
-
-def _sym(X):
-    return (X + X.T) / 2
 
 
 @dataclass(frozen=True, eq=False)
@@ -76,9 +72,9 @@ class AgentView:
         balanced (``X_t0 = diag(mu^{-1/2})``, ``Q_t0 = diag(mu^{1/2})``), the
         analogue of a balanced realisation for the two Gramian-like
         matrices of the problem."""
-        L = np.linalg.cholesky(_sym(X0))
+        L = np.linalg.cholesky(sym(X0))
         Li = np.linalg.inv(L)
-        mu, V = np.linalg.eigh(_sym(Li @ Q0 @ Li.T))
+        mu, V = np.linalg.eigh(sym(Li @ Q0 @ Li.T))
         if mu[0] <= 0:
             raise NumericalError("Q is not positive definite")
         T = L @ V * mu**0.25
@@ -89,15 +85,15 @@ class AgentView:
     def to_t(self, P, Q, F):
         """``(P, Q, F)`` in the balanced coordinates."""
         T, Ti = self.T, self.Tinv
-        return _sym(T.T @ P @ T), _sym(Ti @ Q @ Ti.T), F @ T
+        return sym(T.T @ P @ T), sym(Ti @ Q @ Ti.T), F @ T
 
     def from_t(self, Pt, Ft):
         """``P`` and ``F`` back in the original coordinates."""
-        return _sym(self.Tinv.T @ Pt @ self.Tinv), Ft @ self.Tinv
+        return sym(self.Tinv.T @ Pt @ self.Tinv), Ft @ self.Tinv
 
     def Q_from_t(self, Qt):
         """``Q`` back in the original coordinates."""
-        return _sym(self.T @ Qt @ self.T.T)
+        return sym(self.T @ Qt @ self.T.T)
 
 
 def sym_psd_sqrt(P):
@@ -334,7 +330,7 @@ class Alternation:
         R1h = np.linalg.inv(sym_psd_sqrt(ag.R1))
         W0 = R1h @ ag.C1 @ Q0 @ P0 @ Q0 @ ag.C1.T @ R1h
         tiny = np.finfo(float).tiny
-        return (np.linalg.norm(_sym(np.linalg.inv(P0)), 2), np.linalg.norm(Q0, 2),
+        return (np.linalg.norm(sym(np.linalg.inv(P0)), 2), np.linalg.norm(Q0, 2),
                 max(np.linalg.norm(W0, 2), tiny),
                 max(trace_bound(ag, P0, Q0, self.formulation.wP,
                                 self.formulation.wQ), tiny))
@@ -343,7 +339,7 @@ class Alternation:
         """``(scale, margin)`` of a start LMI ``M0 < 0``: its norm and the
         relative margin, at most half the start's own relative slack."""
         s = max(np.linalg.norm(M0, 2), np.finfo(float).tiny)
-        slack = -np.linalg.eigvalsh(_sym(M0))[-1] / s
+        slack = -np.linalg.eigvalsh(sym(M0))[-1] / s
         if not slack > 0:
             raise NumericalError(f"{self.what}: the starting point is not "
                                  f"strictly feasible for the {what} "
@@ -359,7 +355,7 @@ class Alternation:
         (the retry ladder changes them without rebuilding)."""
         n, r = ag.n, ag.r
         P0, _, _, extra0 = start_t
-        X0 = _sym(np.linalg.inv(P0))
+        X0 = sym(np.linalg.inv(P0))
         x, _, w, _ = self._scales(ag, start_t)
         Xh = cp.Variable((n, n), symmetric=True)
         Wh = cp.Variable((r, r), symmetric=True)
@@ -433,7 +429,7 @@ class Alternation:
                                             for v in prog.extra.values()):
                 return False, None, "no solution values returned"
             Pt_n, Ft_n, extra_n = self.formulation.recover(
-                view, prog.x * _sym(prog.Xh.value),
+                view, prog.x * sym(prog.Xh.value),
                 {k: v.value for k, v in prog.extra.items()}, s.Qt)
             Pn, Fn = view.from_t(Pt_n, Ft_n)
             return self._verdict(self.formulation.verify(Pn, s.Q, Fn, s.G, extra_n),
@@ -451,7 +447,7 @@ class Alternation:
         """One Q step with ``P`` fixed; updates ``s`` when verified."""
         prog.Ph.value = sym_psd_sqrt(s.Pt)
         prog.QkS.value = s.Qt @ prog.S
-        prog.QkSQk.value = _sym(s.Qt @ prog.S @ s.Qt)
+        prog.QkSQk.value = sym(s.Qt @ prog.S @ s.Qt)
         objQ = self._bound(s.P, s.Q) / prog.g0
 
         def level(frac):
@@ -460,7 +456,7 @@ class Alternation:
         def candidate(status):
             if prog.Qh.value is None:
                 return False, None, "no solution values returned"
-            Qt_n = prog.q * _sym(prog.Qh.value)
+            Qt_n = prog.q * sym(prog.Qh.value)
             Qn = view.Q_from_t(Qt_n)
             Gn = observer_gain(self.agent.C1, self.agent.R1, Qn)
             return self._verdict(self.formulation.verify(s.P, Qn, s.F, Gn, s.extra),

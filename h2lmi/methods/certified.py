@@ -247,13 +247,16 @@ TIGHT = 1e-3
 @dataclass(frozen=True)
 class _Options:
     """The options every candidate route shares; ``tried`` collects what
-    failed, for the design's record."""
+    failed, for the design's record; ``lower_bound`` (computed once, ``None``
+    when unavailable or for graph families) decides when a candidate is
+    near-optimal."""
 
     degree: int
     gain_cap: float
     maxiter: int
     settings: object
     tried: list
+    lower_bound: float | None = None
 
 
 def _refined_candidate(problem, F, G, opts):
@@ -325,16 +328,20 @@ def _riccati_candidate(problem, degree, st, tried):
     return ("riccati", c, F, G)
 
 
-def _near_optimal(problem, cert):
-    """True when ``cert`` is within :data:`TIGHT` of the lower bound (no
-    refinement can gain more than that)."""
-    if cert is None:
-        return False
+def _lower_bound_or_none(problem):
     from ..evaluate.optimal import lower_bound
     try:
-        return cert.gamma <= (1 + TIGHT) * lower_bound(problem)
+        return lower_bound(problem)
     except (RiccatiError, NumericalError):
+        return None
+
+
+def _near_optimal(opts, cert):
+    """True when ``cert`` is within :data:`TIGHT` of the lower bound (no
+    refinement can gain more than that)."""
+    if cert is None or opts.lower_bound is None:
         return False
+    return cert.gamma <= (1 + TIGHT) * opts.lower_bound
 
 
 def certified_homogeneous_design(problem, *, degree=DEFAULT_DEGREE, graphs=None,
@@ -386,10 +393,11 @@ def certified_homogeneous_design(problem, *, degree=DEFAULT_DEGREE, graphs=None,
     t0 = time.perf_counter()
     spectra = _as_spectra(problem, graphs)
     tried = []
-    opts = _Options(degree, gain_cap, maxiter, st, tried)
+    opts = _Options(degree, gain_cap, maxiter, st, tried,
+                    None if graphs is not None else _lower_bound_or_none(problem))
     cands, info = _kalman_route(problem, spectra, graphs, refine, opts)
     if graphs is None and not _near_optimal(
-            problem, min((c[1] for c in cands), key=lambda c: c.gamma,
+            opts, min((c[1] for c in cands), key=lambda c: c.gamma,
                          default=None)):
         cands += _riccati_route(problem, cands, refine, opts)
     common = None
@@ -428,7 +436,7 @@ def _kalman_route(problem, spectra, graphs, refine, opts):
     if cert is not None:
         cands.append(("kalman", cert, F, G))
     if not (refine and graphs is None and F is not None
-            and not _near_optimal(problem, cert)):
+            and not _near_optimal(opts, cert)):
         return cands, info
     ref = _refined_candidate(problem, F, G, opts)
     if ref is not None:
@@ -442,7 +450,7 @@ def _kalman_route(problem, spectra, graphs, refine, opts):
                                           graphs, st, tried, cap=gain_cap)
         if c2 is not None:
             cands.append(("kalman-capped", c2, F2, G2))
-        if F2 is not None and not _near_optimal(problem, c2):
+        if F2 is not None and not _near_optimal(opts, c2):
             ref = _refined_candidate(problem, F2, G2, opts)
             if ref is not None:
                 cands.append(("refined-capped",) + ref[1:])

@@ -13,27 +13,15 @@ from __future__ import annotations
 
 from collections.abc import Mapping
 from dataclasses import dataclass, field, fields
-from types import MappingProxyType
 
 import numpy as np
 
-from .._validation import frozen
+from .._validation import frozen_tree
 
 __all__ = ["Details", "RiccatiDetails", "RiccatiFollowersDetails",
            "AlternationDetails", "FollowersLMIDetails", "DescentDetails",
            "OptimalFollowersDetails", "CertifiedDetails", "Li2017Details",
            "Qin2018Details", "summarise_reasons"]
-
-
-def _freeze(x):
-    """Read-only copies of arrays (recursively through tuples and lists)."""
-    if isinstance(x, np.ndarray):
-        return frozen(x, x.dtype)
-    if isinstance(x, (tuple, list)) and any(isinstance(v, np.ndarray) for v in x):
-        return tuple(_freeze(v) for v in x)
-    if isinstance(x, dict):
-        return MappingProxyType({k: _freeze(v) for k, v in x.items()})
-    return x
 
 
 def summarise_reasons(reasons):
@@ -59,7 +47,7 @@ class Details(Mapping):
             value = getattr(self, f.name)
             if f.name == "extra":
                 value = dict(value)
-            object.__setattr__(self, f.name, _freeze(value))
+            object.__setattr__(self, f.name, frozen_tree(value))
 
     def _names(self):
         return [f.name for f in fields(self) if f.name != "extra"]

@@ -50,7 +50,7 @@ from ..evaluate.inequalities import (
     valid_weights,
 )
 from ..linalg.are import control_are, control_gain, filter_are, observer_gain
-from ..linalg.checks import Certificate
+from ..linalg.checks import Certificate, sym
 from ..linalg.sdp import SolverSettings
 from .alternation import Alternation, Formulation
 from .details import AlternationDetails, FollowersLMIDetails, summarise_reasons
@@ -70,12 +70,8 @@ __all__ = ["CouplingFormulation", "FreeGainFormulation", "Lemma1Formulation",
            "verified_constructive_start", "verified_riccati_start"]
 
 
-def _sym(X):
-    return (X + X.T) / 2
-
-
 def _inv_sym(X):
-    return _sym(np.linalg.inv(_sym(X)))
+    return sym(np.linalg.inv(sym(X)))
 
 
 # ------------------------------------------------------------- formulations

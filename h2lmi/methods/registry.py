@@ -42,11 +42,26 @@ class Method:
         """The design function for a problem kind."""
         return getattr(self, kind)
 
+    #: ``start(problem) -> (F, G)``: the gains this method contributes as a
+    #: starting point of ``descent`` when cheaper than its whole design
+    #: (``None``: its design's gains).
+    start: object = None
+
     def starts_from(self, results):
         """``initial=`` starting gains from earlier results (those of this
         method's protocol; ``None`` entries skipped)."""
         return [(r.method, r.F, r.G) for r in results
                 if r is not None and r.design.protocol == self.protocol]
+
+    def with_starts(self, kind, options, results):
+        """``options`` plus ``initial=`` from ``results`` when this method
+        takes starting gains for ``kind`` problems and there are results
+        (an explicit ``initial`` is kept)."""
+        options = dict(options)
+        if self.accepts_starts and kind == "homogeneous" and any(
+                r is not None for r in results):
+            options.setdefault("initial", self.starts_from(results))
+        return options
 
     def options(self, kind):
         """Keyword options accepted for ``kind`` (solver settings included
@@ -67,19 +82,20 @@ DEFAULT_STARTS = ("certified", "lmi-free", "riccati", "lmi")
 
 
 def _descent_starts(problem, methods, settings):
-    """``(name, F, G)`` of the designs of ``methods`` (failures skipped);
-    ``"certified"`` stands for its Kalman-route gains
-    (:func:`h2lmi.methods.certified.kalman_gains`, without the certificate,
-    which the descent does not need)."""
+    """``(name, F, G)`` of ``methods`` (failures skipped): each method's
+    :attr:`Method.start` gains, or its design's (``certified``'s are its
+    Kalman-route gains, :func:`h2lmi.methods.certified.kalman_gains`: the
+    certificate is not needed to start from them)."""
     out = []
     for name in methods:
+        m = METHODS[name]
         try:
-            if name == "certified":
-                out.append((name, *certified.kalman_gains(problem)))
+            if m.start is not None:
+                out.append((name, *m.start(problem)))
                 continue
             opts = {"settings": settings} if settings is not None \
                 and name != "riccati" else {}
-            des = METHODS[name].homogeneous(problem, **opts)
+            des = m.homogeneous(problem, **opts)
         except H2LMIError:
             continue
         out.append((name, des.F, des.G))
@@ -139,7 +155,8 @@ METHODS = {
         "certified", ("homogeneous", "heterogeneous"),
         "the best a-priori certified bound: mode-dependent P(l), Kalman-type G",
         homogeneous=certified.certified_homogeneous_design,
-        heterogeneous=lmi_designs.certified_heterogeneous_design),
+        heterogeneous=lmi_designs.certified_heterogeneous_design,
+        start=certified.kalman_gains),
     "li2017": Method(
         "li2017", ("homogeneous",),
         "peer: Li & Duan's observer-type protocol (LQR K, Riccati L, c = 1/l_1)",

@@ -24,7 +24,7 @@ from types import MappingProxyType
 import numpy as np
 
 from .._json import jsonable
-from .._validation import frozen
+from .._validation import frozen_tree
 from ..errors import CertificateError
 from ..evaluate.h2cost import H2Cost
 from ..linalg.checks import Certificate
@@ -34,17 +34,8 @@ from .details import Details
 __all__ = ["Design", "Result", "bound_status", "ratio_to_lower_bound"]
 
 
-def _freeze(x):
-    """Read-only copies of arrays (recursively through tuples)."""
-    if isinstance(x, np.ndarray):
-        return frozen(x, x.dtype)
-    if isinstance(x, (tuple, list)) and any(isinstance(v, np.ndarray) for v in x):
-        return tuple(_freeze(v) for v in x)
-    return x
-
-
 def _ro(mapping):
-    return MappingProxyType({k: _freeze(v) for k, v in dict(mapping or {}).items()})
+    return MappingProxyType({k: frozen_tree(v) for k, v in dict(mapping or {}).items()})
 
 
 @dataclass(frozen=True, eq=False)
@@ -93,8 +84,8 @@ class Design:
         if self.bound not in ("certified", "claimed"):
             raise ValueError(f"bound must be 'certified' or 'claimed', got "
                              f"{self.bound!r}")
-        object.__setattr__(self, "F", _freeze(self.F))
-        object.__setattr__(self, "G", _freeze(self.G))
+        object.__setattr__(self, "F", frozen_tree(self.F))
+        object.__setattr__(self, "G", frozen_tree(self.G))
         object.__setattr__(self, "bounds", _ro(self.bounds))
         if not isinstance(self.data, Details):
             object.__setattr__(self, "data", _ro(self.data))

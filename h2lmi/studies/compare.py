@@ -239,9 +239,9 @@ def compare(problem: Problem, methods: Sequence[str] | None = None, *,
         if progress is not None:
             progress(m.name)
         opts = {k: v for k, v in options.items() if k in m.options(problem.kind)}
-        if m.accepts_starts and problem.kind == "homogeneous" and rows:
-            # start from the designs this comparison already has
-            opts.setdefault("initial", m.starts_from(r.result for r in rows))
+        # a method that takes starting gains starts from the designs this
+        # comparison already has
+        opts = m.with_starts(problem.kind, opts, [r.result for r in rows])
         t0 = time.perf_counter()
         try:
             res = design(problem, m.name, **opts)
