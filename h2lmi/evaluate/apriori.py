@@ -54,12 +54,13 @@ from ..linalg.checks import (
     first_unstable,
     sym,
 )
+from ..linalg.sdp import SolverSettings
 from .inequalities import MARGIN_FACTOR, inequality_check
 
 __all__ = ["Spectrum", "AprioriCertificate", "a_priori_certificate",
            "prove_positive", "lukacs_coefficients", "grid_minimum",
            "mode_polynomial", "side_certificates", "ModeFamily",
-           "DEFAULT_DEGREE", "MAX_DEGREE"]
+           "spectra_of", "DEFAULT_DEGREE", "MAX_DEGREE"]
 
 #: Degree of ``P(l)`` in ``1 / l`` used by default (benchmarks/apriori_degree).
 DEFAULT_DEGREE = 3
@@ -504,11 +505,6 @@ def _nothing(status, degree, reason, spectra, t0):
                               seconds=time.perf_counter() - t0)
 
 
-def _settings(settings):
-    from ..linalg.sdp import SolverSettings
-    return settings if settings is not None else SolverSettings()
-
-
 def _filter_part(agent, G, Qt_candidate, settings):
     """A verified ``Qt`` with ``Qt C1^T = -G R1`` for ``G``: the candidate
     if it verifies, else the solution of ``min tr(C2 Qt C2^T)`` over
@@ -797,7 +793,9 @@ def _verify_control(fam, Pt, grams, grams_pi, spectra, qterm, l1, lM, errs):
     return checks, max(per), per
 
 
-def _as_spectra(problem, graphs):
+def spectra_of(problem, graphs=None):
+    """The :class:`Spectrum` of ``problem``'s graph, or of each graph (or
+    ready spectrum) of a family ``graphs``."""
     from ..model.graph import Graph
 
     if graphs is None:
@@ -876,8 +874,8 @@ def a_priori_certificate(problem, F, G, *, degree=DEFAULT_DEGREE, graphs=None,
     agent = problem.agent
     F, G = gains(problem, F, G)
     F, G = np.array(F), np.array(G)
-    spectra = _as_spectra(problem, graphs)
-    settings = _settings(settings)
+    spectra = spectra_of(problem, graphs)
+    settings = SolverSettings.from_options(settings)
     l1 = min(s.lambda_min for s in spectra)
     lM = max(s.lambda_max for s in spectra)
     if not l1 > 0:

@@ -181,10 +181,10 @@ def kalman_gains(problem):
         No filter regularisation of :data:`ETA_LADDER` gives a stabilizing
         ``F``.
     """
-    from ..evaluate.apriori import _as_spectra
+    from ..evaluate.apriori import spectra_of
 
     agent = problem.agent
-    node_sets = [spectral_nodes(s) for s in _as_spectra(problem, None)]
+    node_sets = [spectral_nodes(s) for s in spectra_of(problem, None)]
     last = None
     for eta_rel in ETA_LADDER:
         try:
@@ -381,7 +381,7 @@ def certified_homogeneous_design(problem, *, degree=DEFAULT_DEGREE, graphs=None,
         the candidates' bounds, the
         optimisation record and what was tried.
     """
-    from ..evaluate.apriori import _as_spectra
+    from ..evaluate.apriori import spectra_of
     from ..linalg.sdp import SolverSettings
 
     degree = _check_degree(degree)
@@ -391,7 +391,7 @@ def certified_homogeneous_design(problem, *, degree=DEFAULT_DEGREE, graphs=None,
         raise ParameterError(f"refine must be True or False, got {refine!r}")
     st = SolverSettings.from_options(settings, **solver)
     t0 = time.perf_counter()
-    spectra = _as_spectra(problem, graphs)
+    spectra = spectra_of(problem, graphs)
     tried = []
     opts = _Options(degree, gain_cap, maxiter, st, tried,
                     None if graphs is not None else _lower_bound_or_none(problem))

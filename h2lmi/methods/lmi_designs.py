@@ -209,10 +209,6 @@ class Lemma1Formulation(Formulation):
 
 
 # ------------------------------------------------------------- homogeneous
-def _settings(settings, solver):
-    return SolverSettings.from_options(settings, **solver)
-
-
 #: Growth of the Riccati regularisation when the paper's recipe cannot be
 #: re-verified as a starting point (its slack is delta, which can be below
 #: what double precision resolves on badly scaled problems).
@@ -266,7 +262,7 @@ def lmi_homogeneous_design(problem, *, delta=1e-3, eta=1e-3, settings=None,
         ``bound = "claimed"``; ``data`` holds ``P, Q, c_p, r_p`` and the
         alternation record (``iterations``, ``history``, ``decrease``...).
     """
-    st = _settings(settings, solver)
+    st = SolverSettings.from_options(settings, **solver)
     ag, gr = problem.agent, problem.graph
     start = verified_riccati_start(problem, delta, eta, "lmi")
     d0 = start.data
@@ -359,7 +355,7 @@ def lmi_free_homogeneous_design(problem, *, delta=1e-3, eta=1e-3, settings=None,
     :func:`lmi_homogeneous_design` for the other parameters. ``bound =
     "claimed"`` (the paper's reduction).
     """
-    st = _settings(settings, solver)
+    st = SolverSettings.from_options(settings, **solver)
     s = verified_riccati_start(problem, delta, eta, "lmi-free")
     res = _free_homogeneous(problem, "paper", (s.data.P, s.data.Q, s.F),
                             st, "lmi-free")
@@ -385,7 +381,7 @@ def certified_common_P_design(problem, *, settings=None, **solver):
     is the bound after the first P step (the ``Qt`` of the filter Riccati
     equation; docs/theory.md's 34.46 on the paper's example).
     """
-    st = _settings(settings, solver)
+    st = SolverSettings.from_options(settings, **solver)
     gr = problem.graph
     start = verified_constructive_start(problem)
     res = _free_homogeneous(problem, "valid", start, st, "certified")
@@ -448,7 +444,7 @@ def lemma1_lmi(agent, *, gain="free", start=None, delta=1e-3, eta=1e-3,
     """
     if gain not in ("free", "riccati"):
         raise ValueError("gain must be 'free' or 'riccati'")
-    st = _settings(settings, solver)
+    st = SolverSettings.from_options(settings, **solver)
     if start is None:
         F0, _, P0, Q0, _, _ = follower_riccati(agent, delta=delta, eta=eta,
                                                name=name)
@@ -497,7 +493,7 @@ def lmi_heterogeneous_design(problem, *, delta=1e-3, eta=1e-3, settings=None,
     """Method ``lmi`` (heterogeneous): Theorem 2 as LMIs, ``S_i`` minimised
     per follower; ``gamma = M l_M^2 max_i S_i`` (certified)."""
     return _het_design(problem, "lmi", "riccati", "theorem2", delta, eta,
-                       _settings(settings, solver))
+                       SolverSettings.from_options(settings, **solver))
 
 
 def lmi_free_heterogeneous_design(problem, *, delta=1e-3, eta=1e-3, settings=None,
@@ -505,7 +501,7 @@ def lmi_free_heterogeneous_design(problem, *, delta=1e-3, eta=1e-3, settings=Non
     """Method ``lmi-free`` (heterogeneous): free ``F_i``;
     ``gamma = M l_M^2 max_i S_i`` (certified)."""
     return _het_design(problem, "lmi-free", "free", "theorem2", delta, eta,
-                       _settings(settings, solver))
+                       SolverSettings.from_options(settings, **solver))
 
 
 def certified_heterogeneous_design(problem, *, delta=1e-3, eta=1e-3,
@@ -514,4 +510,4 @@ def certified_heterogeneous_design(problem, *, delta=1e-3, eta=1e-3,
     (docs/theory.md section 4) with free ``F_i``, each ``S_i`` minimised from the
     Riccati solutions (``delta``, ``eta``)."""
     return _het_design(problem, "certified", "free", "weighted", delta, eta,
-                       _settings(settings, solver))
+                       SolverSettings.from_options(settings, **solver))
