@@ -102,15 +102,6 @@ def stack_cost(A, E, C, *, label="modes", lyapunov="auto"):
     return H2Cost(float(J.sum()), True, label, contributions=J)
 
 
-def _check_gain(name, X, shape):
-    X = np.asarray(X, dtype=float)
-    if X.shape != shape:
-        raise ShapeError(f"{name} must have shape {shape}, got {X.shape}")
-    if not np.all(np.isfinite(X)):
-        raise ShapeError(f"{name} contains NaN or Inf")
-    return X
-
-
 def homogeneous_cost(problem, F, G, *, lyapunov="auto"):
     """Exact ``J(F, G)`` of protocol (containment_dynamicprotocol), by modes.
 
@@ -130,8 +121,7 @@ def homogeneous_cost(problem, F, G, *, lyapunov="auto"):
         ``problem.graph.eigenvalues[i]``).
     """
     ag = problem.agent
-    F = _check_gain("F", F, (ag.m, ag.n))
-    G = _check_gain("G", G, (ag.n, ag.r))
+    F, G = gains(problem, F, G)
     lam = np.asarray(problem.graph.eigenvalues)
     A, B, E, C1, D1, C2, D2 = ag.A, ag.B, ag.E, ag.C1, ag.D1, ag.C2, ag.D2
     Ae = A + G @ C1
@@ -172,8 +162,7 @@ def heterogeneous_cost(problem, F, G, *, lyapunov="auto"):
     if len(F) != M or len(G) != M:
         raise ShapeError(f"need one F and one G per follower ({M}), got "
                          f"{len(F)} and {len(G)}")
-    F = [_check_gain(f"F[{i}]", F[i], (a.m, a.n)) for i, a in enumerate(fol)]
-    G = [_check_gain(f"G[{i}]", G[i], (a.n, a.r)) for i, a in enumerate(fol)]
+    F, G = gains(problem, F, G)
     w = np.asarray(problem.graph.diag_L1_squared)
     out = np.empty(M)
     groups = {}
