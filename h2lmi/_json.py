@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+import dataclasses
 import json
 from collections.abc import Mapping
 
@@ -11,9 +12,13 @@ __all__ = ["jsonable", "dumps"]
 
 
 def jsonable(obj):
-    """Recursively convert numpy data to JSON types; non-finite -> None."""
+    """Recursively convert numpy data to JSON types; non-finite -> None;
+    dataclass records -> dicts of their public fields."""
     if isinstance(obj, Mapping):
         return {str(k): jsonable(v) for k, v in obj.items()}
+    if dataclasses.is_dataclass(obj) and not isinstance(obj, type):
+        return {f.name: jsonable(getattr(obj, f.name))
+                for f in dataclasses.fields(obj) if not f.name.startswith("_")}
     if isinstance(obj, (list, tuple)):
         return [jsonable(v) for v in obj]
     if isinstance(obj, np.ndarray):

@@ -12,6 +12,7 @@ from __future__ import annotations
 import argparse
 import os
 import sys
+import textwrap
 from pathlib import Path
 
 import numpy as np
@@ -35,8 +36,18 @@ class _Parser(argparse.ArgumentParser):
 
 
 def _fmt_matrix(X, indent):
+    """Rows of ``X`` with 6 significant digits, decimal points aligned in
+    each column."""
     X = np.atleast_2d(np.asarray(X, float))
-    rows = ["[" + " ".join(f"{v: .6g}" for v in r) + "]" for r in X]
+    cells = [[f"{v:.6g}" for v in r] for r in X]
+    split = [[c.partition(".") if "." in c else (c, "", "") for c in r]
+             for r in cells]
+    cols = range(X.shape[1])
+    wl = [max(len(r[j][0]) for r in split) for j in cols]
+    wr = [max(len(r[j][1] + r[j][2]) for r in split) for j in cols]
+    rows = ["[" + "  ".join((a.rjust(wl[j]) + b + c).ljust(wl[j] + wr[j])
+                            for j, (a, b, c) in enumerate(r)) + "]"
+            for r in split]
     return ("\n" + " " * indent).join(rows)
 
 
@@ -46,8 +57,10 @@ def _describe(problem, label):
         return (f"{label} (homogeneous, M = {problem.n_followers} followers, "
                 f"n = {a.n}, m = {a.m}, r = {a.r}, p = {a.p})")
     dims = sorted({f.n for f in problem.followers})
+    n_i = (f"n_i = {dims[0]}" if len(dims) == 1 else
+           f"n_i in {{{', '.join(map(str, dims))}}}")
     return (f"{label} (heterogeneous, M = {problem.n_followers} followers, "
-            f"n_i in {dims}, leader dimension {problem.leader.dim})")
+            f"{n_i}, leader dimension {problem.leader.dim})")
 
 
 _STATUS_TEXT = {
@@ -58,7 +71,7 @@ _STATUS_TEXT = {
 }
 
 
-def _print_result(res, label, out):
+def _print_result(res, label, out, lower_bound_note=""):
     p = lambda k, v: print(f"{k:<10}{v}", file=out)  # noqa: E731
     p("problem", label)
     p("method", res.method)
@@ -82,7 +95,10 @@ def _print_result(res, label, out):
         p("lmi", f"{data['lmi_steps']} verified LMI steps in "
                  f"{data['iterations']} alternations; {data['stop_reason']}")
     if res.lower_bound is not None:
-        p("", f"J / lower bound = {res.ratio_to_lower_bound:.6g}")
+        p("", f"J / lower bound = {res.ratio_to_lower_bound:.6g}   (lower bound "
+              f"{res.lower_bound:.6g}: no protocol of this form does better)")
+    else:
+        p("", f"J / lower bound: - ({lower_bound_note or 'not computed'})")
     ncheck = len(res.design.certificate.checks)
     p("checks", f"{ncheck} floating-point checks passed")
     p("seconds", f"{res.seconds:.4f} design + {res.eval_seconds:.4f} exact "
@@ -125,6 +141,10 @@ def cmd_paper(args, out):
     return 0 if rep.all_agree else 1
 
 
+def _descent_options(args):
+    return {"maxiter": args.maxiter, "gain_cap": args.gain_cap}
+
+
 def _solver_options(args):
     return {"solver": args.solver, "tol_feas": args.tol, "tol_gap_abs": args.tol,
             "tol_gap_rel": args.tol, "rel_margin": args.rel_margin,
@@ -141,18 +161,24 @@ def cmd_tune(args, out):
     elif any(v is not None for v in _solver_options(args).values()):
         raise ParameterError("solver options apply to the LMI methods, not to "
                              "--method riccati")
+    opts.update(_descent_options(args))
     res = design(problem, args.method, **opts)
+    note = ""
+    if res.lower_bound is None:
+        from dataclasses import replace
+
+        from .evaluate.optimal import lower_bound
+        try:
+            res = replace(res, lower_bound=lower_bound(problem))
+        except H2LMIError as exc:
+            note = f"no lower bound: {exc}"
     doc = res.to_dict(checks=args.checks)
     if args.output:
-        try:
-            Path(args.output).write_text(dumps(doc) + "\n")
-        except OSError as exc:
-            raise ProblemFileError(f"cannot write {args.output}: "
-                                   f"{exc.strerror}") from None
+        res.save(args.output)
     if args.json:
         print(dumps(doc), file=out)
     else:
-        _print_result(res, _describe(problem, _label(source)), out)
+        _print_result(res, _describe(problem, _label(source)), out, note)
     return 0
 
 
@@ -168,7 +194,9 @@ def cmd_compare(args, out):
     if not args.json and sys.stderr.isatty():
         progress = lambda m: print(f"  running {m} ...", file=sys.stderr)  # noqa: E731
     comp = compare(problem, methods, progress=progress, delta=args.delta,
-                   eta=args.eta, **_solver_options(args))
+                   eta=args.eta, **_solver_options(args), **_descent_options(args))
+    if args.output:
+        comp.save(args.output)
     if args.json:
         print(dumps(comp.to_dict()), file=out)
     else:
@@ -179,24 +207,26 @@ def cmd_compare(args, out):
 
 def cmd_simulate(args, out):
     """Simulate a design; containment check without noise."""
-    from .studies.simulate import simulate
+    from .studies.simulate import CONTAINMENT_TOLERANCE, simulate
 
     source = args.file or DEFAULT_PROBLEM
     problem = load_problem(source)
-    res = design(problem, args.method)
-    kw = dict(protocol=res.design.protocol, t_final=args.t_final,
+    method, protocol, F, G, cost = _simulated_gains(args, problem)
+    kw = dict(protocol=protocol, t_final=args.t_final,
               sample_time=args.sample_time, noise_amplitude=args.noise_amplitude,
               seed=args.seed)
-    quiet = simulate(problem, res.F, res.G, noise=False, **kw)
-    noisy = None if args.no_noise else simulate(problem, res.F, res.G, **kw)
+    quiet = simulate(problem, F, G, noise=False, **kw)
+    noisy = None if args.no_noise else simulate(problem, F, G, **kw)
     d0 = float(quiet.hull_distance[0].max())
-    doc = {"kind": problem.kind, "method": res.method,
-           "protocol": res.design.protocol, "J": res.J, "h2_norm": res.h2_norm,
+    doc = {"kind": problem.kind, "method": method, "gains": args.gains,
+           "protocol": protocol, "J": cost.J, "h2_norm": cost.h2_norm,
            "t_final": float(quiet.t[-1]), "sample_time": float(quiet.t[1] - quiet.t[0]),
            "containment": {"initial_hull_distance": d0,
                            "final_hull_distance": quiet.final_hull_distance,
+                           "tolerance": CONTAINMENT_TOLERANCE,
                            "converged": bool(quiet.final_hull_distance
-                                             <= 1e-2 * max(d0, 1e-300))}}
+                                             <= CONTAINMENT_TOLERANCE
+                                             * max(d0, 1e-300))}}
     if noisy is not None:
         doc["with_noise"] = {
             "noise_amplitude": noisy.noise_amplitude,
@@ -207,14 +237,14 @@ def cmd_simulate(args, out):
                 noisy.outputs["eps"][len(noisy.t) // 2:] ** 2)))}
     if args.figures:
         from .studies.figures import save, trajectory_figure
-        stem = Path(args.figures) / f"{problem.name or 'problem'}_{res.method}"
+        stem = Path(args.figures) / f"{problem.name or 'problem'}_{method}"
         try:
             for tr, tag in ((quiet, "containment"), (noisy, "noise")):
                 if tr is None:
                     continue
-                save(trajectory_figure([tr], [f"{res.method} ({tag})"]),
+                save(trajectory_figure([tr], [f"{method} ({tag})"]),
                      f"{stem}_{tag}")
-                save(trajectory_figure([tr], [f"{res.method} ({tag})"], what="eps"),
+                save(trajectory_figure([tr], [f"{method} ({tag})"], what="eps"),
                      f"{stem}_{tag}_eps")
         except OSError as exc:
             raise ProblemFileError(f"cannot write figures to {args.figures}: "
@@ -225,8 +255,9 @@ def cmd_simulate(args, out):
         return 0
     c_ = doc["containment"]
     print(f"{_describe(problem, _label(source))}", file=out)
-    print(f"method {res.method} ({res.design.protocol} protocol), "
-          f"||T||_H2 = {res.h2_norm:.6g}", file=out)
+    print(f"method {method} ({protocol} protocol"
+          + (f", gains from {args.gains}" if args.gains else "")
+          + f"), ||T||_H2 = {cost.h2_norm:.6g}", file=out)
     print(f"without noise: hull distance {c_['initial_hull_distance']:.4g} at t = 0 "
           f"-> {c_['final_hull_distance']:.3g} at t = {doc['t_final']:g} "
           f"({'containment reached' if c_['converged'] else 'NOT converged'})",
@@ -238,27 +269,33 @@ def cmd_simulate(args, out):
     return 0
 
 
+def _simulated_gains(args, problem):
+    """``(method, protocol, F, G, cost)`` of ``simulate``: a new design, or
+    the gains of ``--gains``."""
+    from .evaluate.h2 import h2_cost
+    from .methods.result import load_gains
+
+    if args.gains is None:
+        res = design(problem, args.method or "riccati")
+        return res.method, res.design.protocol, res.F, res.G, res.cost
+    if args.method is not None:
+        raise ParameterError("give --method or --gains, not both (--gains "
+                             "reuses a design instead of making one)")
+    g = load_gains(args.gains, problem)
+    return (g.method, g.protocol, g.F, g.G,
+            h2_cost(problem, g.F, g.G, protocol=g.protocol))
+
+
 def _read_gains(path, problem):
-    """``F, G`` from a ``tune -o`` / ``tune --json`` document."""
+    """``F, G`` of the paper's protocol from a ``tune -o`` file."""
+    from .methods.result import load_gains
+    from .protocols import get_protocol
 
-    from .model.io import parse_document, read_capped
-
-    raw = read_capped(path, "gains file", MAX_GAINS_BYTES)
-    doc = parse_document(raw, ".json", f"gains file {path}")
-    if not isinstance(doc, dict) or "F" not in doc or "G" not in doc:
-        raise ProblemFileError(f"gains file {path} must be a JSON object with "
-                               f"'F' and 'G' (as written by h2lmi tune -o)")
-    if doc.get("kind", problem.kind) != problem.kind:
-        raise ProblemFileError(f"gains file {path} is for a {doc.get('kind')} "
-                               f"problem, the problem is {problem.kind}")
-    if doc.get("protocol", "paper") != "paper":
-        raise ParameterError(f"gains file {path} holds {doc.get('protocol')} "
-                             f"gains; certify handles the paper's protocol")
-    return doc["F"], doc["G"]
-
-
-#: Largest gains file ``certify`` reads.
-MAX_GAINS_BYTES = 16 * 2**20
+    g = load_gains(path, problem)
+    if not get_protocol(g.protocol).observer_form:
+        raise ParameterError(f"gains file {path} holds {g.protocol} gains; "
+                             f"certify handles the paper's protocol")
+    return g.F, g.G
 
 
 def cmd_certify(args, out):
@@ -296,7 +333,7 @@ def cmd_certify(args, out):
     if args.json:
         print(dumps(jsonable(doc)), file=out)
     else:
-        p = lambda k, v: print(f"{k:<14}{v}", file=out)  # noqa: E731
+        p = lambda k, v: print(f"{k:<16}{v}", file=out)  # noqa: E731
         p("problem", _describe(problem, _label(source)))
         p("gains", args.gains)
         if cert.certified:
@@ -428,144 +465,266 @@ def cmd_report(args, out):
     return 0
 
 
+EXIT_CODES = ("exit codes: 0 success; 2 bad input (malformed file, violated "
+              "assumption, bad option); 3 numerical failure (no stabilizing "
+              "solution, solver failure, failed certificate); 130 interrupted. "
+              "Errors are one line on stderr.")
+
+
 def _add_solver_arguments(p):
     g = p.add_argument_group("LMI solver (methods lmi, lmi-free, certified)")
-    g.add_argument("--solver", help="cvxpy solver (default CLARABEL; SCS as a "
+    g.add_argument("--solver", help="cvxpy solver (default: CLARABEL; SCS as a "
                    "cross-check)")
     g.add_argument("--tol", type=float, help="solver feasibility and gap "
-                   "tolerances (default 1e-8)")
+                   "tolerances (default: 1e-8)")
     g.add_argument("--rel-margin", dest="rel_margin", type=float,
-                   help="LMI strictness relative to the LMI's scale (default 1e-7)")
+                   help="LMI strictness relative to the LMI's scale (default: 1e-7)")
     g.add_argument("--max-alternations", dest="max_alternations", type=int,
-                   help="limit on P/Q alternations (default 50)")
+                   help="limit on P/Q alternations (default: 50)")
     g.add_argument("--fallback", choices=("start", "raise"),
                    help="when no LMI step can be verified: return the verified "
-                   "starting point (default) or fail with exit code 3")
+                   "starting point (default: start) or fail with exit code 3")
+
+
+def _add_descent_arguments(p):
+    g = p.add_argument_group("descent (homogeneous problems)")
+    g.add_argument("--maxiter", type=int, help="BFGS iterations per start "
+                   "(default: 1000)")
+    g.add_argument("--gain-cap", dest="gain_cap", type=float, help="largest "
+                   "entry of F or G a step may reach (default: 1e4; "
+                   "data['cap_active'] says when it bound)")
+
+
+def _subparser(sub, name, summary, description, examples, exit_codes=EXIT_CODES):
+    """A subcommand whose --help has a description, examples and the exit
+    codes."""
+    epilog = ("examples:\n" + "\n".join(f"  {e}" for e in examples) + "\n\n"
+              + textwrap.fill(exit_codes, 79))
+    return sub.add_parser(name, help=summary,
+                          description=textwrap.fill(description, 79),
+                          epilog=epilog,
+                          formatter_class=argparse.RawDescriptionHelpFormatter)
+
+
+def _problem_argument(p, nargs="?"):
+    p.add_argument("file", nargs=nargs, help="problem file (.json, .toml or .mat) "
+                   f"or a built-in name ({', '.join(BUILTIN_PROBLEMS)}); "
+                   + (f"default: {DEFAULT_PROBLEM}" if nargs == "?" else "required"))
 
 
 def build_parser():
     """The argument parser (exposed for documentation and tests)."""
     parser = _Parser(prog="h2lmi", description="H2-suboptimal containment "
-                     "protocols: design, certified bounds, exact H2 costs.")
+                     "protocols: design, certified bounds, exact H2 costs.",
+                     epilog=EXIT_CODES)
     parser.add_argument("--version", action="version", version=__version__)
     sub = parser.add_subparsers(dest="command", required=True,
                                 parser_class=_Parser)
+    methods = "; ".join(f"{k}: {m.summary}" for k, m in METHODS.items())
 
-    p = sub.add_parser("paper", help="recompute every number of the paper's "
-                       "Section 5 next to the printed value")
-    p.add_argument("--json", action="store_true", help="print JSON")
+    p = _subparser(
+        sub, "paper", "recompute every number of the paper's Section 5 next to "
+        "the printed value",
+        "Recompute the paper's Section 5 (both examples, delta = eta = 1e-3) and "
+        "print each number next to the printed one; exit 1 if any differs. "
+        "--figures also writes the trajectory, Monte Carlo and bound-ladder "
+        "figures (PNG and PDF).",
+        ["h2lmi paper", "h2lmi paper --json > section5.json",
+         "h2lmi paper --figures figs --samples 20 --workers 2"],
+        "exit codes: 0 every printed number reproduced; 1 some number differs; "
+        "2 bad option; 3 numerical failure. Errors are one line on stderr.")
+    p.add_argument("--json", action="store_true", help="print JSON instead of "
+                   "the table")
     p.add_argument("--figures", metavar="DIR", help="also write the figures "
                    "(trajectories, Monte Carlo, bound ladders) as PNG and PDF")
     p.add_argument("--samples", type=int, default=100,
-                   help="Monte Carlo samples for --figures (default 100)")
+                   help="Monte Carlo samples for --figures (default: 100, as in "
+                        "the paper's figures)")
     p.add_argument("--workers", type=int, default=None,
                    help="processes for the Monte Carlo samples (default: all "
                         "cores; the figures are the same for any number)")
     p.set_defaults(func=cmd_paper)
 
-    p = sub.add_parser("simulate", help="simulate a design with and without "
-                       "noise; containment check")
-    p.add_argument("file", nargs="?", help="problem file or built-in name "
-                   f"(default: {DEFAULT_PROBLEM})")
-    p.add_argument("--method", default="riccati", choices=list(METHODS))
-    p.add_argument("--t-final", dest="t_final", type=float)
+    p = _subparser(
+        sub, "simulate", "simulate a design with and without noise; "
+        "containment check",
+        "Design the gains (or read them with --gains) and simulate the closed "
+        "loop exactly (zero-order-hold noise), once without noise and once "
+        "with. Initial states, the disturbance matrix, the noise amplitude and "
+        "the horizon come from the problem's [simulation] table; without one "
+        "the initial states are drawn uniformly (followers and leaders in "
+        "[-10, 10] homogeneous, [-3, 3] heterogeneous; protocol states zero) "
+        "from --seed. 'containment reached' means: without noise, the largest "
+        "distance of a follower's state (homogeneous) or output "
+        "(heterogeneous) to the leaders' convex hull at t_final is at most 1% "
+        "of its value at t = 0.",
+        ["h2lmi simulate", "h2lmi simulate my.json --method descent --figures figs",
+         "h2lmi tune my.json --method descent -o gains.json && "
+         "h2lmi simulate my.json --gains gains.json --t-final 100"])
+    _problem_argument(p)
+    p.add_argument("--method", choices=list(METHODS), help="design method "
+                   "(default: riccati)")
+    p.add_argument("--gains", metavar="FILE", help="simulate these gains (a "
+                   "design written by tune -o, .json or .mat) instead of "
+                   "designing")
+    p.add_argument("--t-final", dest="t_final", type=float, help="simulated "
+                   "time (default: the [simulation] table's, else 10 time "
+                   "constants of the slowest closed-loop mode, rounded up to "
+                   "1, 2 or 5 x 10^k)")
     p.add_argument("--sample-time", dest="sample_time", type=float,
-                   help="zero-order-hold sample time of the noise (default 0.01)")
-    p.add_argument("--noise-amplitude", dest="noise_amplitude", type=float)
-    p.add_argument("--seed", type=int, default=0)
-    p.add_argument("--no-noise", action="store_true")
-    p.add_argument("--figures", metavar="DIR", help="write trajectory figures")
+                   help="zero-order-hold sample time of the noise (default: "
+                   "the table's, else 0.01)")
+    p.add_argument("--noise-amplitude", dest="noise_amplitude", type=float,
+                   help="noise uniform in [-a, a] on every disturbance input, "
+                   "held over each sample (default: the table's, else 1)")
+    p.add_argument("--seed", type=int, default=0, help="seed of the random "
+                   "initial states and of the noise (default: 0)")
+    p.add_argument("--no-noise", action="store_true", help="skip the noisy run")
+    p.add_argument("--figures", metavar="DIR", help="write trajectory and eps "
+                   "figures (PNG and PDF)")
     p.add_argument("--json", action="store_true", help="print JSON")
     p.set_defaults(func=cmd_simulate)
 
-    p = sub.add_parser("tune", help="design a protocol for a problem")
-    p.add_argument("file", nargs="?", help="problem file (.json/.toml) or "
-                   f"{' / '.join(BUILTIN_PROBLEMS)} (default: {DEFAULT_PROBLEM})")
+    p = _subparser(
+        sub, "tune", "design a protocol for a problem",
+        "Design the gains (F, G) of a protocol with one method, evaluate the "
+        "exact H2 cost J and report the method's bound gamma with its status "
+        "(certified / claimed / violated). -o writes the design (gains, bound, "
+        "J, every check and the method's record: P, Q, c_p ...) as .json or "
+        ".mat; certify and simulate --gains read it back. Methods: "
+        + methods + ".",
+        ["h2lmi tune", "h2lmi tune my.toml --method certified -o gains.mat",
+         "h2lmi tune paper-heterogeneous --method lmi --json",
+         "h2lmi tune --method descent --maxiter 200 --gain-cap 1e3"])
+    _problem_argument(p)
     p.add_argument("--method", default="riccati", choices=list(METHODS),
-                   help="design method (default: riccati): "
-                   + "; ".join(f"{k}: {m.summary}" for k, m in METHODS.items()))
+                   help="design method (default: riccati)")
     p.add_argument("--delta", type=float, help="Riccati regularisation of P "
-                   "(default 1e-3)")
+                   "(default: 1e-3)")
     p.add_argument("--eta", type=float, help="Riccati regularisation of Q "
-                   "(default 1e-3)")
+                   "(default: 1e-3)")
     p.add_argument("--c-p", dest="c_p", type=float, help="coupling gain c_p "
-                   "(homogeneous; default c_p* of Remark 4)")
+                   "(homogeneous riccati; default: c_p* of Remark 4)")
     p.add_argument("--json", action="store_true", help="print JSON")
     p.add_argument("--checks", action="store_true", help="include every "
-                   "floating-point check in the JSON")
-    p.add_argument("-o", "--output", help="also write the JSON result here")
+                   "floating-point check in the printed JSON")
+    p.add_argument("-o", "--output", metavar="FILE", help="also write the "
+                   "design here (.json or .mat)")
     _add_solver_arguments(p)
+    _add_descent_arguments(p)
     p.set_defaults(func=cmd_tune)
 
-    p = sub.add_parser("compare", help="every method on one problem: gamma, "
-                       "status, exact J, J / lower bound")
-    p.add_argument("file", nargs="?", help="problem file or built-in name "
-                   f"(default: {DEFAULT_PROBLEM})")
+    p = _subparser(
+        sub, "compare", "every method on one problem: gamma, status, exact J, "
+        "J / lower bound",
+        "Run every design method (or --methods) on one problem and tabulate "
+        "its bound gamma, status, exact J, J / lower bound and the a-priori "
+        "and a-posteriori certificates of its gains. The lower bound is one no "
+        "protocol of the paper's form can beat. A method that fails "
+        "numerically is a row with its error.",
+        ["h2lmi compare", "h2lmi compare paper-heterogeneous --json",
+         "h2lmi compare my.json --methods riccati,certified,descent -o table.mat",
+         "h2lmi compare my.json -o table.csv"])
+    _problem_argument(p)
     p.add_argument("--methods", help="comma-separated subset of "
-                   f"{','.join(METHODS)}")
-    p.add_argument("--delta", type=float, help="Riccati regularisation of P")
-    p.add_argument("--eta", type=float, help="Riccati regularisation of Q")
+                   f"{','.join(METHODS)} (default: every method for the "
+                   "problem's kind)")
+    p.add_argument("--delta", type=float, help="Riccati regularisation of P "
+                   "(default: 1e-3)")
+    p.add_argument("--eta", type=float, help="Riccati regularisation of Q "
+                   "(default: 1e-3)")
     p.add_argument("--json", action="store_true", help="print JSON")
+    p.add_argument("-o", "--output", metavar="FILE", help="also write the "
+                   "table here: .json (with the gains), .csv or .mat")
     _add_solver_arguments(p)
+    _add_descent_arguments(p)
     p.set_defaults(func=cmd_compare)
 
-    p = sub.add_parser(
-        "certify", help="a-priori H2 certificate of given gains from M, l_1, "
+    p = _subparser(
+        sub, "certify", "a-priori H2 certificate of given gains from M, l_1, "
         "l_M and tr(L1^k), k <= 4",
-        formatter_class=argparse.RawDescriptionHelpFormatter,
-        description="Certify J(F, G) < gamma for the gains in GAINS.json with a "
+        "Certify J(F, G) < gamma for the gains in GAINS with a "
         "mode-dependent Lyapunov matrix P(l) = sum_j P_j l^-j (docs/theory.md). "
         "The bound uses only M, l_1, l_M and the moments tr(L1^k), k <= 4, so it "
         "holds for every graph with those numbers; no eigenvalue beyond l_1 and "
         "l_M is computed.",
-        epilog="examples:\n"
-        "  h2lmi tune --method riccati -o gains.json\n"
-        "  h2lmi certify --gains gains.json --exact\n"
-        "  h2lmi certify big.json --gains gains.json --degree 4 --json\n"
-        "  h2lmi certify a.json --gains g.json --graphs b.json c.json\n\n"
-        "exit codes: 0 certified; 2 bad input (file, shapes, unstable gains); "
-        "3 no certificate verified")
-    p.add_argument("file", nargs="?", help="problem file or built-in name "
-                   f"(default: {DEFAULT_PROBLEM})")
-    p.add_argument("--gains", required=True, help="JSON with F and G (written "
-                   "by h2lmi tune -o)")
+        ["h2lmi tune --method riccati -o gains.json",
+         "h2lmi certify --gains gains.json --exact",
+         "h2lmi certify big.json --gains gains.mat --degree 4 --json",
+         "h2lmi certify a.json --gains g.json --graphs b.json c.json"],
+        "exit codes: 0 certified; 2 bad input (file, shapes, gains that do not "
+        "stabilize the network); 3 no certificate verified. Errors are one line "
+        "on stderr.")
+    _problem_argument(p)
+    p.add_argument("--gains", required=True, metavar="FILE", help="the design "
+                   "written by h2lmi tune -o (.json or .mat)")
     p.add_argument("--degree", type=int, default=None,
-                   help="degree d of P(l) in 1/l, 0..4 (default 3)")
+                   help="degree d of P(l) in 1/l, 0..4 (default: 3)")
     p.add_argument("--form", choices=("auto", "reduction", "full"), default="auto",
                    help="reduction (n x n; G must be -Qt C1^T R1^-1), full (2n "
                    "mode system, any gains) or auto: the better verified "
-                   "(default)")
+                   "(default: auto)")
     p.add_argument("--graphs", nargs="+", metavar="FILE", help="certify the worst "
                    "case over this problem's graph and these problems' graphs")
     p.add_argument("--exact", action="store_true", help="also compute the exact J "
-                   f"(graphs up to {2000} followers)")
+                   "(graphs up to 2000 followers)")
     p.add_argument("--json", action="store_true", help="print JSON")
     p.set_defaults(func=cmd_certify)
 
-    p = sub.add_parser("check", help="validate a problem file")
-    p.add_argument("file", help="problem file (.json/.toml) or a built-in name")
+    p = _subparser(
+        sub, "check", "validate a problem file",
+        "Load a problem file and check every standing assumption of the paper "
+        "(shapes, D1 E^T = 0, D2^T C2 = 0, regularity, stabilizability, "
+        "detectability, the leader model, Assumption 1 on the graph); print "
+        "its dimensions and l_1, l_M.",
+        ["h2lmi check my.json", "h2lmi check paper-heterogeneous",
+         "h2lmi check problem.mat"])
+    _problem_argument(p, nargs=None)
     p.set_defaults(func=cmd_check)
 
-    p = sub.add_parser("generate", help="write seeded random instances "
-                       "(problem files) from a spec and/or options")
+    p = _subparser(
+        sub, "generate", "write seeded random instances (problem files) from a "
+        "spec and/or options",
+        "Draw seeded random instances (the sweep generator) and write them as "
+        "problem files NAME-0000.json ...; options override the spec's "
+        "[sweep] / [instance] values. Instance i is drawn from "
+        "SeedSequence([seed, i]): the same files for the same seed.",
+        ["h2lmi generate --out inst --count 5 --n 3 --followers 8 --family ring",
+         "h2lmi generate benchmarks/specs/families.toml --out inst --count 3",
+         "h2lmi generate --kind heterogeneous --out het --seed 7"])
     p.add_argument("spec", nargs="?", help="sweep spec (.toml/.json) whose "
-                   "[instance] table to use")
-    p.add_argument("--out", required=True, metavar="DIR")
+                   "[instance] table to use (default: built-in defaults)")
+    p.add_argument("--out", required=True, metavar="DIR", help="directory for "
+                   "the problem files (created)")
     p.add_argument("--count", type=int, help="number of instances (default: "
                    "the spec's, else 1)")
-    p.add_argument("--seed", type=int)
-    p.add_argument("--kind", choices=("homogeneous", "heterogeneous"))
+    p.add_argument("--seed", type=int, help="generator seed (default: the "
+                   "spec's, else 0)")
+    p.add_argument("--kind", choices=("homogeneous", "heterogeneous"),
+                   help="problem kind (default: the spec's, else homogeneous)")
     p.add_argument("--n", type=int, help="state dimension")
-    p.add_argument("--followers", type=int)
-    p.add_argument("--leaders", type=int)
-    p.add_argument("--family", help="tree, ring, grid, erdos-renyi or star")
+    p.add_argument("--followers", type=int, help="number of followers M")
+    p.add_argument("--leaders", type=int, help="number of leaders K")
+    p.add_argument("--family", help="graph family: tree, ring, grid, "
+                   "erdos-renyi or star")
     p.set_defaults(func=cmd_generate)
 
-    p = sub.add_parser("sweep", help="run every (instance, method) of a spec "
-                       "into a CSV/Parquet table; resumes an existing table")
+    p = _subparser(
+        sub, "sweep", "run every (instance, method) of a spec into a "
+        "CSV/Parquet table; resumes an existing table",
+        "Run every method of a sweep spec on every instance it draws and append "
+        "one row per (instance, method) to OUT. Rerunning resumes: finished "
+        "rows are kept exactly once, so a sweep survives Ctrl-C, killed "
+        "workers and a second writer (an OS lock on OUT.lock refuses a second "
+        "run on the same table, exit 2).",
+        ["h2lmi sweep benchmarks/specs/families.toml --out results.csv",
+         "h2lmi sweep spec.toml --out results.parquet --workers 2 --limit 20",
+         "h2lmi sweep spec.toml --out r.csv --executor dask "
+         "--scheduler tcp://host:8786"])
     p.add_argument("spec", help="sweep spec (.toml or .json)")
     p.add_argument("--out", required=True, help="results.csv or results.parquet")
-    p.add_argument("--executor", choices=("local", "dask"), default="local")
+    p.add_argument("--executor", choices=("local", "dask"), default="local",
+                   help="local processes or Dask (default: local)")
     p.add_argument("--scheduler", metavar="ADDRESS", help="a running Dask "
                    "scheduler (default: start a LocalCluster)")
     p.add_argument("--workers", type=int, help="processes / Dask workers "
@@ -578,8 +737,12 @@ def build_parser():
                    "and no summary table")
     p.set_defaults(func=cmd_sweep)
 
-    p = sub.add_parser("report", help="summary tables and figures of a sweep's "
-                       "results table")
+    p = _subparser(
+        sub, "report", "summary tables and figures of a sweep's results table",
+        "Summarise a results table per method: gamma / J, J / lower bound, "
+        "status counts and times; --figures writes the distributions.",
+        ["h2lmi report results.csv", "h2lmi report results.parquet --json",
+         "h2lmi report results.csv --figures figs"])
     p.add_argument("results", help="results.csv or results.parquet")
     p.add_argument("--figures", metavar="DIR", help="write the figures here")
     p.add_argument("--json", action="store_true", help="print JSON")

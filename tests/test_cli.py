@@ -60,7 +60,11 @@ def test_tune_json(source, capsys, tmp_path):
     assert set(doc) >= {"kind", "method", "gamma", "J", "h2_norm", "stable", "F",
                         "G", "seconds"}
     assert doc["method"] == "riccati" and doc["stable"] is True
-    assert json.loads(out_file.read_text()) == doc
+    saved = json.loads(out_file.read_text())
+    # the file holds the printed document plus every check and the record
+    assert {k: saved[k] for k in doc} == doc
+    assert saved["checks"] and all(c["passed"] for c in saved["checks"])
+    assert "P" in saved["details"] and "Q" in saved["details"]
     if doc["kind"] == "heterogeneous":
         assert len(doc["F"]) == 6 and doc["status"] == "certified"
     else:

@@ -198,7 +198,8 @@ def evaluate(problem, des, *, seconds=0.0, lower_bound=None):
     cost = h2_cost(problem, des.F, des.G, protocol=des.protocol)
     if lower_bound is None:
         lower_bound = des.data.get("lower_bound")
-    return Result(des, cost, seconds, time.perf_counter() - t0, lower_bound)
+    return Result(des, cost, seconds, time.perf_counter() - t0, lower_bound,
+                  problem=problem)
 
 
 def design(problem: Problem, method: str = "riccati", **options: object) -> Result:

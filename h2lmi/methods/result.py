@@ -19,19 +19,28 @@ from __future__ import annotations
 
 from collections.abc import Mapping
 from dataclasses import dataclass, field
+from pathlib import Path
 from types import MappingProxyType
 
 import numpy as np
 
-from .._json import jsonable
+from .._json import dumps, jsonable
+from .._matlab import load_mat, save_mat
 from .._validation import frozen_tree
-from ..errors import CertificateError
+from ..errors import CertificateError, ParameterError, ProblemFileError
 from ..evaluate.h2cost import H2Cost
 from ..linalg.checks import Certificate
-from ..protocols import PROTOCOLS
+from ..protocols import PROTOCOLS, get_protocol
 from .details import Details
 
-__all__ = ["Design", "Result", "bound_status", "ratio_to_lower_bound"]
+__all__ = ["Design", "Result", "SavedGains", "bound_status", "ratio_to_lower_bound",
+           "load_gains", "MAX_GAINS_BYTES"]
+
+#: Largest gains file :func:`load_gains` reads.
+MAX_GAINS_BYTES = 16 * 2**20
+#: Values of a design's record that a ``.mat`` file also holds as top-level
+#: variables (MATLAB users reach for ``P``, ``Q``, ``c_p`` directly).
+_MAT_TOP = ("P", "Q", "c_p", "c", "S")
 
 
 def _ro(mapping):
@@ -138,6 +147,10 @@ class Result:
         Wall time of the exact evaluation.
     lower_bound : float or None
         ``tr(L1^2) J0*`` / ``sum_i (L1^2)_ii J_i*`` when computed.
+    problem : HomogeneousProblem or HeterogeneousProblem or None
+        The problem the gains were designed for (set by
+        :func:`~h2lmi.methods.registry.design`); needed by
+        :meth:`controllers` and :meth:`closed_loop`.
     """
 
     design: Design
@@ -145,6 +158,7 @@ class Result:
     seconds: float
     eval_seconds: float = 0.0
     lower_bound: float | None = None
+    problem: object = field(default=None, repr=False)
     _status: str = field(init=False, repr=False)
 
     def __post_init__(self):
@@ -202,8 +216,70 @@ class Result:
         """``J / lower_bound`` (:func:`ratio_to_lower_bound`)."""
         return ratio_to_lower_bound(self.J, self.lower_bound)
 
-    def to_dict(self, *, matrices=True, checks=False):
-        """JSON-friendly dict (``inf`` becomes ``None``)."""
+    def _protocol_and_problem(self, what):
+        if self.problem is None:
+            raise ParameterError(f"{what} needs the problem; this Result was "
+                                 f"built without one (use h2lmi.design)")
+        return get_protocol(self.design.protocol, self.kind), self.problem
+
+    def controllers(self):
+        """Each follower's protocol as a :class:`control.StateSpace`.
+
+        Follower ``i``'s system maps what it receives to its input ``u_i``:
+        for the paper's homogeneous protocol the relative measurements
+        ``zeta_i = sum_j a_ij (y_i - y_j)`` and relative protocol states
+        ``psi_i = sum_j a_ij (w_i - w_j)`` (inputs ``zeta[k]``, ``psi[k]``);
+        for the heterogeneous one its own ``y_i`` and the relative reference
+        ``rho_i`` (inputs ``y[k]``, ``rho[k]``). The equations are in
+        :func:`h2lmi.protocols.paper.controllers` and
+        :func:`h2lmi.protocols.li2017.controllers`.
+
+        Returns
+        -------
+        tuple of control.StateSpace
+            One per follower, named ``controller i`` (1-based).
+
+        Examples
+        --------
+        >>> import h2lmi
+        >>> res = h2lmi.design(h2lmi.load_problem("paper-homogeneous"))
+        >>> K = res.controllers()[0]
+        >>> K.input_labels, K.output_labels
+        (['zeta[1]', 'psi[1]', 'psi[2]', 'psi[3]'], ['u[1]'])
+        """
+        proto, problem = self._protocol_and_problem("controllers()")
+        return proto.controller_statespaces(problem, self.F, self.G)
+
+    def closed_loop(self):
+        """The full error system, disturbances ``d`` to containment errors
+        ``eps``, as a :class:`control.StateSpace`:
+        ``control.norm(res.closed_loop(), 2) ** 2`` equals :attr:`J`.
+
+        Examples
+        --------
+        >>> import control, h2lmi
+        >>> res = h2lmi.design(h2lmi.load_problem("paper-homogeneous"))
+        >>> sys = res.closed_loop()
+        >>> bool(abs(control.norm(sys, 2) ** 2 / res.J - 1) < 1e-9)
+        True
+        """
+        proto, problem = self._protocol_and_problem("closed_loop()")
+        return proto.error_statespace(problem, self.F, self.G)
+
+    def to_dict(self, *, matrices=True, checks=False, details=False):
+        """JSON-friendly dict (``inf`` becomes ``None``).
+
+        Parameters
+        ----------
+        matrices : bool
+            Include the gains ``F`` and ``G``.
+        checks : bool
+            Include every floating-point check of the certificate (name,
+            value, limit, passed).
+        details : bool
+            Include the method's record (:attr:`Design.data`: ``P``, ``Q``,
+            ``c_p``, Li & Duan's ``c``, histories, stop reasons...).
+        """
         d = {"kind": self.kind, "method": self.method,
              "protocol": self.design.protocol, "gamma": self.gamma,
              "status": self.status, "J": self.J, "h2_norm": self.h2_norm,
@@ -218,9 +294,117 @@ class Result:
         d["bounds"] = dict(self.design.bounds)
         if checks:
             d["checks"] = self.design.certificate.to_list()
+        if details:
+            d["details"] = self.design.data
         return jsonable(d)
+
+    def save(self, path):
+        """Write the design to ``path``: ``.json`` (what ``h2lmi tune -o``
+        writes: :meth:`to_dict` with the checks and the method's record) or
+        ``.mat`` (the same tree as MATLAB variables ``F``, ``G``, ``gamma``,
+        ``J``, ``status``... plus ``P``, ``Q``, ``c_p`` / ``c`` where the
+        method has them; heterogeneous gains are cell arrays).
+        :func:`load_gains` reads both.
+
+        Raises
+        ------
+        ProblemFileError
+            Unknown extension, or the file cannot be written.
+        """
+        path = Path(path)
+        doc = self.to_dict(checks=True, details=True)
+        suffix = path.suffix.lower()
+        if suffix == ".mat":
+            top = {k: doc["details"][k] for k in _MAT_TOP
+                   if k in (doc.get("details") or {})}
+            save_mat(path, {**doc, **top})
+            return
+        if suffix != ".json":
+            raise ProblemFileError(f"{path}: a design is written as .json or .mat")
+        try:
+            path.write_text(dumps(doc) + "\n")
+        except OSError as exc:
+            raise ProblemFileError(f"cannot write {path}: {exc.strerror}") from None
 
     def __repr__(self):
         return (f"Result(method={self.method!r}, gamma={self.gamma:.6g}, "
                 f"status={self.status!r}, J={self.J:.6g}, "
                 f"h2_norm={self.h2_norm:.6g})")
+
+
+@dataclass(frozen=True, eq=False)
+class SavedGains:
+    """Gains read back from a design file (:func:`load_gains`).
+
+    Attributes
+    ----------
+    F, G : ndarray or tuple of ndarray
+    protocol : str
+    method : str
+        The method that made them (``"unknown"`` when the file does not say).
+    kind : str or None
+    """
+
+    F: object
+    G: object
+    protocol: str = "paper"
+    method: str = "unknown"
+    kind: str | None = None
+
+
+def _gain_value(path, name, value, kind):
+    if kind == "heterogeneous" or (isinstance(value, list) and value
+                                   and not np.isscalar(value[0])
+                                   and np.ndim(value[0]) == 2):
+        return tuple(np.atleast_2d(np.asarray(v, float)) for v in value)
+    try:
+        return np.atleast_2d(np.asarray(value, float))
+    except (TypeError, ValueError):
+        raise ProblemFileError(f"gains file {path}: {name} is not a numeric "
+                               f"matrix") from None
+
+
+def load_gains(path, problem=None):
+    """Read the gains of a design file written by :meth:`Result.save` /
+    ``h2lmi tune -o`` (``.json`` or ``.mat``).
+
+    Parameters
+    ----------
+    path : str or Path
+    problem : HomogeneousProblem or HeterogeneousProblem, optional
+        When given, the file must be for a problem of the same kind.
+
+    Returns
+    -------
+    SavedGains
+
+    Raises
+    ------
+    ProblemFileError
+        Unreadable file, no ``F`` / ``G``, or gains for the other kind.
+    """
+    from ..model.io import parse_document, read_capped
+
+    path = Path(path)
+    raw = read_capped(path, "gains file", MAX_GAINS_BYTES)
+    if path.suffix.lower() == ".mat":
+        doc = load_mat(path, raw)
+    else:
+        doc = parse_document(raw, ".json", f"gains file {path}")
+    if not isinstance(doc, dict) or "F" not in doc or "G" not in doc:
+        raise ProblemFileError(f"gains file {path} must hold 'F' and 'G' (as "
+                               f"written by h2lmi tune -o)")
+    kind = doc.get("kind")
+    if kind is not None and not isinstance(kind, str):
+        raise ProblemFileError(f"gains file {path}: 'kind' must be a string")
+    if problem is not None and kind is not None and kind != problem.kind:
+        raise ProblemFileError(f"gains file {path} is for a {kind} problem, the "
+                               f"problem is {problem.kind}")
+    kind = kind or (problem.kind if problem is not None else None)
+    protocol = doc.get("protocol", "paper")
+    method = doc.get("method", "unknown")
+    if not isinstance(protocol, str) or protocol not in PROTOCOLS:
+        raise ProblemFileError(f"gains file {path}: unknown protocol {protocol!r}")
+    return SavedGains(_gain_value(path, "F", doc["F"], kind),
+                      _gain_value(path, "G", doc["G"], kind), protocol,
+                      method if isinstance(method, str) else "unknown", kind)

@@ -266,6 +266,125 @@ class Graph:
         L1 = sp.csr_array(sp.diags_array(deg) - Aff)
         return cls(L1, -Afl)
 
+    @classmethod
+    def from_networkx(cls, G, leaders, *, weight="weight"):
+        """Graph from an undirected :class:`networkx.Graph` (needs the
+        optional ``networkx``: ``pip install 'h2lmi[graphs]'``).
+
+        Parameters
+        ----------
+        G : networkx.Graph
+            Nodes of any hashable type; an edge joins two followers
+            (undirected) or a leader and a follower (the follower receives
+            from the leader).
+        leaders : iterable of nodes
+            The leader nodes of ``G``; every other node is a follower.
+        weight : str or None
+            Edge attribute holding the weight ``a_ij`` (missing: 1); ``None``
+            makes every weight 1.
+
+        Returns
+        -------
+        Graph
+            Followers numbered in the order of ``G.nodes`` (leaders left
+            out), then the leaders in the order given (see
+            :meth:`networkx_order`).
+
+        Raises
+        ------
+        GraphError
+            A directed or multi-graph, leaders not in ``G``, non-numeric
+            weights, or any violation of Assumption 1.
+
+        Examples
+        --------
+        >>> import networkx as nx
+        >>> from h2lmi import Graph
+        >>> G = nx.path_graph(["a", "b", "c", "L"])
+        >>> Graph.from_networkx(G, leaders=["L"]).L1.toarray()
+        array([[ 1., -1.,  0.],
+               [-1.,  2., -1.],
+               [ 0., -1.,  2.]])
+        """
+        followers, leaders = cls.networkx_order(G, leaders)
+        index = {v: k for k, v in enumerate(followers + leaders)}
+        lead = set(leaders)
+        rows = []
+        for u, v, data in G.edges(data=True):
+            if u == v:
+                raise GraphError(f"node {u!r} has a self-loop")
+            if u in lead and v in lead:
+                raise GraphError(f"edge ({u!r}, {v!r}) joins two leaders (leaders "
+                                 f"receive no information)")
+            w = 1.0 if weight is None else data.get(weight, 1.0)
+            try:
+                w = float(w)
+            except (TypeError, ValueError):
+                raise GraphError(f"edge ({u!r}, {v!r}): weight {w!r} is not a "
+                                 f"number") from None
+            rows.append((index[u], index[v], w))
+        edges = np.array(rows, dtype=float).reshape(-1, 3)
+        return cls.from_edges(edges, len(followers), len(leaders), base=0)
+
+    @staticmethod
+    def networkx_order(G, leaders):
+        """``(followers, leaders)``: the nodes of ``G`` in the order
+        :meth:`from_networkx` numbers them (lists of node labels).
+
+        Raises
+        ------
+        GraphError
+            ``G`` is not an undirected simple networkx graph, or a leader is
+            not a node of ``G`` or is listed twice.
+        """
+        nx = _networkx()
+        if not isinstance(G, nx.Graph):
+            raise GraphError(f"from_networkx needs a networkx.Graph, got "
+                             f"{type(G).__name__}")
+        if G.is_directed():
+            raise GraphError("the networkx graph is directed; h2lmi's follower "
+                             "graphs are undirected (use nx.Graph, or "
+                             "G.to_undirected() if every arc has its reverse)")
+        if G.is_multigraph():
+            raise GraphError("the networkx graph is a multigraph; merge parallel "
+                             "edges into one weighted edge first")
+        if isinstance(leaders, (str, bytes)) or not hasattr(leaders, "__iter__"):
+            leaders = [leaders]
+        leaders = list(leaders)
+        missing = [v for v in leaders if v not in G]
+        if missing:
+            raise GraphError(f"leader(s) {', '.join(map(repr, missing[:3]))} are "
+                             f"not nodes of the graph")
+        if len(set(leaders)) != len(leaders):
+            raise GraphError("a leader is listed twice")
+        lead = set(leaders)
+        return [v for v in G.nodes if v not in lead], leaders
+
+    def to_networkx(self, labels=None):
+        """The graph as an undirected :class:`networkx.Graph` (needs ``L2``).
+
+        Nodes are ``0 .. N-1`` (followers first), or ``labels``; node
+        attribute ``role`` is ``"follower"`` or ``"leader"``, edge attribute
+        ``weight`` is ``a_ij``. ``Graph.from_networkx(G, leaders=[v for v, r
+        in G.nodes(data="role") if r == "leader"])`` gives this graph back.
+        """
+        nx = _networkx()
+        self._need_L2("to_networkx")
+        M, K = self.n_followers, self.n_leaders
+        labels = list(range(M + K)) if labels is None else list(labels)
+        if len(labels) != M + K or len(set(labels)) != M + K:
+            raise GraphError(f"labels must be {M + K} distinct node names")
+        G = nx.Graph()
+        G.add_nodes_from(labels[:M], role="follower")
+        G.add_nodes_from(labels[M:], role="leader")
+        up = sp.triu(-self.L1, k=1).tocoo()
+        G.add_weighted_edges_from((labels[i], labels[j], float(w)) for i, j, w in
+                                  zip(up.row, up.col, up.data))
+        lf = (-self.L2).tocoo()
+        G.add_weighted_edges_from((labels[M + j], labels[i], float(w)) for i, j, w in
+                                  zip(lf.row, lf.col, lf.data))
+        return G
+
     # ----------------------------------------------------------- properties
     @property
     def n_followers(self):
@@ -394,6 +513,15 @@ class Graph:
 
 
 # ------------------------------------------------------------------ helpers
+def _networkx():
+    try:
+        import networkx
+    except ImportError:
+        raise ImportError("networkx graphs need the optional networkx: pip "
+                          "install 'h2lmi[graphs]'") from None
+    return networkx
+
+
 def _freeze_csr(X):
     """Make a CSR array immutable in place: its data, indices and indptr
     move to ``bytes`` buffers that cannot be made writeable again, so a

@@ -29,6 +29,16 @@ where ``GRAPH`` is one of
 rows are then the leaders (for heterogeneous problems it defaults to the
 number of follower models).
 
+MATLAB ``.mat`` files (v5-v7.2) hold the same tree as variables: ``kind``
+and ``name`` as char arrays, ``agent`` / ``leader`` / ``graph`` /
+``simulation`` as structs with the same field names, heterogeneous
+``followers`` as a cell array of structs (or a struct array). For example::
+
+    agent.A = [0 1; 0 0]; agent.B = [0; 1]; ...   % every field of "agent"
+    graph.followers = 3; graph.leaders = 1; graph.edges = [1 2; 2 3; 4 1];
+    kind = 'homogeneous';
+    save('problem.mat', 'kind', 'agent', 'graph')
+
 An optional ``"simulation"`` table gives a scenario for ``h2lmi simulate``:
 ``"followers"`` (``x_i(0)`` per follower), ``"leaders"`` (``x_l(0)``),
 ``"observer"`` (``w_i(0)``, default zero), ``"reference"`` (``v_i(0)`` of the
@@ -49,11 +59,12 @@ from pathlib import Path
 import numpy as np
 
 from .._json import dumps
+from .._matlab import load_mat, save_mat
 from ..errors import InputError, ParameterError, ProblemFileError
 from .graph import Graph
 from .problem import Agent, HeterogeneousProblem, HomogeneousProblem, Leader
 
-__all__ = ["load_problem", "problem_from_dict", "save_problem",
+__all__ = ["load_problem", "problem_from_dict", "save_problem", "problem_tree_from_mat",
            "graph_from_dict", "builtin_problem", "BUILTIN_PROBLEMS"]
 
 #: Built-in problem names and the data files that define them.
@@ -210,12 +221,15 @@ def load_problem(source):
         return builtin_problem(source)
     path = Path(source)
     suffix = path.suffix.lower()
-    if suffix not in (".json", ".toml"):
-        raise ProblemFileError(f"{path}: unknown problem file type (use .json "
-                               f"or .toml, or one of "
+    if suffix not in (".json", ".toml", ".mat"):
+        raise ProblemFileError(f"{path}: unknown problem file type (use .json, "
+                               f".toml or .mat, or one of "
                                f"{', '.join(BUILTIN_PROBLEMS)})")
     data = read_capped(path, "problem file")
-    parsed = parse_document(data, suffix, str(path))
+    if suffix == ".mat":
+        parsed = problem_tree_from_mat(load_mat(path, data), str(path))
+    else:
+        parsed = parse_document(data, suffix, str(path))
     try:
         return problem_from_dict(parsed)
     except InputError as exc:
@@ -311,9 +325,73 @@ def builtin_problem(name):
 
 
 def save_problem(problem, path):
-    """Write ``problem`` as a JSON problem file (graph in edge form when the
-    leader block is known)."""
+    """Write ``problem`` as a JSON or MATLAB (``.mat``) problem file (graph in
+    edge form when the leader block is known)."""
     path = Path(path)
-    if path.suffix.lower() != ".json":
-        raise ProblemFileError(f"{path}: problems are written as .json")
+    suffix = path.suffix.lower()
+    if suffix == ".mat":
+        save_mat(path, problem.to_dict())
+        return
+    if suffix != ".json":
+        raise ProblemFileError(f"{path}: problems are written as .json or .mat")
     path.write_text(dumps(problem.to_dict()) + "\n")
+
+
+_MAT_STRINGS = ("kind", "name", "description")
+_MAT_COUNTS = ("followers", "leaders")
+_MAT_SCALARS = ("noise_amplitude", "t_final", "sample_time")
+
+
+def _mat_count(where, value):
+    arr = np.asarray(value, dtype=float) if not isinstance(value, str) else None
+    if arr is None or arr.size != 1 or arr.ravel()[0] != round(arr.ravel()[0]):
+        raise ProblemFileError(f"{where} must be one integer")
+    return int(arr.ravel()[0])
+
+
+def _mat_rows(value):
+    """Initial states: a matrix (one row per agent) or a cell of vectors."""
+    if isinstance(value, list):
+        return [np.ravel(v).tolist() for v in value]
+    return np.atleast_2d(value).tolist()
+
+
+def problem_tree_from_mat(tree, where="mat file"):
+    """The schema tree of a problem from the variables of a ``.mat`` file
+    (:func:`h2lmi._matlab.load_mat`): counts and scalars become numbers,
+    char arrays strings, a single follower struct a one-element list.
+
+    Raises
+    ------
+    ProblemFileError
+        A variable of the wrong MATLAB type.
+    """
+    out = dict(tree)
+    for k in _MAT_STRINGS:
+        if k in out and not isinstance(out[k], str):
+            raise ProblemFileError(f"{where}: '{k}' must be a char array")
+    graph = out.get("graph")
+    if isinstance(graph, dict):
+        graph = dict(graph)
+        for k in _MAT_COUNTS:
+            if k in graph:
+                graph[k] = _mat_count(f"{where}: graph.{k}", graph[k])
+        out["graph"] = graph
+    if isinstance(out.get("followers"), dict):
+        out["followers"] = [out["followers"]]
+    sim = out.get("simulation")
+    if isinstance(sim, dict):
+        sim = dict(sim)
+        for k, v in sim.items():
+            if k in _MAT_SCALARS:
+                if isinstance(v, (str, list)) or np.size(v) != 1:
+                    raise ProblemFileError(f"{where}: simulation.{k} must be one "
+                                           f"number")
+                sim[k] = float(np.ravel(v)[0])
+            elif k == "E":
+                sim[k] = ([np.atleast_2d(e).tolist() for e in v] if isinstance(v, list)
+                          else np.atleast_2d(v).tolist())
+            else:
+                sim[k] = _mat_rows(v)
+        out["simulation"] = sim
+    return out

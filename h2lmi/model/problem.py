@@ -196,6 +196,78 @@ class Agent:
         """Schema representation (nested lists)."""
         return {k: getattr(self, k).tolist() for k in _FIELDS}
 
+    @classmethod
+    def from_statespace(cls, sys, *, E, D1, C2, D2, name="agent", rtol=DEFAULT_RTOL):
+        """An agent from a :class:`control.StateSpace` ``(A, B, C1, 0)``.
+
+        Parameters
+        ----------
+        sys : control.StateSpace
+            Continuous-time plant from ``u`` to the measured output ``y``:
+            its ``A``, ``B`` and ``C`` are the agent's ``A``, ``B`` and
+            ``C1``; its ``D`` must be zero (``y`` does not depend on ``u``
+            in the paper's model).
+        E, D1, C2, D2 : array_like
+            Disturbance input, measurement noise feedthrough and performance
+            output, as in :class:`Agent`.
+        name, rtol
+            As in :class:`Agent`.
+
+        Raises
+        ------
+        ShapeError
+            ``sys`` is not a continuous-time ``control.StateSpace`` or has a
+            nonzero ``D``; every check of :class:`Agent` applies as well.
+
+        Examples
+        --------
+        >>> import control, numpy as np
+        >>> from h2lmi import Agent
+        >>> sys = control.ss([[0, 1], [0, 0]], [[0], [1]], [[1, 0]], 0)
+        >>> ag = Agent.from_statespace(sys, E=[[0, 0], [1, 0]], D1=[[0, 1]],
+        ...                            C2=[[1, 0], [0, 0]], D2=[[0], [1]])
+        >>> ag.n, ag.m, ag.r, ag.q, ag.p
+        (2, 1, 1, 2, 2)
+        """
+        try:
+            import control
+        except ImportError:  # pragma: no cover  (a dependency of h2lmi)
+            raise ShapeError("Agent.from_statespace needs python-control") from None
+        if not isinstance(sys, control.StateSpace):
+            raise ShapeError(f"{name}: from_statespace needs a control.StateSpace, "
+                             f"got {type(sys).__name__} (convert a transfer "
+                             f"function with control.ss first; E, C2 refer to "
+                             f"its state coordinates)")
+        if sys.isdtime(strict=True):
+            raise ShapeError(f"{name}: the plant is discrete-time (dt = {sys.dt}); "
+                             f"the paper's agents are continuous-time")
+        D = np.asarray(sys.D, float)
+        if D.size and np.any(D != 0):
+            raise ShapeError(f"{name}: the plant has a feedthrough D != 0 from u "
+                             f"to y; the paper's measured output is y = C1 x + "
+                             f"D1 d")
+        return cls(np.asarray(sys.A, float), np.asarray(sys.B, float), E,
+                   np.asarray(sys.C, float), D1, C2, D2, name=name, rtol=rtol)
+
+    def to_statespace(self):
+        """The agent as a :class:`control.StateSpace` with inputs ``(u, d)``
+        and outputs ``(y, z)``: ``x' = A x + B u + E d``, ``y = C1 x + D1
+        d``, ``z = C2 x + D2 u`` (signals ``u[1]``, ``d[1]``, ``y[1]``,
+        ``z[1]`` ...)."""
+        import control
+
+        def names(prefix, k):
+            return [f"{prefix}[{i + 1}]" for i in range(k)]
+
+        B = np.hstack([self.B, self.E])
+        C = np.vstack([self.C1, self.C2])
+        D = np.block([[np.zeros((self.r, self.m)), self.D1],
+                      [self.D2, np.zeros((self.p, self.q))]])
+        return control.StateSpace(self.A, B, C, D,
+                                  inputs=names("u", self.m) + names("d", self.q),
+                                  outputs=names("y", self.r) + names("z", self.p),
+                                  states=names("x", self.n), name=self.name)
+
 
 @dataclass(frozen=True, eq=False)
 class Leader:

@@ -35,7 +35,11 @@ class Scenario:
         paper's simulations use their own ``E``).
     noise_amplitude : float
         White noise uniform in ``[-a, a]``, piecewise constant per sample.
-    t_final, sample_time : float
+    t_final : float or None
+        Simulated time; ``None`` (the default) lets the simulation choose
+        one that fits the slowest closed-loop mode
+        (:func:`h2lmi.studies.simulate.default_t_final`).
+    sample_time : float
     """
 
     followers: tuple = None
@@ -44,7 +48,7 @@ class Scenario:
     reference: np.ndarray = None
     E: object = None
     noise_amplitude: float = 1.0
-    t_final: float = 20.0
+    t_final: float | None = None
     sample_time: float = 0.01
 
     @classmethod
@@ -89,6 +93,8 @@ class Scenario:
         if self.E is not None:
             out["E"] = ([np.asarray(e).tolist() for e in self.E]
                         if isinstance(self.E, tuple) else np.asarray(self.E).tolist())
-        out.update(noise_amplitude=self.noise_amplitude, t_final=self.t_final,
-                   sample_time=self.sample_time)
+        out["noise_amplitude"] = self.noise_amplitude
+        if self.t_final is not None:
+            out["t_final"] = self.t_final
+        out["sample_time"] = self.sample_time
         return out

@@ -7,9 +7,61 @@ from typing import Callable
 
 import numpy as np
 
+from .._validation import frozen
 from ..errors import GraphError
 
-__all__ = ["Protocol", "ClosedLoop", "observer_loop", "require_leaders"]
+__all__ = ["Protocol", "ClosedLoop", "LocalController", "observer_loop",
+           "require_leaders", "signal_names"]
+
+
+def signal_names(prefix, size):
+    """``prefix[1] .. prefix[size]`` (1-based, as in the paper)."""
+    return [f"{prefix}[{k + 1}]" for k in range(size)]
+
+
+@dataclass(frozen=True, eq=False)
+class LocalController:
+    """One follower's protocol as a linear system ``s' = A s + B e``,
+    ``u = C s + D e``.
+
+    Attributes
+    ----------
+    A, B, C, D : ndarray
+    states : tuple of (str, int)
+        Names and sizes of the state blocks (``("w", n)``, ...).
+    inputs : tuple of (str, int)
+        Names and sizes of the input blocks, in order; each is documented by
+        the protocol that built the controller (e.g. ``zeta``, the relative
+        measurements ``sum_j a_ij (y_i - y_j)``).
+    follower : int
+        1-based follower number.
+    """
+
+    A: np.ndarray
+    B: np.ndarray
+    C: np.ndarray
+    D: np.ndarray
+    states: tuple
+    inputs: tuple
+    follower: int
+
+    def __post_init__(self):
+        for k in ("A", "B", "C", "D"):
+            object.__setattr__(self, k, frozen(getattr(self, k)))
+
+    def to_statespace(self):
+        """The controller as a :class:`control.StateSpace` named
+        ``controller i`` whose signals are named ``zeta[1]``, ``psi[2]``,
+        ``u[1]`` ... after the blocks."""
+        import control
+
+        def names(blocks):
+            return [n for name, size in blocks for n in signal_names(name, size)]
+
+        return control.StateSpace(
+            self.A, self.B, self.C, self.D, inputs=names(self.inputs),
+            outputs=signal_names("u", self.C.shape[0]), states=names(self.states),
+            name=f"controller {self.follower}")
 
 
 @dataclass(frozen=True, eq=False)
@@ -58,6 +110,9 @@ class Protocol:
         first ``keep`` states are reachable from the disturbance.
     closed_loop : callable ``(problem, F, G, E=None) -> ClosedLoop``
         Followers, protocol states and leaders in original coordinates.
+    controllers : callable ``(problem, F, G) -> tuple of LocalController``
+        Each follower's protocol as a system from what it receives (its
+        relative measurements) to its input ``u_i``.
     observer_form : bool
         The mode loops are Lemma-1 observer loops with a shared
         observer-error equation (docs/theory.md section 2): the structured
@@ -71,11 +126,55 @@ class Protocol:
     mode_systems: Callable
     error_system: Callable
     closed_loop: Callable
+    controllers: Callable
     follower_systems: Callable | None = None
     observer_form: bool = False
 
     def __repr__(self):
         return f"Protocol({self.name!r})"
+
+    def error_statespace(self, problem, F, G):
+        """The full error system (:attr:`error_system`) as a
+        :class:`control.StateSpace` from the disturbances ``d_i[k]`` to the
+        containment errors ``eps_i[k]`` (the rows of ``(L1 (x) I) z_f + (L2
+        (x) I) z_l``), so ``control.norm(sys, 2) ** 2`` is the cost ``J``.
+
+        States are named after the blocks of the printed error system
+        (``xi_x``, ``xi_w``; ``e``, ``delta`` for heterogeneous problems,
+        whose reference block ``xi`` receives neither the disturbance nor
+        anything from ``(e, delta)`` and is left out: it does not change the
+        transfer function, and its zero Gramian block makes
+        ``control.norm(..., 2)`` return ``inf`` when rounding leaves an
+        eigenvalue of the Gramian at ``-1e-17``).
+        """
+        import control
+
+        Ao, Eo, Co, keep = self.error_system(problem, F, G)
+        Ao, Eo, Co = Ao[:keep, :keep], Eo[:keep], Co[:, :keep]
+        if problem.kind == "homogeneous":
+            a = problem.agent
+            qs, ps = [a.q] * problem.n_followers, [a.p] * problem.n_followers
+            n = Ao.shape[0] // 2
+            states = signal_names("xi_x", n) + signal_names("xi_w", n)
+        else:
+            qs = [f.q for f in problem.followers]
+            ps = [problem.leader.R.shape[0]] * problem.n_followers
+            nx = sum(f.n for f in problem.followers)
+            states = signal_names("e", nx) + signal_names("delta", nx)
+        return control.StateSpace(
+            Ao, Eo, Co, np.zeros((Co.shape[0], Eo.shape[1])),
+            inputs=_per_follower("d", qs), outputs=_per_follower("eps", ps),
+            states=states, name=f"{self.name} error system")
+
+    def controller_statespaces(self, problem, F, G):
+        """Each follower's protocol as a :class:`control.StateSpace`
+        (:attr:`controllers`, :meth:`LocalController.to_statespace`)."""
+        return tuple(c.to_statespace() for c in self.controllers(problem, F, G))
+
+
+def _per_follower(prefix, sizes):
+    return [f"{prefix}_{i + 1}[{k + 1}]" for i, size in enumerate(sizes)
+            for k in range(size)]
 
 
 def require_leaders(problem):

@@ -24,9 +24,9 @@ import numpy as np
 
 from .._validation import as_matrix
 from ..errors import ShapeError
-from .base import Protocol, observer_loop, require_leaders
+from .base import LocalController, Protocol, observer_loop, require_leaders
 
-__all__ = ["LI2017", "mode_systems", "error_system", "closed_loop"]
+__all__ = ["LI2017", "mode_systems", "error_system", "closed_loop", "controllers"]
 
 
 def _gains(problem, K, cL):
@@ -93,8 +93,25 @@ def closed_loop(problem, K, cL, E=None):
     return observer_loop(problem, K, Av, cL, Ed)
 
 
+def controllers(problem, K, cL):
+    """Each follower's protocol as a :class:`~h2lmi.protocols.base.LocalController`:
+    state ``v_i``, inputs ``zeta_i = sum_j a_ij (y_i - y_j)`` (relative
+    measurements, leaders included) and ``psi_i = sum_{j in F} a_ij (v_i -
+    v_j) + sum_{j in L} a_ij v_i`` (relative observer states)::
+
+        v_i' = (A + B K) v_i - c L zeta_i + c L C1 psi_i,   u_i = K v_i.
+    """
+    K, cL = _gains(problem, K, cL)
+    a = problem.agent
+    Bc = np.hstack([-cL, cL @ a.C1])
+    return tuple(LocalController(a.A + a.B @ K, Bc, K, np.zeros((a.m, a.r + a.n)),
+                                 states=(("v", a.n),),
+                                 inputs=(("zeta", a.r), ("psi", a.n)), follower=i + 1)
+                 for i in range(problem.n_followers))
+
+
 LI2017 = Protocol(
     "li2017", ("homogeneous",),
     "Li & Duan's observer-type containment protocol (F = K, G = c L)",
     mode_systems=mode_systems, error_system=error_system,
-    closed_loop=closed_loop)
+    closed_loop=closed_loop, controllers=controllers)

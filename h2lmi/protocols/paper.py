@@ -20,10 +20,11 @@ import numpy as np
 import scipy.linalg as sla
 
 from .._validation import as_matrix
-from .base import ClosedLoop, Protocol, observer_loop, require_leaders
+from .base import ClosedLoop, LocalController, Protocol, observer_loop, require_leaders
 
 __all__ = ["PAPER", "mode_systems", "follower_systems", "error_system",
-           "homogeneous_error_system", "heterogeneous_error_system", "closed_loop"]
+           "homogeneous_error_system", "heterogeneous_error_system", "closed_loop",
+           "controllers"]
 
 
 def mode_systems(problem, F, G):
@@ -192,10 +193,55 @@ def closed_loop(problem, F, G, E=None):
     return observer_loop(problem, F, Aw, G, Ed)
 
 
+def controllers(problem, F, G):
+    """Each follower's protocol as a :class:`~h2lmi.protocols.base.LocalController`.
+
+    Homogeneous (containment_dynamicprotocol): state ``w_i``, inputs
+    ``zeta_i = sum_j a_ij (y_i - y_j)`` (relative measurements, leaders
+    included) and ``psi_i = sum_{j in F} a_ij (w_i - w_j) + sum_{j in L}
+    a_ij w_i`` (relative protocol states)::
+
+        w_i' = (A + G C1) w_i - G zeta_i + B F psi_i,   u_i = F w_i.
+
+    Heterogeneous (heter_dynamicprotocol): states ``(w_i, v_i)``, inputs the
+    follower's own measurement ``y_i`` and ``rho_i = sum_{j in F} a_ij (v_j -
+    v_i) + sum_{j in L} a_ij (x_j - v_i)`` (relative reference states)::
+
+        w_i' = (A_i + B_i F_i + G_i C1_i) w_i + B_i (Gamma_i - F_i Pi_i) v_i - G_i y_i
+        v_i' = S v_i + rho_i
+        u_i  = F_i w_i + (Gamma_i - F_i Pi_i) v_i.
+    """
+    M = problem.n_followers
+    if problem.kind == "homogeneous":
+        a = problem.agent
+        F, G = np.asarray(F, float), np.asarray(G, float)
+        ctrl = LocalController(
+            a.A + G @ a.C1, np.hstack([-G, a.B @ F]), F, np.zeros((a.m, a.r + a.n)),
+            states=(("w", a.n),), inputs=(("zeta", a.r), ("psi", a.n)), follower=1)
+        return tuple(LocalController(ctrl.A, ctrl.B, ctrl.C, ctrl.D, ctrl.states,
+                                     ctrl.inputs, i + 1) for i in range(M))
+    S = problem.leader.S
+    nl = S.shape[0]
+    out = []
+    for i, (f, Fi, Gi) in enumerate(zip(problem.followers, F, G)):
+        Fi, Gi = np.asarray(Fi, float), np.asarray(Gi, float)
+        Pi, Gam = problem.regulation[i]
+        ff = Gam - Fi @ Pi
+        A = np.block([[f.A + f.B @ Fi + Gi @ f.C1, f.B @ ff],
+                      [np.zeros((nl, f.n)), S]])
+        B = np.block([[-Gi, np.zeros((f.n, nl))],
+                      [np.zeros((nl, f.r)), np.eye(nl)]])
+        out.append(LocalController(A, B, np.hstack([Fi, ff]),
+                                   np.zeros((f.m, f.r + nl)),
+                                   states=(("w", f.n), ("v", nl)),
+                                   inputs=(("y", f.r), ("rho", nl)), follower=i + 1))
+    return tuple(out)
+
+
 PAPER = Protocol(
     "paper", ("homogeneous", "heterogeneous"),
     "the paper's observer-based protocols (containment_dynamicprotocol, "
     "heter_dynamicprotocol)",
     mode_systems=mode_systems, error_system=error_system,
-    closed_loop=closed_loop, follower_systems=follower_systems,
-    observer_form=True)
+    closed_loop=closed_loop, controllers=controllers,
+    follower_systems=follower_systems, observer_form=True)

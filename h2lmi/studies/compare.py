@@ -3,16 +3,25 @@ lower bound: :func:`compare` and the :class:`Comparison` table."""
 
 from __future__ import annotations
 
+import csv
 import html
 import time
 from collections.abc import Callable, Sequence
 from dataclasses import dataclass, replace
+from pathlib import Path
 
 import numpy as np
 
-from .._json import jsonable
+from .._json import dumps, jsonable
+from .._matlab import save_mat
 from .._validation import problem_kind
-from ..errors import H2LMIError, InputError, NumericalError, ParameterError
+from ..errors import (
+    H2LMIError,
+    InputError,
+    NumericalError,
+    ParameterError,
+    ProblemFileError,
+)
 from ..evaluate.apriori import side_certificates
 from ..evaluate.optimal import lower_bound
 from ..methods.registry import available_methods, design, get_method
@@ -91,7 +100,15 @@ class Comparison:
             "methods": self.records(matrices=True)})
 
     def to_frame(self):
-        """The table as a :class:`pandas.DataFrame` (needs pandas).
+        """The table as a :class:`pandas.DataFrame` indexed by method (needs
+        pandas).
+
+        Columns: ``gamma``, ``status``, ``J``, ``h2_norm``, ``lower_bound``,
+        ``J_over_lower_bound``, ``stable``, ``a_priori_gamma``,
+        ``a_posteriori_gamma``, ``seconds``, ``error`` (float columns are
+        ``float64`` with NaN for a missing value, ``stable`` the nullable
+        ``boolean``, text columns ``string``) and ``F``, ``G`` (the gains as
+        objects, ``None`` for a failed method).
 
         Raises
         ------
@@ -104,7 +121,57 @@ class Comparison:
             raise ImportError("Comparison.to_frame needs pandas, which h2lmi "
                               "does not install; use records() or to_dict() "
                               "instead, or pip install pandas") from None
-        return pd.DataFrame(self.records()).set_index("method")
+        recs = self.records(matrices=True)
+        for r in recs:
+            r["lower_bound"] = self.lower_bound
+            r.setdefault("F", None)
+            r.setdefault("G", None)
+        df = pd.DataFrame(recs).set_index("method")
+        floats = ["gamma", "J", "h2_norm", "lower_bound", "J_over_lower_bound",
+                  "a_priori_gamma", "a_posteriori_gamma", "seconds"]
+        df[floats] = df[floats].astype("float64")
+        df["stable"] = df["stable"].astype("boolean")
+        df[["status", "error"]] = df[["status", "error"]].astype("string")
+        order = ["gamma", "status", "J", "h2_norm", "lower_bound",
+                 "J_over_lower_bound", "stable", "a_priori_gamma",
+                 "a_posteriori_gamma", "seconds", "error", "F", "G"]
+        return df[order]
+
+    def save(self, path):
+        """Write the comparison to ``path``: ``.json`` (:meth:`to_dict`),
+        ``.csv`` (one row per method, no gains) or ``.mat`` (``kind``,
+        ``name``, ``lower_bound``, ``methods``: a cell array of one struct per
+        method with its gains, and ``table``: a struct of columns for
+        ``struct2table``).
+
+        Raises
+        ------
+        ProblemFileError
+            Unknown extension, or the file cannot be written.
+        """
+        path = Path(path)
+        suffix = path.suffix.lower()
+        try:
+            if suffix == ".json":
+                path.write_text(dumps(self.to_dict()) + "\n")
+            elif suffix == ".csv":
+                recs = jsonable(self.records())
+                with open(path, "w", newline="") as fh:
+                    w = csv.DictWriter(fh, fieldnames=list(recs[0]))
+                    w.writeheader()
+                    w.writerows(recs)
+            elif suffix == ".mat":
+                doc = self.to_dict()
+                recs = jsonable(self.records())
+                table = {k: [np.nan if r[k] is None else r[k] for r in recs]
+                         if k not in ("method", "status", "error")
+                         else [r[k] or "" for r in recs] for k in recs[0]}
+                save_mat(path, {**doc, "table": table})
+            else:
+                raise ProblemFileError(f"{path}: a comparison is written as "
+                                       f".json, .csv or .mat")
+        except OSError as exc:
+            raise ProblemFileError(f"cannot write {path}: {exc.strerror}") from None
 
     _COLS = (("method", "method", "{}"), ("gamma", "gamma", "{:.6g}"),
              ("status", "status", "{}"), ("J", "exact J", "{:.6g}"),

@@ -24,7 +24,16 @@ from ..errors import ParameterError, ShapeError
 from ..model.scenario import Scenario
 from ..protocols import get_protocol
 
-__all__ = ["Scenario", "Trajectory", "closed_loop", "simulate", "hull_distance"]
+__all__ = ["Scenario", "Trajectory", "closed_loop", "simulate", "hull_distance",
+           "default_t_final", "CONTAINMENT_TOLERANCE"]
+
+#: Containment is "reached" when the largest distance of a follower to the
+#: leaders' convex hull at the final time is at most this fraction of the
+#: largest distance at t = 0 (noise-free run).
+CONTAINMENT_TOLERANCE = 1e-2
+#: The default horizon is this many time constants of the slowest
+#: closed-loop mode (e^-10 = 4.5e-5, well below CONTAINMENT_TOLERANCE).
+TIME_CONSTANTS = 10.0
 
 
 def closed_loop(problem, F, G, *, protocol="paper", E=None):
@@ -35,6 +44,30 @@ def closed_loop(problem, F, G, *, protocol="paper", E=None):
     the disturbance matrix."""
     return get_protocol(protocol, problem_kind(problem, "closed_loop")).closed_loop(
         problem, F, G, E)
+
+
+def default_t_final(loop, sample_time, *, max_steps=10**6):
+    """A horizon that fits the slowest closed-loop mode: ``TIME_CONSTANTS /
+    sigma`` rounded up to 1, 2 or 5 times a power of ten, where ``-sigma``
+    is the largest real part of an eigenvalue of the loop without the
+    leaders' block (the containment-error dynamics). At most ``max_steps``
+    samples; 20 when the loop is not stable.
+
+    Parameters
+    ----------
+    loop : ClosedLoop
+    sample_time : float
+    """
+    keep = np.ones(loop.A.shape[0], bool)
+    keep[loop.blocks["x_l"]] = False
+    A = loop.A[np.ix_(keep, keep)]
+    sigma = -float(np.linalg.eigvals(A).real.max()) if A.size else 0.0
+    if not sigma > 0:
+        return 20.0
+    T = TIME_CONSTANTS / sigma
+    e = 10.0 ** np.floor(np.log10(T))
+    T = next(k * e for k in (1, 2, 5, 10) if k * e >= T * (1 - 1e-12))
+    return float(min(T, max_steps * sample_time))
 
 
 def _zoh(A, E, h):
@@ -178,7 +211,9 @@ def simulate(problem, F, G, *, protocol="paper", scenario=None, noise=True,
     noise : bool
         Apply white noise (uniform in ``[-a, a]``, held over each sample).
     t_final, sample_time, noise_amplitude : float, optional
-        Override the scenario's values.
+        Override the scenario's values. Without ``t_final`` here or in the
+        scenario the horizon fits the slowest closed-loop mode
+        (:func:`default_t_final`).
     seed : int
         Seed of the initial states (when not given) and of the noise.
     hull_samples : int
@@ -191,15 +226,16 @@ def simulate(problem, F, G, *, protocol="paper", scenario=None, noise=True,
     scenario = scenario or getattr(problem, "scenario", None) or Scenario()
     def pick(value, default):
         return default if value is None else value
-    T = positive_scalar("t_final", pick(t_final, scenario.t_final))
     h = positive_scalar("sample_time", pick(sample_time, scenario.sample_time))
+    loop = closed_loop(problem, F, G, protocol=protocol, E=scenario.E)
+    T = pick(t_final, scenario.t_final)
+    T = default_t_final(loop, h) if T is None else positive_scalar("t_final", T)
     amp = pick(noise_amplitude, scenario.noise_amplitude)
     amp = positive_scalar("noise_amplitude", amp, allow_zero=True)
     steps = int(round(T / h))
     if steps < 1 or steps > 10_000_000:
         raise ParameterError(f"t_final / sample_time = {T / h:.3g} samples is out "
                              f"of range")
-    loop = closed_loop(problem, F, G, protocol=protocol, E=scenario.E)
     rng = random_generator(seed)
     s = _initial_state(problem, loop, scenario, rng)
     Phi, Gam = _zoh(loop.A, loop.E, h)
