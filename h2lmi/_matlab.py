@@ -153,6 +153,9 @@ def load_mat(path, data=None):
     except NotImplementedError:
         raise ProblemFileError(f"{path}: MATLAB v7.3 (HDF5) files are not "
                                f"supported; save with save(..., '-v7')") from None
-    except (ValueError, TypeError, OSError, EOFError) as exc:
+    except MemoryError:
+        raise
+    except Exception as exc:   # scipy's reader of untrusted bytes: MatReadError,
+        # zlib.error, ValueError, struct errors... all mean "unreadable"
         raise ProblemFileError(f"{path}: not a readable .mat file ({exc})") from None
     return {k: _from_matlab(v) for k, v in raw.items() if not k.startswith("__")}

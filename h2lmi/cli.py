@@ -115,12 +115,11 @@ def cmd_paper(args, out):
 
     if args.figures:
         from .studies.figures import paper_figures
-        progress = (lambda msg: print(f"  {msg} ...", file=sys.stderr)  # noqa: E731
-                    if sys.stderr.isatty() else None)
         try:
-            paths = paper_figures(args.figures, samples=args.samples,
-                                  progress=progress,
-                                  workers=args.workers or os.cpu_count() or 1)
+            paths = paper_figures(
+                args.figures, samples=args.samples, bar=True,
+                progress=lambda line: print(f"  {line}", file=sys.stderr),
+                workers=args.workers or os.cpu_count() or 1)
         except OSError as exc:
             raise ProblemFileError(f"cannot write figures to {args.figures}: "
                                    f"{exc.strerror}") from None
@@ -242,9 +241,11 @@ def cmd_simulate(args, out):
             for tr, tag in ((quiet, "containment"), (noisy, "noise")):
                 if tr is None:
                     continue
-                save(trajectory_figure([tr], [f"{method} ({tag})"]),
-                     f"{stem}_{tag}")
-                save(trajectory_figure([tr], [f"{method} ({tag})"], what="eps"),
+                head = (f"{problem.name or _label(source)}: {method} design, "
+                        + ("without noise" if tr is quiet else "with noise"))
+                lab = [f"||T||_H2 = {cost.h2_norm:.4g}"]
+                save(trajectory_figure([tr], lab, title=head), f"{stem}_{tag}")
+                save(trajectory_figure([tr], lab, what="eps", title=head),
                      f"{stem}_{tag}_eps")
         except OSError as exc:
             raise ProblemFileError(f"cannot write figures to {args.figures}: "

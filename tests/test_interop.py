@@ -328,3 +328,25 @@ def test_comparison_files_and_frame(hom, tmp_path):
     assert str(df.dtypes["J"]) == "float64" and str(df.dtypes["stable"]) == "boolean"
     assert str(df.dtypes["status"]) == "string"
     assert np.isnan(df.loc["li2017", "a_priori_gamma"])   # not the paper's protocol
+
+
+@settings(max_examples=40)
+@given(data=st.data())
+def test_corrupt_mat_files_are_one_error(data, tmp_path_factory):
+    """Bytes of a real problem / design file, corrupted: always a specific
+    h2lmi error or a valid load, never another exception (scipy's reader
+    raises zlib, struct and value errors on damaged files)."""
+    from h2lmi.errors import H2LMIError
+    tmp = tmp_path_factory.mktemp("mat")
+    het = h2lmi.load_problem("paper-heterogeneous")
+    save_problem(het, tmp / "p.mat")
+    base = bytearray((tmp / "p.mat").read_bytes())
+    for _ in range(data.draw(st.integers(1, 6))):
+        base[data.draw(st.integers(0, len(base) - 1))] = data.draw(st.integers(0, 255))
+    cut = data.draw(st.integers(1, len(base)))
+    (tmp / "bad.mat").write_bytes(bytes(base[:cut]))
+    for reader in (load_problem, lambda p: load_gains(p, het)):
+        try:
+            reader(tmp / "bad.mat")
+        except H2LMIError:
+            pass

@@ -16,6 +16,7 @@ from dataclasses import dataclass
 
 import numpy as np
 
+from ..studies.style import figure, legend_outside, plain_log_labels, save, styled
 from .results import read_rows
 
 __all__ = ["MethodSummary", "summarise", "summary_table", "report_figures",
@@ -132,10 +133,13 @@ def _boxes(ax, methods, rows, column, keep_row, ylabel, title):
     ax.set_yscale("log")
     ax.axhline(1.0, color="k", lw=0.8, ls="--")
     ax.set_ylabel(ylabel)
+    ax.set_xlabel("method")
     ax.set_title(title)
     ax.tick_params(axis="x", labelrotation=30)
+    plain_log_labels(ax, "y")
 
 
+@styled
 def report_figures(rows, outdir):
     """Write the report's figures (PNG and PDF) into ``outdir``.
 
@@ -148,24 +152,20 @@ def report_figures(rows, outdir):
     -------
     list of Path
     """
-    from matplotlib.figure import Figure
-
-    from ..studies.figures import save
-
     methods = list(dict.fromkeys(r["method"] for r in rows))
     ok = [r for r in rows if r["status"] != "error" and np.isfinite(r["J"])]
     paths = []
 
-    fig = Figure(figsize=(10, 4.2), layout="constrained")
-    ax1, ax2 = fig.subplots(1, 2)
+    fig, axes = figure(1, 2, height=3.0)
+    ax1, ax2 = axes[0]
     _boxes(ax1, methods, ok, "J_over_lower_bound", lambda r: True,
            "J / lower bound", "distance from the lower bound")
     _boxes(ax2, methods, ok, "gamma_over_J", lambda r: r["status"] == "certified",
            "certified gamma / J", "looseness of certified bounds")
     paths += save(fig, f"{outdir}/distributions")
 
-    fig = Figure(figsize=(6.5, 5.5), layout="constrained")
-    ax = fig.subplots()
+    fig, axes = figure(1, 1, width=5.0, height=4.0)
+    ax = axes[0, 0]
     colours = {"certified": "tab:green", "claimed": "tab:blue",
                "violated": "tab:red"}
     pos = [r for r in ok if r["J"] > 0 and r["gamma"] > 0 and np.isfinite(r["gamma"])]
@@ -180,7 +180,7 @@ def report_figures(rows, outdir):
         ax.plot([lo, hi], [lo, hi], "k--", lw=0.8, label="J = gamma")
         ax.set_xscale("log")
         ax.set_yscale("log")
-        ax.legend(loc="upper left", fontsize=8)
+        legend_outside(fig)
     ax.set_xlabel("bound gamma")
     ax.set_ylabel("exact J")
     ax.set_title("bounds against exact costs (above the line: violated)")

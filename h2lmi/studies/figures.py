@@ -1,9 +1,10 @@
 """Figures: trajectories, Monte Carlo over disturbance matrices, bound ladders.
 
 Every function returns a :class:`matplotlib.figure.Figure` built without
-pyplot (no global state); :func:`save` writes it as PNG and PDF.
-:func:`paper_figures` makes the analogues of the paper's Figures 2-7 plus a
-bound ladder for each example (``h2lmi paper --figures DIR``).
+pyplot (no global state) in the one style of :mod:`h2lmi.studies.style`;
+:func:`save` writes it as PNG and PDF. :func:`paper_figures` makes the
+analogues of the paper's Figures 2-7 plus a bound ladder for each example
+(``h2lmi paper --figures DIR``).
 """
 
 from __future__ import annotations
@@ -17,31 +18,25 @@ from pathlib import Path
 import numpy as np
 
 from .._validation import positive_int, random_generator
+from .style import (
+    TIME_LABEL,
+    decimate,
+    decimate_band,
+    figure,
+    integer_ticks,
+    legend_outside,
+    plain_log_labels,
+    save,
+    styled,
+)
 
 __all__ = ["trajectory_figure", "monte_carlo", "MonteCarlo", "monte_carlo_figure",
            "bound_ladder_figure", "save", "paper_figures"]
 
 _STATUS_STYLE = {"certified": ("s", "tab:green"), "claimed": ("^", "tab:orange"),
                  "violated": ("X", "tab:red")}
-
-
-def _figure(rows, cols, width=10.0, height=None):
-    from matplotlib.figure import Figure
-    fig = Figure(figsize=(width, height or 2.4 * rows + 0.8), layout="constrained")
-    axes = fig.subplots(rows, cols, squeeze=False, sharex=True)
-    return fig, axes
-
-
-def save(fig, path_stem):
-    """Write ``path_stem.png`` and ``path_stem.pdf``; returns both paths."""
-    stem = Path(path_stem)
-    stem.parent.mkdir(parents=True, exist_ok=True)
-    out = []
-    for ext in ("png", "pdf"):
-        p = stem.with_suffix(f".{ext}")
-        fig.savefig(p, dpi=130 if ext == "png" else None)
-        out.append(p)
-    return out
+#: Points per plotted line (longer trajectories keep their envelope).
+MAX_POINTS = 2000
 
 
 def _series(traj, what):
@@ -53,42 +48,51 @@ def _series(traj, what):
     return traj.outputs["z_f"], traj.outputs["z_l"], "z"
 
 
+@styled
 def trajectory_figure(trajectories, labels, *, what="state", title=None):
-    """Trajectories side by side (one column per design).
+    """Trajectories side by side (one column per design, shared y axes so
+    designs compare at a glance).
 
     Parameters
     ----------
     trajectories : sequence of Trajectory
     labels : sequence of str
+        Column titles (the design: method, ``||T||``...).
     what : {"state", "eps"}
         ``"state"``: follower and leader states (homogeneous) or outputs
         (heterogeneous), one row per component, the leaders' convex hull
-        (its projection on the component) shaded; ``"eps"``: the performance
-        output ``eps`` of every follower.
+        (its projection on the component) shaded; ``"eps"``: the
+        containment error ``eps = (L1 (x) I) z_f + (L2 (x) I) z_l`` of every
+        follower (``sum_j a_ij (z_i - z_j)`` over its neighbours, leaders
+        included), one row per component.
+    title : str, optional
+        Figure title (name the problem).
     """
     f0, _, sym = _series(trajectories[0], what)
     d = f0.shape[2]
-    fig, axes = _figure(d, len(trajectories))
+    fig, axes = figure(d, len(trajectories), height=1.5 * d + 0.9, sharex=True,
+                       sharey="row")
     for j, (tr, lab) in enumerate(zip(trajectories, labels)):
         fol, lead, sym = _series(tr, what)
         t = tr.t
         for k in range(d):
             ax = axes[k, j]
             if lead is not None:
-                lo, hi = lead[:, :, k].min(axis=1), lead[:, :, k].max(axis=1)
-                ax.fill_between(t, lo, hi, color="0.85", label="leaders' hull")
+                tb, lo, hi = decimate_band(t, lead[:, :, k].min(axis=1),
+                                           lead[:, :, k].max(axis=1), MAX_POINTS)
+                ax.fill_between(tb, lo, hi, color="0.85", label="leaders' hull")
                 for i in range(lead.shape[1]):
-                    ax.plot(t, lead[:, i, k], "k--", lw=1.0,
+                    ax.plot(*decimate(t, lead[:, i, k], MAX_POINTS), "k--",
                             label="leaders" if i == 0 else None)
             for i in range(fol.shape[1]):
-                ax.plot(t, fol[:, i, k], lw=1.0,
-                        label=f"follower {i + 1}" if k == 0 else None)
-            ylab = f"eps component {k + 1}" if what == "eps" else f"{sym}{k + 1}"
-            ax.set_ylabel(ylab)
+                ax.plot(*decimate(t, fol[:, i, k], MAX_POINTS),
+                        color=f"C{i % 10}", label=f"follower {i + 1}")
+            if j == 0:
+                ax.set_ylabel(f"eps_{k + 1}" if what == "eps" else f"{sym}_{k + 1}")
             if k == 0:
                 ax.set_title(lab)
-        axes[-1, j].set_xlabel("t")
-    axes[0, 0].legend(fontsize=7, ncol=2, loc="best")
+        axes[-1, j].set_xlabel(TIME_LABEL)
+    legend_outside(fig, axes[:, 0])
     if title:
         fig.suptitle(title)
     return fig
@@ -194,7 +198,7 @@ def monte_carlo(problem, *, samples=100, seed=0, methods=None, amplitude=0.5,
         Default ``("riccati", peer, "certified")`` with the peer
         ``li2017`` / ``qin2018``.
     progress : callable, optional
-        Called as ``progress(done, samples)`` as samples finish.
+        Called as ``progress(done, samples)`` after each sample finishes.
     options : dict, optional
         Keyword options per method. Default: ``certified`` without the
         descent refinement (``refine=False``, the Kalman-type design with its
@@ -229,9 +233,9 @@ def monte_carlo(problem, *, samples=100, seed=0, methods=None, amplitude=0.5,
     if workers == 1 or samples == 1:
         results = []
         for s, t in enumerate(tasks):
-            if progress:
-                progress(s, samples)
             results.append(_mc_sample(t))
+            if progress:
+                progress(s + 1, samples)
     else:
         results = []
         try:
@@ -239,9 +243,9 @@ def monte_carlo(problem, *, samples=100, seed=0, methods=None, amplitude=0.5,
                     max_workers=min(workers, samples),
                     mp_context=multiprocessing.get_context("spawn")) as pool:
                 for s, r in enumerate(pool.map(_mc_sample, tasks)):
-                    if progress:
-                        progress(s, samples)
                     results.append(r)
+                    if progress:
+                        progress(s + 1, samples)
         except BrokenProcessPool:
             raise ExecutorError("monte_carlo: a worker process died (spawned "
                                 "workers re-import the main script: run from "
@@ -252,66 +256,99 @@ def monte_carlo(problem, *, samples=100, seed=0, methods=None, amplitude=0.5,
     return MonteCarlo(problem.kind, norms, lb, Es)
 
 
+@styled
 def monte_carlo_figure(mc, *, labels=None, title=None):
-    """``||T||_H2`` per sample for each method, with the lower bound."""
-    from matplotlib.figure import Figure
-    fig = Figure(figsize=(9, 4.2), layout="constrained")
-    ax = fig.subplots()
+    """``||T||_H2`` per sample for each method, with the lower bound.
+
+    Parameters
+    ----------
+    mc : MonteCarlo
+    labels : dict, optional
+        Method -> legend label.
+    title : str, optional
+        Figure title (name the problem and the sample count).
+    """
+    fig, axes = figure(1, 1, height=2.9)
+    ax = axes[0, 0]
     x = np.arange(1, len(mc.lower_bound) + 1)
     labels = labels or {}
     markers = ["o", "s", "^", "D", "v"]
     for k, (m, v) in enumerate(mc.norms.items()):
-        ax.plot(x, v, markers[k % len(markers)], ms=4, label=labels.get(m, m))
-    ax.plot(x, mc.lower_bound, "k_", ms=8,
-            label="lower bound (no protocol does better)")
+        ax.plot(x, v, markers[k % len(markers)], ms=3, label=labels.get(m, m))
+    ax.plot(x, mc.lower_bound, "k_", ms=7,
+            label="lower bound: no protocol of this form does better")
     ax.set_yscale("log")
-    ax.set_xlabel("random disturbance matrix")
+    ax.set_xlabel("random disturbance matrix (sample)")
     ax.set_ylabel("exact ||T||_H2")
-    ax.legend(fontsize=8)
+    integer_ticks(ax, "x")
     ax.grid(True, which="both", alpha=0.3)
+    plain_log_labels(ax, "y")
+    legend_outside(fig)
     if title:
         ax.set_title(title)
     return fig
 
 
+@styled
 def bound_ladder_figure(comparison, *, title=None):
     """Lower bound, exact ``J`` and ``gamma`` of every method, statuses marked."""
-    from matplotlib.figure import Figure
     rows = [r for r in comparison.rows if r.result is not None]
-    fig = Figure(figsize=(8, 0.55 * len(rows) + 1.6), layout="constrained")
-    ax = fig.subplots()
+    fig, axes = figure(1, 1, height=0.35 * len(rows) + 1.3)
+    ax = axes[0, 0]
     y = np.arange(len(rows))[::-1]
     seen = set()
     for yi, row in zip(y, rows):
         r = row.result
         ax.plot([r.J, r.gamma], [yi, yi], color="0.7", lw=1, zorder=1)
-        ax.plot(r.J, yi, "o", color="tab:blue", ms=7, zorder=3,
+        ax.plot(r.J, yi, "o", color="tab:blue", ms=6, zorder=3,
                 label="exact J" if "J" not in seen else None)
         seen.add("J")
         mk, col = _STATUS_STYLE[r.status]
-        ax.plot(r.gamma, yi, mk, color=col, ms=9, zorder=2,
+        ax.plot(r.gamma, yi, mk, color=col, ms=7, zorder=2,
                 label=f"gamma ({r.status})" if r.status not in seen else None)
         seen.add(r.status)
     if comparison.lower_bound is not None:
         ax.axvline(comparison.lower_bound, color="k", ls="--", lw=1,
-                   label="lower bound")
+                   label="lower bound: no protocol of this form does better")
     ax.set_yticks(y, [row.method for row in rows])
     ax.set_xscale("log")
     ax.set_xlabel("cost (J = ||T||_H2^2)")
-    ax.legend(fontsize=8, loc="best")
+    ax.set_ylabel("method")
     ax.grid(True, axis="x", which="both", alpha=0.3)
+    plain_log_labels(ax, "x")
+    legend_outside(fig)
     ax.set_title(title or f"bound ladder: {comparison.name or comparison.kind}")
     return fig
 
 
-def paper_figures(outdir, *, samples=100, seed=0, progress=None, workers=1):
+def _mc_line(name, mc, peer):
+    ours, other = mc.norms["riccati"], mc.norms[peer]
+    ok = ~(np.isnan(ours) | np.isnan(other))
+    below = int(np.sum(ours[ok] < other[ok]))
+    ratio = float(np.median(other[ok] / ours[ok])) if ok.any() else float("nan")
+    return (f"{name}: Monte Carlo over {len(ours)} random E: ours (riccati) "
+            f"below {peer} on {below}/{int(ok.sum())} samples, median "
+            f"||T|| ratio {peer} / ours {ratio:.3g}")
+
+
+def paper_figures(outdir, *, samples=100, seed=0, progress=None, workers=1,
+                  bar=False):
     """All figures for both paper examples; returns the written paths.
 
     Per example: trajectories (states / outputs and ``eps``, with noise) of
     the paper's design next to the peer's, the containment transient without
     noise, the Monte Carlo comparison over ``samples`` random disturbance
-    matrices, and the bound ladder of :func:`h2lmi.compare`. ``workers``
-    processes share the Monte Carlo samples (:func:`monte_carlo`).
+    matrices (the paper's figures use 100), and the bound ladder of
+    :func:`h2lmi.compare`. ``workers`` processes share the Monte Carlo
+    samples (:func:`monte_carlo`).
+
+    Parameters
+    ----------
+    progress : callable, optional
+        Called with one line per figure written (what it shows, e.g. the
+        Monte Carlo outcome).
+    bar : bool
+        Show a tqdm progress bar over the Monte Carlo samples (stderr).
     """
     from ..methods.registry import design
     from ..model.io import builtin_problem
@@ -321,6 +358,7 @@ def paper_figures(outdir, *, samples=100, seed=0, progress=None, workers=1):
     samples = positive_int("samples", samples)
     random_generator(seed)              # a bad seed fails before any figure
     outdir = Path(outdir)
+    say = progress or (lambda line: None)
     written = []
     for name, peer, short in (("paper-homogeneous", "li2017", "homogeneous"),
                               ("paper-heterogeneous", "qin2018", "heterogeneous")):
@@ -335,17 +373,39 @@ def paper_figures(outdir, *, samples=100, seed=0, progress=None, workers=1):
         written += save(trajectory_figure(trs, labels, what="eps",
                                           title=f"{name}: eps with noise"),
                         outdir / f"{short}_eps")
+        say(f"{name}: trajectories and eps with noise, ours ||T|| = "
+            f"{ours.h2_norm:.4g} vs {peer} {other.h2_norm:.4g}")
         quiet = [simulate(p, r.F, r.G, protocol=r.design.protocol, noise=False)
                  for r in (ours, other)]
         written += save(trajectory_figure(quiet, labels,
                                           title=f"{name}: without noise"),
                         outdir / f"{short}_containment")
-        if progress:
-            progress(f"{name}: Monte Carlo ({samples} samples)")
-        mc = monte_carlo(p, samples=samples, seed=seed, workers=workers)
-        written += save(monte_carlo_figure(mc, labels={"riccati": "ours (riccati)"},
-                                           title=f"{name}: {samples} random E"),
-                        outdir / f"{short}_monte_carlo")
-        written += save(bound_ladder_figure(compare(p)),
-                        outdir / f"{short}_bound_ladder")
+        say(f"{name}: containment without noise, final hull distance "
+            f"{quiet[0].final_hull_distance:.3g} (ours) and "
+            f"{quiet[1].final_hull_distance:.3g} ({peer}) at t = {quiet[0].t[-1]:g}")
+        with _progress_bar(bar, samples, f"{name} Monte Carlo") as tick:
+            mc = monte_carlo(p, samples=samples, seed=seed, workers=workers,
+                             progress=tick)
+        written += save(monte_carlo_figure(
+            mc, labels={"riccati": "ours (riccati)"},
+            title=f"{name}: {samples} random disturbance matrices E"),
+            outdir / f"{short}_monte_carlo")
+        say(_mc_line(name, mc, peer))
+        comp = compare(p)
+        written += save(bound_ladder_figure(comp), outdir / f"{short}_bound_ladder")
+        say(f"{name}: bound ladder of {len(comp.rows)} methods, lower bound "
+            f"{comp.lower_bound:.5g}")
     return written
+
+
+@contextlib.contextmanager
+def _progress_bar(show, total, desc):
+    """``tick(done, total)`` for :func:`monte_carlo`: a tqdm bar on stderr
+    when ``show``, else nothing."""
+    if not show:
+        yield None
+        return
+    from tqdm import tqdm
+    with tqdm(total=total, desc=desc, unit="sample", mininterval=1.0,
+              leave=True) as pb:
+        yield lambda done, _total: pb.update(1)
