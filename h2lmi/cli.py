@@ -442,6 +442,11 @@ def cmd_sweep(args, out):
     print(f"{args.out}: {len(run.rows)} rows ({run.computed} computed now, "
           f"{run.reused} kept from before) in {run.seconds:.1f} s; "
           f"{len(run.errors)} error rows", file=out)
+    if run.outside:
+        print(f"h2lmi: note: {run.outside} rows of {args.out} are outside this "
+              f"spec ({spec.instances} instances, methods "
+              f"{', '.join(spec.methods)}): kept from an earlier, larger run and "
+              f"included in the table and the summary", file=sys.stderr)
     if not args.quiet:
         print("\n" + summary_table(list(run.rows)), file=out)
     return 0

@@ -350,3 +350,21 @@ def test_corrupt_mat_files_are_one_error(data, tmp_path_factory):
             reader(tmp / "bad.mat")
         except H2LMIError:
             pass
+
+
+def test_results_tables_load_into_pandas_typed(tmp_path):
+    """A sweep table reads into pandas with the same dtype per column from CSV
+    and Parquet, however empty a text column is (pandas' own read_csv infers
+    float64 for an all-empty 'error' column)."""
+    from pathlib import Path
+
+    from h2lmi.batch.results import COLUMNS, read_frame, read_rows, write_rows
+    checked_in = (Path(__file__).resolve().parents[1] / "benchmarks" / "results"
+                  / "sweep_families.parquet")
+    rows = read_rows(checked_in)[:12]
+    write_rows(tmp_path / "r.csv", rows)
+    a, b = read_frame(checked_in), read_frame(tmp_path / "r.csv")
+    assert list(a.columns) == list(COLUMNS) and dict(a.dtypes) == dict(b.dtypes)
+    assert str(b.dtypes["error"]) == "string" and str(b.dtypes["J"]) == "float64"
+    assert str(b.dtypes["stable"]) == "bool" and str(b.dtypes["instance"]) == "int64"
+    assert b["J"].tolist() == [r["J"] for r in rows]

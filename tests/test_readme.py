@@ -80,3 +80,52 @@ def test_homogeneous_table_matches_the_readme(table):
                 (apri, cert.get("a_priori_gamma"), "a priori", 1e-2),
                 (apost, cert.get("a_posteriori_gamma"), "a posteriori", it)):
             assert _agrees(cell, value, rel), (row.method, what, cell, value)
+
+
+def _section_json(marker):
+    text = README.read_text()
+    block = text.split(marker, 1)[1].split("```json\n", 1)[1].split("```", 1)[0]
+    import json
+    return json.loads(block)
+
+
+def test_heterogeneous_worked_example():
+    """The README's two-follower ramp example loads, its regulator solutions
+    are the ones the README states (Pi_1 = I, Pi_2 = [I; 0], Gamma_i = 0, by
+    hand from A_i Pi_i + B_i Gamma_i = Pi_i S, C2_i Pi_i + D2_i Gamma_i = R),
+    and the paper's recipe designs for it."""
+    import numpy as np
+
+    from h2lmi import design, problem_from_dict
+    problem = problem_from_dict(_section_json("A worked example: two followers"))
+    (P1, G1), (P2, G2) = problem.regulation
+    assert np.allclose(P1, np.eye(2), atol=1e-12) and np.allclose(G1, 0, atol=1e-12)
+    assert np.allclose(P2, np.vstack([np.eye(2), np.zeros((1, 2))]), atol=1e-12)
+    assert np.allclose(G2, 0, atol=1e-12)
+    res = design(problem, "riccati")
+    assert res.stable and res.status == "certified"
+
+
+def test_typical_costs_of_the_checked_in_sweeps():
+    """'the lower bound runs from 449 to 5.9e6 (10th to 90th percentile,
+    median 2.0e4), ... heterogeneous ones from 4.2e5 to 4.6e9 (median
+    1.8e7)': recomputed from the checked-in sweep tables."""
+    import numpy as np
+    pd = pytest.importorskip("pandas")
+    results = README.parent / "benchmarks" / "results"
+    for name, n, (p10, p50, p90) in (("families", 200, (449, 2.0e4, 5.9e6)),
+                                     ("heterogeneous", 50, (4.2e5, 1.8e7, 4.6e9))):
+        df = pd.read_parquet(results / f"sweep_{name}.parquet")
+        lb = df.groupby("instance").lower_bound.first().dropna()
+        assert len(lb) == n
+        q = np.quantile(lb, [0.1, 0.5, 0.9])
+        for got, said in zip(q, (p10, p50, p90)):
+            digits = 3 if said == 449 else 2
+            assert float(f"{got:.{digits}g}") == said
+
+
+def test_notebooks_readme_lists_every_notebook():
+    nb = README.parent / "notebooks"
+    listed = (nb / "README.md").read_text()
+    for path in nb.glob("*.ipynb"):
+        assert f"`{path.name}`" in listed

@@ -186,6 +186,11 @@ def test_resume_keeps_finished_rows(tmp_path, local_run):
     # extending the sweep computes only the new instances
     fourth = run_sweep(_spec(6), out, workers=1, progress=False)
     assert fourth.computed == len(METHODS) and fourth.reused == 5 * len(METHODS)
+    assert fourth.outside == 0
+    # a smaller spec keeps every finished row and says how many are not its own
+    fifth = run_sweep(_spec(3), out, workers=1, progress=False)
+    assert fifth.computed == 0 and len(fifth.rows) == 6 * len(METHODS)
+    assert fifth.outside == 3 * len(METHODS)
 
 
 def test_resume_reads_a_journal_cut_by_a_crash(tmp_path, local_run):

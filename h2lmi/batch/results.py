@@ -16,7 +16,7 @@ from pathlib import Path
 from ..errors import ParameterError, ProblemFileError
 
 __all__ = ["COLUMNS", "OPTIONAL_COLUMNS", "TIMING_COLUMNS", "STATUSES", "read_rows",
-           "write_rows", "table_format", "row_key", "normalise"]
+           "write_rows", "table_format", "row_key", "normalise", "read_frame"]
 
 #: Column name -> type (``str``, ``int``, ``float`` or ``bool``).
 COLUMNS = {
@@ -180,3 +180,30 @@ def read_rows(path, *, incomplete="error"):
         return [normalise(r) for r in rows]
     except (TypeError, ValueError) as exc:
         raise ProblemFileError(f"{path}: malformed value ({exc})") from None
+
+
+_PANDAS_DTYPES = {str: "string", int: "int64", float: "float64", bool: "bool"}
+
+
+def read_frame(path):
+    """A results table as a :class:`pandas.DataFrame` with one dtype per
+    column whatever the rows hold (needs pandas): ``string`` for text
+    (``status``, ``method``, ``error``...), ``int64``, ``float64`` (NaN for
+    a missing number, ``inf`` for an unstable loop) and ``bool``, in the
+    column order of :data:`COLUMNS`.
+
+    Raises
+    ------
+    ImportError
+        pandas is not installed (it is not a dependency of h2lmi).
+    ProblemFileError
+        As :func:`read_rows`.
+    """
+    try:
+        import pandas as pd
+    except ImportError:
+        raise ImportError("read_frame needs pandas, which h2lmi does not "
+                          "install; use read_rows(), or pip install pandas") from None
+    rows = read_rows(path)
+    df = pd.DataFrame(rows, columns=list(COLUMNS))
+    return df.astype({k: _PANDAS_DTYPES[t] for k, t in COLUMNS.items()})

@@ -66,6 +66,10 @@ class SweepRun:
         Rows found in the table or its journal and kept.
     seconds : float
         Wall time of this call.
+    outside : int
+        Rows kept from earlier runs that this spec does not ask for (an
+        instance number beyond ``instances``, or a method not listed):
+        finished rows are never dropped, but they are not this spec's.
     """
 
     path: Path
@@ -73,6 +77,7 @@ class SweepRun:
     computed: int
     reused: int
     seconds: float
+    outside: int = 0
 
     @property
     def errors(self):
@@ -499,5 +504,8 @@ def run_sweep(spec, out, *, executor="local", workers=None, scheduler=None,
             write_rows(out, ordered)
             if _journal(out).exists():
                 _journal(out).unlink()
+        wanted = set(spec.methods)
+        outside = sum(1 for r in ordered if r["instance"] >= spec.instances
+                      or r["method"] not in wanted)
         return SweepRun(out, tuple(ordered), computed, reused,
-                        time.perf_counter() - t_start)
+                        time.perf_counter() - t_start, outside)
