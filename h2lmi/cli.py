@@ -140,6 +140,12 @@ def cmd_paper(args, out):
     return 0 if rep.all_agree else 1
 
 
+def _check_output(path, suffixes):
+    """Refuse an output file type before any work is done."""
+    if path is not None and Path(path).suffix.lower() not in suffixes:
+        raise ParameterError(f"-o {path}: write {' or '.join(suffixes)}")
+
+
 def _descent_options(args):
     return {"maxiter": args.maxiter, "gain_cap": args.gain_cap}
 
@@ -161,6 +167,7 @@ def cmd_tune(args, out):
         raise ParameterError("solver options apply to the LMI methods, not to "
                              "--method riccati")
     opts.update(_descent_options(args))
+    _check_output(args.output, (".json", ".mat"))
     res = design(problem, args.method, **opts)
     note = ""
     if res.lower_bound is None:
@@ -192,6 +199,7 @@ def cmd_compare(args, out):
     progress = None
     if not args.json and sys.stderr.isatty():
         progress = lambda m: print(f"  running {m} ...", file=sys.stderr)  # noqa: E731
+    _check_output(args.output, (".json", ".csv", ".mat"))
     comp = compare(problem, methods, progress=progress, delta=args.delta,
                    eta=args.eta, **_solver_options(args), **_descent_options(args))
     if args.output:

@@ -123,7 +123,9 @@ def test_compare_output_file(suffix, capsys, tmp_path):
 def test_compare_bad_output_extension(capsys, tmp_path):
     rc, out, err = run(["compare", "--methods", "riccati", "-o",
                         str(tmp_path / "t.xlsx")], capsys)
-    assert rc == 2 and ".csv or .mat" in err
+    assert rc == 2 and ".csv or .mat" in err and out == ""
+    rc, out, err = run(["tune", "-o", str(tmp_path / "g.txt")], capsys)
+    assert rc == 2 and ".json or .mat" in err and out == ""
 
 
 def test_descent_options_reach_descent_only(capsys):

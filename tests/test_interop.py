@@ -368,3 +368,47 @@ def test_results_tables_load_into_pandas_typed(tmp_path):
     assert str(b.dtypes["error"]) == "string" and str(b.dtypes["J"]) == "float64"
     assert str(b.dtypes["stable"]) == "bool" and str(b.dtypes["instance"]) == "int64"
     assert b["J"].tolist() == [r["J"] for r in rows]
+
+
+_WRONG = [3.0, "text", np.array([[1.0, 2.0]]), {"x": 1.0},
+          np.array([[np.nan]]), np.empty((1, 2), dtype=object)]
+
+
+@settings(max_examples=40)
+@given(target=st.sampled_from(["kind", "name", "agent", "agent.A", "graph",
+                               "graph.followers", "graph.edges", "graph.leaders",
+                               "simulation", "simulation.t_final",
+                               "simulation.followers", "simulation.E", "F", "G",
+                               "protocol", "method"]),
+       wrong=st.sampled_from(range(len(_WRONG))))
+def test_mat_variables_of_the_wrong_type_are_one_error(target, wrong, hom,
+                                                       tmp_path_factory):
+    """A .mat problem or design file whose variable has the wrong MATLAB type
+    (number, string, matrix, struct, NaN, cell) is a specific h2lmi error or
+    a valid load, never a raw exception."""
+    from h2lmi.errors import H2LMIError
+    tmp = tmp_path_factory.mktemp("wrong")
+    value = _WRONG[wrong]
+    if value.dtype == object if isinstance(value, np.ndarray) else False:
+        value[0, 0], value[0, 1] = np.ones((2, 2)), "x"
+    if target in ("F", "G", "protocol", "method"):
+        doc = h2lmi.design(hom).to_dict(checks=True)
+        doc[target] = value
+        scipy.io.savemat(tmp / "g.mat", {k: v for k, v in doc.items()
+                                         if v is not None})
+        calls = [lambda: load_gains(tmp / "g.mat", hom)]
+    else:
+        doc = hom.to_dict()
+        doc["simulation"] = {"t_final": 5.0, "followers": [[0.0] * 3] * 6}
+        head, _, tail = target.partition(".")
+        if tail:
+            doc[head][tail] = value
+        else:
+            doc[head] = value
+        scipy.io.savemat(tmp / "p.mat", doc)
+        calls = [lambda: load_problem(tmp / "p.mat")]
+    for call in calls:
+        try:
+            call()
+        except H2LMIError:
+            pass

@@ -353,15 +353,18 @@ class SavedGains:
 
 
 def _gain_value(path, name, value, kind):
-    if kind == "heterogeneous" or (isinstance(value, list) and value
-                                   and not np.isscalar(value[0])
-                                   and np.ndim(value[0]) == 2):
-        return tuple(np.atleast_2d(np.asarray(v, float)) for v in value)
     try:
+        if kind == "heterogeneous" or (isinstance(value, list) and value
+                                       and not np.isscalar(value[0])
+                                       and np.ndim(value[0]) == 2):
+            if not isinstance(value, (list, tuple)):
+                raise TypeError
+            return tuple(np.atleast_2d(np.asarray(v, float)) for v in value)
         return np.atleast_2d(np.asarray(value, float))
     except (TypeError, ValueError):
+        each = " per follower" if kind == "heterogeneous" else ""
         raise ProblemFileError(f"gains file {path}: {name} is not a numeric "
-                               f"matrix") from None
+                               f"matrix{each}") from None
 
 
 def load_gains(path, problem=None):

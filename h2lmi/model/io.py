@@ -342,18 +342,36 @@ _MAT_COUNTS = ("followers", "leaders")
 _MAT_SCALARS = ("noise_amplitude", "t_final", "sample_time")
 
 
-def _mat_count(where, value):
-    arr = np.asarray(value, dtype=float) if not isinstance(value, str) else None
-    if arr is None or arr.size != 1 or arr.ravel()[0] != round(arr.ravel()[0]):
-        raise ProblemFileError(f"{where} must be one integer")
-    return int(arr.ravel()[0])
+def _mat_number(where, value, integer):
+    try:
+        arr = np.asarray(value, dtype=float)
+        x = float(arr.ravel()[0]) if arr.size == 1 else None
+    except (TypeError, ValueError):
+        x = None
+    if x is None or not np.isfinite(x) or (integer and x != round(x)):
+        raise ProblemFileError(f"{where} must be one "
+                               f"{'integer' if integer else 'number'}")
+    return int(x) if integer else x
 
 
-def _mat_rows(value):
+def _mat_matrix(where, value):
+    """A matrix as nested lists (schema form), or a list of them for a cell."""
+    try:
+        if isinstance(value, list):
+            return [np.atleast_2d(np.asarray(v, dtype=float)).tolist() for v in value]
+        return np.atleast_2d(np.asarray(value, dtype=float)).tolist()
+    except (TypeError, ValueError):
+        raise ProblemFileError(f"{where} must be a numeric matrix") from None
+
+
+def _mat_rows(where, value):
     """Initial states: a matrix (one row per agent) or a cell of vectors."""
-    if isinstance(value, list):
-        return [np.ravel(v).tolist() for v in value]
-    return np.atleast_2d(value).tolist()
+    try:
+        if isinstance(value, list):
+            return [np.ravel(np.asarray(v, dtype=float)).tolist() for v in value]
+        return np.atleast_2d(np.asarray(value, dtype=float)).tolist()
+    except (TypeError, ValueError):
+        raise ProblemFileError(f"{where} must be numeric (one row per agent)") from None
 
 
 def problem_tree_from_mat(tree, where="mat file"):
@@ -375,7 +393,7 @@ def problem_tree_from_mat(tree, where="mat file"):
         graph = dict(graph)
         for k in _MAT_COUNTS:
             if k in graph:
-                graph[k] = _mat_count(f"{where}: graph.{k}", graph[k])
+                graph[k] = _mat_number(f"{where}: graph.{k}", graph[k], True)
         out["graph"] = graph
     if isinstance(out.get("followers"), dict):
         out["followers"] = [out["followers"]]
@@ -383,15 +401,12 @@ def problem_tree_from_mat(tree, where="mat file"):
     if isinstance(sim, dict):
         sim = dict(sim)
         for k, v in sim.items():
+            here = f"{where}: simulation.{k}"
             if k in _MAT_SCALARS:
-                if isinstance(v, (str, list)) or np.size(v) != 1:
-                    raise ProblemFileError(f"{where}: simulation.{k} must be one "
-                                           f"number")
-                sim[k] = float(np.ravel(v)[0])
+                sim[k] = _mat_number(here, v, False)
             elif k == "E":
-                sim[k] = ([np.atleast_2d(e).tolist() for e in v] if isinstance(v, list)
-                          else np.atleast_2d(v).tolist())
+                sim[k] = _mat_matrix(here, v)
             else:
-                sim[k] = _mat_rows(v)
+                sim[k] = _mat_rows(here, v)
         out["simulation"] = sim
     return out
