@@ -72,8 +72,10 @@ def test_monte_carlo_figure(hom):
     fig.canvas.draw()
     ticks = [t for t in ax.get_xticks() if ax.get_xlim()[0] <= t <= ax.get_xlim()[1]]
     assert all(float(t).is_integer() for t in ticks)
-    labels = [t.get_text() for t in ax.get_yticklabels() if t.get_text()]
-    assert labels and not any("$" in t or "^" in t for t in labels)   # plain numbers
+    labels = [t.get_text() for minor in (False, True)
+              for t in ax.get_yticklabels(minor=minor) if t.get_text()]
+    # plain numbers (matplotlib's default writes $10^{1}$, $2\times10^{1}$)
+    assert labels and not any("$" in t or "^" in t or "times" in t for t in labels)
     assert any("no protocol of this form does better" in t.get_text()
                for t in fig.legends[0].get_texts())
 

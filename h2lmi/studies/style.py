@@ -93,15 +93,14 @@ def integer_ticks(ax, axis="x"):
 
 
 def plain_log_labels(ax, axis="y"):
-    """Plain numbers (``0.5``, ``20``) instead of ``10^k`` on a log axis,
-    minor ticks labelled when a decade is not spanned."""
-    from matplotlib.ticker import FuncFormatter
-    fmt = FuncFormatter(lambda v, _: f"{v:g}")
+    """Plain numbers (``0.5``, ``20``, ``1e-04`` far from 1) instead of
+    ``10^k`` / ``2 x 10^1`` on a log axis; minor ticks labelled (2, 3, 4, 6)
+    when the axis spans two decades or less."""
+    from matplotlib.ticker import LogFormatter
     ax_ = getattr(ax, f"{axis}axis")
-    ax_.set_major_formatter(fmt)
-    lo, hi = (ax.get_ylim() if axis == "y" else ax.get_xlim())
-    if lo > 0 and hi / lo < 10:
-        ax_.set_minor_formatter(fmt)
+    ax_.set_major_formatter(LogFormatter(labelOnlyBase=False))
+    ax_.set_minor_formatter(LogFormatter(labelOnlyBase=False,
+                                         minor_thresholds=(2, 0.5)))
 
 
 def legend_outside(fig, axes=None, **kwargs):
