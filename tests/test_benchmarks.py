@@ -170,3 +170,14 @@ def test_paper_figures_benchmark_small():
     from benchmarks import paper_figures_time
     rows = paper_figures_time.run(samples=2, workers=(2,), out=lambda *a: None)
     assert rows[0]["files"] == 20
+
+
+def test_lmi_ladder_small():
+    """Two robustness instances under each SCS rule: the rescue rule never has
+    more start-only designs than always trying SCS (by construction: the two
+    rules differ only after a design's first verified step)."""
+    from benchmarks import lmi_ladder
+    s = lmi_ladder.run(count=2, seed=0, out=lambda *a: None)
+    for m in lmi_ladder.METHODS:
+        assert s["rescue"][m]["start_only"] <= s["always"][m]["start_only"]
+        assert s["always"][m]["same"] == 2 and s["always"][m]["errors"] == 0

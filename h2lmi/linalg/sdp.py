@@ -43,10 +43,11 @@ class SolverSettings:
     retry : bool
         When a step's solution fails (solver error, bad status, or a
         solution that fails re-verification), retry it down a ladder:
-        tighter tolerances, margins x10 and x100, SCS, then feasibility
-        problems with the objective bounded 50, 20, 5 and 1 % below its
-        current value (a coarse bisection on the bound: interior solutions
-        verify where boundary optima do not).
+        tighter tolerances, margins x10 and x100, SCS (only while no step of
+        the design has verified: it is slow and rarely helps otherwise), then
+        feasibility problems with the objective bounded 50, 20, 5 and 1 %
+        below its current value (a coarse bisection on the bound: interior
+        solutions verify where boundary optima do not).
     fallback : {"start", "raise"}
         When no LMI step at all can be verified: return the verified
         starting point (a certificate never worse than the constructive or
@@ -87,7 +88,11 @@ class SolverSettings:
 
     def ladder(self):
         """The retry ladder: ``(label, settings, margin factor, mode)`` rungs,
-        mode ``"min"`` (minimise) or ``"feasibility"`` (bisection levels)."""
+        mode ``"min"`` (minimise), ``"feasibility"`` (bisection levels) or
+        ``"rescue"`` (minimise, but only while the design has no verified
+        LMI step: the SCS rung, about 0.8 s a solve at n = 8 against 10-30 ms
+        for Clarabel, verified 4 of the 240 robustness-suite designs' steps,
+        2 of them a design's first; benchmarks/lmi_ladder.py)."""
         rungs = [(self.solver.lower(), self, 1.0, "min")]
         if not self.retry:
             return rungs
@@ -100,7 +105,7 @@ class SolverSettings:
                   ("margins x100", self, 100.0, "min")]
         if self.solver != "SCS" and _has_scs():
             scs = replace(self, solver="SCS", tol_feas=1e-9)
-            rungs.append(("scs", scs, 1.0, "min"))
+            rungs.append(("scs", scs, 1.0, "rescue"))
         rungs.append(("feasibility below the bound", self, 10.0, "feasibility"))
         return rungs
 

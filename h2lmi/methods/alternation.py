@@ -483,8 +483,10 @@ class Alternation:
         tries = []
         try:
             for rung, st, factor, mode in self.settings.ladder():
+                if mode == "rescue" and len(track.steps) > 1:
+                    continue        # the design already has a verified step
                 margins.scale(factor)
-                fracs = (None,) if mode == "min" else (0.5, 0.2, 0.05, 0.01)
+                fracs = (0.5, 0.2, 0.05, 0.01) if mode == "feasibility" else (None,)
                 for frac in fracs:
                     prob = problems[0] if frac is None else problems[1]
                     if frac is not None:
