@@ -1,6 +1,7 @@
-"""The LMI retry ladder's SCS rung, side by side: always tried (the code
-before), tried only while a design has no verified LMI step ("rescue", the
-current rule), and never.
+"""The LMI retry ladder's SCS rung, side by side: always tried with 20 000
+iterations ("before", the code before), tried only while a design has no
+verified LMI step with 20 000 or with 2 000 iterations ("rescue-20000",
+"rescue", the current rule), and never.
 
 Run ``python -m benchmarks.lmi_ladder [--count 120] [--seed 0]``: ``lmi`` and
 ``lmi-free`` on instances of the robustness suite
@@ -17,6 +18,7 @@ import argparse
 import statistics
 import time
 from contextlib import contextmanager
+from dataclasses import replace
 from pathlib import Path
 
 from h2lmi import design
@@ -27,7 +29,7 @@ from .lmi_robustness import instance
 from .record import Recorder
 
 METHODS = ("lmi", "lmi-free")
-RULES = ("always", "rescue", "never")
+RULES = ("before", "rescue-20000", "rescue", "never")
 
 
 @contextmanager
@@ -40,8 +42,10 @@ def _rule(rule):
         rungs = current(self)
         if rule == "never":
             return [r for r in rungs if r[0] != "scs"]
-        if rule == "always":
-            return [(a, b, c, "min" if d == "rescue" else d) for a, b, c, d in rungs]
+        if rule in ("before", "rescue-20000"):
+            old = "min" if rule == "before" else "rescue"
+            return [(a, replace(b, max_iter=200) if a == "scs" else b, c,
+                     old if d == "rescue" else d) for a, b, c, d in rungs]
         return rungs
 
     sdp.SolverSettings.ladder = ladder
@@ -69,10 +73,6 @@ def run(count=120, seed=0, rules=RULES, methods=METHODS, out=print):
                         rows[m].append((time.perf_counter() - t0, None, None))
         results[rule] = rows
     base = results[rules[0]]
-    out(f"{count} instances of the robustness suite from seed {seed}; SCS rung "
-        f"'{rules[0]}' is the reference")
-    out(f"{'rule':<8} {'method':<9} {'median s':>9} {'total s':>9} {'start only':>11} "
-        f"{'same':>5} {'better':>7} {'worse':>6} {'worst loss':>11}")
     summary = {}
     for rule in rules:
         summary[rule] = {}
@@ -91,22 +91,80 @@ def run(count=120, seed=0, rules=RULES, methods=METHODS, out=print):
                 else:
                     worse += 1
                     loss = max(loss, r[1] / b[1] - 1)
-            s = {"median_s": statistics.median(secs), "total_s": sum(secs),
-                 "start_only": sum(1 for r in rs if r[2] == 0),
-                 "errors": sum(1 for r in rs if r[1] is None),
-                 "same": same, "better": better, "worse": worse, "worst_loss": loss}
-            summary[rule][m] = s
-            out(f"{rule:<8} {m:<9} {s['median_s']:>9.3f} {s['total_s']:>9.1f} "
-                f"{s['start_only']:>11d} {same:>5d} {better:>7d} {worse:>6d} "
-                f"{loss:>11.2e}")
+            summary[rule][m] = {
+                "median_s": statistics.median(secs), "total_s": sum(secs),
+                "start_only": sum(1 for r in rs if r[2] == 0),
+                "errors": sum(1 for r in rs if r[1] is None),
+                "same": same, "better": better, "worse": worse, "worst_loss": loss}
+    table(summary, count, seed, out)
     return summary
+
+
+def table(summary, count, seed, out=print):
+    """Print a summary of :func:`run` (also from a saved JSON)."""
+    rules = list(summary)
+    out(f"{count} instances of the robustness suite from seed {seed}; SCS rung "
+        f"'{rules[0]}' is the reference")
+    out(f"{'rule':<13} {'method':<9} {'median s':>9} {'total s':>9} "
+        f"{'start only':>11} {'same':>5} {'better':>7} {'worse':>6} "
+        f"{'worst loss':>11}")
+    for rule in rules:
+        for m, s in summary[rule].items():
+            out(f"{rule:<13} {m:<9} {s['median_s']:>9.3f} {s['total_s']:>9.1f} "
+                f"{s['start_only']:>11d} {s['same']:>5d} {s['better']:>7d} "
+                f"{s['worse']:>6d} {s['worst_loss']:>11.2e}")
+
+
+def run_dims(dims=(6, 8, 10, 12), instances=3, rules=("before", "rescue"),
+             methods=METHODS, out=print):
+    """Median design seconds per (n, method) under each rule on the
+    instances of benchmarks/lmi_scaling.py (M = 8), with start-only counts
+    and bounds against the first rule."""
+    from .lmi_scaling import _instances
+
+    probs = {n: _instances(n, 8, instances, 0) for n in dims}
+    runs = {}
+    for rule in rules:
+        with _rule(rule):
+            runs[rule] = {(n, k, m): _timed(p, m) for n in dims
+                          for k, p in enumerate(probs[n]) for m in methods}
+    out(f"LMI design seconds (median of {instances} instances, M = 8) per rule")
+    out(f"{'n':>3} {'method':<9} " + " ".join(f"{r:>13}" for r in rules))
+    rows = []
+    for n in dims:
+        for m in methods:
+            med = [statistics.median(runs[r][(n, k, m)][0]
+                                     for k in range(len(probs[n]))) for r in rules]
+            rows.append({"n": n, "method": m, **dict(zip(rules, med))})
+            out(f"{n:>3} {m:<9} " + " ".join(f"{v:>13.3f}" for v in med))
+    base = runs[rules[0]]
+    for r in rules[1:]:
+        same = sum(runs[r][k][1] == base[k][1] for k in base)
+        out(f"{r}: the same bound as {rules[0]} on {same} of {len(base)} designs; "
+            f"start-only {sum(v[2] == 0 for v in base.values())} -> "
+            f"{sum(v[2] == 0 for v in runs[r].values())}; total "
+            f"{sum(v[0] for v in base.values()):.1f} s -> "
+            f"{sum(v[0] for v in runs[r].values()):.1f} s")
+    return rows
+
+
+def _timed(problem, method):
+    t0 = time.perf_counter()
+    r = design(problem, method)
+    return time.perf_counter() - t0, r.gamma, r.design.data["lmi_steps"]
 
 
 def main(argv=None):
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     ap.add_argument("--count", type=int, default=120)
     ap.add_argument("--seed", type=int, default=0)
+    ap.add_argument("--dims", action="store_true", help="instead: the n = 6..12 "
+                    "instances of lmi_scaling under 'before' and 'rescue'")
     args = ap.parse_args(argv)
+    if args.dims:
+        rec = Recorder(Path(__file__).parent / "results" / "lmi_ladder_dims")
+        rec.save(rows=run_dims(out=rec))
+        return
     rec = Recorder(Path(__file__).parent / "results" / "lmi_ladder")
     summary = run(args.count, args.seed, out=rec)
     rec.save(summary=summary)

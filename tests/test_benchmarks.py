@@ -173,11 +173,12 @@ def test_paper_figures_benchmark_small():
 
 
 def test_lmi_ladder_small():
-    """Two robustness instances under each SCS rule: the rescue rule never has
-    more start-only designs than always trying SCS (by construction: the two
-    rules differ only after a design's first verified step)."""
+    """Two robustness instances under each SCS rule: rescuing with the same
+    iterations never has more start-only designs than always trying SCS (by
+    construction: the two rules differ only after a design's first verified
+    step)."""
     from benchmarks import lmi_ladder
     s = lmi_ladder.run(count=2, seed=0, out=lambda *a: None)
     for m in lmi_ladder.METHODS:
-        assert s["rescue"][m]["start_only"] <= s["always"][m]["start_only"]
-        assert s["always"][m]["same"] == 2 and s["always"][m]["errors"] == 0
+        assert s["rescue-20000"][m]["start_only"] <= s["before"][m]["start_only"]
+        assert s["before"][m]["same"] == 2 and s["before"][m]["errors"] == 0

@@ -90,9 +90,9 @@ class SolverSettings:
         """The retry ladder: ``(label, settings, margin factor, mode)`` rungs,
         mode ``"min"`` (minimise), ``"feasibility"`` (bisection levels) or
         ``"rescue"`` (minimise, but only while the design has no verified
-        LMI step: the SCS rung, about 0.8 s a solve at n = 8 against 10-30 ms
-        for Clarabel, verified 4 of the 240 robustness-suite designs' steps,
-        2 of them a design's first; benchmarks/lmi_ladder.py)."""
+        LMI step: the SCS rung, slow next to Clarabel's 10-30 ms, verified 4
+        of the 240 robustness-suite designs' steps, 2 of them a design's
+        first; benchmarks/lmi_ladder.py)."""
         rungs = [(self.solver.lower(), self, 1.0, "min")]
         if not self.retry:
             return rungs
@@ -104,7 +104,10 @@ class SolverSettings:
                   ("margins x10", self, 10.0, "min"),
                   ("margins x100", self, 100.0, "min")]
         if self.solver != "SCS" and _has_scs():
-            scs = replace(self, solver="SCS", tol_feas=1e-9)
+            # SCS_RUNG_ITERATIONS first-order iterations (max_iter counts
+            # them in hundreds for SCS)
+            scs = replace(self, solver="SCS", tol_feas=1e-9,
+                          max_iter=SCS_RUNG_ITERATIONS // 100)
             rungs.append(("scs", scs, 1.0, "rescue"))
         rungs.append(("feasibility below the bound", self, 10.0, "feasibility"))
         return rungs
@@ -129,6 +132,12 @@ class SolverSettings:
             return replace(base, **overrides)
         except TypeError as exc:
             raise ParameterError(str(exc)) from None
+
+
+#: Iterations of the SCS rung of the retry ladder (20 000 before: 0.8 s a
+#: solve at n = 8, and as many rescues on the robustness suite with 2 000;
+#: benchmarks/lmi_ladder.py).
+SCS_RUNG_ITERATIONS = 2000
 
 
 @functools.cache
