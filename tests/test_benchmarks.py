@@ -182,3 +182,12 @@ def test_lmi_ladder_small():
     for m in lmi_ladder.METHODS:
         assert s["rescue-20000"][m]["start_only"] <= s["before"][m]["start_only"]
         assert s["before"][m]["same"] == 2 and s["before"][m]["errors"] == 0
+
+
+def test_dense_eigenvalues_small():
+    from benchmarks import dense_eigenvalues
+    from h2lmi.linalg.spectrum import _two_stage
+    if _two_stage() is None:
+        pytest.skip("this scipy build bundles no OpenBLAS with dsyevd_2stage")
+    rows = dense_eigenvalues.run(sizes=(300,), out=lambda *a: None)
+    assert rows[0]["rel_diff"] < 1e-12

@@ -84,3 +84,24 @@ def test_path_closed_form_spectrum_ends():
     lam = all_eigenvalues(L1)
     exact_all = 2 - 2 * np.cos(np.arange(1, M + 1) * np.pi / (M + 1))
     np.testing.assert_allclose(lam, exact_all, rtol=0, atol=1e-12)
+
+
+def test_two_stage_dense_driver_matches_evr():
+    """LAPACK's dsyevd_2stage (called in the OpenBLAS scipy's wheels bundle)
+    against scipy's evr on a random Laplacian; 'auto' falls back to evr below
+    TWO_STAGE_MIN, and an unknown driver is refused."""
+    import scipy.linalg as sla
+
+    from h2lmi.linalg.spectrum import _two_stage, dense_eigenvalues
+    from h2lmi.model.generate import random_graph
+    L = random_graph(3, followers=400, leaders=2, family="erdos-renyi").L1_dense()
+    ref = sla.eigvalsh(L)
+    assert np.allclose(dense_eigenvalues(L.copy(), driver="auto"), ref,
+                       rtol=0, atol=1e-12 * ref[-1])
+    if _two_stage() is None:
+        pytest.skip("this scipy build bundles no OpenBLAS with dsyevd_2stage")
+    w = dense_eigenvalues(L.copy(), driver="2stage")
+    assert np.all(np.diff(w) >= 0)
+    assert np.abs(w - ref).max() <= 1e-12 * ref[-1]
+    with pytest.raises(ValueError, match="driver"):
+        dense_eigenvalues(L, driver="qr")

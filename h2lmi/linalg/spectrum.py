@@ -23,6 +23,8 @@ iterative solvers that only multiply by ``L1`` (no dense ``M x M`` matrix):
 
 from __future__ import annotations
 
+import functools
+
 import numpy as np
 import scipy.linalg as sla
 import scipy.sparse as sp
@@ -31,7 +33,8 @@ import scipy.sparse.linalg as spla
 
 from ..errors import NumericalError
 
-__all__ = ["all_eigenvalues", "extreme_eigenvalue", "lanczos_extreme",
+__all__ = ["all_eigenvalues", "dense_eigenvalues", "TWO_STAGE_MIN",
+           "extreme_eigenvalue", "lanczos_extreme",
            "bandwidth_ordering", "low_fill", "eigenvalues_below"]
 
 #: Use the banded solver when the reordered bandwidth is below M / BAND_RATIO.
@@ -124,8 +127,75 @@ def all_eigenvalues(L1, *, method="auto"):
             for k in range(b + 1):
                 band[k, :M - k] = A.diagonal(-k)
             return sla.eigvals_banded(band, lower=True, check_finite=False)
-    return sla.eigvalsh(sp.csr_array(L1).toarray(), driver="evr",
-                        overwrite_a=True, check_finite=False)
+    return dense_eigenvalues(sp.csr_array(L1).toarray(order="F"))
+
+
+#: From this size on the two-stage driver is used when it is available
+#: (benchmarks/dense_eigenvalues.py: 0.69x the time of ``evr`` at 3000,
+#: 0.54x at 10^4 on 2 threads; slower below about 2000).
+TWO_STAGE_MIN = 3000
+
+
+def dense_eigenvalues(A, *, driver="auto"):
+    """Eigenvalues of a dense symmetric matrix in ascending order.
+
+    Parameters
+    ----------
+    A : (M, M) ndarray
+        Overwritten.
+    driver : {"auto", "evr", "2stage"}
+        ``"evr"``: scipy's fastest exposed driver (MRRR). ``"2stage"``:
+        LAPACK's ``dsyevd_2stage`` (two-stage tridiagonal reduction,
+        eigenvalues only), which scipy does not expose; it is called in the
+        OpenBLAS that scipy's wheels bundle. ``"auto"``: ``"2stage"`` from
+        :data:`TWO_STAGE_MIN` when that library is found, else ``"evr"``.
+
+    Raises
+    ------
+    ValueError
+        ``driver="2stage"`` where the two-stage routine is not available.
+    """
+    if driver not in ("auto", "evr", "2stage"):
+        raise ValueError(f"unknown driver {driver!r}")
+    M = A.shape[0]
+    routine = _two_stage() if driver != "evr" else None
+    if driver == "2stage" and routine is None:
+        raise ValueError("LAPACK's dsyevd_2stage is not available in this "
+                         "scipy build")
+    if routine is not None and (driver == "2stage" or M >= TWO_STAGE_MIN):
+        a = np.asfortranarray(A, dtype=np.float64)
+        w = np.empty(M)
+        info = routine(102, b"N", b"L", M, a.ctypes.data, max(M, 1), w.ctypes.data)
+        if info == 0:
+            return np.sort(w)
+        if driver == "2stage":
+            raise NumericalError(f"dsyevd_2stage failed (info = {info})")
+        A = np.array(A)   # fall back on a fresh copy (a was overwritten)
+    return sla.eigvalsh(A, driver="evr", overwrite_a=True, check_finite=False)
+
+
+@functools.cache
+def _two_stage():
+    """``LAPACKE_dsyevd_2stage`` of the OpenBLAS bundled with scipy (32-bit
+    integers), or ``None`` when this scipy build has no such library."""
+    import ctypes
+    import glob
+    import os
+
+    import scipy
+
+    libdir = os.path.join(os.path.dirname(os.path.dirname(scipy.__file__)),
+                          "scipy.libs")
+    for path in sorted(glob.glob(os.path.join(libdir, "libscipy_openblas-*.so"))):
+        try:
+            f = ctypes.CDLL(path).scipy_LAPACKE_dsyevd_2stage
+        except (OSError, AttributeError):
+            continue
+        f.restype = ctypes.c_int
+        f.argtypes = [ctypes.c_int, ctypes.c_char, ctypes.c_char, ctypes.c_int,
+                      ctypes.c_void_p, ctypes.c_int, ctypes.c_void_p]
+        return f
+    return None
 
 
 def lanczos_extreme(A, *, smallest, tol=_TOL, max_steps=20000, check_every=20,
