@@ -131,8 +131,8 @@ def all_eigenvalues(L1, *, method="auto"):
 
 
 #: From this size on the two-stage driver is used when it is available
-#: (benchmarks/dense_eigenvalues.py: 0.69x the time of ``evr`` at 3000,
-#: 0.54x at 10^4 on 2 threads; slower below about 2000).
+#: (benchmarks/dense_eigenvalues.py: 0.78x the time of ``evr`` at 3000,
+#: 0.61x at 10^4 on 2 threads; no faster below about 2000).
 TWO_STAGE_MIN = 3000
 
 
@@ -154,6 +154,8 @@ def dense_eigenvalues(A, *, driver="auto"):
     ------
     ValueError
         ``driver="2stage"`` where the two-stage routine is not available.
+    NumericalError
+        The two-stage routine reports a failure (its convergence check).
     """
     if driver not in ("auto", "evr", "2stage"):
         raise ValueError(f"unknown driver {driver!r}")
@@ -166,11 +168,10 @@ def dense_eigenvalues(A, *, driver="auto"):
         a = np.asfortranarray(A, dtype=np.float64)
         w = np.empty(M)
         info = routine(102, b"N", b"L", M, a.ctypes.data, max(M, 1), w.ctypes.data)
-        if info == 0:
-            return np.sort(w)
-        if driver == "2stage":
-            raise NumericalError(f"dsyevd_2stage failed (info = {info})")
-        A = np.array(A)   # fall back on a fresh copy (a was overwritten)
+        if info != 0:   # A is overwritten: no silent fallback on its remains
+            raise NumericalError(f"LAPACK's dsyevd_2stage failed on the "
+                                 f"{M} x {M} L1 (info = {info})")
+        return np.sort(w)
     return sla.eigvalsh(A, driver="evr", overwrite_a=True, check_finite=False)
 
 
