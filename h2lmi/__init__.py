@@ -15,7 +15,7 @@ Quick start
 
 from . import errors
 from ._version import __version__  # noqa: E402
-from .batch.results import read_rows
+from .batch.results import read_frame, read_rows
 from .batch.spec import load_spec
 from .batch.sweep import run_sweep
 from .evaluate.apriori import AprioriCertificate, Spectrum, a_priori_certificate
@@ -26,7 +26,7 @@ from .evaluate.posteriori import a_posteriori_certificate
 from .linalg.sdp import SolverSettings
 from .methods.lmi_designs import lemma1_lmi
 from .methods.registry import available_methods, design
-from .methods.result import Design, Result
+from .methods.result import Design, Result, SavedGains, load_gains
 from .methods.riccati import paper_heterogeneous_design, paper_homogeneous_design
 from .model import generate
 from .model.graph import Graph
@@ -47,6 +47,7 @@ __all__ = [
     "available_methods", "compare", "Comparison", "lower_bound", "lemma1_lmi",
     "SolverSettings", "a_posteriori_certificate", "a_priori_certificate",
     "AprioriCertificate", "Spectrum", "generate", "h2_cost", "H2Cost",
-    "Design", "Result", "run_sweep", "load_spec", "read_rows",
+    "Design", "Result", "SavedGains", "load_gains", "run_sweep", "load_spec",
+    "read_rows", "read_frame",
     "paper_homogeneous_design", "paper_heterogeneous_design", "__version__",
 ]
