@@ -178,7 +178,8 @@ def test_lmi_ladder_small():
     construction: the two rules differ only after a design's first verified
     step)."""
     from benchmarks import lmi_ladder
-    s = lmi_ladder.run(count=2, seed=0, out=lambda *a: None)
+    s = lmi_ladder.run(count=2, seed=0, rules=("before", "rescue-20000"),
+                       out=lambda *a: None)
     for m in lmi_ladder.METHODS:
         assert s["rescue-20000"][m]["start_only"] <= s["before"][m]["start_only"]
         assert s["before"][m]["same"] == 2 and s["before"][m]["errors"] == 0
