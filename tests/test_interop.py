@@ -389,7 +389,7 @@ def test_mat_variables_of_the_wrong_type_are_one_error(target, wrong, hom,
     from h2lmi.errors import H2LMIError
     tmp = tmp_path_factory.mktemp("wrong")
     value = _WRONG[wrong]
-    if value.dtype == object if isinstance(value, np.ndarray) else False:
+    if isinstance(value, np.ndarray) and value.dtype == object:   # a 1 x 2 cell
         value[0, 0], value[0, 1] = np.ones((2, 2)), "x"
     if target in ("F", "G", "protocol", "method"):
         doc = h2lmi.design(hom).to_dict(checks=True)

@@ -354,24 +354,18 @@ def _mat_number(where, value, integer):
     return int(x) if integer else x
 
 
-def _mat_matrix(where, value):
-    """A matrix as nested lists (schema form), or a list of them for a cell."""
+def _mat_numeric(where, value, *, cell_vectors):
+    """A numeric MATLAB value in schema form: a matrix as nested lists, or a
+    cell array as a list of matrices (``cell_vectors=False``: per-follower
+    ``E``) or of vectors (``True``: initial states, one per agent)."""
+    as_2d = lambda v: np.atleast_2d(np.asarray(v, dtype=float))  # noqa: E731
     try:
         if isinstance(value, list):
-            return [np.atleast_2d(np.asarray(v, dtype=float)).tolist() for v in value]
-        return np.atleast_2d(np.asarray(value, dtype=float)).tolist()
+            return [np.ravel(as_2d(v)).tolist() if cell_vectors else as_2d(v).tolist()
+                    for v in value]
+        return as_2d(value).tolist()
     except (TypeError, ValueError):
-        raise ProblemFileError(f"{where} must be a numeric matrix") from None
-
-
-def _mat_rows(where, value):
-    """Initial states: a matrix (one row per agent) or a cell of vectors."""
-    try:
-        if isinstance(value, list):
-            return [np.ravel(np.asarray(v, dtype=float)).tolist() for v in value]
-        return np.atleast_2d(np.asarray(value, dtype=float)).tolist()
-    except (TypeError, ValueError):
-        raise ProblemFileError(f"{where} must be numeric (one row per agent)") from None
+        raise ProblemFileError(f"{where} must be numeric") from None
 
 
 def problem_tree_from_mat(tree, where="mat file"):
@@ -404,9 +398,7 @@ def problem_tree_from_mat(tree, where="mat file"):
             here = f"{where}: simulation.{k}"
             if k in _MAT_SCALARS:
                 sim[k] = _mat_number(here, v, False)
-            elif k == "E":
-                sim[k] = _mat_matrix(here, v)
             else:
-                sim[k] = _mat_rows(here, v)
+                sim[k] = _mat_numeric(here, v, cell_vectors=k != "E")
         out["simulation"] = sim
     return out

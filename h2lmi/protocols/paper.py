@@ -215,11 +215,11 @@ def controllers(problem, F, G):
     if problem.kind == "homogeneous":
         a = problem.agent
         F, G = np.asarray(F, float), np.asarray(G, float)
-        ctrl = LocalController(
-            a.A + G @ a.C1, np.hstack([-G, a.B @ F]), F, np.zeros((a.m, a.r + a.n)),
-            states=(("w", a.n),), inputs=(("zeta", a.r), ("psi", a.n)), follower=1)
-        return tuple(LocalController(ctrl.A, ctrl.B, ctrl.C, ctrl.D, ctrl.states,
-                                     ctrl.inputs, i + 1) for i in range(M))
+        Ac, Bc = a.A + G @ a.C1, np.hstack([-G, a.B @ F])
+        return tuple(LocalController(Ac, Bc, F, np.zeros((a.m, a.r + a.n)),
+                                     states=(("w", a.n),),
+                                     inputs=(("zeta", a.r), ("psi", a.n)),
+                                     follower=i + 1) for i in range(M))
     S = problem.leader.S
     nl = S.shape[0]
     out = []
