@@ -1,20 +1,25 @@
-"""Runtime of the ``descent`` method on the paper's homogeneous example.
+"""Runtime of ``descent``: the previous code path and the current one, side by side.
 
-Run ``python -m benchmarks.descent_time [--repeat 3]``. Reports, side by
-side in the same run:
+Run ``python -m benchmarks.descent_time [--repeat 3] [--families 60]``.
 
-- the median wall time of a whole ``design(problem, "descent")`` (its
-  starting designs, the BFGS runs and the a-posteriori certificate), with
-  the default schedule (every start to the end) and with the probe schedule
-  (``probe=60, keep=3``: every start 60 iterations, the best three
-  continued), and the J / lower bound of each;
-- the ``certified`` start: its Kalman-route gains alone
-  (:func:`h2lmi.methods.certified.kalman_gains`, what descent uses now)
-  against the whole ``certified`` design without refinement (what it used
-  before), and whether the gains are the same;
-- one exact cost-and-gradient evaluation: the observability and
-  controllability equations in one batched LU (now) against two
-  :func:`h2lmi.linalg.lyap.solve_lyapunov_batched` calls (before).
+- Paper example: the median wall time of a whole ``design(problem,
+  "descent")`` (its starting designs, the BFGS runs, the a-posteriori
+  certificate) as now, and of the previous version's path in the same run:
+  starts from ``certified``, ``lmi-free``, ``riccati`` and ``lmi``, each
+  start run alone with the Kronecker ``J`` + gradient
+  (:func:`h2lmi.methods.descent.cost_and_gradient`) and the halving line
+  search (``line_search="halve", evaluation="kron"`` reproduce the
+  previous version's iterates). Also the probe schedule (``probe=60,
+  keep=3``) and J / lower bound of each.
+- One evaluation of ``J`` and its gradient at the design: the Kronecker
+  solve, the eigen-decomposition cascade
+  (:class:`h2lmi.evaluate.cascade.CascadeModes`) for one gain pair, and per
+  pair in a batch of eight (how ``descent`` advances its starts).
+- ``--families N``: the first ``N`` instances of
+  ``benchmarks/specs/families.toml``, each designed both ways in one
+  process: time per instance and the ratio of exact J (now / previous).
+  The landscape has many local minima, and a different line search ends
+  some starts in different ones: the ratio is reported both ways.
 """
 
 from __future__ import annotations
@@ -22,15 +27,17 @@ from __future__ import annotations
 import argparse
 import statistics
 import time
+from pathlib import Path
 
 import numpy as np
 
-from h2lmi import builtin_problem, design
-from h2lmi.linalg.lyap import solve_lyapunov_batched, solve_lyapunov_pair_batched
-from h2lmi.methods.certified import kalman_gains
-from h2lmi.methods.descent import cost_and_gradient
-from h2lmi.methods.registry import METHODS
-from h2lmi.protocols.paper import mode_systems
+from h2lmi import builtin_problem, design, h2_cost
+from h2lmi.evaluate.cascade import CascadeModes
+from h2lmi.evaluate.optimal import lower_bound
+from h2lmi.methods.descent import cost_and_gradient, descent_homogeneous, riccati_starts
+from h2lmi.methods.registry import START_METHODS, _descent_starts
+
+SPEC = Path(__file__).parent / "specs" / "families.toml"
 
 
 def _median_time(f, repeat):
@@ -42,55 +49,103 @@ def _median_time(f, repeat):
     return statistics.median(walls), out
 
 
+def previous(problem):
+    """The previous version's descent (same starts, same iterates)."""
+    starts = _descent_starts(problem, START_METHODS, None) + riccati_starts(problem)
+    return descent_homogeneous(problem, starts, line_search="halve", evaluation="kron")
+
+
+def _summary(design_or_result):
+    d = design_or_result
+    data = d.design.data if hasattr(d, "design") else d.data
+    return {"iterations": sum(x["iterations"] for x in data["starts"]),
+            "starts": len(data["starts"]), "best_start": data["best_start"]}
+
+
 def run(repeat=3, out=print):
     p = builtin_problem("paper-homogeneous")
     design(p, "lmi-free", max_alternations=1)  # warm-up (imports)
     row = {}
-    for label, kw in (("default", {}), ("probe", {"probe": 60, "keep": 3})):
-        s, r = _median_time(lambda kw=kw: design(p, "descent", **kw), repeat)
-        d = r.design.data
-        row[label] = {"design_s": s, "J": r.J, "ratio": r.ratio_to_lower_bound,
-                      "iterations": sum(x["iterations"] for x in d["starts"]),
-                      "starts": len(d["starts"]), "best_start": d["best_start"]}
+    for label, f in (("now", lambda: design(p, "descent")),
+                     ("probe", lambda: design(p, "descent", probe=60, keep=3)),
+                     ("previous", lambda: previous(p))):
+        s, r = _median_time(f, repeat)
+        F, G = r.F, r.G
+        J = h2_cost(p, F, G).J
+        row[label] = dict(_summary(r), design_s=s, J=J)
+    lb = lower_bound(p)
+    for label in ("now", "probe", "previous"):
+        row[label]["ratio"] = row[label]["J"] / lb
     r = design(p, "descent")
-    row.update(J=r.J, lower_bound=r.design.data["lower_bound"],
-               ratio=r.ratio_to_lower_bound)
-    ks, (F, G) = _median_time(lambda: kalman_gains(p), repeat)
-    cs, c = _median_time(lambda: METHODS["certified"].homogeneous(p, refine=False),
-                         repeat)
-    row["start"] = {"kalman_s": ks, "certified_s": cs,
-                    "same_gains": bool(np.array_equal(F, c.F)
-                                       and np.array_equal(G, c.G))}
-    A, E, C = mode_systems(p, r.F, r.G)
-    W, Q = E @ np.swapaxes(E, -1, -2), C.T @ C
+    row.update(J=r.J, lower_bound=lb, ratio=r.J / lb)
+    F, G = np.asarray(r.F), np.asarray(r.G)
     k = 300
-    pair, _ = _median_time(lambda: [solve_lyapunov_pair_batched(A, W, Q)
-                                    for _ in range(k)], 3)
-    two, _ = _median_time(lambda: [(solve_lyapunov_batched(A, W),
-                                    solve_lyapunov_batched(np.swapaxes(A, 1, 2), Q))
-                                   for _ in range(k)], 3)
-    grad, _ = _median_time(lambda: [cost_and_gradient(p, r.F, r.G)
-                                    for _ in range(k)], 3)
-    row.update(grad_s=grad / k, pair_s=pair / k, two_s=two / k)
-    for label in ("default", "probe"):
+    kron, _ = _median_time(lambda: [cost_and_gradient(p, F, G) for _ in range(k)], 3)
+
+    def cascade(F, G):
+        m = CascadeModes(p, F, G)
+        return m.cost(), m.gradient()
+    one, _ = _median_time(lambda: [cascade(F, G) for _ in range(k)], 3)
+    F8, G8 = np.stack([F] * 8), np.stack([G] * 8)
+    eight, _ = _median_time(lambda: [cascade(F8, G8) for _ in range(k)], 3)
+    row.update(kron_s=kron / k, cascade_s=one / k, batch8_s=eight / k / 8)
+    for label in ("now", "probe", "previous"):
         x = row[label]
-        out(f"descent ({label} schedule): {x['design_s']:.2f} s per design "
-            f"(median of {repeat}), J = {x['J']:.9g}, J / LB = {x['ratio']:.6f}, "
-            f"{x['starts']} starts, {x['iterations']} BFGS iterations, best "
-            f"from {x['best_start']}")
-    st = row["start"]
-    out(f"certified start: Kalman gains {st['kalman_s']:.3f} s vs the certified "
-        f"design {st['certified_s']:.3f} s (same gains: {st['same_gains']})")
-    out(f"J + gradient {1e3 * row['grad_s']:.3f} ms; its Lyapunov pair "
-        f"{1e3 * row['pair_s']:.3f} ms in one batched LU vs "
-        f"{1e3 * row['two_s']:.3f} ms as two solves")
+        out(f"descent ({label}): {x['design_s']:.2f} s per design (median of "
+            f"{repeat}), J = {x['J']:.9g}, J / LB = {x['ratio']:.6f}, {x['starts']} "
+            f"starts, {x['iterations']} BFGS iterations, best from {x['best_start']}")
+    out(f"J + gradient: Kronecker {1e3 * row['kron_s']:.3f} ms, cascade "
+        f"{1e3 * row['cascade_s']:.3f} ms, cascade in a batch of 8 "
+        f"{1e3 * row['batch8_s']:.3f} ms per gain pair")
     return row
+
+
+def run_families(count=60, out=print):
+    """Descent now and as before on the first ``count`` families instances."""
+    from h2lmi.batch.spec import load_spec
+    from h2lmi.errors import H2LMIError
+    spec = load_spec(SPEC)
+    rows = []
+    for i in range(count):
+        problem = spec.instance_at(i).problem
+        if problem is None:
+            continue
+        try:
+            t0 = time.perf_counter()
+            now = design(problem, "descent")
+            t1 = time.perf_counter()
+            before = previous(problem)
+            t2 = time.perf_counter()
+        except H2LMIError as exc:
+            out(f"{i:3d}  {type(exc).__name__}: {exc}")
+            continue
+        ratio = now.J / h2_cost(problem, before.F, before.G).J
+        rows.append({"instance": i, "now_s": t1 - t0, "previous_s": t2 - t1,
+                     "J_ratio": ratio})
+        out(f"{i:3d}  now {t1 - t0:6.3f} s  previous {t2 - t1:6.3f} s  "
+            f"J now / previous {ratio:.7f}")
+    ratios = [r["J_ratio"] for r in rows]
+    now_s = [r["now_s"] for r in rows]
+    prev_s = [r["previous_s"] for r in rows]
+    out(f"{len(rows)} instances: median {statistics.median(now_s):.3f} s now, "
+        f"{statistics.median(prev_s):.3f} s previous "
+        f"({sum(prev_s) / sum(now_s):.2f}x in total); J now / previous: median "
+        f"{statistics.median(ratios):.7f}, worse by > 1e-4 on "
+        f"{sum(r > 1 + 1e-4 for r in ratios)}, better by > 1e-4 on "
+        f"{sum(r < 1 - 1e-4 for r in ratios)}, max {max(ratios):.5f}, "
+        f"min {min(ratios):.5f}")
+    return rows
 
 
 def main(argv=None):
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     ap.add_argument("--repeat", type=int, default=3)
-    run(ap.parse_args(argv).repeat)
+    ap.add_argument("--families", type=int, default=0, metavar="N",
+                    help="also compare on the first N families instances")
+    args = ap.parse_args(argv)
+    run(args.repeat)
+    if args.families:
+        run_families(args.families)
 
 
 if __name__ == "__main__":

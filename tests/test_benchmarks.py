@@ -31,9 +31,15 @@ def test_lmi_time_benchmark_small():
 def test_descent_benchmark_small():
     from benchmarks import descent_time
     row = descent_time.run(repeat=1, out=lambda *a: None)
-    assert row["ratio"] <= 1.0001   # the issue target on the paper example
-    assert row["probe"]["J"] <= (1 + 1e-4) * row["default"]["J"]
-    assert row["start"]["same_gains"]
+    assert row["ratio"] <= 1.0001   # the accuracy target on the paper example
+    assert row["probe"]["J"] <= (1 + 1e-4) * row["now"]["J"]
+    # the previous version's path repeats its recorded result
+    # (benchmarks/README.md, "Direct descent": J / LB = 1.000044, 1276 iterations)
+    assert row["previous"]["iterations"] == 1276
+    assert row["previous"]["ratio"] == pytest.approx(1.000044, abs=1e-6)
+    assert row["now"]["J"] <= row["previous"]["J"]
+    rows = descent_time.run_families(count=2, out=lambda *a: None)
+    assert len(rows) == 2 and all(r["J_ratio"] > 0 for r in rows)
 
 
 def test_exact_h2_heterogeneous_small():

@@ -1,6 +1,8 @@
 """Method descent: exact gradient, the paper example near the lower bound,
 a-posteriori certificates for any gains."""
 
+import dataclasses
+
 import numpy as np
 import pytest
 from hypothesis import assume, given, settings
@@ -8,8 +10,9 @@ from hypothesis import assume, given, settings
 import h2lmi
 from h2lmi import compare, design, h2_cost
 from h2lmi.errors import CertificateError, NumericalError, ParameterError
+from h2lmi.evaluate.cascade import CascadeModes
 from h2lmi.evaluate.posteriori import a_posteriori_certificate
-from h2lmi.methods.descent import bfgs, cost_and_gradient
+from h2lmi.methods.descent import bfgs, bfgs_many, cost_and_gradient
 from h2lmi.protocols.paper import mode_systems
 
 from .reference_values import REFS, approx
@@ -53,6 +56,47 @@ def test_gradient_matches_finite_differences(problem):
     an = np.concatenate([dF.ravel(), dG.ravel()])
     num = fd_gradient(problem, F, G)
     assert np.linalg.norm(an - num) <= 1e-5 * np.linalg.norm(num) + 1e-9 * J
+
+
+@settings(max_examples=15)
+@given(homogeneous_problems(max_followers=6))
+def test_cascade_evaluation_matches_the_kronecker_one(problem):
+    """The eigen-decomposition cascade that drives the optimiser against the
+    2n x 2n Kronecker solve of the mode systems (an independent route: no
+    cascade, no eigenvectors) and the refined structured J."""
+    try:
+        r = design(problem, "riccati")
+    except NumericalError:
+        assume(False)
+    assume(moderate(r.F, r.G, limit=20) and r.J < 1e4)
+    F, G = np.array(r.F), np.array(r.G)
+    modes = CascadeModes(problem, F, G)
+    assert modes.stable and modes.ok
+    J, dF, dG = cost_and_gradient(problem, F, G)
+    cF, cG = modes.gradient()
+    assert modes.cost() == pytest.approx(r.J, rel=1e-9)
+    assert modes.cost() == pytest.approx(J, rel=1e-9)
+    scale = np.linalg.norm(np.concatenate([dF.ravel(), dG.ravel()]))
+    assert np.linalg.norm(cF - dF) <= 1e-8 * scale
+    assert np.linalg.norm(cG - dG) <= 1e-8 * scale
+
+
+def test_cascade_refuses_unstable_and_defective_loops(hom):
+    r = design(hom, "riccati")
+    assert not CascadeModes(hom, -np.array(r.F), np.array(r.G)).stable
+    # A + l_1 B F with a Jordan block: its eigenvectors are no basis; the
+    # cascade says so and the optimiser falls back to the Kronecker solve
+    agent = h2lmi.Agent(A=[[0.0, 1.0], [0.0, 0.0]], B=[[0.0], [1.0]],
+                        E=[[0.0, 0.0], [1.0, 0.0]],
+                        C1=[[1.0, 0.0]], D1=[[0.0, 1.0]],
+                        C2=[[1.0, 0.0], [0.0, 1.0], [0.0, 0.0]],
+                        D2=[[0.0], [0.0], [1.0]])
+    p = dataclasses.replace(hom, agent=agent)
+    F = np.array([[-1.0, -2.0]]) / p.graph.eigenvalues[0]
+    modes = CascadeModes(p, F, np.array([[-3.0], [-2.0]]))
+    assert modes.stable and not modes.ok
+    J, dF, dG = cost_and_gradient(p, F, np.array([[-3.0], [-2.0]]))
+    assert np.isfinite(J)
 
 
 def test_unstable_gains_have_no_gradient(hom):
@@ -189,6 +233,36 @@ def test_bfgs_on_a_quadratic_with_a_forbidden_region():
     assert res["f"] < 1e-12 and res["stop_reason"].startswith("converged")
     with pytest.raises(NumericalError, match="starting point"):
         bfgs(fg, np.array([-1.0, 0.0]))
+
+
+@pytest.mark.parametrize("line_search", ["interpolate", "halve"])
+def test_lockstep_bfgs_repeats_the_sequential_runs(line_search):
+    """bfgs_many advances several starts together; each must follow exactly
+    the iterates of bfgs from that start alone (Rosenbrock with a forbidden
+    half-plane, different iteration budgets)."""
+    def fg(x):
+        if x[1] < -1.5:
+            return np.inf, None
+        f = (1 - x[0]) ** 2 + 100 * (x[1] - x[0] ** 2) ** 2
+        g = np.array([-2 * (1 - x[0]) - 400 * x[0] * (x[1] - x[0] ** 2),
+                      200 * (x[1] - x[0] ** 2)])
+        return f, g
+
+    def fg_many(xs):
+        out = [fg(x) for x in xs]
+        return np.array([f for f, _ in out]), [g for _, g in out]
+
+    starts = [np.array([-1.2, 1.0]), np.array([2.0, -1.0]), np.array([0.0, 3.0])]
+    budgets = [500, 7, 500]
+    many = bfgs_many(fg_many, [{"x0": x, "maxiter": b}
+                               for x, b in zip(starts, budgets)],
+                     line_search=line_search)
+    for x0, b, res in zip(starts, budgets, many):
+        one = bfgs(fg, x0, maxiter=b, line_search=line_search)
+        assert np.array_equal(res["x"], one["x"])
+        assert res["history"] == one["history"]
+        assert res["stop_reason"] == one["stop_reason"]
+    assert many[0]["f"] < 1e-10 and many[1]["stop_reason"] == "maxiter"
 
 
 def test_descent_in_the_command_line(capsys):

@@ -152,7 +152,7 @@ def optimise_reduction(agent, M_, node_sets, *, gain_cap=1e4, maxiter=500):
     best = None
     for _, ell, x0 in starts[:2]:
         res = bfgs(fg, x0, cap=gain_cap, norms=lambda x: (np.linalg.norm(x),),
-                   maxiter=maxiter, ftol=1e-13, gtol=1e-10)
+                   maxiter=maxiter, ftol=1e-13, gtol=1e-10, line_search="halve")
         if best is None or res["f"] < best[1]["f"]:
             best = (ell, res)
     ell, res = best
@@ -274,7 +274,10 @@ def _refined_candidate(problem, F, G, opts):
         cap = max(gain_cap * rel, base)
         try:
             starts = [("start", F, G)] + riccati_starts(problem)
-            d = descent_homogeneous(problem, starts, gain_cap=cap, maxiter=maxiter)
+            # the previous line search: the refined designs (and their
+            # certificates) are those of earlier versions
+            d = descent_homogeneous(problem, starts, gain_cap=cap, maxiter=maxiter,
+                                    line_search="halve", evaluation="kron")
         except (CertificateError, NumericalError) as exc:
             tried.append(f"refined, cap {cap:.3g}: {exc}")
             continue

@@ -4,14 +4,20 @@ Homogeneous problems: ``J = sum_i J_i`` over the mode systems of docs/theory.md
 section 1, and each ``J_i = tr(C X_i C^T)`` has the Levine-Athans gradient
 ``dJ_i = <2 Y_i X_i, dA_i> + <2 Y_i E_i, dE_i> + <2 C X_i, dC>`` with
 ``X_i`` the controllability Gramian and ``Y_i`` the observability Gramian
-(adjoint) of mode ``i``: two Lyapunov solves per mode, batched over the
-modes. A BFGS iteration with an Armijo backtracking line search descends
-on ``J``; steps that make any mode unstable (``J = inf``) or push a gain
-beyond the gain-norm cap are rejected by backtracking. The infimum can need
-growing gains, so the result says when the cap is active. The function
-here takes its starting gains; the registered method
-(:func:`h2lmi.methods.registry.descent_method`) supplies the designs of
-other methods, and :func:`riccati_starts` adds Riccati-based scalings.
+(adjoint) of mode ``i``. The optimiser evaluates both through the cascade
+form of each mode (:class:`h2lmi.evaluate.cascade.CascadeModes`: ``n x n``
+Sylvester solves by eigen-decomposition, batched over modes and over
+starts), falling back on the ``2n x 2n`` Kronecker solve of
+:func:`cost_and_gradient` where eigenvectors are ill-conditioned. A BFGS
+iteration with a backtracking line search descends on ``J`` from every
+start, all starts advanced in lockstep (:func:`bfgs_many`); steps that make
+any mode unstable (``J = inf``) or push a gain beyond the gain-norm cap are
+rejected by backtracking. The infimum can need growing gains, so the result
+says when the cap is active. The function here takes its starting gains;
+the registered method (:func:`h2lmi.methods.registry.descent_method`)
+supplies the designs of other methods, and :func:`riccati_starts` adds
+Riccati-based scalings. The reported ``J`` is recomputed by the exact
+evaluation (:mod:`h2lmi.evaluate.h2`), never taken from the optimiser.
 
 Heterogeneous problems: ``J = sum_i (L1^2)_ii J_i(F_i, G_i)`` and each
 follower's observer-based H2-optimal gains minimise their own term, so they
@@ -30,6 +36,7 @@ import numpy as np
 
 from .._validation import positive_int, positive_scalar
 from ..errors import CertificateError, H2LMIError, NumericalError, ParameterError
+from ..evaluate.cascade import CascadeModes
 from ..evaluate.optimal import agent_optimum, lower_bound
 from ..evaluate.posteriori import a_posteriori_certificate
 from ..linalg.checks import first_unstable
@@ -39,7 +46,7 @@ from .details import DescentDetails, OptimalFollowersDetails
 from .result import Design
 
 __all__ = ["cost_and_gradient", "descent_homogeneous", "descent_heterogeneous",
-           "riccati_starts", "bfgs"]
+           "riccati_starts", "bfgs", "bfgs_many"]
 
 
 def cost_and_gradient(problem, F, G):
@@ -74,100 +81,223 @@ def cost_and_gradient(problem, F, G):
 
 
 def bfgs(fg, x0, *, cap=np.inf, norms=None, maxiter=1000, ftol=1e-12, gtol=1e-9,
-         H0=None):
-    """BFGS with an Armijo backtracking line search and step rejection.
+         H0=None, line_search="interpolate", max_trials=40):
+    """BFGS with a backtracking line search and step rejection.
 
     Parameters
     ----------
     fg : callable
         ``fg(x) -> (f, g)``; ``f = inf`` marks an inadmissible point
-        (unstable loop), which the line search backtracks from.
+        (unstable loop), which the line search backtracks from. ``g`` may be
+        a callable returning the gradient: it is then called only for
+        accepted points (a rejected trial costs one ``f``).
     x0 : ndarray
         An admissible starting point.
     cap : float
         Admissible points satisfy ``max(norms(x)) <= cap``.
     norms : callable
         ``norms(x) -> sequence of floats`` (the gain norms).
+    maxiter : int
+        Iterations.
+    ftol : float
+        Stop after three consecutive steps that each decreased ``f`` by at
+        most ``ftol * |f|``.
+    gtol : float
+        Stop when ``||g|| max(||x||, 1) <= gtol |f|``.
     H0 : ndarray, optional
         Initial inverse-Hessian approximation (the ``H`` of an earlier run
         from ``x0``, to resume it); default a scaled identity.
+    line_search : {"interpolate", "halve"}
+        Backtracking from the unit step until the Armijo condition holds:
+        ``"interpolate"`` shortens to the minimiser of the quadratic
+        interpolant (kept in ``[0.1, 0.5]`` of the last trial; halving from
+        inadmissible points), at most ``max_trials`` trials, and when they
+        run out resets the quasi-Newton matrix to a scaled identity once
+        before giving up; ``"halve"`` halves down to ``1e-14`` and gives up
+        at once (the previous rule, which ``certified``'s refinement keeps:
+        its designs are unchanged). ``descent`` uses ``"interpolate"``
+        (benchmarks/descent_time.py).
+    max_trials : int
+        Line-search trials per iteration with ``"interpolate"``.
 
     Returns
     -------
     dict
-        ``x, f, g, iterations, history, stop_reason, cap_hit, H``.
+        ``x, f, g, iterations, evaluations, history, stop_reason, cap_hit, H``.
+
+    See Also
+    --------
+    bfgs_many : the same iteration for several starts in lockstep.
     """
+    run = _bfgs_steps(x0, cap=cap, norms=norms, maxiter=maxiter, ftol=ftol,
+                      gtol=gtol, H0=H0, line_search=line_search,
+                      max_trials=max_trials)
+    grad = None
+    try:
+        request = next(run)
+        while True:
+            if request is None:
+                value, grad = (grad() if callable(grad) else grad), None
+            else:
+                value, grad = fg(request)
+            request = run.send(value)
+    except StopIteration as done:
+        return done.value
+
+
+def bfgs_many(fg_many, x0s, **options):
+    """:func:`bfgs` from several starts, advanced in lockstep so that every
+    round evaluates all pending points in one call (for small loops the
+    cost of an evaluation is mostly per call, not per point).
+
+    Parameters
+    ----------
+    fg_many : callable
+        ``fg_many(xs) -> (fs, gs)`` for a list of points: their values
+        (``inf`` inadmissible) and gradients (``None`` where inadmissible).
+    x0s : sequence of ndarray or dict
+        Starting points, or dicts ``{"x0": ..., **options}`` with options of
+        their own (``H0``, ``maxiter``).
+    **options
+        As for :func:`bfgs`.
+
+    Returns
+    -------
+    list of dict
+        One :func:`bfgs` result per start, in order: the same iterates as
+        :func:`bfgs` from each start alone. An inadmissible start raises
+        :class:`~h2lmi.errors.NumericalError` as in :func:`bfgs`.
+    """
+    results, requests = [None] * len(x0s), {}
+    runs = []
+    for x0 in x0s:
+        own = dict(options, **x0) if isinstance(x0, dict) else dict(options, x0=x0)
+        runs.append(_bfgs_steps(own.pop("x0"), **own))
+
+    def advance(k, f=None, g=None, first=False):
+        try:
+            request = next(runs[k]) if first else runs[k].send(f)
+            if request is None:             # the gradient at that point
+                request = runs[k].send(g)
+            requests[k] = request
+        except StopIteration as done:
+            results[k] = done.value
+            requests.pop(k, None)
+
+    for k in range(len(runs)):
+        advance(k, first=True)
+    while requests:
+        order = list(requests)
+        fs, gs = fg_many([requests[k] for k in order])
+        for k, f, g in zip(order, fs, gs):
+            advance(k, f, g)
+    return results
+
+
+def _backtrack(x, f, p, slope, cap, norms, interpolate, max_trials):
+    """The line search of :func:`_bfgs_steps` (a generator of the same
+    protocol): returns ``(x_new, f_new, capped, evaluations)``, ``x_new``
+    None when no trial satisfied the Armijo condition."""
+    t, capped, trials, used = 1.0, False, 0, 0
+    while t > 1e-14 and trials < max_trials:
+        trials += 1
+        xn = x + t * p
+        if norms is not None and max(norms(xn)) > cap:
+            capped = True
+            t *= 0.5
+            continue
+        fn = yield xn
+        used += 1
+        if np.isfinite(fn) and fn <= f + 1e-4 * t * slope:
+            return xn, fn, capped, used
+        if interpolate and np.isfinite(fn):  # quadratic interpolant's minimiser
+            curv = fn - f - slope * t
+            tq = -slope * t * t / (2 * curv) if curv > 0 else 0.5 * t
+            t = min(max(tq, 0.1 * t), 0.5 * t)
+        else:
+            t *= 0.5
+    return None, None, capped, used
+
+
+def _bfgs_steps(x0, *, cap=np.inf, norms=None, maxiter=1000, ftol=1e-12, gtol=1e-9,
+                H0=None, line_search="interpolate", max_trials=40):
+    """The iteration of :func:`bfgs` as a generator: it yields a point to
+    be evaluated and receives ``f`` there, or yields ``None`` and receives
+    the gradient at the last point it yielded; it returns the result."""
     x = np.asarray(x0, float).copy()
-    f, g = fg(x)
+    f = yield x
     if not np.isfinite(f):
         raise NumericalError("descent: the starting point is not stabilizing")
-    if H0 is not None:
-        H = np.array(H0, dtype=float)
-    else:
-        H = (np.eye(x.size) / max(np.linalg.norm(g), 1e-300)
-             * max(np.linalg.norm(x), 1.0))
+    g = yield None
+    evaluations = 1
+
+    def identity():
+        return (np.eye(x.size) * max(np.linalg.norm(x), 1.0)
+                / max(np.linalg.norm(g), 1e-300))
+
+    H = np.array(H0, dtype=float) if H0 is not None else identity()
+    fresh = H0 is None            # H is the scaled identity
     history = [f]
     stop, cap_hit, small = "maxiter", False, 0
+    interpolate = {"interpolate": True, "halve": False}[line_search]
+    if not interpolate:
+        max_trials = np.inf
     it = 0
     for it in range(1, maxiter + 1):
         p = -H @ g
         slope = g @ p
         if not slope < 0:  # lost descent direction: restart from steepest descent
-            H = (np.eye(x.size) * max(np.linalg.norm(x), 1.0)
-                 / max(np.linalg.norm(g), 1e-300))
+            H, fresh = identity(), True
             p = -H @ g
             slope = g @ p
-        t, accepted, capped = 1.0, False, False
-        while t > 1e-14:
-            xn = x + t * p
-            if norms is not None and max(norms(xn)) > cap:
-                capped = True
-                t *= 0.5
+        xn, fn, capped, used = yield from _backtrack(x, f, p, slope, cap, norms,
+                                                     interpolate, max_trials)
+        evaluations += used
+        if xn is None:
+            if interpolate and not fresh:   # retry once along steepest descent
+                H, fresh = identity(), True
                 continue
-            fn, gn = fg(xn)
-            if np.isfinite(fn) and fn <= f + 1e-4 * t * slope:
-                accepted = True
-                break
-            t *= 0.5
-        if not accepted:
             stop = "gain cap reached" if capped else "line search failed"
             cap_hit = capped
             break
+        gn = yield None
         cap_hit = cap_hit or capped
         s, y = xn - x, gn - g
         sy = s @ y
         if sy > 1e-300:
-            if it == 1 and H0 is None:
+            if fresh and H0 is None and it == 1:
                 H = np.eye(x.size) * sy / (y @ y)
             rho = 1.0 / sy
             V = np.eye(x.size) - rho * np.outer(s, y)
             H = V @ H @ V.T + rho * np.outer(s, s)
-        decrease = f - fn
+            fresh = False
+        small = small + 1 if f - fn <= ftol * abs(fn) else 0
         x, f, g = xn, fn, gn
         history.append(f)
-        small = small + 1 if decrease <= ftol * abs(f) else 0
         if small >= 3:
             stop = "converged (no decrease)"
             break
         if np.linalg.norm(g) * max(np.linalg.norm(x), 1.0) <= gtol * abs(f):
             stop = "converged (gradient)"
             break
-    return {"x": x, "f": f, "g": g, "iterations": it, "history": history,
-            "stop_reason": stop, "cap_hit": cap_hit, "H": H}
+    return {"x": x, "f": f, "g": g, "iterations": it, "evaluations": evaluations,
+            "history": history, "stop_reason": stop, "cap_hit": cap_hit, "H": H}
 
 
-def riccati_starts(problem):
+def riccati_starts(problem, count=4, span=(1.0, 1.0)):
     """The Riccati-based starting gains ``F = -R2^{-1} B^T P0 / l``,
-    ``G = -Q0 C1^T R1^{-1}`` (``l`` from ``l_1`` to ``l_M`` and
-    ``sqrt(mean l_i^2)``) as ``(name, F, G)``; none when the single-agent
-    Riccati equations have no stabilizing solution."""
+    ``G = -Q0 C1^T R1^{-1}`` (``count`` values of ``l`` geometrically from
+    ``span[0] l_1`` to ``span[1] l_M``, and ``sqrt(mean l_i^2)``) as
+    ``(name, F, G)``; none when the single-agent Riccati equations have no
+    stabilizing solution."""
     gr = problem.graph
     try:
         opt = agent_optimum(problem.agent)
     except H2LMIError:
         return []
     lam = np.asarray(gr.eigenvalues)
-    ells = sorted(set(np.geomspace(gr.lambda_min, gr.lambda_max, 4).tolist()
+    ells = sorted(set(np.geomspace(span[0] * gr.lambda_min, span[1] * gr.lambda_max,
+                                   count).tolist()
                       + [float(np.sqrt(np.mean(lam**2)))]))
     return [(f"are/l={ell:.4g}", opt.F / ell, opt.G) for ell in ells]
 
@@ -175,8 +305,10 @@ def riccati_starts(problem):
 class _GainVector:
     """``(F, G)`` as one vector ``x`` for BFGS, with ``J`` and its gradient."""
 
-    def __init__(self, problem):
+    def __init__(self, problem, evaluation="cascade"):
         self.problem = problem
+        self.evaluation = evaluation
+        self.counts = {"cascade": 0, "kron": 0}
         ag = problem.agent
         self.shapes = ((ag.m, ag.n), (ag.n, ag.r))
         self.split = ag.m * ag.n
@@ -194,10 +326,49 @@ class _GainVector:
                 x[self.split:].reshape(self.shapes[1]))
 
     def fg(self, x):
-        J, dF, dG = cost_and_gradient(self.problem, *self.unpack(x))
+        """``(J, gradient)``; with the cascade evaluation the gradient is a
+        callable, evaluated only when the optimiser accepts the point."""
+        F, G = self.unpack(x)
+        if self.evaluation == "cascade":
+            modes = CascadeModes(self.problem, F, G)
+            if not modes.stable:
+                return np.inf, None
+            if modes.ok:
+                self.counts["cascade"] += 1
+                return modes.cost(), lambda: np.concatenate(
+                    [d.ravel() for d in modes.gradient()])
+        self.counts["kron"] += 1
+        J, dF, dG = cost_and_gradient(self.problem, F, G)
         if not np.isfinite(J):
             return np.inf, None
         return J, np.concatenate([dF.ravel(), dG.ravel()])
+
+    def fg_many(self, xs):
+        """``(fs, gs)`` for a list of points (see :func:`bfgs_many`): one
+        batched cascade evaluation, the Kronecker one for points whose
+        eigenvectors are ill-conditioned (or all, with ``evaluation="kron"``)."""
+        fs, gs = np.full(len(xs), np.inf), [None] * len(xs)
+        pairs = [self.unpack(x) for x in xs]
+        if self.evaluation == "cascade":
+            modes = CascadeModes(self.problem, np.stack([F for F, _ in pairs]),
+                                 np.stack([G for _, G in pairs]))
+            good = np.flatnonzero(modes.ok)
+            others = np.flatnonzero(modes.stable & ~modes.ok)
+        else:
+            good, others = np.empty(0, int), np.arange(len(xs))
+        if good.size:
+            sub = modes.take(good)
+            fs[good] = sub.cost()
+            dF, dG = sub.gradient()
+            for j, k in enumerate(good):
+                gs[k] = np.concatenate([dF[j].ravel(), dG[j].ravel()])
+            self.counts["cascade"] += good.size
+        for k in others:
+            J, dF, dG = cost_and_gradient(self.problem, *pairs[k])
+            self.counts["kron"] += 1
+            if np.isfinite(J):
+                fs[k], gs[k] = J, np.concatenate([dF.ravel(), dG.ravel()])
+        return fs, gs
 
     def norms(self, x):
         F, G = self.unpack(x)
@@ -208,25 +379,32 @@ class _GainVector:
 #: :data:`KEEP` (benchmarks/descent_time.py).
 PROBE = None
 KEEP = 3
+#: Relative-decrease stopping tolerance of each BFGS run.
+FTOL = 1e-12
 
 
-def _run_starts(gv, cands, gain_cap, maxiter, probe, keep):
-    """``[(name, bfgs result)]``: every start probed, the best continued."""
-    run = lambda x0, n, H0=None: bfgs(gv.fg, x0, cap=gain_cap,  # noqa: E731
-                                      norms=gv.norms, maxiter=n, H0=H0)
+def _run_starts(gv, cands, gain_cap, maxiter, probe, keep, options):
+    """``[(name, bfgs result)]``: every start probed, the best continued
+    (all runs of a stage in lockstep, :func:`bfgs_many`)."""
+    options = dict(options, cap=gain_cap, norms=gv.norms)
+    run = lambda starts: bfgs_many(gv.fg_many, starts, **options)  # noqa: E731
+    names = [name for _, name, _ in cands]
     if probe is None or probe >= maxiter:
-        return [(name, run(x0, maxiter)) for _, name, x0 in cands]
-    probed = [(name, run(x0, probe)) for _, name, x0 in cands]
+        return list(zip(names, run([{"x0": x0, "maxiter": maxiter}
+                                    for _, _, x0 in cands])))
+    probed = list(zip(names, run([{"x0": x0, "maxiter": probe}
+                                  for _, _, x0 in cands])))
     ranked = sorted(range(len(probed)), key=lambda i: probed[i][1]["f"])
-    for i in ranked[:keep]:
-        name, res = probed[i]
-        if res["stop_reason"] != "maxiter":
-            continue                     # converged or stuck: nothing to resume
-        more = run(res["x"], maxiter - res["iterations"], res["H"])
-        more["history"] = res["history"] + more["history"][1:]
-        more["iterations"] += res["iterations"]
-        more["cap_hit"] = more["cap_hit"] or res["cap_hit"]
-        probed[i] = (name, more)
+    go_on = [i for i in ranked[:keep] if probed[i][1]["stop_reason"] == "maxiter"]
+    more = run([{"x0": probed[i][1]["x"], "H0": probed[i][1]["H"],
+                 "maxiter": maxiter - probed[i][1]["iterations"]} for i in go_on])
+    for i, res in zip(go_on, more):
+        name, first = probed[i]
+        res["history"] = first["history"] + res["history"][1:]
+        res["iterations"] += first["iterations"]
+        res["evaluations"] += first["evaluations"]
+        res["cap_hit"] = res["cap_hit"] or first["cap_hit"]
+        probed[i] = (name, res)
     for i in ranked[keep:]:
         name, res = probed[i]
         if res["stop_reason"] == "maxiter":
@@ -253,7 +431,8 @@ def _best_certified(problem, gv, results, rel_gap):
 
 
 def descent_homogeneous(problem, initial, *, max_starts=None, gain_cap=1e4,
-                        maxiter=1000, rel_gap=1e-7, probe=PROBE, keep=KEEP):
+                        maxiter=1000, rel_gap=1e-7, probe=PROBE, keep=KEEP,
+                        ftol=FTOL, line_search="interpolate", evaluation="cascade"):
     """Method ``descent`` for homogeneous problems (see module docstring).
 
     Parameters
@@ -277,6 +456,15 @@ def descent_homogeneous(problem, initial, *, max_starts=None, gain_cap=1e4,
         the ``keep`` lowest to ``maxiter`` (resuming their quasi-Newton
         matrices); ``probe=None`` runs every start to the end
         (benchmarks/descent_time.py compares both).
+    ftol, line_search : float, str
+        Stopping tolerance and line search of each run (:func:`bfgs`).
+    evaluation : {"cascade", "kron"}
+        What the optimiser evaluates: the batched cascade
+        (:class:`~h2lmi.evaluate.cascade.CascadeModes`) or the Kronecker
+        solve of :func:`cost_and_gradient` for every point (the previous
+        version's; ``line_search="halve", evaluation="kron"`` repeat its
+        iterates). The result's ``gamma`` and ``J`` do not depend on it
+        beyond the iterates it leads to.
 
     Returns
     -------
@@ -292,7 +480,7 @@ def descent_homogeneous(problem, initial, *, max_starts=None, gain_cap=1e4,
     rel_gap = positive_scalar("rel_gap", rel_gap, upper=1.0)
     if max_starts is not None:
         max_starts = positive_int("max_starts", max_starts)
-    gv = _GainVector(problem)
+    gv = _GainVector(problem, evaluation)
     t0 = time.perf_counter()
     cands = []
     for name, F0, G0 in initial:
@@ -304,7 +492,8 @@ def descent_homogeneous(problem, initial, *, max_starts=None, gain_cap=1e4,
             cands.append((J0, name, x0))
     cands.sort(key=lambda c: c[0])
     cands = cands[:None if max_starts is None else max(1, int(max_starts))]
-    results = _run_starts(gv, cands, gain_cap, maxiter, probe, keep)
+    results = _run_starts(gv, cands, gain_cap, maxiter, probe, keep,
+                          dict(ftol=ftol, line_search=line_search))
     runs = [{"start": name, "J_start": res["history"][0], "J": res["f"],
              "iterations": res["iterations"], "stop_reason": res["stop_reason"]}
             for name, res in results]

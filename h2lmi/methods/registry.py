@@ -76,9 +76,13 @@ class Method:
         return tuple(names)
 
 
-#: Methods whose designs seed ``descent`` (plus the Riccati-based scalings
-#: of :func:`h2lmi.methods.descent.riccati_starts`).
-DEFAULT_STARTS = ("certified", "lmi-free", "riccati", "lmi")
+#: Methods whose designs may seed ``descent``.
+START_METHODS = ("certified", "lmi-free", "riccati", "lmi")
+#: Those it starts from by default (plus the Riccati-based scalings of
+#: :func:`h2lmi.methods.descent.riccati_starts`); ``lmi`` is left out: on 60
+#: families instances the best J from the other starts was within 7e-6 of
+#: the best from all (benchmarks/descent_time.py).
+DEFAULT_STARTS = ("certified", "lmi-free", "riccati")
 
 
 def _descent_starts(problem, methods, settings):
@@ -116,11 +120,11 @@ def descent_method(problem, *, starts=DEFAULT_STARTS, initial=None,
     """
     if isinstance(starts, str):
         starts = (starts,)
-    unknown = set(starts) - set(DEFAULT_STARTS)
+    unknown = set(starts) - set(START_METHODS)
     if unknown:
         raise ParameterError(f"descent: unknown start method(s) "
                              f"{', '.join(sorted(unknown))} (choose from "
-                             f"{', '.join(DEFAULT_STARTS)})")
+                             f"{', '.join(START_METHODS)})")
     if initial is None:
         initial = _descent_starts(problem, starts, settings)
     else:
