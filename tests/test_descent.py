@@ -125,13 +125,14 @@ def test_paper_example_within_one_percent_of_the_lower_bound(hom_descent):
 def test_descent_reaches_the_lower_bound_on_paper_example(hom_descent, hom):
     """Against references outside the code: the exact J of descent's gains
     on the full error system in 40 digits, and the lower bound
-    tr(L1^2) J0* from 60-digit Riccati solutions, are within 1e-4."""
+    tr(L1^2) J0* from 60-digit Riccati solutions, are within 4e-5 (the
+    README's "within 0.004 %")."""
     from h2lmi.evaluate.reference import mp_agent_optimum, mp_full_cost
     r = hom_descent
     J = mp_full_cost(hom, r.F, r.G)
     lb = float(hom.graph.trace_L1_squared * mp_agent_optimum(hom.agent))
     assert J == pytest.approx(r.J, rel=1e-10)
-    assert lb <= J <= 1.0001 * lb and r.J <= r.gamma
+    assert lb <= J <= 1.00004 * lb and r.J <= r.gamma
 
 
 def test_heterogeneous_descent_is_the_optimum(het):

@@ -194,9 +194,11 @@ def test_reference_costs_for_every_kind_and_protocol(hom, het):
         r = design(p, m)
         ref = mp_cost(p, r.F, r.G, protocol=r.design.protocol, dps=30)
         full = mp_full_cost(p, r.F, r.G, protocol=r.design.protocol, dps=40)
-        # descent's high gains (||F|| ~ 1e3) amplify the rounding of the
-        # eigenvalues of L1 in the mode form to 2e-12 relative
-        assert rel(r.J, full) < 1e-11 and rel(ref, full) < 1e-11
+        # descent's high gains (||F|| ~ 5e3) amplify the rounding of the
+        # eigenvalues of L1 in the mode form to 5e-11 relative (2e-12 at
+        # ||F|| ~ 1e3); the other designs agree to 1e-13
+        tol = 1e-10 if m == "descent" else 1e-11
+        assert rel(r.J, full) < tol and rel(ref, full) < tol
         assert rel(r.J, ref) < 1e-10
 
 

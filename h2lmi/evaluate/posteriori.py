@@ -118,21 +118,46 @@ def _certify_stack(A, E, C, weights, rel_gap, what):
         eps *= 10
     gamma = float(w @ np.einsum("kii->k", Cl @ Xe @ Ctl))
     lyap_ok = worst[0] < worst[1]
-    lam_min = float(min(np.linalg.eigvalsh(((x + x.T) / 2).astype(float))[0]
-                        for x in Xe))
+    Xd = [((x + x.T) / 2).astype(float) for x in Xe]
+    lam_min = float(min(np.linalg.eigvalsh(x)[0] for x in Xd))
+    # rounding of a double eigenvalue: n eps ||X||, with a factor 10
+    rounding = 10 * n * np.finfo(float).eps * max(np.linalg.norm(x, 2) for x in Xd)
     # X_i > 0 follows from the two checks below: X_i - Xc_i solves a Lyapunov
     # equation with the positive definite right side -(A X + X A^T + E E^T)
     # and A_i Hurwitz, so X_i > Xc_i >= 0 (a double-precision Cholesky of the
-    # nearly singular Gramian of a high-gain loop would fail spuriously)
-    checks = [Check(f"{what}: X_i > 0, all", -lam_min, 0.0,
-                    lyap_ok and hurwitz.passed,
+    # nearly singular Gramian of a high-gain loop would fail spuriously); the
+    # double lambda_min must agree with that up to its rounding
+    checks = [Check(f"{what}: X_i > 0, all", -lam_min, rounding,
+                    lyap_ok and hurwitz.passed and -lam_min < rounding,
                     "implied by the strict Lyapunov inequality and A_i Hurwitz; "
-                    "value = -min lambda_min(X_i) in double, for information"),
+                    "value = -min lambda_min(X_i) in double, threshold its "
+                    "rounding error 10 n eps ||X_i||"),
               Check(f"{what}: A_i X_i + X_i A_i^T + E_i E_i^T < 0, all", worst[0],
                     worst[1], lyap_ok,
                     "largest eigenvalue, worst loop (formed in longdouble)"),
               hurwitz]
     return gamma, J, eps, checks
+
+
+#: Largest full error system (states) certified on a directed graph: the
+#: certificate is formed and checked in extended precision without BLAS.
+DIRECTED_STATES_LIMIT = 1200
+
+
+def _certify_directed(problem, proto, F, G, rel_gap):
+    """The certificate on the full ``2 M n``-state error system (a directed
+    graph has no independent modes)."""
+    Ao, Eo, Co, keep = proto.error_system(problem, F, G)
+    if Ao.shape[0] > DIRECTED_STATES_LIMIT:
+        raise CertificateError(
+            f"a-posteriori certificate: on a directed graph it is checked on the "
+            f"full error system, here {Ao.shape[0]} states (limit "
+            f"{DIRECTED_STATES_LIMIT}); h2_cost evaluates J exactly at any size")
+    if first_unstable(Ao) is not None:
+        raise CertificateError("a-posteriori certificate: the closed loop is "
+                               "not stable, J = inf")
+    return _certify_stack(Ao[None], Eo[None], Co, np.ones(1), rel_gap,
+                          "full error system")
 
 
 def a_posteriori_certificate(problem: Problem, F: Gains, G: Gains, *,
@@ -173,7 +198,9 @@ def a_posteriori_certificate(problem: Problem, F: Gains, G: Gains, *,
     """
     proto = get_protocol(protocol, problem_kind(problem, "a_posteriori_certificate"))
     F, G = gains(problem, F, G)
-    if problem.kind == "homogeneous":
+    if problem.kind == "homogeneous" and problem.graph.directed:
+        gamma, J, eps, checks = _certify_directed(problem, proto, F, G, rel_gap)
+    elif problem.kind == "homogeneous":
         A, E, C = proto.mode_systems(problem, F, G)
         if first_unstable(A) is not None:
             raise CertificateError("a-posteriori certificate: the closed loop is "
