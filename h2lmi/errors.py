@@ -108,8 +108,9 @@ class GraphError(InputError):
     violations : tuple of (str, str)
         ``(code, message)`` pairs, one per violation found. Codes are
         ``"leader-receives"``, ``"leader-isolated"``, ``"follower-directed"``,
-        ``"follower-disconnected"``, ``"self-loop"``, ``"negative-weight"``,
-        ``"not-laplacian"``, ``"no-leader-link"``, ``"malformed"``.
+        ``"follower-disconnected"``, ``"follower-unreachable"`` (directed
+        graphs), ``"self-loop"``, ``"negative-weight"``, ``"not-laplacian"``,
+        ``"no-leader-link"``, ``"malformed"``.
     """
 
     def __init__(self, violations):

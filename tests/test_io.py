@@ -42,7 +42,8 @@ def test_json_and_toml_files_define_the_same_problem(name):
 
 
 def test_builtin_names_resolve(hom, het):
-    assert set(BUILTIN_PROBLEMS) == {"paper-homogeneous", "paper-heterogeneous"}
+    assert set(BUILTIN_PROBLEMS) == {"paper-homogeneous", "paper-heterogeneous",
+                                     "paper-directed"}
     assert hom.name == "paper-homogeneous" and het.name == "paper-heterogeneous"
     with pytest.raises(ProblemFileError, match="unknown built-in"):
         builtin_problem("paper")

@@ -32,6 +32,7 @@ from ..linalg.checks import first_unstable as _first_unstable
 from ..linalg.lyap import solve_lyapunov_batched, solve_sylvester_batched
 from ..model.problem import Gains, Problem
 from ..protocols import get_protocol
+from .directed import directed_cost
 from .fullsystem import full_cost
 from .h2cost import H2Cost
 
@@ -201,7 +202,9 @@ def h2_cost(problem: Problem, F: Gains, G: Gains, *, method: str = "structured",
         For ``protocol="li2017"``: ``F = K`` and ``G = c L`` of
         :mod:`h2lmi.methods.peers`.
     method : {"structured", "full"}
-        ``"structured"``: per mode / per follower (fast, default);
+        ``"structured"``: per mode / per follower (fast, default; on a
+        directed graph the block triangular Schur solve of
+        :mod:`h2lmi.evaluate.directed`);
         ``"full"``: the complete error system through python-control's
         ``system_norm(..., method="scipy")`` (independent reference).
     protocol : {"paper", "li2017"}
@@ -242,6 +245,12 @@ def h2_cost(problem: Problem, F: Gains, G: Gains, *, method: str = "structured",
     F, G = gains(problem, F, G)
     if method == "full":
         return full_cost(problem, F, G, protocol=proto)
+    if problem.graph.directed:
+        if not proto.observer_form:   # the cascade needs the observer form
+            raise ParameterError(f"protocol {protocol!r} has no structured "
+                                 f"evaluation on a directed graph (use "
+                                 f"method='full')")
+        return directed_cost(problem, F, G)
     if not proto.observer_form:
         return stack_cost(*proto.mode_systems(problem, F, G))
     if problem.kind == "homogeneous":

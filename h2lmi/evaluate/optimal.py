@@ -156,6 +156,10 @@ def lower_bound(problem):
         raise ParameterError(f"lower_bound needs a HomogeneousProblem or "
                              f"HeterogeneousProblem, got {type(problem).__name__}")
     g = problem.graph
+    if g.directed:
+        raise ParameterError("no lower bound is known for a directed follower "
+                             "graph (the per-mode argument of docs/theory.md "
+                             "section 2 needs a symmetric L1)")
     safety = 1.0 - 4 * (g.L1.nnz + g.n_followers + 2) * _EPS
     if kind == "homogeneous":
         return float(safety * g.trace_L1_squared

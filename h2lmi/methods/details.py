@@ -18,8 +18,9 @@ import numpy as np
 
 from .._validation import frozen_tree
 
-__all__ = ["Details", "RiccatiDetails", "RiccatiFollowersDetails",
-           "AlternationDetails", "FollowersLMIDetails", "DescentDetails",
+__all__ = ["Details", "RiccatiDetails", "DirectedRiccatiDetails",
+           "RiccatiFollowersDetails", "AlternationDetails", "FollowersLMIDetails",
+           "DescentDetails",
            "OptimalFollowersDetails", "CertifiedDetails", "Li2017Details",
            "Qin2018Details", "summarise_reasons"]
 
@@ -88,6 +89,21 @@ class RiccatiDetails(Details):
     eta: float
     lambda_min: float
     lambda_max: float
+
+
+@dataclass(frozen=True, eq=False)
+class DirectedRiccatiDetails(Details):
+    """``riccati`` on a directed follower graph: the Riccati solutions, the
+    coupling gain ``c = 1 / (2 min Re lambda_i)`` and the full-system
+    a-posteriori certificate's gap."""
+
+    P: np.ndarray
+    Q: np.ndarray
+    c: float
+    min_re_lambda: float
+    delta: float
+    eta: float
+    rel_gap: float
 
 
 @dataclass(frozen=True, eq=False)

@@ -17,10 +17,14 @@ from ..evaluate.h2 import h2_cost
 from ..model.problem import Problem
 from . import certified, descent, lmi_designs, peers
 from .result import Result
-from .riccati import paper_heterogeneous_design, paper_homogeneous_design
+from .riccati import (
+    directed_homogeneous_design,
+    paper_heterogeneous_design,
+    paper_homogeneous_design,
+)
 
-__all__ = ["Method", "METHODS", "available_methods", "get_method", "design",
-           "evaluate"]
+__all__ = ["Method", "METHODS", "available_methods", "directed_methods",
+           "get_method", "design", "evaluate"]
 
 
 @dataclass(frozen=True)
@@ -38,8 +42,18 @@ class Method:
     #: (homogeneous problems), so a comparison can hand it the designs it has.
     accepts_starts: bool = False
 
-    def function(self, kind):
-        """The design function for a problem kind."""
+    #: Design function for homogeneous problems on a directed follower
+    #: graph (``None``: the method needs an undirected one).
+    directed: object = None
+
+    def function(self, kind, directed=False):
+        """The design function for a problem kind (and graph direction)."""
+        if directed:
+            if kind != "homogeneous" or self.directed is None:
+                raise ParameterError(
+                    f"method {self.name!r} needs an undirected follower graph; "
+                    f"on a directed one use: {', '.join(directed_methods())}")
+            return self.directed
         return getattr(self, kind)
 
     #: ``start(problem) -> (F, G)``: the gains this method contributes as a
@@ -63,10 +77,11 @@ class Method:
             options.setdefault("initial", self.starts_from(results))
         return options
 
-    def options(self, kind):
+    def options(self, kind, directed=False):
         """Keyword options accepted for ``kind`` (solver settings included
         for the LMI methods)."""
-        params = list(inspect.signature(self.function(kind)).parameters.values())[1:]
+        params = list(inspect.signature(
+            self.function(kind, directed)).parameters.values())[1:]
         names = [p.name for p in params if p.kind is not p.VAR_KEYWORD]
         if any(p.kind is p.VAR_KEYWORD for p in params):
             from dataclasses import fields
@@ -144,7 +159,8 @@ METHODS = {
         "riccati", ("homogeneous", "heterogeneous"),
         "the paper's recipe: Theorem 8 + Remark 4 / Theorem 2 + Remark 1",
         homogeneous=paper_homogeneous_design,
-        heterogeneous=paper_heterogeneous_design),
+        heterogeneous=paper_heterogeneous_design,
+        directed=directed_homogeneous_design),
     "lmi": Method(
         "lmi", ("homogeneous", "heterogeneous"),
         "the paper's inequalities as LMIs, bound minimised over P, Q (and c_p)",
@@ -180,6 +196,11 @@ METHODS = {
 def available_methods(kind=None):
     """Names of the registered methods (supporting ``kind`` if given)."""
     return tuple(n for n, m in METHODS.items() if kind is None or kind in m.kinds)
+
+
+def directed_methods():
+    """Names of the methods that design for directed follower graphs."""
+    return tuple(n for n, m in METHODS.items() if m.directed is not None)
 
 
 def get_method(name, kind):
@@ -242,13 +263,14 @@ def design(problem: Problem, method: str = "riccati", **options: object) -> Resu
     """
     kind = problem_kind(problem, "design")
     m = get_method(method, kind)
+    directed = kind == "homogeneous" and problem.graph.directed
     options = {k: v for k, v in options.items() if v is not None}
-    allowed = m.options(problem.kind)
+    allowed = m.options(problem.kind, directed)
     unknown = sorted(set(options) - set(allowed))
     if unknown:
         raise ParameterError(f"method {method!r} ({problem.kind}) does not take "
                              f"option(s) {', '.join(unknown)} (it takes: "
                              f"{', '.join(allowed) or 'none'})")
     t0 = time.perf_counter()
-    des = m.function(problem.kind)(problem, **options)
+    des = m.function(problem.kind, directed)(problem, **options)
     return evaluate(problem, des, seconds=time.perf_counter() - t0)

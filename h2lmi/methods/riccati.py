@@ -38,10 +38,11 @@ from ..evaluate.inequalities import (
 )
 from ..linalg.are import control_are, control_gain, filter_are, observer_gain
 from ..model.graph import DENSE_EIG_LIMIT
-from .details import RiccatiDetails, RiccatiFollowersDetails
+from .details import DirectedRiccatiDetails, RiccatiDetails, RiccatiFollowersDetails
 from .result import Design
 
 __all__ = ["cp_star", "paper_homogeneous_design", "paper_heterogeneous_design",
+           "directed_homogeneous_design", "directed_riccati_gains",
            "follower_riccati", "theorem2_bounds"]
 
 
@@ -123,6 +124,49 @@ def paper_homogeneous_design(problem, *, c_p=None, delta=1e-3, eta=1e-3):
         method="riccati", kind="homogeneous", F=F, G=G, gamma=gamma,
         bound="claimed", certificate=cert, bounds=bounds,
         data=RiccatiDetails(P, Q, c, cstar, r_p, case, delta, eta, l1, lM))
+
+
+def directed_riccati_gains(problem, delta=1e-3, eta=1e-3):
+    """``(F, G, P, Q, c, min Re lambda)`` of :func:`directed_homogeneous_design`
+    (no certificate)."""
+    ag = problem.agent
+    I = np.eye(ag.n)
+    P = control_are(ag.A, ag.B, ag.C2.T @ ag.C2 + delta * I, ag.R2, name="P")
+    Q = filter_are(ag.A, ag.C1, ag.E @ ag.E.T + eta * I, ag.R1, name="Q")
+    re_min = float(problem.graph.complex_eigenvalues.real.min())
+    c = 1.0 / (2.0 * re_min)
+    F, G = theorem8_gains(ag, P, Q, c)
+    return F, G, P, Q, c, re_min
+
+
+def directed_homogeneous_design(problem, *, delta=1e-3, eta=1e-3):
+    """The Riccati recipe on a directed follower graph (docs/theory.md
+    section 11).
+
+    ``P`` and ``Q`` solve the single-agent control and filter Riccati
+    equations ``A^T P + P A - P B R2^{-1} B^T P + C2^T C2 + delta I = 0`` and
+    ``A Q + Q A^T - Q C1^T R1^{-1} C1 Q + E E^T + eta I = 0``; ``G = -Q C1^T
+    R1^{-1}`` and ``F = -c R2^{-1} B^T P`` with the coupling gain ``c = 1 /
+    (2 min_i Re lambda_i)`` over the (complex) eigenvalues of ``L1``: then
+    ``(A + lambda B F)^* P + P (A + lambda B F) = -(C2^T C2 + delta I) - (2 c
+    Re lambda - 1) P B R2^{-1} B^T P < 0``, so every mode is stable (Li,
+    Duan, Chen and Huang's consensus-region argument for directed graphs).
+    The paper's Theorem 8 bound needs real eigenvalues and is not defined
+    here: ``gamma`` is the a-posteriori certificate of these gains on the
+    full error system (:func:`h2lmi.evaluate.posteriori.a_posteriori_certificate`),
+    re-verified.
+    """
+    from ..evaluate.posteriori import a_posteriori_certificate
+
+    delta = positive_scalar("delta", delta)
+    eta = positive_scalar("eta", eta)
+    F, G, P, Q, c, re_min = directed_riccati_gains(problem, delta, eta)
+    post = a_posteriori_certificate(problem, F, G)
+    return Design(
+        method="riccati", kind="homogeneous", F=F, G=G, gamma=post.gamma,
+        bound="certified", certificate=post.certificate,
+        bounds={"a_posteriori": post.gamma},
+        data=DirectedRiccatiDetails(P, Q, c, re_min, delta, eta, post.rel_gap))
 
 
 def follower_riccati(agent, *, delta=1e-3, eta=1e-3, name="follower"):

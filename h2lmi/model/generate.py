@@ -18,7 +18,8 @@ from ..errors import AssumptionError, ParameterError
 from .graph import Graph
 from .problem import Agent, HeterogeneousProblem, HomogeneousProblem, Leader
 
-__all__ = ["GRAPH_FAMILIES", "random_agent", "random_graph", "random_leader",
+__all__ = ["GRAPH_FAMILIES", "DIRECTED_FAMILIES", "random_agent", "random_graph",
+           "random_directed_graph", "random_leader",
            "random_follower", "random_homogeneous", "random_heterogeneous"]
 
 _MAX_TRIES = 200
@@ -238,6 +239,72 @@ def random_graph(seed=None, *, followers=5, leaders=2, family="tree",
         w = rng.uniform(float(weights[0]), float(weights[1]), len(edges))
         edges = np.column_stack([edges, w])
     return Graph.from_edges(edges, M, K, base=0)
+
+
+#: Families of :func:`random_directed_graph`.
+DIRECTED_FAMILIES = ("tree", "ring")
+
+
+def random_directed_graph(seed=None, *, followers=5, leaders=2, family="tree",
+                          extra_arcs=0.3, leader_links=(1, 3), weights=(0.5, 2.0)):
+    """A random directed follower graph with every follower reachable from a
+    leader (docs/theory.md section 11).
+
+    Parameters
+    ----------
+    seed : int or numpy.random.Generator
+    followers, leaders : int
+        ``M >= 1`` and ``K >= 1``.
+    family : {"tree", "ring"}
+        ``"tree"``: a random directed tree grown from the leaders (follower
+        ``i`` receives from a uniformly random earlier follower, or from a
+        leader when it is the first) plus every other ordered follower pair
+        with probability ``extra_arcs / M`` (about ``extra_arcs`` extra arcs
+        per follower); ``"ring"``: the directed cycle (follower ``i + 1``
+        receives from ``i``, follower 1 from ``M``).
+    leader_links : (int, int)
+        Every leader talks to between this many distinct random followers
+        (follower 1 always hears leader 1, so the graph is rooted).
+    weights : (float, float)
+        Arc weights uniform in this range.
+
+    Returns
+    -------
+    Graph
+        ``directed=True``.
+    """
+    rng = _rng(seed)
+    M, K = int(followers), int(leaders)
+    if M < 1 or K < 1:
+        raise ParameterError("need at least one follower and one leader")
+    if family not in DIRECTED_FAMILIES:
+        raise ParameterError(f"unknown directed graph family {family!r} (choose "
+                             f"from {', '.join(DIRECTED_FAMILIES)})")
+    lo_w, hi_w = (float(v) for v in weights)
+    if not 0 < lo_w <= hi_w:
+        raise ParameterError(f"weights must be a range 0 < lo <= hi, got {weights}")
+    if family == "tree":
+        src = np.array([int(rng.integers(0, i)) for i in range(1, M)], dtype=np.int64)
+        arcs = np.column_stack([np.arange(1, M), src])          # (receiver, sender)
+        if M > 2 and extra_arcs > 0:
+            count = int(rng.binomial(M * (M - 1), min(1.0, extra_arcs / M)))
+            i = rng.integers(0, M, count)
+            j = rng.integers(0, M, i.size)
+            arcs = np.vstack([arcs, np.column_stack([i, j])[i != j]])
+    else:
+        k = np.arange(M)
+        arcs = np.column_stack([(k + 1) % M, k])[: (M if M > 2 else M - 1)]
+    keys = np.unique(arcs[:, 0] * M + arcs[:, 1]) if len(arcs) else np.zeros(0, int)
+    arcs = np.column_stack([keys // M, keys % M])
+    lead = [(0, M)]
+    for k in range(K):
+        lo, hi = int(leader_links[0]), int(leader_links[1])
+        nlinks = min(M, int(rng.integers(lo, hi + 1)))
+        lead += [(int(f), M + k) for f in rng.choice(M, size=nlinks, replace=False)]
+    lead = np.unique(np.asarray(lead, dtype=np.int64), axis=0)
+    edges = np.vstack([arcs.reshape(-1, 2), lead])
+    w = rng.uniform(lo_w, hi_w, len(edges))
+    return Graph.from_edges(np.column_stack([edges, w]), M, K, base=0, directed=True)
 
 
 def random_leader(seed=None, *, dim=2, p=2, scale=1.0):

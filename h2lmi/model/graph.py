@@ -71,10 +71,19 @@ class Graph:
         Follower block of the Laplacian (symmetric positive definite).
     L2 : scipy.sparse.csr_array, shape (M, K), or None
         Leader block (entries ``-a_ij``); ``None`` when only ``L1`` is known.
+    directed : bool
+        The follower graph may be directed (``a_ij != a_ji``; ``a_ij > 0``
+        when follower i receives from follower j). Then every follower must
+        be reachable from a leader along a directed path (docs/theory.md
+        section 11), which makes ``L1`` a nonsingular M-matrix whose
+        eigenvalues (:attr:`complex_eigenvalues`) have positive real parts;
+        the symmetric-only properties (:attr:`eigenvalues` and the bounds
+        and moments built on them) raise :class:`~h2lmi.errors.GraphError`.
     """
 
     L1: sp.csr_array
     L2: sp.csr_array | None = None
+    directed: bool = False
 
     def __post_init__(self):
         L1 = _as_csr("L1", self.L1)
@@ -87,9 +96,13 @@ class Graph:
             if L2.shape[0] != L1.shape[0]:
                 raise GraphError(f"L2 must have {L1.shape[0]} rows (one per "
                                  f"follower), got shape {L2.shape}")
+        if not isinstance(self.directed, (bool, np.bool_)):
+            raise GraphError(f"directed must be true or false, got "
+                             f"{self.directed!r}")
+        object.__setattr__(self, "directed", bool(self.directed))
         object.__setattr__(self, "L1", L1)
         object.__setattr__(self, "L2", L2)
-        violations = _block_violations(L1, L2)
+        violations = _block_violations(L1, L2, self.directed)
         if violations:
             raise GraphError(violations)
         _freeze_csr(L1)
@@ -98,12 +111,12 @@ class Graph:
 
     # ---------------------------------------------------------------- build
     @classmethod
-    def from_blocks(cls, L1, L2=None):
+    def from_blocks(cls, L1, L2=None, *, directed=False):
         """Graph from the Laplacian blocks ``L1`` (and optionally ``L2``)."""
-        return cls(L1, L2)
+        return cls(L1, L2, directed)
 
     @classmethod
-    def from_laplacian(cls, L, n_followers=None):
+    def from_laplacian(cls, L, n_followers=None, *, directed=False):
         """Graph from the full ``N x N`` Laplacian, followers first.
 
         Parameters
@@ -113,6 +126,8 @@ class Graph:
         n_followers : int, optional
             ``M``. When omitted, the trailing all-zero rows are taken to be
             the leaders.
+        directed : bool
+            Allow a directed follower graph (see the class docstring).
         """
         L = _as_csr("Laplacian", L)
         N = L.shape[0]
@@ -137,15 +152,15 @@ class Graph:
         viol += _leader_row_violations(L[M:], M)
         if viol:
             raise GraphError(viol)
-        return cls(L[:M, :M], L[:M, M:])
+        return cls(L[:M, :M], L[:M, M:], directed)
 
     @classmethod
-    def from_adjacency(cls, adjacency, n_followers=None):
+    def from_adjacency(cls, adjacency, n_followers=None, *, directed=False):
         """Graph from the ``N x N`` adjacency matrix (``a_ij = 1`` when i
         receives from j), followers first.
 
-        ``n_followers`` as in :meth:`from_laplacian` (trailing all-zero rows
-        are the leaders when omitted).
+        ``n_followers`` and ``directed`` as in :meth:`from_laplacian`
+        (trailing all-zero rows are the leaders when omitted).
         """
         Adj = _as_csr("adjacency", adjacency)
         N = Adj.shape[0]
@@ -169,10 +184,10 @@ class Graph:
         deg = np.asarray(Adj.sum(axis=1)).ravel()
         L = sp.diags_array(deg) - Adj
         L = sp.csr_array(L)
-        return cls(L[:M, :M], L[:M, M:])
+        return cls(L[:M, :M], L[:M, M:], directed)
 
     @classmethod
-    def from_edges(cls, edges, n_followers, n_leaders, *, base=1):
+    def from_edges(cls, edges, n_followers, n_leaders, *, base=1, directed=False):
         """Graph from an edge list.
 
         Parameters
@@ -189,6 +204,11 @@ class Graph:
         base : int
             Number of the first node: 1 (the paper's and the file format's
             convention) or 0.
+        directed : bool
+            Directed graph: ``[i, j]`` means node i receives from node j,
+            between followers and from a leader alike (so ``[leader,
+            follower]`` is an error); both orientations of a pair may be
+            given, with different weights.
         """
         M, K = _count("n_followers", n_followers, 1), _count("n_leaders", n_leaders, 0)
         N = M + K
@@ -231,6 +251,8 @@ class Graph:
                          f"edge {loops[0] + 1} is a self-loop at node "
                          f"{ij[loops[0], 0] + base}"))
         is_leader = ij >= M
+        if directed:
+            return cls._directed_edges(ij, w, M, K, base, viol)
         ll = np.flatnonzero(is_leader.all(axis=1))
         if ll.size:
             a, b = ij[ll[0]] + base
@@ -265,6 +287,35 @@ class Graph:
         deg = np.asarray(Aff.sum(axis=1)).ravel() + np.asarray(Afl.sum(axis=1)).ravel()
         L1 = sp.csr_array(sp.diags_array(deg) - Aff)
         return cls(L1, -Afl)
+
+    @classmethod
+    def _directed_edges(cls, ij, w, M, K, base, viol):
+        """:meth:`from_edges` with ``directed=True`` (after the common checks)."""
+        recv = np.flatnonzero(ij[:, 0] >= M)
+        if recv.size:
+            a, b = ij[recv[0]] + base
+            viol.append(("leader-receives",
+                         f"edge ({a}, {b}) makes leader {a} receive from node "
+                         f"{b} (directed edges [i, j] mean i receives from j)"))
+        if viol:
+            raise GraphError(viol)
+        N = M + K
+        key = ij[:, 0] * N + ij[:, 1]
+        uniq, first = np.unique(key, return_index=True)
+        if uniq.size < key.size:
+            order = np.argsort(key, kind="stable")
+            ks, ws = key[order], w[order]
+            clash = np.flatnonzero((ks[1:] == ks[:-1]) & (ws[1:] != ws[:-1]))
+            if clash.size:
+                a, b = divmod(int(ks[clash[0]]), N)
+                raise GraphError(f"edge ({a + base}, {b + base}) is given twice "
+                                 f"with different weights")
+        i, j, w = ij[first, 0], ij[first, 1], w[first]
+        ff = j < M
+        Aff = sp.csr_array((w[ff], (i[ff], j[ff])), shape=(M, M))
+        Afl = sp.csr_array((w[~ff], (i[~ff], j[~ff] - M)), shape=(M, K))
+        deg = np.asarray(Aff.sum(axis=1)).ravel() + np.asarray(Afl.sum(axis=1)).ravel()
+        return cls(sp.csr_array(sp.diags_array(deg) - Aff), -Afl, True)
 
     @classmethod
     def from_networkx(cls, G, leaders, *, weight="weight"):
@@ -408,19 +459,38 @@ class Graph:
         bottom = sp.csr_array((K, self.n_followers + K))
         return sp.csr_array(sp.vstack([top, bottom]))
 
+    def _undirected_only(self, what):
+        if self.directed:
+            raise GraphError(f"{what} is defined for undirected follower graphs; "
+                             f"this one is directed (its L1 is not symmetric)")
+
     @cached_property
     def eigenvalues(self):
-        """All eigenvalues ``0 < l_1 <= ... <= l_M`` of ``L1``.
+        """All eigenvalues ``0 < l_1 <= ... <= l_M`` of ``L1`` (undirected).
 
         A dense symmetric solve, or a banded one when ``L1`` has a narrow
         band after reordering (:func:`h2lmi.linalg.spectrum.all_eigenvalues`).
         Returns a read-only array.
         """
+        self._undirected_only("the real spectrum l_1 <= ... <= l_M")
         return frozen(all_eigenvalues(self.L1))
+
+    @cached_property
+    def complex_eigenvalues(self):
+        """All eigenvalues of ``L1`` as complex numbers, by ascending real
+        part (any graph; for an undirected one they are real)."""
+        if self.directed:
+            w = np.linalg.eigvals(self.L1_dense())
+            w = w[np.argsort(w.real, kind="stable")]
+        else:
+            w = self.eigenvalues.astype(complex)
+        w.setflags(write=False)
+        return w
 
     @cached_property
     def lambda_min(self):
         """Smallest eigenvalue ``l_1`` of ``L1``."""
+        self._undirected_only("l_1")
         if self.n_followers <= DENSE_EIG_LIMIT:
             return float(self.eigenvalues[0])
         return extreme_eigenvalue(self.L1, smallest=True)
@@ -428,6 +498,7 @@ class Graph:
     @cached_property
     def lambda_max(self):
         """Largest eigenvalue ``l_M`` of ``L1``."""
+        self._undirected_only("l_M")
         if self.n_followers <= DENSE_EIG_LIMIT:
             return float(self.eigenvalues[-1])
         return extreme_eigenvalue(self.L1, smallest=False)
@@ -435,6 +506,7 @@ class Graph:
     @cached_property
     def diag_L1_squared(self):
         """Diagonal of ``L1^2`` (squared row norms of the symmetric ``L1``)."""
+        self._undirected_only("the diagonal of L1^2 (as squared row norms)")
         return frozen(np.asarray(self.L1.multiply(self.L1).sum(axis=1)).ravel())
 
     @cached_property
@@ -481,6 +553,7 @@ class Graph:
     def moments(self):
         """``(tr(L1^0), ..., tr(L1^4))`` = ``(M, tr L1, tr L1^2, tr L1^3,
         tr L1^4)``, without a dense matrix or any eigenvalue."""
+        self._undirected_only("the moments of the mode-dependent certificate")
         return (float(self.n_followers), float(self.L1.diagonal().sum()),
                 self.trace_L1_squared, self.trace_L1_cubed, self.trace_L1_fourth)
 
@@ -493,18 +566,22 @@ class Graph:
     def to_dict(self):
         """Schema representation (``edges`` form when ``L2`` is known,
         otherwise ``L1``)."""
+        flag = {"directed": True} if self.directed else {}
         if self.L2 is None:
-            return {"L1": self.L1.toarray().tolist()}
+            return {"L1": self.L1.toarray().tolist(), **flag}
         M, K = self.n_followers, self.n_leaders
-        up = sp.triu(-self.L1, k=1).tocoo()
+        off = -(self.L1 - sp.diags_array(self.L1.diagonal()))
+        up = (sp.csr_array(off) if self.directed else sp.triu(off, k=1)).tocoo()
         lf = (-self.L2).tocoo()
         rows = [[int(i) + 1, int(j) + 1, float(w)] for i, j, w in
-                zip(up.row, up.col, up.data)]
-        rows += [[int(j) + M + 1, int(i) + 1, float(w)] for i, j, w in
-                 zip(lf.row, lf.col, lf.data)]
+                zip(up.row, up.col, up.data) if w != 0]
+        # directed edges [i, j]: i receives from j; undirected: [leader, follower]
+        rows += [[int(i) + 1, int(j) + M + 1, float(w)] if self.directed else
+                 [int(j) + M + 1, int(i) + 1, float(w)]
+                 for i, j, w in zip(lf.row, lf.col, lf.data)]
         if all(r[2] == 1.0 for r in rows):
             rows = [r[:2] for r in rows]
-        return {"followers": M, "leaders": K, "edges": rows}
+        return {"followers": M, "leaders": K, "edges": rows, **flag}
 
     def _need_L2(self, what):
         if self.L2 is None:
@@ -589,18 +666,34 @@ def _leader_row_violations(rows, M):
     return out
 
 
-def _block_violations(L1, L2):
+def _unreachable(off, leader_links, scale):
+    """Followers with no directed path from a leader (information flows from
+    j to i where ``L1[i, j] < 0``)."""
+    M = off.shape[0]
+    rooted = leader_links > 1e-12 * scale
+    flow = sp.csr_array(sp.block_array(
+        [[sp.csr_array((1, 1)), sp.csr_array(rooted[None, :].astype(float))],
+         [sp.csr_array((M, 1)), sp.csr_array((off.T != 0).astype(float))]]))
+    seen = csgraph.breadth_first_order(flow, 0, directed=True,
+                                       return_predecessors=False)
+    reached = np.zeros(M + 1, bool)
+    reached[seen] = True
+    return np.flatnonzero(~reached[1:])
+
+
+def _block_violations(L1, L2, directed=False):
     M = L1.shape[0]
     viol = []
     scale = max(1.0, float(abs(L1).max()) if L1.nnz else 1.0)
     asym = (L1 - L1.T).tocoo()
     big = np.flatnonzero(np.abs(asym.data) > 1e-12 * scale)
-    if big.size:
+    if big.size and not directed:
         i, j = asym.row[big[0]], asym.col[big[0]]
         viol.append(("follower-directed",
                      f"the follower graph is directed: a_{{{i + 1},{j + 1}}} != "
                      f"a_{{{j + 1},{i + 1}}} (follower {i + 1} and follower "
-                     f"{j + 1})"))
+                     f"{j + 1}); declare it directed (directed=True, "
+                     f"\"directed\": true in a problem file) if it is"))
     off = sp.csr_array(L1 - sp.diags_array(L1.diagonal()))
     off.eliminate_zeros()
     coo = off.tocoo()
@@ -615,7 +708,18 @@ def _block_violations(L1, L2):
         viol.append(("not-laplacian",
                      f"row {neg[0] + 1} of L1 sums to {leader_links[neg[0]]:g} < 0 "
                      f"(diagonal smaller than the neighbour weights)"))
-    if M > 1:
+    if directed:
+        lost = _unreachable(off, leader_links, scale)
+        if lost.size and np.any(leader_links > 1e-12 * scale):
+            viol.append(("follower-unreachable",
+                         "follower" + ("s " if lost.size > 1 else " ")
+                         + ", ".join(str(k + 1) for k in lost[:5])
+                         + (" ..." if lost.size > 5 else "")
+                         + (" receive" if lost.size > 1 else " receives")
+                         + " from no leader, directly or through other followers "
+                           "(a directed path from a leader to every follower is "
+                           "needed: otherwise L1 is singular)"))
+    elif M > 1:
         ncomp, _ = csgraph.connected_components(off, directed=False)
         if ncomp > 1:
             viol.append(("follower-disconnected",

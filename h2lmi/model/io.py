@@ -25,6 +25,11 @@ where ``GRAPH`` is one of
 * ``{"L1": [[...]], "L2": [[...]]}`` -- the Laplacian blocks (``L2``
   optional: H2 quantities need only ``L1``).
 
+Any form may add ``"directed": true`` for a directed follower graph
+(homogeneous problems): then edges ``[i, j]`` mean node i receives from node
+j (between followers and from a leader alike), matrices are taken as given,
+and every follower must be reachable from a leader along a directed path.
+
 ``"followers"`` may be omitted in the matrix forms: the trailing all-zero
 rows are then the leaders (for heterogeneous problems it defaults to the
 number of follower models).
@@ -71,6 +76,7 @@ __all__ = ["load_problem", "problem_from_dict", "save_problem", "problem_tree_fr
 BUILTIN_PROBLEMS = {
     "paper-homogeneous": "paper_homogeneous.json",
     "paper-heterogeneous": "paper_heterogeneous.json",
+    "paper-directed": "paper_directed.json",
 }
 
 _AGENT_KEYS = ("A", "B", "E", "C1", "D1", "C2", "D2")
@@ -128,20 +134,27 @@ def graph_from_dict(obj, *, n_followers=None):
                                f"{n_followers} follower models")
     if M is None:
         M = n_followers
+    directed = obj.get("directed", False)
+    if not isinstance(directed, bool):
+        raise ProblemFileError(f"graph: 'directed' must be true or false, got "
+                               f"{directed!r}")
     if form == "laplacian":
-        _check_keys("graph", obj, {"laplacian", "followers"})
-        return Graph.from_laplacian(obj["laplacian"], n_followers=M)
+        _check_keys("graph", obj, {"laplacian", "followers", "directed"})
+        return Graph.from_laplacian(obj["laplacian"], n_followers=M,
+                                    directed=directed)
     if form == "adjacency":
-        _check_keys("graph", obj, {"adjacency", "followers"})
-        return Graph.from_adjacency(obj["adjacency"], n_followers=M)
+        _check_keys("graph", obj, {"adjacency", "followers", "directed"})
+        return Graph.from_adjacency(obj["adjacency"], n_followers=M,
+                                    directed=directed)
     if form == "edges":
-        _check_keys("graph", obj, {"edges", "followers", "leaders"},
+        _check_keys("graph", obj, {"edges", "followers", "leaders", "directed"},
                     ("edges", "leaders"))
         if M is None:
             raise ProblemFileError("graph: the edge form needs 'followers'")
-        return Graph.from_edges(obj["edges"], M, obj["leaders"], base=1)
-    _check_keys("graph", obj, {"L1", "L2", "followers"})
-    g = Graph.from_blocks(obj["L1"], obj.get("L2"))
+        return Graph.from_edges(obj["edges"], M, obj["leaders"], base=1,
+                                directed=directed)
+    _check_keys("graph", obj, {"L1", "L2", "followers", "directed"})
+    g = Graph.from_blocks(obj["L1"], obj.get("L2"), directed=directed)
     if M is not None and g.n_followers != M:
         raise ProblemFileError(f"graph: L1 is {g.n_followers} x "
                                f"{g.n_followers} but 'followers' is {M}")
@@ -313,7 +326,9 @@ def builtin_problem(name):
 
     Parameters
     ----------
-    name : {"paper-homogeneous", "paper-heterogeneous"}
+    name : {"paper-homogeneous", "paper-heterogeneous", "paper-directed"}
+        ``"paper-directed"``: the homogeneous example on its graph made
+        directed (docs/theory.md section 11).
     """
     try:
         fname = BUILTIN_PROBLEMS[name]

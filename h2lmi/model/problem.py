@@ -25,6 +25,7 @@ from .._validation import DEFAULT_RTOL, as_matrix, frozen, tolerance
 from ..errors import (
     CrossTermError,
     DetectabilityError,
+    GraphError,
     LeaderModelError,
     RegularityError,
     RegulatorEquationError,
@@ -449,6 +450,11 @@ class HeterogeneousProblem:
             raise ShapeError("leader must be an h2lmi.Leader")
         if not isinstance(self.graph, Graph):
             raise ShapeError("graph must be an h2lmi.Graph")
+        if self.graph.directed:
+            raise GraphError("directed follower graphs are supported for "
+                             "homogeneous problems only (the heterogeneous "
+                             "decomposition of docs/theory.md section 4 uses a "
+                             "symmetric L1)")
         followers = tuple(self.followers)
         if not all(isinstance(f, Agent) for f in followers):
             raise ShapeError("followers must be h2lmi.Agent objects")

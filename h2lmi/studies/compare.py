@@ -24,7 +24,7 @@ from ..errors import (
 )
 from ..evaluate.apriori import side_certificates
 from ..evaluate.optimal import lower_bound
-from ..methods.registry import available_methods, design, get_method
+from ..methods.registry import available_methods, design, directed_methods, get_method
 from ..methods.result import ratio_to_lower_bound
 from ..model.problem import Problem
 
@@ -272,8 +272,9 @@ def compare(problem: Problem, methods: Sequence[str] | None = None, *,
     2.9427
     """
     kind = problem_kind(problem, "compare")
+    directed = kind == "homogeneous" and problem.graph.directed
     if methods is None:
-        methods = available_methods(kind)
+        methods = directed_methods() if directed else available_methods(kind)
     if isinstance(methods, str):
         methods = [methods]
     try:
@@ -292,7 +293,8 @@ def compare(problem: Problem, methods: Sequence[str] | None = None, *,
         raise ParameterError(f"method(s) named twice: {', '.join(map(str, dup))}")
     ms = [get_method(n, problem.kind) for n in names]
     options = {k: v for k, v in options.items() if v is not None}
-    accepted = set().union(*(m.options(problem.kind) for m in ms)) if ms else set()
+    accepted = set().union(*(m.options(problem.kind, directed) for m in ms)) \
+        if ms else set()
     unknown = sorted(set(options) - accepted)
     if unknown:
         raise ParameterError(f"no selected method takes option(s) "

@@ -1,0 +1,120 @@
+"""Exact H2 cost of the paper's protocol on a directed follower graph.
+
+On a directed graph ``L1`` is not symmetric and the error system does not
+split into independent modes. It still is a cascade, for any ``L1``
+(docs/theory.md section 11): with ``e = (L1 (x) I) xi_x - xi_w``,
+
+    e'    = (I (x) Ae) e + (L1^2 (x) E2) d,              Ae = A + G C1, E2 = E + G D1
+    xi_x' = (I (x) A + L1 (x) B F) xi_x - (I (x) B F) e + (L1 (x) E) d
+    eps   = (I (x) C2 + L1 (x) D2 F) xi_x - (I (x) D2 F) e.
+
+In the complex Schur coordinates of ``L1 = U T U^*`` (applied to ``xi_x``,
+``e`` and, without changing the norm, to ``eps``) ``L1`` becomes ``T``.
+The observer-error Gramian is ``(T^2 T^2*) (x) P_e`` with one ``n x n``
+Lyapunov solve for ``P_e``; the cross Gramian and the state Gramian are
+Sylvester / Lyapunov equations with the block triangular coefficient
+``I (x) A + T (x) B F``, solved by :func:`h2lmi.linalg.blocktri.solve_kron_sylvester`;
+the cost is then read off block traces. Work: the Schur form of ``L1``
+(about ``25 M^3`` flops) and the two block triangular solves
+(``O(M^3 n^2)`` in matrix products), memory ``O(M^2 n^2)``; python-control's
+dense solve of the ``2 M n``-state error system is ``O((2 M n)^3)`` with a
+large constant (benchmarks/directed_h2.py measures both).
+
+Internal stability: ``A + G C1`` and every ``A + lambda B F``, ``lambda`` an
+eigenvalue of ``L1`` (complex), Hurwitz.
+"""
+
+from __future__ import annotations
+
+import numpy as np
+import scipy.linalg as sla
+
+from ..errors import NumericalError
+from ..linalg.blocktri import solve_kron_sylvester
+from .h2cost import H2Cost
+
+__all__ = ["directed_cost", "directed_schur"]
+
+
+def directed_schur(graph):
+    """``(T, U)``: the complex Schur form ``L1 = U T U^*`` of a graph's ``L1``."""
+    T, U = sla.schur(graph.L1_dense(), output="complex")
+    return T, U
+
+
+def _spectral_abscissa(mats):
+    return np.linalg.eigvals(mats).real.max(axis=-1)
+
+
+def _block_traces(X, K, n):
+    """``Y[k, l] = tr(K^T X_kl)``, i.e. ``tr(L X_kl R^T)`` for ``K = L^T R``,
+    over the ``n x n`` blocks of ``X``."""
+    M = X.shape[0] // n
+    return np.einsum("kalb,ab->kl", X.reshape(M, n, M, n), K)
+
+
+def directed_cost(problem, F, G, *, schur=None):
+    """Exact ``J(F, G)`` of the paper's homogeneous protocol, any ``L1``.
+
+    Parameters
+    ----------
+    problem : HomogeneousProblem
+    F : (m, n) ndarray
+    G : (n, r) ndarray
+    schur : (T, U), optional
+        A precomputed :func:`directed_schur` of the problem's graph.
+
+    Returns
+    -------
+    H2Cost
+        ``stable`` False with ``J = inf`` (and the reason in ``detail``)
+        when a loop is not Hurwitz; ``contributions`` holds the three parts
+        ``(state, cross, observer error)`` of ``J``.
+    """
+    ag = problem.agent
+    F, G = np.asarray(F, float), np.asarray(G, float)
+    T, _ = schur if schur is not None else directed_schur(problem.graph)
+    lam = np.diag(T)
+    A, B, E, C1, D1, C2, D2 = ag.A, ag.B, ag.E, ag.C1, ag.D1, ag.C2, ag.D2
+    n, M = ag.n, lam.size
+    BF, DF = B @ F, D2 @ F
+    Ae, E2 = A + G @ C1, E + G @ D1
+    if (a := _spectral_abscissa(Ae)) >= 0:
+        return H2Cost(np.inf, False, "directed",
+                      detail=f"A + G C1 is not Hurwitz (spectral abscissa {a:.3g})")
+    ab = _spectral_abscissa(A[None] + lam[:, None, None] * BF[None])
+    if np.max(ab) >= 0:
+        k = int(np.argmax(ab))
+        return H2Cost(np.inf, False, "directed",
+                      detail=f"A + lambda B F is not Hurwitz for the eigenvalue "
+                             f"lambda = {lam[k]:.6g} of L1 (spectral abscissa "
+                             f"{ab[k]:.3g})")
+    Pe = sla.solve_continuous_lyapunov(Ae, -E2 @ E2.T)
+    T2 = T @ T
+    T2T2 = T2 @ T2.conj().T
+    Z = np.zeros((n, n))
+    Wxe = -np.kron(T2T2, BF @ Pe) + np.kron(T @ T2.conj().T, E @ E2.T)
+    Xxe = solve_kron_sylvester(T, A, BF, np.zeros((M, M), complex), Ae, Z, Wxe)
+    # (I (x) B F) Xxe^*, block row by block row
+    K = (BF @ Xxe.conj().T.reshape(M, n, M * n)).reshape(M * n, M * n)
+    Wxx = -(K + K.conj().T) + np.kron(T @ T.conj().T, E @ E.T)
+    Xxx = solve_kron_sylvester(T, A, BF, T, A, BF, Wxx)
+    Xxx = (Xxx + Xxx.conj().T) / 2
+    # J = tr(Cx Xxx Cx^*) + 2 Re tr(Cx Xxe Ce^*) + tr(Ce Xee Ce^*), with
+    # Cx = I (x) C2 + T (x) D2 F and Ce = -I (x) D2 F
+    Y_cc = _block_traces(Xxx, C2.T @ C2, n)
+    Y_dc = _block_traces(Xxx, DF.T @ C2, n)      # tr(DF X_kl C2^T)
+    Y_dd = _block_traces(Xxx, DF.T @ DF, n)
+    J_x = (np.trace(Y_cc).real + 2 * np.sum(T * Y_dc.T).real
+           + np.trace(T @ Y_dd @ T.conj().T).real)
+    Z_cd = _block_traces(Xxe, C2.T @ DF, n)      # tr(C2 X_kl DF^T)
+    Z_dd = _block_traces(Xxe, DF.T @ DF, n)
+    J_xe = -2 * (np.trace(Z_cd) + np.sum(T * Z_dd.T)).real
+    J_e = float(np.trace(T2T2).real * np.trace(DF @ Pe @ DF.T))
+    J = J_x + J_xe + J_e
+    if not np.isfinite(J) or J < -1e-9 * (abs(J_x) + abs(J_xe) + abs(J_e)):
+        raise NumericalError(f"the directed H2 evaluation lost accuracy "
+                             f"(J = {J:.3g}); the closed loop is close to "
+                             f"instability")
+    return H2Cost(float(max(J, 0.0)), True, "directed",
+                  contributions=np.array([J_x, J_xe, J_e]))
