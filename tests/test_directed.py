@@ -171,7 +171,7 @@ def test_directed_graph_checks():
 def test_directed_problems_refuse_what_needs_symmetry(hom, het):
     g = Graph.from_edges([[1, 5], [2, 1], [3, 2], [4, 3], [1, 4]], 4, 1, directed=True)
     p = dataclasses.replace(hom, graph=g)
-    for method in ("lmi", "lmi-free", "certified", "li2017", "descent"):
+    for method in ("lmi", "lmi-free", "certified", "li2017"):
         with pytest.raises(ParameterError, match="needs an undirected"):
             design(p, method)
     with pytest.raises(ParameterError, match="no lower bound"):
@@ -180,7 +180,8 @@ def test_directed_problems_refuse_what_needs_symmetry(hom, het):
         dataclasses.replace(het, graph=Graph.from_blocks(
             het.graph.L1, het.graph.L2, directed=True))
     c = h2lmi.compare(p)
-    assert [r.method for r in c.rows] == ["riccati"] and c.lower_bound is None
+    assert [r.method for r in c.rows] == ["riccati", "descent"]
+    assert c.lower_bound is None
 
 
 def _directed_file(tmp_path, hom, graph, name="directed.json"):
@@ -224,3 +225,58 @@ def test_builtin_directed_example_matches_the_readme():
     assert f"{r.J:.5f}" == "1.47363"
     assert r.J == pytest.approx(h2_cost(p, r.F, r.G, method="full").J, rel=1e-9)
     assert r.J <= r.gamma
+
+
+def _fd_gradient(problem, F, G, h=1e-6):
+    from h2lmi.methods.descent_directed import full_cost_and_gradient
+    out = []
+    for X, which in ((F, 0), (G, 1)):
+        for k in range(X.size):
+            d = np.zeros(X.size)
+            d[k] = h * max(1.0, abs(X.ravel()[k]))
+            d = d.reshape(X.shape)
+            plus = (F + d, G) if which == 0 else (F, G + d)
+            minus = (F - d, G) if which == 0 else (F, G - d)
+            out.append((full_cost_and_gradient(problem, *plus)[0]
+                        - full_cost_and_gradient(problem, *minus)[0])
+                       / (2 * d.ravel()[k]))
+    return np.array(out)
+
+
+@settings(max_examples=8, deadline=None)
+@given(homogeneous_problems(max_followers=3), directed_graphs(max_followers=5))
+def test_directed_descent_gradient_and_result(problem, graph):
+    """Its gradient against central finite differences (1e-6), its J
+    against the structured directed J, never above the Riccati start, and
+    a re-verified certificate."""
+    from h2lmi.methods.descent_directed import full_cost_and_gradient
+    p = dataclasses.replace(problem, graph=graph)
+    try:
+        r = design(p, "riccati")
+    except H2LMIError:
+        assume(False)
+    assume(np.linalg.norm(r.F) < 20 and np.linalg.norm(r.G) < 20 and r.J < 1e4)
+    F, G = np.array(r.F), np.array(r.G)
+    J, dF, dG = full_cost_and_gradient(p, F, G)
+    assert J == pytest.approx(r.J, rel=1e-9)
+    an = np.concatenate([dF.ravel(), dG.ravel()])
+    assume(np.linalg.norm(an) * max(np.linalg.norm(F), np.linalg.norm(G), 1) < 1e3 * J)
+    num = _fd_gradient(p, F, G)
+    assert np.linalg.norm(an - num) <= 1e-6 * np.linalg.norm(num) + 1e-9 * J
+    try:
+        d = design(p, "descent", maxiter=60)
+    except H2LMIError:
+        assume(False)
+    assert d.J <= r.J * (1 + 1e-12)
+    assert d.status == "certified" and d.design.certificate.passed and d.J <= d.gamma
+
+
+def test_directed_descent_on_the_builtin_example():
+    """README: descent takes paper-directed from 1.47363 (riccati) to 1.39057;
+    J against the full error system in 40-digit arithmetic."""
+    from h2lmi.evaluate.reference import mp_full_cost
+    p = h2lmi.builtin_problem("paper-directed")
+    d = design(p, "descent")
+    assert f"{d.J:.5f}" == "1.39057" and d.status == "certified"
+    ref = mp_full_cost(p, d.F, d.G, dps=40)
+    assert d.J == pytest.approx(ref, rel=1e-8) and ref <= d.gamma

@@ -16,6 +16,7 @@ from ..errors import H2LMIError, ParameterError
 from ..evaluate.h2 import h2_cost
 from ..model.problem import Problem
 from . import certified, descent, lmi_designs, peers
+from .descent_directed import descent_directed
 from .result import Result
 from .riccati import (
     directed_homogeneous_design,
@@ -189,7 +190,8 @@ METHODS = {
         "descent", ("homogeneous", "heterogeneous"),
         "BFGS on the exact J(F, G) from the other designs; a-posteriori certificate",
         homogeneous=descent_method,
-        heterogeneous=descent.descent_heterogeneous, accepts_starts=True),
+        heterogeneous=descent.descent_heterogeneous, accepts_starts=True,
+        directed=descent_directed),
 }
 
 

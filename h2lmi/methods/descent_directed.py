@@ -1,0 +1,170 @@
+"""Method ``descent`` on a directed follower graph (homogeneous problems).
+
+A directed graph has no independent modes, so ``J(F, G)`` and its
+Levine-Athans gradient come from the two Gramians of the full error system
+(compact_containment_dynamic)
+
+    A_o = [[I (x) A, I (x) B F], [-L1 (x) G C1, I (x) (A + G C1) + L1 (x) B F]]
+    E_o = [L1 (x) E; -L1^2 (x) G D1],    C_o = [I (x) C2, I (x) D2 F],
+
+``dJ = <2 Y X, dA_o> + <2 Y E_o, dE_o> + <2 C_o X, dC_o>``, contracted with
+the Kronecker structure of each derivative. The Gramians are dense solves of
+``2 M n`` states (scipy's Bartels-Stewart), so this descent is for the sizes
+whose certificate can be checked
+(:data:`h2lmi.evaluate.posteriori.DIRECTED_STATES_LIMIT`);
+the exact cost of the result is recomputed by the structured directed
+evaluation (:mod:`h2lmi.evaluate.directed`). Starts: the directed Riccati
+recipe's gains and their coupling gain scaled by ``1/2, 2, 4``; BFGS as for
+undirected graphs (:func:`h2lmi.methods.descent.bfgs`); ``gamma`` is the
+full-system a-posteriori certificate, and the result is never above the
+best start (the start itself is a candidate).
+"""
+
+from __future__ import annotations
+
+import time
+
+import numpy as np
+import scipy.linalg as sla
+
+from .._validation import positive_int, positive_scalar
+from ..errors import CertificateError, NumericalError
+from ..evaluate.posteriori import DIRECTED_STATES_LIMIT, a_posteriori_certificate
+from ..linalg.checks import first_unstable
+from ..protocols.paper import homogeneous_error_system
+from .descent import bfgs
+from .details import DescentDetails
+from .result import Design
+from .riccati import directed_riccati_gains
+
+__all__ = ["full_cost_and_gradient", "descent_directed"]
+
+
+def full_cost_and_gradient(problem, F, G):
+    """Exact ``J(F, G)`` and its gradient from the full error system.
+
+    Returns
+    -------
+    J : float
+        ``inf`` when the error system is not Hurwitz (gradient ``None``).
+    dF : (m, n) ndarray
+    dG : (n, r) ndarray
+    """
+    ag = problem.agent
+    F, G = np.asarray(F, float), np.asarray(G, float)
+    Ao, Eo, Co = homogeneous_error_system(problem, F, G)
+    if first_unstable(Ao) is not None:
+        return np.inf, None, None
+    X = sla.solve_continuous_lyapunov(Ao, -Eo @ Eo.T)
+    Y = sla.solve_continuous_lyapunov(Ao.T, -Co.T @ Co)
+    J = float(np.trace(Co @ X @ Co.T))
+    n, M = ag.n, problem.graph.n_followers
+    L1 = problem.graph.L1_dense()
+    B, C1, D1, D2 = ag.B, ag.C1, ag.D1, ag.D2
+    Gam = (2 * Y @ X).reshape(2, M, n, 2, M, n)          # (Y X) in blocks
+    YE = (2 * Y @ Eo).reshape(2, M, n, M, -1)            # (Y E_o) blocks
+    CX = (2 * Co @ X).reshape(M, -1, 2, M, n)            # (C_o X) blocks
+    diag = lambda T4: np.einsum("iaib->ab", T4)          # noqa: E731  sum_i T[i, i]
+    weigh = lambda W, T4: np.einsum("ij,iajb->ab", W, T4)  # noqa: E731
+    dF = (B.T @ (diag(Gam[0, :, :, 1]) + weigh(L1, Gam[1, :, :, 1]))
+          + D2.T @ diag(CX[:, :, 1]))
+    dG = ((diag(Gam[1, :, :, 1]) - weigh(L1, Gam[1, :, :, 0])) @ C1.T
+          - weigh(L1 @ L1, YE[1]) @ D1.T)
+    return J, dF, dG
+
+
+def _starts(problem):
+    F, G, *_ = directed_riccati_gains(problem)
+    return [("riccati", F, G)] + [(f"riccati/c x {s:g}", s * F, G)
+                                  for s in (0.5, 2.0, 4.0)]
+
+
+#: Default gain cap on directed graphs: on paper-directed, the structured
+#: double-precision J of descent's design is 6e-7 off a 40-digit reference at
+#: ||F|| ~ 1e4 (no refinement yet on this path) and 3e-9 at 1e3, where the
+#: descent also ended lower (tests/test_directed.py).
+GAIN_CAP = 1e3
+
+
+def descent_directed(problem, *, initial=None, gain_cap=GAIN_CAP, maxiter=500,
+                     rel_gap=1e-7):
+    """Method ``descent`` for a directed follower graph (module docstring).
+
+    Parameters
+    ----------
+    problem : HomogeneousProblem
+        With a directed graph of at most ``DIRECTED_STATES_LIMIT / (2 n)``
+        followers.
+    initial : sequence of (name, F, G), optional
+        More starting gains (a comparison's designs).
+    gain_cap : float
+        Bound on ``||F||_F`` and ``||G||_F`` (default :data:`GAIN_CAP`).
+    maxiter : int
+        BFGS iterations per start.
+    rel_gap : float
+        Target gap of the a-posteriori certificate.
+
+    Returns
+    -------
+    Design
+        As the undirected ``descent`` (``DescentDetails``; no lower bound).
+    """
+    gain_cap = positive_scalar("gain_cap", gain_cap)
+    maxiter = positive_int("maxiter", maxiter, minimum=0)
+    rel_gap = positive_scalar("rel_gap", rel_gap, upper=1.0)
+    ag = problem.agent
+    states = 2 * problem.graph.n_followers * ag.n
+    if states > DIRECTED_STATES_LIMIT:
+        raise NumericalError(f"descent on a directed graph works on the full "
+                             f"error system, here {states} states (limit "
+                             f"{DIRECTED_STATES_LIMIT})")
+    t0 = time.perf_counter()
+    split = ag.m * ag.n
+
+    def unpack(x):
+        return x[:split].reshape(ag.m, ag.n), x[split:].reshape(ag.n, ag.r)
+
+    def fg(x):
+        J, dF, dG = full_cost_and_gradient(problem, *unpack(x))
+        if not np.isfinite(J):
+            return np.inf, None
+        return J, np.concatenate([dF.ravel(), dG.ravel()])
+
+    def norms(x):
+        F, G = unpack(x)
+        return (np.linalg.norm(F), np.linalg.norm(G))
+
+    runs = []
+    for name, F0, G0 in _starts(problem) + list(initial or ()):
+        F0, G0 = np.asarray(F0, float), np.asarray(G0, float)
+        x0 = np.concatenate([F0.ravel(), G0.ravel()])
+        if max(norms(x0)) > gain_cap or not np.isfinite(fg(x0)[0]):
+            continue
+        runs.append((name, bfgs(fg, x0, cap=gain_cap, norms=norms, maxiter=maxiter)))
+    if not runs:
+        raise NumericalError("descent: no stabilizing start on this directed graph")
+    skipped, post, best = [], None, None
+    for name, res in sorted(runs, key=lambda nr: nr[1]["f"]):
+        try:
+            post = a_posteriori_certificate(problem, *unpack(res["x"]),
+                                            rel_gap=rel_gap)
+            best = (name, res)
+            break
+        except CertificateError as exc:
+            skipped.append({"start": name, "J": res["f"], "error": str(exc)})
+    if best is None:
+        raise CertificateError("descent: no run's a-posteriori certificate verifies "
+                               "on this directed graph")
+    name, res = best
+    F, G = unpack(res["x"])
+    summary = tuple({"start": n, "J_start": r["history"][0], "J": r["f"],
+                     "iterations": r["iterations"], "stop_reason": r["stop_reason"]}
+                    for n, r in runs)
+    cap_active = bool(res["cap_hit"] or max(norms(res["x"])) >= 0.999 * gain_cap)
+    return Design(
+        "descent", "homogeneous", F, G, post.gamma, "certified", post.certificate,
+        {"a_posteriori": post.gamma},
+        DescentDetails(res["iterations"], tuple(res["history"]), res["stop_reason"],
+                       name, summary, cap_active, gain_cap,
+                       float(np.linalg.norm(res["g"])), None, post.rel_gap,
+                       tuple(skipped), time.perf_counter() - t0))
