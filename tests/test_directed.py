@@ -280,3 +280,26 @@ def test_directed_descent_on_the_builtin_example():
     assert f"{d.J:.5f}" == "1.39057" and d.status == "certified"
     ref = mp_full_cost(p, d.F, d.G, dps=40)
     assert d.J == pytest.approx(ref, rel=1e-8) and ref <= d.gamma
+
+
+def test_cancelling_high_gain_cost_is_refined_or_refused(hom):
+    """At high gains the three structured parts of the directed J are huge
+    and cancel (paper-directed, ||F|| ~ 1e4: 4e8 - 9e8 + 4e8): the cost is
+    then recomputed on the full system in mixed precision (against 40
+    digits), and a system too large for that raises instead of printing
+    digits it cannot guarantee."""
+    from h2lmi.evaluate.reference import mp_full_cost
+    from h2lmi.methods.riccati import directed_riccati_gains
+    from h2lmi.model.generate import random_directed_graph
+    p = h2lmi.builtin_problem("paper-directed")
+    d = design(p, "descent", gain_cap=1e4)
+    c = directed_cost(p, d.F, d.G)
+    assert "refined" in c.detail and np.abs(c.contributions).max() > 1e7 * c.J
+    assert c.J == pytest.approx(mp_full_cost(p, d.F, d.G, dps=40), rel=1e-10)
+    big = dataclasses.replace(hom, graph=random_directed_graph(5, followers=201,
+                                                               leaders=3))
+    F, G = directed_riccati_gains(big)[:2]
+    assert directed_cost(big, F, G).detail == ""
+    assert "estimated relative error" in directed_cost(big, 100 * F, G).detail
+    with pytest.raises(NumericalError, match="too large to refine"):
+        directed_cost(big, 1e4 * F, G)

@@ -112,9 +112,57 @@ def directed_cost(problem, F, G, *, schur=None):
     J_xe = -2 * (np.trace(Z_cd) + np.sum(T * Z_dd.T)).real
     J_e = float(np.trace(T2T2).real * np.trace(DF @ Pe @ DF.T))
     J = J_x + J_xe + J_e
-    if not np.isfinite(J) or J < -1e-9 * (abs(J_x) + abs(J_xe) + abs(J_e)):
+    parts = np.array([J_x, J_xe, J_e])
+    if not np.isfinite(J) or J < -1e-9 * np.abs(parts).sum():
         raise NumericalError(f"the directed H2 evaluation lost accuracy "
                              f"(J = {J:.3g}); the closed loop is close to "
                              f"instability")
-    return H2Cost(float(max(J, 0.0)), True, "directed",
-                  contributions=np.array([J_x, J_xe, J_e]))
+    # high gains make the three parts huge and cancelling (||F|| ~ 1e4 on
+    # paper-directed: 4e8 - 9e8 + 4e8 = 1.39, 6e-7 relative error); the
+    # rounding of the parts bounds the error of their sum
+    error = CANCELLATION_EPS * np.abs(parts).sum() / max(J, 1e-300)
+    if error > REFINE_ABOVE:
+        return _refined(problem, F, G, error, parts, J)
+    return H2Cost(float(max(J, 0.0)), True, "directed", contributions=parts)
+
+
+#: Relative rounding of each part of the directed J (a generous multiple of
+#: the double epsilon: the parts come from solves of size ``M n``).
+CANCELLATION_EPS = 1e3 * np.finfo(float).eps
+#: Estimated relative error above which J is recomputed on the full system
+#: in mixed precision (up to ``DIRECTED_REFINE_STATES`` states); larger
+#: systems return the structured J with the estimate in ``detail`` up to
+#: ``REFUSE_ABOVE``, and raise beyond it.
+REFINE_ABOVE = 1e-9
+REFUSE_ABOVE = 1e-7
+DIRECTED_REFINE_STATES = 1200
+
+
+def _refined(problem, F, G, error, parts, J_structured):
+    """J from the full error system's Gramian with one step of
+    mixed-precision refinement (the residual and the trace in
+    ``numpy.longdouble``), when the structured parts cancel."""
+    from ..linalg.lyap import solve_lyapunov_batched
+    from ..protocols.paper import homogeneous_error_system
+
+    states = 2 * problem.graph.n_followers * problem.agent.n
+    if states > DIRECTED_REFINE_STATES:
+        if error <= REFUSE_ABOVE:
+            return H2Cost(float(max(J_structured, 0.0)), True, "directed",
+                          detail=f"estimated relative error {error:.1e} (the "
+                                 f"structured parts cancel; {states} states are "
+                                 f"too many to refine)", contributions=parts)
+        raise NumericalError(
+            f"the directed H2 evaluation cancels: its parts are "
+            f"{np.abs(parts).max():.3g} for J = {parts.sum():.6g} (estimated "
+            f"relative error {error:.1e}), and the full system ({states} "
+            f"states) is too large to refine; lower the gains")
+    Ao, Eo, Co = homogeneous_error_system(problem, F, G)
+    ld = np.longdouble
+    X = solve_lyapunov_batched(Ao[None], (Eo @ Eo.T)[None].astype(ld), refine=1)[0]
+    Cl = Co.astype(ld)
+    J = float(np.trace(Cl @ X @ Cl.T))
+    return H2Cost(max(J, 0.0), True, "directed",
+                  detail=f"refined on the full system: the structured parts "
+                         f"cancel (estimated error {error:.1e})",
+                  contributions=parts)

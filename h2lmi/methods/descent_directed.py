@@ -79,10 +79,10 @@ def _starts(problem):
                                   for s in (0.5, 2.0, 4.0)]
 
 
-#: Default gain cap on directed graphs: on paper-directed, the structured
-#: double-precision J of descent's design is 6e-7 off a 40-digit reference at
-#: ||F|| ~ 1e4 (no refinement yet on this path) and 3e-9 at 1e3, where the
-#: descent also ended lower (tests/test_directed.py).
+#: Default gain cap on directed graphs: on paper-directed the descent ends
+#: lower with it (J 1.39057) than with 1e4 (1.39061), and its design's
+#: structured J needs no refinement as often (at ||F|| ~ 1e4 the structured
+#: parts cancel from 4e8 to 1.39; tests/test_directed.py).
 GAIN_CAP = 1e3
 
 
