@@ -367,10 +367,17 @@ def cmd_check(args, out):
     problem = load_problem(args.file)
     g = problem.graph
     print(f"{_describe(problem, _label(args.file))}: valid", file=out)
+    if g.directed:
+        re = g.complex_eigenvalues.real
+        spectrum = (f"directed, eigenvalues of L1 with real parts "
+                    f"{re.min():.6g} .. {re.max():.6g}; every follower is "
+                    f"reachable from a leader")
+    else:
+        spectrum = (f"l_1 = {g.lambda_min:.6g}, l_M = {g.lambda_max:.6g}; "
+                    f"Assumption 1 holds")
     print(f"graph: {g.n_followers} followers, "
-          f"{'?' if g.n_leaders is None else g.n_leaders} leaders, "
-          f"l_1 = {g.lambda_min:.6g}, l_M = {g.lambda_max:.6g}; "
-          f"Assumption 1 holds", file=out)
+          f"{'?' if g.n_leaders is None else g.n_leaders} leaders, {spectrum}",
+          file=out)
     return 0
 
 

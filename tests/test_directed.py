@@ -156,13 +156,15 @@ def test_directed_graph_checks():
         Graph.from_blocks([[2.0, -1.0], [0.0, 1.0]])
     g = Graph.from_edges([[1, 4], [2, 1, 2.0], [3, 2], [1, 3]], 3, 1, directed=True)
     assert g.directed and not np.allclose(g.L1_dense(), g.L1_dense().T)
-    with pytest.raises(GraphError, match="undirected"):
+    with pytest.raises(ParameterError, match="undirected"):
         _ = g.eigenvalues
     w = g.complex_eigenvalues
     assert np.all(w.real > 0) and np.allclose(np.sort_complex(w),
                                               np.sort_complex(np.linalg.eigvals(g.L1_dense())))
     # -L1^{-1} L2: rows sum to one (containment of the leaders' hull)
     assert np.allclose(g.hull_weights().sum(axis=1), 1)
+    with pytest.raises(GraphError, match="DiGraph export is not implemented"):
+        g.to_networkx()
     back = Graph.from_edges(g.to_dict()["edges"], 3, 1, directed=True)
     assert np.array_equal(back.L1_dense(), g.L1_dense())
     assert np.array_equal(back.L2.toarray(), g.L2.toarray())
@@ -213,6 +215,8 @@ def test_directed_files_in_the_command_line(tmp_path, hom, capsys):
         assert needle in err and len(err.strip().splitlines()) == 1
     assert main(["tune", good, "--method", "lmi"]) == 2
     assert "needs an undirected" in capsys.readouterr().err
+    assert main(["check", good]) == 0
+    assert "directed, eigenvalues of L1 with real parts" in capsys.readouterr().out
 
 
 def test_builtin_directed_example_matches_the_readme():

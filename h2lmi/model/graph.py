@@ -22,7 +22,7 @@ import scipy.sparse.csgraph as csgraph
 import scipy.sparse.linalg as spla
 
 from .._validation import as_matrix, frozen
-from ..errors import GraphError
+from ..errors import GraphError, ParameterError
 from ..linalg.spectrum import all_eigenvalues, extreme_eigenvalue
 
 __all__ = ["Graph"]
@@ -78,7 +78,7 @@ class Graph:
         section 11), which makes ``L1`` a nonsingular M-matrix whose
         eigenvalues (:attr:`complex_eigenvalues`) have positive real parts;
         the symmetric-only properties (:attr:`eigenvalues` and the bounds
-        and moments built on them) raise :class:`~h2lmi.errors.GraphError`.
+        and moments built on them) raise :class:`~h2lmi.errors.ParameterError`.
     """
 
     L1: sp.csr_array
@@ -421,6 +421,10 @@ class Graph:
         """
         nx = _networkx()
         self._need_L2("to_networkx")
+        if self.directed:
+            raise GraphError("to_networkx exports undirected graphs; this one is "
+                             "directed (a networkx.DiGraph export is not "
+                             "implemented yet)")
         M, K = self.n_followers, self.n_leaders
         labels = list(range(M + K)) if labels is None else list(labels)
         if len(labels) != M + K or len(set(labels)) != M + K:
@@ -461,8 +465,9 @@ class Graph:
 
     def _undirected_only(self, what):
         if self.directed:
-            raise GraphError(f"{what} is defined for undirected follower graphs; "
-                             f"this one is directed (its L1 is not symmetric)")
+            raise ParameterError(f"{what} is defined for undirected follower "
+                                 f"graphs; this one is directed (its L1 is not "
+                                 f"symmetric)")
 
     @cached_property
     def eigenvalues(self):
