@@ -375,3 +375,27 @@ def test_descent_starts_from_the_designs_of_its_instance(tmp_path):
     assert row["J"] == pytest.approx(d.J, rel=1e-12)
     names = {s["start"] for s in d.design.data["starts"]}
     assert "riccati" in names and not names & {"lmi", "lmi-free", "certified"}
+
+
+def test_directed_families_in_a_sweep(tmp_path):
+    """Directed generator families: riccati and descent give certified rows
+    without a lower bound; an undirected-only method is an error row naming
+    the reason, not a crash."""
+    spec = spec_from_dict({
+        "sweep": {"name": "directed", "seed": 7, "instances": 3,
+                  "kind": "homogeneous", "methods": ["riccati", "lmi", "descent"]},
+        "instance": {"n": 2, "followers": {"min": 3, "max": 4}, "leaders": 1,
+                     "family": ["directed-tree", "directed-ring"]}})
+    run = run_sweep(spec, tmp_path / "d.csv", workers=1, progress=False)
+    assert len(run.rows) == 9
+    for r in run.rows:
+        assert r["family"].startswith("directed-")
+        if r["method"] == "lmi":
+            assert "needs an undirected follower graph" in r["error"]
+            continue
+        assert r["status"] == "certified" and r["J"] <= r["gamma"], r["error"]
+        assert r["lower_bound"] is None or math.isnan(r["lower_bound"])
+    with pytest.raises(ParameterError, match="unknown graph family"):
+        spec_from_dict({"sweep": {"name": "x", "seed": 1, "instances": 1,
+                                  "kind": "homogeneous", "methods": ["riccati"]},
+                        "instance": {"family": "directed-grid"}})

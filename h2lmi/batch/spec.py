@@ -231,10 +231,10 @@ def _check_value(key, value, default):
             raise ParameterError(f"{where}: must be in [{lo:g}, {hi:g}], got "
                                  f"{value!r}")
     if key == "family":
-        from ..model.generate import GRAPH_FAMILIES
-        if value not in GRAPH_FAMILIES:
+        from ..model.generate import SWEEP_FAMILIES
+        if value not in SWEEP_FAMILIES:
             raise ParameterError(f"{where}: unknown graph family {value!r} "
-                                 f"(choose from {', '.join(GRAPH_FAMILIES)})")
+                                 f"(choose from {', '.join(SWEEP_FAMILIES)})")
 
 
 def _check_option_types(where, method, function, options):

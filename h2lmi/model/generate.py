@@ -18,7 +18,8 @@ from ..errors import AssumptionError, ParameterError
 from .graph import Graph
 from .problem import Agent, HeterogeneousProblem, HomogeneousProblem, Leader
 
-__all__ = ["GRAPH_FAMILIES", "DIRECTED_FAMILIES", "random_agent", "random_graph",
+__all__ = ["GRAPH_FAMILIES", "DIRECTED_FAMILIES", "SWEEP_FAMILIES", "random_agent",
+           "random_graph",
            "random_directed_graph", "random_leader",
            "random_follower", "random_homogeneous", "random_heterogeneous"]
 
@@ -243,6 +244,9 @@ def random_graph(seed=None, *, followers=5, leaders=2, family="tree",
 
 #: Families of :func:`random_directed_graph`.
 DIRECTED_FAMILIES = ("tree", "ring")
+#: Graph families of homogeneous sweeps: the undirected ones and
+#: ``"directed-" + f`` for the directed ones.
+SWEEP_FAMILIES = GRAPH_FAMILIES + tuple(f"directed-{f}" for f in DIRECTED_FAMILIES)
 
 
 def random_directed_graph(seed=None, *, followers=5, leaders=2, family="tree",
@@ -386,13 +390,21 @@ def random_homogeneous(seed=None, *, n=3, m=1, r=1, p_state=1, followers=5,
                        extra_edges=0.3, family="tree", graph_options=None):
     """A random :class:`~h2lmi.model.HomogeneousProblem` (see
     :func:`random_agent` and :func:`random_graph` for the arguments;
-    ``graph_options`` are further keywords of :func:`random_graph`)."""
+    ``graph_options`` are further keywords of :func:`random_graph`).
+    ``family`` may also be ``"directed-tree"`` or ``"directed-ring"``
+    (:func:`random_directed_graph`, with ``extra_arcs = extra_edges``)."""
     rng = _rng(seed)
     agent = random_agent(rng, n=n, m=m, r=r, p_state=p_state, scale=scale,
                          general_weights=general_weights)
-    graph = random_graph(rng, followers=followers, leaders=leaders,
-                         extra_edges=extra_edges, family=family,
-                         **dict(graph_options or {}))
+    if family in SWEEP_FAMILIES[len(GRAPH_FAMILIES):]:
+        graph = random_directed_graph(rng, followers=followers, leaders=leaders,
+                                      family=family.removeprefix("directed-"),
+                                      extra_arcs=extra_edges,
+                                      **dict(graph_options or {}))
+    else:
+        graph = random_graph(rng, followers=followers, leaders=leaders,
+                             extra_edges=extra_edges, family=family,
+                             **dict(graph_options or {}))
     return HomogeneousProblem(agent, graph, name="random")
 
 
