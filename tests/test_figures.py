@@ -106,3 +106,18 @@ def test_style_widths_and_decimation():
     assert yd.max() == y.max() and yd.min() == y.min()     # the spike survives
     tb, lo, hi = decimate_band(t, y - 1, y + 1, 1000)
     assert len(tb) <= 1000 and lo.min() == (y - 1).min() and hi.max() == (y + 1).max()
+
+
+def test_directed_figure(tmp_path):
+    """Spectrum of a directed L1 and J against the coupling gain: the curve
+    passes through the recipe's own J at its c."""
+    import h2lmi
+    from h2lmi.studies.figures import directed_figure, save
+    p = h2lmi.builtin_problem("paper-directed")
+    r = h2lmi.design(p, "riccati")
+    fig = directed_figure(p, scales=[0.5, 1.0, 2.0])
+    line = fig.axes[1].get_lines()[0]
+    assert line.get_xdata()[1] == pytest.approx(r.design.data.c)
+    assert line.get_ydata()[1] == pytest.approx(r.J, rel=1e-12)
+    paths = save(fig, tmp_path / "directed")
+    assert all(path.stat().st_size > 0 for path in paths)

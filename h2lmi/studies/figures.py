@@ -31,6 +31,7 @@ from .style import (
 )
 
 __all__ = ["trajectory_figure", "monte_carlo", "MonteCarlo", "monte_carlo_figure",
+           "directed_figure",
            "bound_ladder_figure", "save", "paper_figures"]
 
 _STATUS_STYLE = {"certified": ("s", "tab:green"), "claimed": ("^", "tab:orange"),
@@ -290,6 +291,52 @@ def monte_carlo_figure(mc, *, labels=None, title=None):
 
 
 @styled
+@styled
+def directed_figure(problem, descent=None, *, scales=None, title=None):
+    """A directed follower graph: the eigenvalues of ``L1`` in the complex
+    plane, and the exact ``J`` of the directed Riccati recipe as its coupling
+    gain ``c`` is scaled (the recipe's ``c = 1 / (2 min Re lambda)`` marked,
+    ``descent``'s J as a line when given)."""
+    from ..evaluate.h2 import h2_cost
+    from ..methods.riccati import directed_riccati_gains
+
+    lam = problem.graph.complex_eigenvalues
+    F, G, _, _, c, re_min = directed_riccati_gains(problem)
+    scales = np.geomspace(0.5, 16, 25) if scales is None else np.asarray(scales)
+    J = np.array([h2_cost(problem, s * F, G).J for s in scales])
+    fig, axes = figure(1, 2)
+    ax = axes[0, 0]
+    ax.plot(lam.real, lam.imag, "o", color="tab:blue", ms=5)
+    ax.axvline(re_min, color="0.5", ls=":", lw=1, label="min Re lambda")
+    ax.set_xlabel("Re lambda(L1)")
+    ax.set_ylabel("Im lambda(L1)")
+    ax.grid(True, alpha=0.3)
+    ax.legend(loc="best")
+    ax = axes[0, 1]
+    ax.plot(scales * c, J, "-", color="tab:blue", label="riccati gains, coupling c")
+    ax.axvline(c, color="0.5", ls=":", lw=1, label="c = 1 / (2 min Re lambda)")
+    if descent is not None:
+        ax.axhline(descent.J, color="tab:green", ls="--", lw=1,
+                   label=f"descent, J = {descent.J:.6g}")
+    ax.set_xscale("log")
+    ax.set_yscale("log")
+    ax.set_xlabel("coupling gain c")
+    ax.set_ylabel("exact J")
+    ax.grid(True, which="both", alpha=0.3)
+    from matplotlib.ticker import FixedLocator, NullFormatter, NullLocator
+    lo, hi = np.log2(scales.min() * c), np.log2(scales.max() * c)
+    ax.xaxis.set_major_locator(FixedLocator(2.0 ** np.arange(np.ceil(lo),
+                                                             np.floor(hi) + 1)))
+    ax.xaxis.set_major_formatter(lambda v, _pos: f"{v:g}")
+    ax.xaxis.set_minor_locator(NullLocator())
+    ax.xaxis.set_minor_formatter(NullFormatter())
+    plain_log_labels(ax, "y")
+    legend_outside(fig)
+    fig.suptitle(title or f"{problem.name or 'directed graph'}: spectrum and "
+                          f"coupling gain")
+    return fig
+
+
 def bound_ladder_figure(comparison, *, title=None):
     """Lower bound, exact ``J`` and ``gamma`` of every method, statuses marked."""
     rows = [r for r in comparison.rows if r.result is not None]
