@@ -55,6 +55,36 @@ def run(sizes=(50, 100, 200, 400, 1000), full=(50, 100, 200, 400), out=print,
     return rows
 
 
+def run_gradient(sizes=(50, 200), out=print, seed=2026):
+    """J and its gradient: the structured Schur-form solves against the
+    dense full-system Gramians (what ``descent`` uses above and below
+    ``DENSE_STATES``), same gains, same run."""
+    import numpy as np
+
+    from h2lmi.evaluate.directed import directed_cost_and_gradient
+    from h2lmi.methods.descent_directed import full_cost_and_gradient
+    base = builtin_problem("paper-homogeneous")
+    rows = []
+    out(f"{'M':>6} {'structured s':>13} {'dense s':>9} {'ratio':>7} {'grad diff':>10}")
+    for M in sizes:
+        p = dataclasses.replace(base, graph=random_directed_graph(seed + M,
+                                                                  followers=M,
+                                                                  leaders=3))
+        F, G = directed_riccati_gains(p)[:2]
+        t0 = time.perf_counter()
+        a = directed_cost_and_gradient(p, F, G)
+        t1 = time.perf_counter()
+        b = full_cost_and_gradient(p, F, G)
+        t2 = time.perf_counter()
+        ga, gb = (np.concatenate([x[1].ravel(), x[2].ravel()]) for x in (a, b))
+        diff = float(np.linalg.norm(ga - gb) / np.linalg.norm(gb))
+        rows.append({"M": M, "structured_s": t1 - t0, "dense_s": t2 - t1,
+                     "grad_rel_diff": diff})
+        out(f"{M:6d} {t1 - t0:13.3f} {t2 - t1:9.3f} {(t2 - t1) / (t1 - t0):7.1f} "
+            f"{diff:10.1e}")
+    return rows
+
+
 def design_small(M=6, out=print):
     """The directed recipe end to end (its full-system certificate) on a
     small directed ring."""
@@ -74,7 +104,9 @@ def main(argv=None):
     args = ap.parse_args(argv)
     rec = Recorder(args.save)
     rows = run(tuple(args.sizes), tuple(args.full), out=rec)
-    rec.save(directed=rows)
+    rec("J and gradient (descent's evaluation), structured against dense:")
+    grads = run_gradient(out=rec)
+    rec.save(directed=rows, gradient=grads)
 
 
 if __name__ == "__main__":

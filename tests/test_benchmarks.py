@@ -204,5 +204,7 @@ def test_directed_h2_benchmark_small():
     from benchmarks import directed_h2
     rows = directed_h2.run(sizes=(12, 60), full=(12,), out=lambda *a: None)
     assert rows[0]["rel_diff"] < 1e-9 and rows[1]["M"] == 60 and rows[1]["J"] > 0
+    grads = directed_h2.run_gradient(sizes=(10,), out=lambda *a: None)
+    assert grads[0]["grad_rel_diff"] < 1e-8
     des = directed_h2.design_small(out=lambda *a: None)
     assert des.bound == "certified" and des.certificate.passed

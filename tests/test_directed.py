@@ -307,3 +307,35 @@ def test_cancelling_high_gain_cost_is_refined_or_refused(hom):
     assert "estimated relative error" in directed_cost(big, 100 * F, G).detail
     with pytest.raises(NumericalError, match="too large to refine"):
         directed_cost(big, 1e4 * F, G)
+
+
+@settings(max_examples=10, deadline=None)
+@given(homogeneous_problems(max_followers=3), directed_graphs(max_followers=8))
+def test_structured_directed_gradient_matches_the_dense_one(problem, graph):
+    """The Schur-form gradient (observability Gramian by block-reversed
+    solves, contractions with T) against the dense full-system Gramians."""
+    from h2lmi.evaluate.directed import directed_cost_and_gradient
+    from h2lmi.methods.descent_directed import full_cost_and_gradient
+    p = dataclasses.replace(problem, graph=graph)
+    try:
+        r = design(p, "riccati")
+    except H2LMIError:
+        assume(False)
+    assume(np.linalg.norm(r.F) < 20 and np.linalg.norm(r.G) < 20 and r.J < 1e4)
+    a = directed_cost_and_gradient(p, r.F, r.G)
+    b = full_cost_and_gradient(p, r.F, r.G)
+    assert a[0] == pytest.approx(b[0], rel=1e-9)
+    scale = np.linalg.norm(np.concatenate([b[1].ravel(), b[2].ravel()]))
+    assert np.linalg.norm(a[1] - b[1]) <= 1e-8 * scale
+    assert np.linalg.norm(a[2] - b[2]) <= 1e-8 * scale
+
+
+def test_directed_descent_uses_the_structured_gradient_on_larger_graphs(hom):
+    """Above DENSE_STATES the structured gradient drives the descent: a
+    directed ring of 25 followers (150 states), never above its start."""
+    from h2lmi.model.generate import random_directed_graph
+    p = dataclasses.replace(hom, graph=random_directed_graph(4, followers=25, leaders=2,
+                                                             family="ring"))
+    r = design(p, "riccati")
+    d = design(p, "descent", maxiter=15)
+    assert d.J <= r.J and d.status == "certified"

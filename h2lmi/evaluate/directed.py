@@ -33,7 +33,7 @@ from ..errors import NumericalError
 from ..linalg.blocktri import solve_kron_sylvester
 from .h2cost import H2Cost
 
-__all__ = ["directed_cost", "directed_schur"]
+__all__ = ["directed_cost", "directed_cost_and_gradient", "directed_schur"]
 
 
 def directed_schur(graph):
@@ -166,3 +166,93 @@ def _refined(problem, F, G, error, parts, J_structured):
                   detail=f"refined on the full system: the structured parts "
                          f"cancel (estimated error {error:.1e})",
                   contributions=parts)
+
+
+def _reverse_blocks(X, n, axes=(0, 1)):
+    """``R X R`` (or ``R X`` / ``X R``) for the block reversal ``R`` of
+    ``M`` blocks of size ``n`` on the given axes."""
+    M = X.shape[axes[0]] // n if 0 in axes else X.shape[1] // n
+    out = X
+    if 0 in axes:
+        out = out.reshape(M, n, -1)[::-1].reshape(X.shape)
+    if 1 in axes:
+        out = out.reshape(X.shape[0], M, n)[:, ::-1].reshape(X.shape)
+    return out
+
+
+def _block_sum(W, Z, n, q=None):
+    """``sum_kl W[k, l] Z[l, k]`` over the ``n x q`` blocks of ``Z``."""
+    q = n if q is None else q
+    M = W.shape[0]
+    return np.einsum("kl,lakb->ab", W, Z.reshape(M, n, M, q))
+
+
+def directed_cost_and_gradient(problem, F, G, *, schur=None):
+    """``J(F, G)`` on a directed graph and its Levine-Athans gradient, through
+    the structured solves of :func:`directed_cost` (docs/theory.md
+    section 11): the controllability Gramian as there, the observability
+    Gramian by the same block triangular solver on the block-reversed
+    (again upper triangular) ``Ac^*``, and the gradient as block
+    contractions with ``T``.
+
+    Returns
+    -------
+    J : float
+        ``inf`` (gradient ``None``) when a loop is not Hurwitz.
+    dF : (m, n) ndarray
+    dG : (n, r) ndarray
+    """
+    ag = problem.agent
+    F, G = np.asarray(F, float), np.asarray(G, float)
+    T, _ = schur if schur is not None else directed_schur(problem.graph)
+    cost = directed_cost(problem, F, G, schur=(T, None))
+    if not cost.stable:
+        return np.inf, None, None
+    A, B, E, C1, D1, C2, D2 = ag.A, ag.B, ag.E, ag.C1, ag.D1, ag.C2, ag.D2
+    n, M = ag.n, T.shape[0]
+    I = np.eye(M)
+    BF, DF = B @ F, D2 @ F
+    Ae, E2 = A + G @ C1, E + G @ D1
+    Z0, ZM = np.zeros((n, n)), np.zeros((M, M), complex)
+    # controllability Gramian (as in directed_cost)
+    Pe = sla.solve_continuous_lyapunov(Ae, -E2 @ E2.T)
+    T2 = T @ T
+    Xee = np.kron(T2 @ T2.conj().T, Pe)
+    Xxe = solve_kron_sylvester(T, A, BF, ZM, Ae, Z0,
+                               -np.kron(T2 @ T2.conj().T, BF @ Pe)
+                               + np.kron(T @ T2.conj().T, E @ E2.T))
+    K = np.kron(I, BF)
+    KX = K @ Xxe.conj().T
+    Xxx = solve_kron_sylvester(T, A, BF, T, A, BF,
+                               -(KX + KX.conj().T) + np.kron(T @ T.conj().T, E @ E.T))
+    # observability Gramian: Ac^* is block lower triangular; reversed, upper
+    Tr = T.conj().T[::-1, ::-1]
+    Cx = np.kron(I, C2) + np.kron(T, DF)
+    Ce = -np.kron(I, DF)
+    rev = lambda X: _reverse_blocks(X, n)                  # noqa: E731
+    Yxx = rev(solve_kron_sylvester(Tr, A.T, BF.T, Tr, A.T, BF.T,
+                                   rev(Cx.conj().T @ Cx)))
+    Wye = -Yxx @ K + Cx.conj().T @ Ce
+    Yxe = _reverse_blocks(solve_kron_sylvester(Tr, A.T, BF.T, ZM, Ae.T, Z0,
+                                               _reverse_blocks(Wye, n, (0,))),
+                          n, (0,))
+    KY = -K.T @ Yxe
+    Yee = solve_kron_sylvester(ZM, Ae.T, Z0, ZM, Ae.T, Z0,
+                               KY + KY.conj().T + Ce.conj().T @ Ce)
+    Xex, Yex = Xxe.conj().T, Yxe.conj().T
+    Pxx = Xxx @ Yxx + Xxe @ Yex            # blocks of P = X Y
+    Pex = Xex @ Yxx + Xee @ Yex
+    Pee = Xex @ Yxe + Xee @ Yee
+    Et = np.vstack([np.kron(T, E), np.kron(T2, E2)])
+    Qe = (Et.conj().T @ np.vstack([Yxe, Yee]))          # (E^* Y)_e block
+    Rx = Xxx @ Cx.conj().T + Xxe @ Ce.conj().T          # (X C^*)_x block
+    Re = Xex @ Cx.conj().T + Xee @ Ce.conj().T          # (X C^*)_e block
+    q, p = E.shape[1], C2.shape[0]
+    N1, N2 = _block_sum(T, Pxx, n), _block_sum(I, Pex, n)
+    N3 = _block_sum(I, Pee, n)
+    N4 = np.einsum("kl,lakb->ab", T2, Qe.reshape(M, q, M, n))
+    N5 = np.einsum("kl,lakb->ab", T, Rx.reshape(M, n, M, p))
+    N6 = np.einsum("kk,kakb->ab", I, Re.reshape(M, n, M, p))
+    dF = 2 * (B.T @ (N1 - N2).T + D2.T @ (N5 - N6).T).real
+    dG = 2 * (N3.T @ C1.T + N4.T @ D1.T).real
+    return cost.J, dF, dG

@@ -1,23 +1,22 @@
 """Method ``descent`` on a directed follower graph (homogeneous problems).
 
-A directed graph has no independent modes, so ``J(F, G)`` and its
-Levine-Athans gradient come from the two Gramians of the full error system
-(compact_containment_dynamic)
+A directed graph has no independent modes. BFGS (:func:`h2lmi.methods.descent.bfgs`)
+runs on the exact ``J(F, G)`` and its Levine-Athans gradient, through the
+structured Schur-form solves of
+:func:`h2lmi.evaluate.directed.directed_cost_and_gradient` above
+:data:`DENSE_STATES` states and below from the two dense Gramians of the
+full error system (:func:`full_cost_and_gradient`; compact_containment_dynamic)
 
     A_o = [[I (x) A, I (x) B F], [-L1 (x) G C1, I (x) (A + G C1) + L1 (x) B F]]
     E_o = [L1 (x) E; -L1^2 (x) G D1],    C_o = [I (x) C2, I (x) D2 F],
 
-``dJ = <2 Y X, dA_o> + <2 Y E_o, dE_o> + <2 C_o X, dC_o>``, contracted with
-the Kronecker structure of each derivative. The Gramians are dense solves of
-``2 M n`` states (scipy's Bartels-Stewart), so this descent is for the sizes
-whose certificate can be checked
-(:data:`h2lmi.evaluate.posteriori.DIRECTED_STATES_LIMIT`);
-the exact cost of the result is recomputed by the structured directed
-evaluation (:mod:`h2lmi.evaluate.directed`). Starts: the directed Riccati
-recipe's gains and their coupling gain scaled by ``1/2, 2, 4``; BFGS as for
-undirected graphs (:func:`h2lmi.methods.descent.bfgs`); ``gamma`` is the
-full-system a-posteriori certificate, and the result is never above the
-best start (the start itself is a candidate).
+``dJ = <2 Y X, dA_o> + <2 Y E_o, dE_o> + <2 C_o X, dC_o>``, which is also
+the independent check of the structured gradient (tests/test_directed.py). Starts: the
+directed Riccati recipe's gains and their coupling gain scaled by ``1/2, 2,
+4`` (plus ``initial`` designs); ``gamma`` is the full-system a-posteriori
+certificate, which bounds the size
+(:data:`h2lmi.evaluate.posteriori.DIRECTED_STATES_LIMIT`), and the result
+is never above the best start (the start itself is a candidate).
 """
 
 from __future__ import annotations
@@ -29,6 +28,7 @@ import scipy.linalg as sla
 
 from .._validation import positive_int, positive_scalar
 from ..errors import CertificateError, NumericalError
+from ..evaluate.directed import directed_cost_and_gradient, directed_schur
 from ..evaluate.posteriori import DIRECTED_STATES_LIMIT, a_posteriori_certificate
 from ..linalg.checks import first_unstable
 from ..protocols.paper import homogeneous_error_system
@@ -84,6 +84,10 @@ def _starts(problem):
 #: structured J needs no refinement as often (at ||F|| ~ 1e4 the structured
 #: parts cancel from 4e8 to 1.39; tests/test_directed.py).
 GAIN_CAP = 1e3
+#: Full error systems up to this many states are evaluated densely (faster
+#: there: 1 ms against 9 ms per J and gradient at 36 states, 0.65 s against
+#: 0.17 s at 180; 23 s against 3 s at 1200).
+DENSE_STATES = 120
 
 
 def descent_directed(problem, *, initial=None, gain_cap=GAIN_CAP, maxiter=500,
@@ -115,8 +119,8 @@ def descent_directed(problem, *, initial=None, gain_cap=GAIN_CAP, maxiter=500,
     ag = problem.agent
     states = 2 * problem.graph.n_followers * ag.n
     if states > DIRECTED_STATES_LIMIT:
-        raise NumericalError(f"descent on a directed graph works on the full "
-                             f"error system, here {states} states (limit "
+        raise NumericalError(f"descent on a directed graph is certified on the "
+                             f"full error system, here {states} states (limit "
                              f"{DIRECTED_STATES_LIMIT})")
     t0 = time.perf_counter()
     split = ag.m * ag.n
@@ -124,8 +128,16 @@ def descent_directed(problem, *, initial=None, gain_cap=GAIN_CAP, maxiter=500,
     def unpack(x):
         return x[:split].reshape(ag.m, ag.n), x[split:].reshape(ag.n, ag.r)
 
+    if states <= DENSE_STATES:
+        evaluate = full_cost_and_gradient
+    else:
+        schur = directed_schur(problem.graph)
+
+        def evaluate(problem, F, G):
+            return directed_cost_and_gradient(problem, F, G, schur=schur)
+
     def fg(x):
-        J, dF, dG = full_cost_and_gradient(problem, *unpack(x))
+        J, dF, dG = evaluate(problem, *unpack(x))
         if not np.isfinite(J):
             return np.inf, None
         return J, np.concatenate([dF.ravel(), dG.ravel()])
