@@ -84,9 +84,11 @@ def _starts(problem):
 #: structured J needs no refinement as often (at ||F|| ~ 1e4 the structured
 #: parts cancel from 4e8 to 1.39; tests/test_directed.py).
 GAIN_CAP = 1e3
-#: Full error systems up to this many states are evaluated densely (faster
-#: there: 1 ms against 9 ms per J and gradient at 36 states, 0.65 s against
-#: 0.17 s at 180; 23 s against 3 s at 1200).
+#: Full error systems up to this many states are evaluated densely, larger
+#: ones by the structured solves (benchmarks/directed_h2.py, gradient rows:
+#: 0.21 s dense against 0.16 s structured at 300 states, 13.8 s against
+#: 1.0 s at 1200; at paper-directed's 36 states the dense one took 1 ms
+#: against 9 ms while developing).
 DENSE_STATES = 120
 
 

@@ -97,7 +97,9 @@ START_METHODS = ("certified", "lmi-free", "riccati", "lmi")
 #: Those it starts from by default (plus the Riccati-based scalings of
 #: :func:`h2lmi.methods.descent.riccati_starts`); ``lmi`` is left out: on 60
 #: families instances the best J from the other starts was within 7e-6 of
-#: the best from all (benchmarks/descent_time.py).
+#: the best from all (measured while developing the lockstep descent;
+#: ``benchmarks/descent_time.py --families`` compares the whole change with
+#: the previous path, ``lmi`` start included).
 DEFAULT_STARTS = ("certified", "lmi-free", "riccati")
 
 
