@@ -73,6 +73,21 @@ def full_cost_and_gradient(problem, F, G):
     return J, dF, dG
 
 
+def _best_certified(problem, runs, unpack, rel_gap):
+    """The lowest run whose full-system certificate verifies:
+    ``(start, run, certificate, skipped runs)``."""
+    skipped = []
+    for name, res in sorted(runs, key=lambda nr: nr[1]["f"]):
+        try:
+            post = a_posteriori_certificate(problem, *unpack(res["x"]),
+                                            rel_gap=rel_gap)
+            return name, res, post, skipped
+        except CertificateError as exc:
+            skipped.append({"start": name, "J": res["f"], "error": str(exc)})
+    raise CertificateError("descent: no run's a-posteriori certificate verifies "
+                           "on this directed graph")
+
+
 def _starts(problem):
     F, G, *_ = directed_riccati_gains(problem)
     return [("riccati", F, G)] + [(f"riccati/c x {s:g}", s * F, G)
@@ -157,19 +172,7 @@ def descent_directed(problem, *, initial=None, gain_cap=GAIN_CAP, maxiter=500,
         runs.append((name, bfgs(fg, x0, cap=gain_cap, norms=norms, maxiter=maxiter)))
     if not runs:
         raise NumericalError("descent: no stabilizing start on this directed graph")
-    skipped, post, best = [], None, None
-    for name, res in sorted(runs, key=lambda nr: nr[1]["f"]):
-        try:
-            post = a_posteriori_certificate(problem, *unpack(res["x"]),
-                                            rel_gap=rel_gap)
-            best = (name, res)
-            break
-        except CertificateError as exc:
-            skipped.append({"start": name, "J": res["f"], "error": str(exc)})
-    if best is None:
-        raise CertificateError("descent: no run's a-posteriori certificate verifies "
-                               "on this directed graph")
-    name, res = best
+    name, res, post, skipped = _best_certified(problem, runs, unpack, rel_gap)
     F, G = unpack(res["x"])
     summary = tuple({"start": n, "J_start": r["history"][0], "J": r["f"],
                      "iterations": r["iterations"], "stop_reason": r["stop_reason"]}
