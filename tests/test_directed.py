@@ -154,6 +154,11 @@ def test_directed_graph_checks():
         Graph.from_blocks(np.eye(2), directed="yes")
     with pytest.raises(GraphError, match="declare it directed"):
         Graph.from_blocks([[2.0, -1.0], [0.0, 1.0]])
+    # not an M-matrix: a positive off-diagonal entry, or a row sum below zero
+    with pytest.raises(GraphError, match="negative edge weight"):
+        Graph.from_blocks([[2.0, 0.5], [-1.0, 1.0]], directed=True)
+    with pytest.raises(GraphError, match="diagonal smaller than the neighbour"):
+        Graph.from_blocks([[1.0, -2.0], [-1.0, 1.0]], directed=True)
     g = Graph.from_edges([[1, 4], [2, 1, 2.0], [3, 2], [1, 3]], 3, 1, directed=True)
     assert g.directed and not np.allclose(g.L1_dense(), g.L1_dense().T)
     with pytest.raises(ParameterError, match="undirected"):
