@@ -53,6 +53,80 @@ def _block_traces(X, K, n):
     return np.einsum("kalb,ab->kl", X.reshape(M, n, M, n), K)
 
 
+def _unstable(ag, lam, BF, Ae):
+    """Why the loops are not Hurwitz (``None`` when they are)."""
+    if (a := _spectral_abscissa(Ae)) >= 0:
+        return f"A + G C1 is not Hurwitz (spectral abscissa {a:.3g})"
+    ab = _spectral_abscissa(ag.A[None] + lam[:, None, None] * BF[None])
+    if np.max(ab) >= 0:
+        k = int(np.argmax(ab))
+        return (f"A + lambda B F is not Hurwitz for the eigenvalue lambda = "
+                f"{lam[k]:.6g} of L1 (spectral abscissa {ab[k]:.3g})")
+    return None
+
+
+def _left(K, X, n):
+    """``(I (x) K) X`` block row by block row (no ``M n x M n`` product)."""
+    return (K @ X.reshape(X.shape[0] // n, n, -1)).reshape(X.shape)
+
+
+def _right(X, K, n):
+    """``X (I (x) K)`` block column by block column."""
+    return (X.reshape(X.shape[0], -1, n) @ K).reshape(X.shape)
+
+
+def _gramians(ag, T, BF, Ae, E2):
+    """``(P_e, X_xe, X_xx)``: the observer-error Lyapunov solution (``X_ee =
+    (T^2 T^2*) (x) P_e``) and the cross and state Gramians in Schur
+    coordinates."""
+    A, E, n, M = ag.A, ag.E, ag.n, T.shape[0]
+    Pe = sla.solve_continuous_lyapunov(Ae, -E2 @ E2.T)
+    T2 = T @ T
+    T2T2 = T2 @ T2.conj().T
+    Wxe = -np.kron(T2T2, BF @ Pe) + np.kron(T @ T2.conj().T, E @ E2.T)
+    Xxe = solve_kron_sylvester(T, A, BF, np.zeros((M, M), complex), Ae,
+                               np.zeros((n, n)), Wxe)
+    K = _left(BF, Xxe.conj().T, n)                   # (I (x) B F) Xxe^*
+    Wxx = -(K + K.conj().T) + np.kron(T @ T.conj().T, E @ E.T)
+    Xxx = solve_kron_sylvester(T, A, BF, T, A, BF, Wxx)
+    return Pe, Xxe, (Xxx + Xxx.conj().T) / 2
+
+
+def _parts(ag, T, DF, Pe, Xxe, Xxx):
+    """The state, cross and observer-error parts of ``J = tr(Cx Xxx Cx^*) +
+    2 Re tr(Cx Xxe Ce^*) + tr(Ce Xee Ce^*)``, with ``Cx = I (x) C2 + T (x)
+    D2 F`` and ``Ce = -I (x) D2 F``, from block traces."""
+    C2, n = ag.C2, ag.n
+    Y_cc = _block_traces(Xxx, C2.T @ C2, n)
+    Y_dc = _block_traces(Xxx, DF.T @ C2, n)      # tr(DF X_kl C2^T)
+    Y_dd = _block_traces(Xxx, DF.T @ DF, n)
+    J_x = (np.trace(Y_cc).real + 2 * np.sum(T * Y_dc.T).real
+           + np.trace(T @ Y_dd @ T.conj().T).real)
+    Z_cd = _block_traces(Xxe, C2.T @ DF, n)      # tr(C2 X_kl DF^T)
+    Z_dd = _block_traces(Xxe, DF.T @ DF, n)
+    J_xe = -2 * (np.trace(Z_cd) + np.sum(T * Z_dd.T)).real
+    T2 = T @ T
+    J_e = float(np.trace(T2 @ T2.conj().T).real * np.trace(DF @ Pe @ DF.T))
+    return np.array([J_x, J_xe, J_e])
+
+
+def _checked_cost(problem, F, G, parts):
+    """``J`` from its parts: refused when it lost its sign, recomputed on the
+    full system when the parts cancel (:func:`_refined`)."""
+    J = float(parts.sum())
+    if not np.isfinite(J) or J < -1e-9 * np.abs(parts).sum():
+        raise NumericalError(f"the directed H2 evaluation lost accuracy "
+                             f"(J = {J:.3g}); the closed loop is close to "
+                             f"instability")
+    # high gains make the three parts huge and cancelling (||F|| ~ 1e4 on
+    # paper-directed: 4e8 - 9e8 + 4e8 = 1.39, 6e-7 relative error); the
+    # rounding of the parts bounds the error of their sum
+    error = CANCELLATION_EPS * np.abs(parts).sum() / max(J, 1e-300)
+    if error > REFINE_ABOVE:
+        return _refined(problem, F, G, error, parts, J)
+    return H2Cost(max(J, 0.0), True, "directed", contributions=parts)
+
+
 def directed_cost(problem, F, G, *, schur=None):
     """Exact ``J(F, G)`` of the paper's homogeneous protocol, any ``L1``.
 
@@ -74,56 +148,11 @@ def directed_cost(problem, F, G, *, schur=None):
     ag = problem.agent
     F, G = np.asarray(F, float), np.asarray(G, float)
     T, _ = schur if schur is not None else directed_schur(problem.graph)
-    lam = np.diag(T)
-    A, B, E, C1, D1, C2, D2 = ag.A, ag.B, ag.E, ag.C1, ag.D1, ag.C2, ag.D2
-    n, M = ag.n, lam.size
-    BF, DF = B @ F, D2 @ F
-    Ae, E2 = A + G @ C1, E + G @ D1
-    if (a := _spectral_abscissa(Ae)) >= 0:
-        return H2Cost(np.inf, False, "directed",
-                      detail=f"A + G C1 is not Hurwitz (spectral abscissa {a:.3g})")
-    ab = _spectral_abscissa(A[None] + lam[:, None, None] * BF[None])
-    if np.max(ab) >= 0:
-        k = int(np.argmax(ab))
-        return H2Cost(np.inf, False, "directed",
-                      detail=f"A + lambda B F is not Hurwitz for the eigenvalue "
-                             f"lambda = {lam[k]:.6g} of L1 (spectral abscissa "
-                             f"{ab[k]:.3g})")
-    Pe = sla.solve_continuous_lyapunov(Ae, -E2 @ E2.T)
-    T2 = T @ T
-    T2T2 = T2 @ T2.conj().T
-    Z = np.zeros((n, n))
-    Wxe = -np.kron(T2T2, BF @ Pe) + np.kron(T @ T2.conj().T, E @ E2.T)
-    Xxe = solve_kron_sylvester(T, A, BF, np.zeros((M, M), complex), Ae, Z, Wxe)
-    # (I (x) B F) Xxe^*, block row by block row
-    K = (BF @ Xxe.conj().T.reshape(M, n, M * n)).reshape(M * n, M * n)
-    Wxx = -(K + K.conj().T) + np.kron(T @ T.conj().T, E @ E.T)
-    Xxx = solve_kron_sylvester(T, A, BF, T, A, BF, Wxx)
-    Xxx = (Xxx + Xxx.conj().T) / 2
-    # J = tr(Cx Xxx Cx^*) + 2 Re tr(Cx Xxe Ce^*) + tr(Ce Xee Ce^*), with
-    # Cx = I (x) C2 + T (x) D2 F and Ce = -I (x) D2 F
-    Y_cc = _block_traces(Xxx, C2.T @ C2, n)
-    Y_dc = _block_traces(Xxx, DF.T @ C2, n)      # tr(DF X_kl C2^T)
-    Y_dd = _block_traces(Xxx, DF.T @ DF, n)
-    J_x = (np.trace(Y_cc).real + 2 * np.sum(T * Y_dc.T).real
-           + np.trace(T @ Y_dd @ T.conj().T).real)
-    Z_cd = _block_traces(Xxe, C2.T @ DF, n)      # tr(C2 X_kl DF^T)
-    Z_dd = _block_traces(Xxe, DF.T @ DF, n)
-    J_xe = -2 * (np.trace(Z_cd) + np.sum(T * Z_dd.T)).real
-    J_e = float(np.trace(T2T2).real * np.trace(DF @ Pe @ DF.T))
-    J = J_x + J_xe + J_e
-    parts = np.array([J_x, J_xe, J_e])
-    if not np.isfinite(J) or J < -1e-9 * np.abs(parts).sum():
-        raise NumericalError(f"the directed H2 evaluation lost accuracy "
-                             f"(J = {J:.3g}); the closed loop is close to "
-                             f"instability")
-    # high gains make the three parts huge and cancelling (||F|| ~ 1e4 on
-    # paper-directed: 4e8 - 9e8 + 4e8 = 1.39, 6e-7 relative error); the
-    # rounding of the parts bounds the error of their sum
-    error = CANCELLATION_EPS * np.abs(parts).sum() / max(J, 1e-300)
-    if error > REFINE_ABOVE:
-        return _refined(problem, F, G, error, parts, J)
-    return H2Cost(float(max(J, 0.0)), True, "directed", contributions=parts)
+    BF, Ae, E2 = ag.B @ F, ag.A + G @ ag.C1, ag.E + G @ ag.D1
+    if (why := _unstable(ag, np.diag(T), BF, Ae)) is not None:
+        return H2Cost(np.inf, False, "directed", detail=why)
+    grams = _gramians(ag, T, BF, Ae, E2)
+    return _checked_cost(problem, F, G, _parts(ag, T, ag.D2 @ F, *grams))
 
 
 #: Relative rounding of each part of the directed J (a generous multiple of
@@ -190,10 +219,10 @@ def _block_sum(W, Z, n, q=None):
 def directed_cost_and_gradient(problem, F, G, *, schur=None):
     """``J(F, G)`` on a directed graph and its Levine-Athans gradient, through
     the structured solves of :func:`directed_cost` (docs/theory.md
-    section 11): the controllability Gramian as there, the observability
-    Gramian by the same block triangular solver on the block-reversed
-    (again upper triangular) ``Ac^*``, and the gradient as block
-    contractions with ``T``.
+    section 11): the controllability Gramian as there (computed once), the
+    observability Gramian by the same block triangular solver on the
+    block-reversed (again upper triangular) ``Ac^*``, and the gradient as
+    block contractions with ``T``.
 
     Returns
     -------
@@ -205,26 +234,17 @@ def directed_cost_and_gradient(problem, F, G, *, schur=None):
     ag = problem.agent
     F, G = np.asarray(F, float), np.asarray(G, float)
     T, _ = schur if schur is not None else directed_schur(problem.graph)
-    cost = directed_cost(problem, F, G, schur=(T, None))
-    if not cost.stable:
-        return np.inf, None, None
     A, B, E, C1, D1, C2, D2 = ag.A, ag.B, ag.E, ag.C1, ag.D1, ag.C2, ag.D2
+    BF, DF, Ae, E2 = B @ F, D2 @ F, A + G @ C1, E + G @ D1
+    if _unstable(ag, np.diag(T), BF, Ae) is not None:
+        return np.inf, None, None
     n, M = ag.n, T.shape[0]
+    Pe, Xxe, Xxx = _gramians(ag, T, BF, Ae, E2)
+    cost = _checked_cost(problem, F, G, _parts(ag, T, DF, Pe, Xxe, Xxx))
     I = np.eye(M)
-    BF, DF = B @ F, D2 @ F
-    Ae, E2 = A + G @ C1, E + G @ D1
     Z0, ZM = np.zeros((n, n)), np.zeros((M, M), complex)
-    # controllability Gramian (as in directed_cost)
-    Pe = sla.solve_continuous_lyapunov(Ae, -E2 @ E2.T)
     T2 = T @ T
     Xee = np.kron(T2 @ T2.conj().T, Pe)
-    Xxe = solve_kron_sylvester(T, A, BF, ZM, Ae, Z0,
-                               -np.kron(T2 @ T2.conj().T, BF @ Pe)
-                               + np.kron(T @ T2.conj().T, E @ E2.T))
-    K = np.kron(I, BF)
-    KX = K @ Xxe.conj().T
-    Xxx = solve_kron_sylvester(T, A, BF, T, A, BF,
-                               -(KX + KX.conj().T) + np.kron(T @ T.conj().T, E @ E.T))
     # observability Gramian: Ac^* is block lower triangular; reversed, upper
     Tr = T.conj().T[::-1, ::-1]
     Cx = np.kron(I, C2) + np.kron(T, DF)
@@ -232,11 +252,12 @@ def directed_cost_and_gradient(problem, F, G, *, schur=None):
     rev = lambda X: _reverse_blocks(X, n)                  # noqa: E731
     Yxx = rev(solve_kron_sylvester(Tr, A.T, BF.T, Tr, A.T, BF.T,
                                    rev(Cx.conj().T @ Cx)))
-    Wye = -Yxx @ K + Cx.conj().T @ Ce
+    # Yxx K + Cx^* Ce with the cascade's K = -(I (x) B F)
+    Wye = -_right(Yxx, BF, n) + Cx.conj().T @ Ce
     Yxe = _reverse_blocks(solve_kron_sylvester(Tr, A.T, BF.T, ZM, Ae.T, Z0,
                                                _reverse_blocks(Wye, n, (0,))),
                           n, (0,))
-    KY = -K.T @ Yxe
+    KY = -_left(BF.T, Yxe, n)                             # K^* Yxe
     Yee = solve_kron_sylvester(ZM, Ae.T, Z0, ZM, Ae.T, Z0,
                                KY + KY.conj().T + Ce.conj().T @ Ce)
     Xex, Yex = Xxe.conj().T, Yxe.conj().T
