@@ -88,9 +88,7 @@ def bfgs(fg, x0, *, cap=np.inf, norms=None, maxiter=1000, ftol=1e-12, gtol=1e-9,
     ----------
     fg : callable
         ``fg(x) -> (f, g)``; ``f = inf`` marks an inadmissible point
-        (unstable loop), which the line search backtracks from. ``g`` may be
-        a callable returning the gradient: it is then called only for
-        accepted points (a rejected trial costs one ``f``).
+        (unstable loop), which the line search backtracks from.
     x0 : ndarray
         An admissible starting point.
     cap : float
@@ -137,7 +135,7 @@ def bfgs(fg, x0, *, cap=np.inf, norms=None, maxiter=1000, ftol=1e-12, gtol=1e-9,
         request = next(run)
         while True:
             if request is None:
-                value, grad = (grad() if callable(grad) else grad), None
+                value, grad = grad, None
             else:
                 value, grad = fg(request)
             request = run.send(value)
@@ -308,7 +306,6 @@ class _GainVector:
     def __init__(self, problem, evaluation="cascade"):
         self.problem = problem
         self.evaluation = evaluation
-        self.counts = {"cascade": 0, "kron": 0}
         ag = problem.agent
         self.shapes = ((ag.m, ag.n), (ag.n, ag.r))
         self.split = ag.m * ag.n
@@ -324,24 +321,6 @@ class _GainVector:
     def unpack(self, x):
         return (x[:self.split].reshape(self.shapes[0]),
                 x[self.split:].reshape(self.shapes[1]))
-
-    def fg(self, x):
-        """``(J, gradient)``; with the cascade evaluation the gradient is a
-        callable, evaluated only when the optimiser accepts the point."""
-        F, G = self.unpack(x)
-        if self.evaluation == "cascade":
-            modes = CascadeModes(self.problem, F, G)
-            if not modes.stable:
-                return np.inf, None
-            if modes.ok:
-                self.counts["cascade"] += 1
-                return modes.cost(), lambda: np.concatenate(
-                    [d.ravel() for d in modes.gradient()])
-        self.counts["kron"] += 1
-        J, dF, dG = cost_and_gradient(self.problem, F, G)
-        if not np.isfinite(J):
-            return np.inf, None
-        return J, np.concatenate([dF.ravel(), dG.ravel()])
 
     def fg_many(self, xs):
         """``(fs, gs)`` for a list of points (see :func:`bfgs_many`): one
@@ -362,10 +341,8 @@ class _GainVector:
             dF, dG = sub.gradient()
             for j, k in enumerate(good):
                 gs[k] = np.concatenate([dF[j].ravel(), dG[j].ravel()])
-            self.counts["cascade"] += good.size
         for k in others:
             J, dF, dG = cost_and_gradient(self.problem, *pairs[k])
-            self.counts["kron"] += 1
             if np.isfinite(J):
                 fs[k], gs[k] = J, np.concatenate([dF.ravel(), dG.ravel()])
         return fs, gs
@@ -482,15 +459,11 @@ def descent_homogeneous(problem, initial, *, max_starts=None, gain_cap=1e4,
         max_starts = positive_int("max_starts", max_starts)
     gv = _GainVector(problem, evaluation)
     t0 = time.perf_counter()
-    cands = []
-    for name, F0, G0 in initial:
-        x0 = gv.pack(name, F0, G0)
-        if max(gv.norms(x0)) > gain_cap:
-            continue
-        J0 = gv.fg(x0)[0]
-        if np.isfinite(J0):
-            cands.append((J0, name, x0))
-    cands.sort(key=lambda c: c[0])
+    packed = [(name, gv.pack(name, F0, G0)) for name, F0, G0 in initial]
+    packed = [(name, x0) for name, x0 in packed if max(gv.norms(x0)) <= gain_cap]
+    J0s = gv.fg_many([x0 for _, x0 in packed])[0] if packed else []
+    cands = sorted(((J0, name, x0) for (name, x0), J0 in zip(packed, J0s)
+                    if np.isfinite(J0)), key=lambda c: c[0])
     cands = cands[:None if max_starts is None else max(1, int(max_starts))]
     results = _run_starts(gv, cands, gain_cap, maxiter, probe, keep,
                           dict(ftol=ftol, line_search=line_search))
