@@ -129,6 +129,17 @@ def _connected(M, edges):
     return connected_components(A, directed=False)[0] == 1
 
 
+def _graph_size(followers, leaders, family, families, what):
+    """``(M, K)`` after checking the counts and the family."""
+    M, K = int(followers), int(leaders)
+    if M < 1 or K < 1:
+        raise ParameterError("need at least one follower and one leader")
+    if family not in families:
+        raise ParameterError(f"unknown {what} {family!r} (choose from "
+                             f"{', '.join(families)})")
+    return M, K
+
+
 def _grid_edges(M, shape):
     if shape is None:
         cols = int(np.ceil(np.sqrt(M)))
@@ -189,12 +200,7 @@ def random_graph(seed=None, *, followers=5, leaders=2, family="tree",
     graphs never need an ``M x M`` array.
     """
     rng = _rng(seed)
-    M, K = int(followers), int(leaders)
-    if M < 1 or K < 1:
-        raise ParameterError("need at least one follower and one leader")
-    if family not in GRAPH_FAMILIES:
-        raise ParameterError(f"unknown graph family {family!r} (choose from "
-                             f"{', '.join(GRAPH_FAMILIES)})")
+    M, K = _graph_size(followers, leaders, family, GRAPH_FAMILIES, "graph family")
     lo_links, hi_links = (int(v) for v in leader_links)
     if not 1 <= lo_links <= hi_links:
         raise ParameterError(f"leader_links must be 1 <= lo <= hi, got "
@@ -278,12 +284,8 @@ def random_directed_graph(seed=None, *, followers=5, leaders=2, family="tree",
         ``directed=True``.
     """
     rng = _rng(seed)
-    M, K = int(followers), int(leaders)
-    if M < 1 or K < 1:
-        raise ParameterError("need at least one follower and one leader")
-    if family not in DIRECTED_FAMILIES:
-        raise ParameterError(f"unknown directed graph family {family!r} (choose "
-                             f"from {', '.join(DIRECTED_FAMILIES)})")
+    M, K = _graph_size(followers, leaders, family, DIRECTED_FAMILIES,
+                       "directed graph family")
     lo_w, hi_w = (float(v) for v in weights)
     if not 0 < lo_w <= hi_w:
         raise ParameterError(f"weights must be a range 0 < lo <= hi, got {weights}")

@@ -265,17 +265,7 @@ class Graph:
         # (follower, leader) = "follower receives from leader"
         lo = ij.min(axis=1)
         hi = ij.max(axis=1)
-        key = lo * N + hi
-        uniq, first = np.unique(key, return_index=True)
-        if uniq.size < key.size:
-            order = np.argsort(key, kind="stable")
-            ks, ws = key[order], w[order]
-            same = ks[1:] == ks[:-1]
-            if np.any(same & (ws[1:] != ws[:-1])):
-                k = int(np.flatnonzero(same & (ws[1:] != ws[:-1]))[0])
-                a, b = divmod(int(ks[k]), N)
-                raise GraphError(f"edge ({a + base}, {b + base}) is given twice "
-                                 f"with different weights")
+        first = _distinct_edges(lo * N + hi, w, N, base)
         lo, hi, w = lo[first], hi[first], w[first]
         ff = hi < M
         rows = np.concatenate([lo[ff], hi[ff]])
@@ -284,9 +274,7 @@ class Graph:
                            shape=(M, M))
         lf = ~ff
         Afl = sp.csr_array((w[lf], (lo[lf], hi[lf] - M)), shape=(M, K))
-        deg = np.asarray(Aff.sum(axis=1)).ravel() + np.asarray(Afl.sum(axis=1)).ravel()
-        L1 = sp.csr_array(sp.diags_array(deg) - Aff)
-        return cls(L1, -Afl)
+        return cls._from_adjacency_blocks(Aff, Afl, False)
 
     @classmethod
     def _directed_edges(cls, ij, w, M, K, base, viol):
@@ -300,22 +288,18 @@ class Graph:
         if viol:
             raise GraphError(viol)
         N = M + K
-        key = ij[:, 0] * N + ij[:, 1]
-        uniq, first = np.unique(key, return_index=True)
-        if uniq.size < key.size:
-            order = np.argsort(key, kind="stable")
-            ks, ws = key[order], w[order]
-            clash = np.flatnonzero((ks[1:] == ks[:-1]) & (ws[1:] != ws[:-1]))
-            if clash.size:
-                a, b = divmod(int(ks[clash[0]]), N)
-                raise GraphError(f"edge ({a + base}, {b + base}) is given twice "
-                                 f"with different weights")
+        first = _distinct_edges(ij[:, 0] * N + ij[:, 1], w, N, base)
         i, j, w = ij[first, 0], ij[first, 1], w[first]
         ff = j < M
         Aff = sp.csr_array((w[ff], (i[ff], j[ff])), shape=(M, M))
         Afl = sp.csr_array((w[~ff], (i[~ff], j[~ff] - M)), shape=(M, K))
+        return cls._from_adjacency_blocks(Aff, Afl, True)
+
+    @classmethod
+    def _from_adjacency_blocks(cls, Aff, Afl, directed):
+        """``L1 = diag(in-degrees) - A_ff``, ``L2 = -A_fl``."""
         deg = np.asarray(Aff.sum(axis=1)).ravel() + np.asarray(Afl.sum(axis=1)).ravel()
-        return cls(sp.csr_array(sp.diags_array(deg) - Aff), -Afl, True)
+        return cls(sp.csr_array(sp.diags_array(deg) - Aff), -Afl, directed)
 
     @classmethod
     def from_networkx(cls, G, leaders, *, weight="weight"):
@@ -658,6 +642,21 @@ def _n_followers(L, n_followers, what):
     if M == 0:
         raise GraphError(f"the {what} is zero: no follower receives anything")
     return M
+
+
+def _distinct_edges(key, w, N, base):
+    """Indices of the first occurrence of each edge ``key = a N + b``; an
+    edge given twice with different weights is a :class:`GraphError`."""
+    uniq, first = np.unique(key, return_index=True)
+    if uniq.size < key.size:
+        order = np.argsort(key, kind="stable")
+        ks, ws = key[order], w[order]
+        clash = np.flatnonzero((ks[1:] == ks[:-1]) & (ws[1:] != ws[:-1]))
+        if clash.size:
+            a, b = divmod(int(ks[clash[0]]), N)
+            raise GraphError(f"edge ({a + base}, {b + base}) is given twice "
+                             f"with different weights")
+    return first
 
 
 def _leader_row_violations(rows, M):
