@@ -55,3 +55,37 @@ def moderate(F, G, limit=100.0):
     Fs = F if isinstance(F, (tuple, list)) else (F,)
     Gs = G if isinstance(G, (tuple, list)) else (G,)
     return max(np.linalg.norm(x) for x in tuple(Fs) + tuple(Gs)) < limit
+
+
+def moderate_design(problem, method="riccati", *, limit=20.0, J_max=1e4,
+                    errors=None):
+    """The design of ``method``, or the example rejected (hypothesis
+    ``assume``) when the method fails with one of ``errors`` (default
+    :class:`~h2lmi.errors.NumericalError`) or its gains or cost are too large
+    for the double-precision references (:func:`moderate`, ``J < J_max``)."""
+    from hypothesis import assume
+
+    from h2lmi import design
+    from h2lmi.errors import NumericalError
+    errors = NumericalError if errors is None else errors
+    try:
+        r = design(problem, method)
+    except errors:
+        assume(False)
+    assume(moderate(r.F, r.G, limit=limit) and r.J < J_max)
+    return r
+
+
+def fd_gradient(cost, F, G, h=1e-6):
+    """Central differences of ``cost(F, G) -> J`` in every entry of ``F``
+    and ``G`` (step ``h max(1, |entry|)``), as one vector."""
+    out = []
+    for X, which in ((F, 0), (G, 1)):
+        for k in range(X.size):
+            d = np.zeros(X.size)
+            d[k] = h * max(1.0, abs(X.ravel()[k]))
+            d = d.reshape(X.shape)
+            plus = (F + d, G) if which == 0 else (F, G + d)
+            minus = (F - d, G) if which == 0 else (F, G - d)
+            out.append((cost(*plus) - cost(*minus)) / (2 * d.ravel()[k]))
+    return np.array(out)

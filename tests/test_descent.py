@@ -16,22 +16,18 @@ from h2lmi.methods.descent import bfgs, bfgs_many, cost_and_gradient
 from h2lmi.protocols.paper import mode_systems
 
 from .reference_values import REFS, approx
-from .strategies import heterogeneous_problems, homogeneous_problems, moderate
+from .strategies import (
+    fd_gradient,
+    heterogeneous_problems,
+    homogeneous_problems,
+    moderate,
+    moderate_design,
+)
 
 
-def fd_gradient(problem, F, G, h=1e-6):
-    out = []
-    for X, which in ((F, 0), (G, 1)):
-        for k in range(X.size):
-            d = np.zeros(X.size)
-            d[k] = h * max(1.0, abs(X.ravel()[k]))
-            d = d.reshape(X.shape)
-            args_p = (F + d, G) if which == 0 else (F, G + d)
-            args_m = (F - d, G) if which == 0 else (F, G - d)
-            Jp = cost_and_gradient(problem, *args_p)[0]
-            Jm = cost_and_gradient(problem, *args_m)[0]
-            out.append((Jp - Jm) / (2 * d.ravel()[k]))
-    return np.array(out)
+def kron_fd_gradient(problem, F, G):
+    """Central differences of the Kronecker-path J."""
+    return fd_gradient(lambda F, G: cost_and_gradient(problem, F, G)[0], F, G)
 
 
 def test_gradient_matches_finite_differences_on_paper_example(hom):
@@ -39,22 +35,18 @@ def test_gradient_matches_finite_differences_on_paper_example(hom):
     J, dF, dG = cost_and_gradient(hom, r.F, r.G)
     assert J == pytest.approx(r.J, rel=1e-12)  # same cost as the structured path
     an = np.concatenate([dF.ravel(), dG.ravel()])
-    num = fd_gradient(hom, np.array(r.F), np.array(r.G))
+    num = kron_fd_gradient(hom, np.array(r.F), np.array(r.G))
     assert np.linalg.norm(an - num) / np.linalg.norm(num) < 1e-5
 
 
 @settings(max_examples=15)
 @given(homogeneous_problems(max_followers=5))
 def test_gradient_matches_finite_differences(problem):
-    try:
-        r = design(problem, "riccati")
-    except NumericalError:
-        assume(False)
-    assume(moderate(r.F, r.G, limit=20) and r.J < 1e4)
+    r = moderate_design(problem)
     F, G = np.array(r.F), np.array(r.G)
     J, dF, dG = cost_and_gradient(problem, F, G)
     an = np.concatenate([dF.ravel(), dG.ravel()])
-    num = fd_gradient(problem, F, G)
+    num = kron_fd_gradient(problem, F, G)
     assert np.linalg.norm(an - num) <= 1e-5 * np.linalg.norm(num) + 1e-9 * J
 
 
@@ -64,11 +56,7 @@ def test_cascade_evaluation_matches_the_kronecker_one(problem):
     """The eigen-decomposition cascade that drives the optimiser against the
     2n x 2n Kronecker solve of the mode systems (an independent route: no
     cascade, no eigenvectors) and the refined structured J."""
-    try:
-        r = design(problem, "riccati")
-    except NumericalError:
-        assume(False)
-    assume(moderate(r.F, r.G, limit=20) and r.J < 1e4)
+    r = moderate_design(problem)
     F, G = np.array(r.F), np.array(r.G)
     modes = CascadeModes(problem, F, G)
     assert modes.stable and modes.ok

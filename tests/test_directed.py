@@ -18,7 +18,7 @@ from h2lmi.errors import GraphError, H2LMIError, NumericalError, ParameterError
 from h2lmi.evaluate.directed import directed_cost
 from h2lmi.linalg.blocktri import kron_sum, solve_kron_sylvester
 
-from .strategies import homogeneous_problems, seeds
+from .strategies import fd_gradient, homogeneous_problems, moderate_design, seeds
 
 
 @st.composite
@@ -100,11 +100,7 @@ def test_directed_cost_matches_python_control(problem, graph):
     """The structured directed J against python-control's H2 norm of the
     full 2 M n-state error system (no Schur form, no cascade)."""
     p = dataclasses.replace(problem, graph=graph)
-    try:
-        r = design(p, "riccati")
-    except H2LMIError:
-        assume(False)
-    assume(np.linalg.norm(r.F) < 50 and np.linalg.norm(r.G) < 50 and r.J < 1e6)
+    r = moderate_design(p, limit=50, J_max=1e6, errors=H2LMIError)
     a = h2_cost(p, r.F, r.G)
     b = h2_cost(p, r.F, r.G, method="full")
     assert a.method == "directed" and a.stable and b.stable
@@ -134,11 +130,7 @@ def test_defective_L1_directed_path(hom):
 def test_undirected_graph_declared_directed_gives_the_symmetric_cost(problem):
     """The same graph through the directed path (Schur, cascade) and the
     mode decomposition of the symmetric one."""
-    try:
-        r = design(problem, "riccati")
-    except H2LMIError:
-        assume(False)
-    assume(np.linalg.norm(r.F) < 50 and np.isfinite(r.J) and r.J < 1e6)
+    r = moderate_design(problem, limit=50, J_max=1e6, errors=H2LMIError)
     g = problem.graph
     gd = Graph.from_blocks(g.L1, g.L2, directed=True)
     J = directed_cost(dataclasses.replace(problem, graph=gd), r.F, r.G).J
@@ -236,22 +228,6 @@ def test_builtin_directed_example_matches_the_readme():
     assert r.J <= r.gamma
 
 
-def _fd_gradient(problem, F, G, h=1e-6):
-    from h2lmi.methods.descent_directed import full_cost_and_gradient
-    out = []
-    for X, which in ((F, 0), (G, 1)):
-        for k in range(X.size):
-            d = np.zeros(X.size)
-            d[k] = h * max(1.0, abs(X.ravel()[k]))
-            d = d.reshape(X.shape)
-            plus = (F + d, G) if which == 0 else (F, G + d)
-            minus = (F - d, G) if which == 0 else (F, G - d)
-            out.append((full_cost_and_gradient(problem, *plus)[0]
-                        - full_cost_and_gradient(problem, *minus)[0])
-                       / (2 * d.ravel()[k]))
-    return np.array(out)
-
-
 @settings(max_examples=8, deadline=None)
 @given(homogeneous_problems(max_followers=3), directed_graphs(max_followers=5))
 def test_directed_descent_gradient_and_result(problem, graph):
@@ -260,17 +236,13 @@ def test_directed_descent_gradient_and_result(problem, graph):
     a re-verified certificate."""
     from h2lmi.methods.descent_directed import full_cost_and_gradient
     p = dataclasses.replace(problem, graph=graph)
-    try:
-        r = design(p, "riccati")
-    except H2LMIError:
-        assume(False)
-    assume(np.linalg.norm(r.F) < 20 and np.linalg.norm(r.G) < 20 and r.J < 1e4)
+    r = moderate_design(p, errors=H2LMIError)
     F, G = np.array(r.F), np.array(r.G)
     J, dF, dG = full_cost_and_gradient(p, F, G)
     assert J == pytest.approx(r.J, rel=1e-9)
     an = np.concatenate([dF.ravel(), dG.ravel()])
     assume(np.linalg.norm(an) * max(np.linalg.norm(F), np.linalg.norm(G), 1) < 1e3 * J)
-    num = _fd_gradient(p, F, G)
+    num = fd_gradient(lambda F, G: full_cost_and_gradient(p, F, G)[0], F, G)
     assert np.linalg.norm(an - num) <= 1e-6 * np.linalg.norm(num) + 1e-9 * J
     try:
         d = design(p, "descent", maxiter=60)
@@ -322,11 +294,7 @@ def test_structured_directed_gradient_matches_the_dense_one(problem, graph):
     from h2lmi.evaluate.directed import directed_cost_and_gradient
     from h2lmi.methods.descent_directed import full_cost_and_gradient
     p = dataclasses.replace(problem, graph=graph)
-    try:
-        r = design(p, "riccati")
-    except H2LMIError:
-        assume(False)
-    assume(np.linalg.norm(r.F) < 20 and np.linalg.norm(r.G) < 20 and r.J < 1e4)
+    r = moderate_design(p, errors=H2LMIError)
     a = directed_cost_and_gradient(p, r.F, r.G)
     b = full_cost_and_gradient(p, r.F, r.G)
     assert a[0] == pytest.approx(b[0], rel=1e-9)
@@ -335,12 +303,20 @@ def test_structured_directed_gradient_matches_the_dense_one(problem, graph):
     assert np.linalg.norm(a[2] - b[2]) <= 1e-8 * scale
 
 
-def test_directed_descent_uses_the_structured_gradient_on_larger_graphs(hom):
-    """Above DENSE_STATES the structured gradient drives the descent: a
-    directed ring of 25 followers (150 states), never above its start."""
+def test_directed_descent_uses_the_structured_gradient_on_larger_graphs(hom,
+                                                                       monkeypatch):
+    """Above DENSE_STATES the structured gradient drives the descent (the
+    dense one is made to fail): a directed ring of 25 followers (150
+    states), never above its start."""
+    import h2lmi.methods.descent_directed as dd
     from h2lmi.model.generate import random_directed_graph
+
+    def dense(*_):
+        raise AssertionError("the dense full-system gradient was used")
+    monkeypatch.setattr(dd, "full_cost_and_gradient", dense)
     p = dataclasses.replace(hom, graph=random_directed_graph(4, followers=25, leaders=2,
                                                              family="ring"))
+    assert 2 * 25 * hom.agent.n > dd.DENSE_STATES
     r = design(p, "riccati")
     d = design(p, "descent", maxiter=15)
     assert d.J <= r.J and d.status == "certified"
