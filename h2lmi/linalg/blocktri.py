@@ -51,7 +51,9 @@ def kron_sum(T, A0, A1):
 
 class _Side:
     """One coefficient ``I (x) K0 + T (x) K1`` split into chunks of
-    ``size`` blocks, with each diagonal chunk's complex Schur form."""
+    ``size`` blocks, with each diagonal chunk's eigenbasis (when well
+    conditioned) and, computed when a chunk pair first needs it, its
+    complex Schur form."""
 
     def __init__(self, T, K0, K1, size):
         self.T = np.asarray(T, dtype=complex)
@@ -60,12 +62,16 @@ class _Side:
         self.n = self.K0.shape[0]
         p = self.T.shape[0]
         self.edges = list(range(0, p, size)) + [p]
-        self.schur, self.eig = [], []
-        for a, b in zip(self.edges[:-1], self.edges[1:]):
-            K = kron_sum(self.T[a:b, a:b], self.K0, self.K1)
-            R, Q = sla.schur(K, output="complex")
-            self.schur.append((R, Q))
-            self.eig.append(_eigenbasis(K))
+        self.chunks = [kron_sum(self.T[a:b, a:b], self.K0, self.K1)
+                       for a, b in zip(self.edges[:-1], self.edges[1:])]
+        self.eig = [_eigenbasis(K) for K in self.chunks]
+        self._schur = {}
+
+    def schur(self, c):
+        """``(R, Q)`` with chunk ``c`` = ``Q R Q^*``."""
+        if c not in self._schur:
+            self._schur[c] = sla.schur(self.chunks[c], output="complex")
+        return self._schur[c]
 
     def rows(self, c0, c1):
         """Row (block) range of chunks ``c0 .. c1 - 1``, times ``n``."""
@@ -115,8 +121,8 @@ def _solve(left, right, r0, r1, c0, c1, C):
             tiny = 1e3 * np.finfo(float).eps * (np.abs(d).max() + np.abs(e).max())
             if np.abs(den).min() > tiny:
                 return V @ ((Vi @ C @ Wi.conj().T) / -den) @ W.conj().T
-        R, Q = left.schur[r0]
-        W, Z = right.schur[c0]
+        R, Q = left.schur(r0)
+        W, Z = right.schur(c0)
         # (Q R Q^*) X + X (Z W Z^*)^* = -C  ->  R Y + Y W^* = -Q^* C Z
         Y, scale, info = sla.lapack.ztrsyl(R, W, -(Q.conj().T @ C @ Z),
                                            tranb="C")
