@@ -314,21 +314,31 @@ def _riccati_gains(problem, tried):
     return np.asarray(d.F), np.asarray(d.G)
 
 
-def _riccati_candidate(problem, degree, st, tried):
+def _riccati_candidate(problem, F, G, degree, st, tried):
     """The certificate of the paper's recipe gains (its observer gain is
     regularised with ``E E^T / l_1^2``, its ``F`` scaled by ``c_p``: on
     spread spectra these gains can beat the Kalman structure by a wide
     margin, measured on the families spec)."""
-    gains = _riccati_gains(problem, tried)
-    if gains is None:
-        return None
-    F, G = gains
     top = degree if problem.agent.n <= FULL_DEGREE_N else min(degree, 2)
     c = a_priori_certificate(problem, F, G, degree=top, settings=st)
     if not c.certified:
         tried.append(f"riccati gains, degree {top}: {c.status}: {c.reason}")
         return None
     return ("riccati", c, F, G)
+
+
+def _exact_cost_or_none(problem, F, G):
+    """The exact ``J`` of the gains when the graph is small enough for all
+    eigenvalues (a screen: no certificate of the gains is below it)."""
+    from ..evaluate.h2 import h2_cost
+    from ..model.graph import DENSE_EIG_LIMIT
+    if problem.graph.n_followers > DENSE_EIG_LIMIT:
+        return None
+    try:
+        cost = h2_cost(problem, F, G)
+    except (NumericalError, CertificateError):
+        return None
+    return float(cost.J) if cost.stable else np.inf
 
 
 def _lower_bound_or_none(problem):
@@ -462,20 +472,29 @@ def _kalman_route(problem, spectra, graphs, refine, opts):
 
 def _riccati_route(problem, cands, refine, opts):
     """The recipe's gains certified, and refined by descent when the Kalman
-    route gave nothing better; returns the new candidates."""
+    route gave nothing better; returns the new candidates. Skipped when the
+    gains' exact J is already above the best certified bound (their
+    certificate cannot be lower than J)."""
     degree, st, tried = opts.degree, opts.settings, opts.tried
+    gains = _riccati_gains(problem, tried)
+    if gains is None:
+        return []
+    best = min(cands, key=lambda c: c[1].gamma, default=None)
+    if best is not None:
+        J = _exact_cost_or_none(problem, *gains)
+        if J is not None and J >= best[1].gamma:
+            tried.append(f"riccati gains: J = {J:.6g} >= the best certified "
+                         f"bound {best[1].gamma:.6g}; not certified")
+            return []
     out = []
-    rec = _riccati_candidate(problem, degree, st, tried)
+    rec = _riccati_candidate(problem, *gains, degree, st, tried)
     if rec is not None:
         out.append(rec)
     best = min(cands + out, key=lambda c: c[1].gamma, default=None)
     if refine and (best is None or best[0] == "riccati"):
-        start = (rec[2], rec[3]) if rec is not None else _riccati_gains(
-            problem, tried)
-        if start is not None:
-            ref = _refined_candidate(problem, *start, opts)
-            if ref is not None:
-                out.append(("refined-riccati",) + ref[1:])
+        ref = _refined_candidate(problem, *gains, opts)
+        if ref is not None:
+            out.append(("refined-riccati",) + ref[1:])
     return out
 
 
