@@ -89,3 +89,22 @@ def fd_gradient(cost, F, G, h=1e-6):
             minus = (F - d, G) if which == 0 else (F, G - d)
             out.append((cost(*plus) - cost(*minus)) / (2 * d.ravel()[k]))
     return np.array(out)
+
+
+
+def fake_clarabel(monkeypatch, status="NumericalError", garbage=False):
+    """Replace the direct Clarabel call of :mod:`h2lmi.linalg.conic` (cvxpy's
+    own Clarabel interface is left alone): a failing ``status`` raises the
+    SolverError the real call raises for it; ``garbage`` returns a point
+    whose cone part is ``-1`` everywhere (not positive semidefinite), as an
+    "almost solved" run might: the failures the retry logic and the proofs
+    must catch."""
+    from h2lmi.errors import SolverError
+    from h2lmi.linalg import conic
+
+    def fake(prob, settings, what):
+        if not garbage:
+            raise SolverError(f"{what}: CLARABEL returned status '{status}'")
+        return np.zeros(prob.A.shape[1]), -np.ones(prob.A.shape[0])
+
+    monkeypatch.setattr(conic, "_clarabel", fake)

@@ -19,13 +19,8 @@ import h2lmi
 from h2lmi import Graph, HomogeneousProblem, design, h2_cost, lower_bound
 from h2lmi.cli import main
 from h2lmi.errors import ParameterError, ShapeError
-from h2lmi.evaluate.apriori import (
-    Spectrum,
-    a_priori_certificate,
-    lukacs_coefficients,
-    project_grams,
-    prove_positive,
-)
+from h2lmi.evaluate.apriori import Spectrum, a_priori_certificate
+from h2lmi.evaluate.lukacs import lukacs_coefficients, project_grams, prove_positive
 from h2lmi.evaluate.reference import mp_cost
 
 from .reference_values import REFS, approx

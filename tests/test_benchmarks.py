@@ -42,6 +42,15 @@ def test_descent_benchmark_small():
     assert len(rows) == 2 and all(r["J_ratio"] > 0 for r in rows)
 
 
+def test_apriori_programs_benchmark_small():
+    from benchmarks import apriori_programs
+    rows = apriori_programs.run(instances=1, first=2, out=lambda *a: None)
+    assert [r["variant"] for r in rows] == ["cvxpy", "direct / 200", "direct / 100"]
+    assert all(r["programs"] == rows[0]["programs"] > 0 for r in rows)
+    # the direct programs verify (families instance 2: every program)
+    assert rows[2]["verified"] == rows[2]["programs"]
+
+
 def test_exact_h2_heterogeneous_small():
     rows = exact_h2.run_heterogeneous(sizes=(300,), full=(6,), models=3,
                                       out=lambda *a: None)

@@ -12,6 +12,7 @@ import pytest
 from h2lmi.cli import main
 
 from .reference_values import REFS, approx
+from .strategies import fake_clarabel
 
 DATA = resources.files("h2lmi.data")
 
@@ -296,6 +297,7 @@ def test_solver_failure_exit_code_3(capsys, monkeypatch):
     def broken(self, *a, **k):
         raise cp.error.SolverError("simulated crash")
     monkeypatch.setattr(cp.Problem, "solve", broken)
+    fake_clarabel(monkeypatch, "NumericalError")   # the direct programs too
     # default: the verified constructive start is returned, and said so
     rc, out, err = run(["tune", "--method", "certified"], capsys)
     assert rc == 0 and "0 verified LMI steps" in out and "starting point" in out

@@ -12,7 +12,7 @@ from h2lmi.evaluate.optimal import lower_bound
 from h2lmi.linalg.sdp import solve
 
 from .reference_values import REFS, approx
-from .strategies import heterogeneous_problems, homogeneous_problems
+from .strategies import fake_clarabel, heterogeneous_problems, homogeneous_problems
 from .test_mathnotes import regression_problem
 
 
@@ -183,6 +183,7 @@ def test_solver_failure_is_a_specific_error(hom, monkeypatch):
     def broken(self, *a, **k):
         raise cp.error.SolverError("simulated crash")
     monkeypatch.setattr(cp.Problem, "solve", broken)
+    fake_clarabel(monkeypatch, "NumericalError")   # the direct programs too
     with pytest.raises(SolverError, match="simulated crash") as info:
         common_P(hom, fallback="raise")
     for rung in ("clarabel", "tolerances 1e-10", "margins x10", "feasibility below"):
@@ -230,6 +231,8 @@ def test_inaccurate_solution_failing_reverification_is_rejected(hom, monkeypatch
         self._status = cp.OPTIMAL_INACCURATE
     monkeypatch.setattr(cp.Problem, "solve", inaccurate)
     monkeypatch.setattr(cp.Problem, "status", property(lambda self: self._status))
+    # the direct certificate programs: "almost solved", a garbage point
+    fake_clarabel(monkeypatch, "AlmostSolved", garbage=True)
     with pytest.raises(SolverError, match="fails re-verification"):
         common_P(hom, fallback="raise")
     r = common_P(hom)  # never reported: the verified start is used

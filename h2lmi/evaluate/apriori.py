@@ -44,6 +44,7 @@ from dataclasses import dataclass, field
 
 import numpy as np
 import scipy.linalg as sla
+import scipy.sparse as sp
 
 from .._validation import frozen, gains, positive_int
 from ..errors import CertificateError, NumericalError, ParameterError, SolverError
@@ -54,13 +55,31 @@ from ..linalg.checks import (
     first_unstable,
     sym,
 )
+from ..linalg.conic import (
+    ConicProblem,
+    lyapunov_map,
+    psd_scaling,
+    solve_conic,
+    sym_from_triu,
+    triu_count,
+    triu_vector,
+)
 from ..linalg.sdp import SolverSettings
-from .inequalities import MARGIN_FACTOR, inequality_check
+from .inequalities import inequality_check
+from .lukacs import (
+    gram_coefficient_rows,
+    grid_minimum,
+    project_grams,
+    prove_positive,
+)
 
 __all__ = ["Spectrum", "AprioriCertificate", "a_priori_certificate",
-           "prove_positive", "lukacs_coefficients", "grid_minimum",
-           "mode_polynomial", "side_certificates", "ModeFamily",
+           "mode_polynomial", "certificate_program", "side_certificates", "ModeFamily",
            "spectra_of", "DEFAULT_DEGREE", "MAX_DEGREE"]
+
+#: A floor raise that leaves the proof's residual / eigenvalue ratio above
+#: this fraction of the previous one ends the attempts at that degree.
+STAGNATION = 0.8
 
 #: Degree of ``P(l)`` in ``1 / l`` used by default (benchmarks/apriori_degree).
 DEFAULT_DEGREE = 3
@@ -286,158 +305,6 @@ def _pi_polynomial(Ps):
     return [Ps[d - q] for q in range(d + 1)]
 
 
-def _gram_sizes(degree):
-    """Orders ``s`` of the sums of squares of a Lukacs representation of a
-    polynomial of ``degree`` (odd ``2s+1``: two of order ``s``; even ``2s``:
-    ``s`` and ``s - 1``)."""
-    if degree % 2:
-        return [(degree - 1) // 2] * 2
-    return [degree // 2] + ([degree // 2 - 1] if degree >= 2 else [])
-
-
-def lukacs_coefficients(grams, degree, n, a, b):
-    """Coefficients of the Lukacs form with Gram matrices ``grams``:
-    odd ``(t - a) S(t) + (b - t) T(t)``, even ``S(t) + (t - a)(b - t) T(t)``,
-    ``S(t) = V(t)^T Z V(t)`` with ``V(t) = [I; t I; ...; t^s I]``. Works on
-    numpy arrays and cvxpy expressions; ``coeffs[p]`` multiplies ``t^p``."""
-    def sos(Z):
-        s = Z.shape[0] // n - 1
-        blk = lambda i, j: Z[i * n:(i + 1) * n, j * n:(j + 1) * n]  # noqa: E731
-        return [sum(blk(i, p - i) for i in range(max(0, p - s), min(p, s) + 1))
-                for p in range(2 * s + 1)]
-
-    out = [0] * (degree + 1)
-    S = sos(grams[0])
-    if degree % 2:
-        T = sos(grams[1])
-        for p, c in enumerate(S):          # (t - a) S
-            out[p + 1] = out[p + 1] + c
-            out[p] = out[p] - a * c
-        for p, c in enumerate(T):          # (b - t) T
-            out[p] = out[p] + b * c
-            out[p + 1] = out[p + 1] - c
-    else:
-        for p, c in enumerate(S):
-            out[p] = out[p] + c
-        if len(grams) > 1:
-            for p, c in enumerate(sos(grams[1])):   # (-t^2 + (a+b) t - a b) T
-                out[p + 2] = out[p + 2] - c
-                out[p + 1] = out[p + 1] + (a + b) * c
-                out[p] = out[p] - a * b * c
-    return out
-
-
-def _dense(coeffs, n):
-    return np.asarray([np.asarray(c, float) if np.ndim(c) == 2
-                       else np.full((n, n), float(c)) for c in coeffs])
-
-
-def prove_positive(coeffs, grams, a, b, *, terms=None, perturbation=None):
-    """Prove ``N(t) = sum_p coeffs[p] t^p > 0`` on ``[a, b]`` (``0 < a < b``)
-    from Gram matrices of its Lukacs form, in floating point.
-
-    ``N(t) = L(t) + R(t)`` with ``L`` the Lukacs form of ``grams`` and ``R``
-    the residual of the coefficient identity. ``L(t) >= mu I`` with
-    ``mu = (b - a) min_i lambda_min(Z_i)`` (odd degree) or
-    ``lambda_min(Z_S)`` (even, ``Z_T >= 0``), since ``V(t)^T V(t) >= I``;
-    ``||R(t)|| <= sum_p ||R_p|| b^p``. Proved when ``mu`` exceeds the residual
-    bound plus a rounding margin (``MARGIN_FACTOR n eps`` times the
-    coefficients' and Gram matrices' sizes; ``terms`` gives the sizes of the
-    terms the coefficients were summed from). ``perturbation[p]`` bounds
-    ``||N_p - coeffs[p]||`` for the exact polynomial ``N`` whose positivity is
-    claimed (e.g. the error of a change of coordinates).
-
-    Returns
-    -------
-    ok : bool
-    mu : float
-        The certified lower bound on the smallest eigenvalue (before the
-        residual).
-    residual : float
-        The bound on ``||R(t)||`` plus the margin.
-    """
-    n = coeffs_n(coeffs)
-    degree = len(coeffs) - 1
-    C = _dense(coeffs, n)
-    Rep = _dense(lukacs_coefficients(grams, degree, n, a, b), n)
-    R = C - Rep
-    tp = b ** np.arange(degree + 1)
-    lam = []
-    for Z in grams:
-        Z = sym(np.asarray(Z, float))
-        lam.append(float(np.linalg.eigvalsh(Z)[0])
-                   - MARGIN_FACTOR * Z.shape[0] * _EPS * np.linalg.norm(Z, 2))
-    if degree % 2:
-        mu = (b - a) * min(lam)
-    else:
-        mu = lam[0] if len(lam) == 1 or lam[1] >= 0 else -np.inf
-    size = (np.linalg.norm(C, 2, axis=(-2, -1)) + np.linalg.norm(Rep, 2, axis=(-2, -1)))
-    if terms is not None:
-        size = size + np.asarray(terms, float)
-    res = float(np.linalg.norm(R, 2, axis=(-2, -1)) @ tp
-                + MARGIN_FACTOR * n * _EPS * (size @ tp))
-    if perturbation is not None:
-        res += float(np.asarray(perturbation, float) @ tp)
-    return bool(mu > res), float(mu), res
-
-
-def project_grams(coeffs, grams, a, b):
-    """Gram matrices that reproduce ``coeffs`` exactly (to rounding): the
-    solver's ``grams`` plus a correction of the coefficient identity's
-    residual ``R(t)``. Even degree: ``R`` goes into ``S`` (of degree ``>= D``).
-    Odd degree: ``R(t) = (t - a) Q(t) + R(a)`` and
-    ``R(a) = R(a) ((t - a) + (b - t)) / (b - a)``, so ``S += Q + R(a) / (b -
-    a)``, ``T += R(a) / (b - a)``. A polynomial correction enters a Gram
-    matrix spread evenly over its anti-diagonal blocks. The correction moves
-    the smallest eigenvalues by at most its norm, so a solver residual well
-    below the Gram matrices' floor costs nothing, while the proof of
-    :func:`prove_positive` no longer depends on how accurately the solver
-    met the equalities."""
-    n = coeffs_n(coeffs)
-    degree = len(coeffs) - 1
-    grams = [sym(np.asarray(Z, float)) for Z in grams]
-    R = _dense(coeffs, n) - _dense(lukacs_coefficients(grams, degree, n, a, b), n)
-    R = (R + np.swapaxes(R, -1, -2)) / 2
-
-    def spread(Z, poly):
-        s = Z.shape[0] // n - 1
-        Z = Z.copy()
-        for p, c in enumerate(poly):
-            idx = [(i, p - i) for i in range(max(0, p - s), min(p, s) + 1)]
-            for i, j in idx:
-                Z[i * n:(i + 1) * n, j * n:(j + 1) * n] += c / len(idx)
-        return sym(Z)
-
-    if degree % 2 == 0:
-        return [spread(grams[0], R)] + grams[1:]
-    # synthetic division of R by (t - a): R = (t - a) Q + R(a)
-    Q = np.zeros_like(R[:-1])
-    acc = np.zeros((n, n))
-    for p in range(degree, 0, -1):
-        acc = R[p] + a * acc
-        Q[p - 1] = acc
-    Ra = R[0] + a * acc
-    c = Ra / (b - a)
-    Q[0] = Q[0] + c
-    return [spread(grams[0], Q), spread(grams[1], [c])]
-
-
-def coeffs_n(coeffs):
-    """The matrix size of a coefficient list."""
-    return next(np.shape(c)[-1] for c in coeffs if np.ndim(c) == 2)
-
-
-def grid_minimum(coeffs, a, b, points=257, extra=()):
-    """``min lambda_min(N(t))`` over a grid of ``[a, b]`` and ``extra``
-    points, relative to ``max ||N(t)||`` (information, not a proof)."""
-    n = coeffs_n(coeffs)
-    C = _dense(coeffs, n)
-    t = np.concatenate([np.linspace(a, b, points), np.asarray(extra, float)])
-    N = np.einsum("ip,pab->iab", t[:, None] ** np.arange(C.shape[0]), C)
-    lam = np.linalg.eigvalsh(N)[:, 0]
-    return float(lam.min() / max(np.linalg.norm(N, 2, axis=(-2, -1)).max(), 1e-300))
-
-
 # ----------------------------------------------------------- certificate
 @dataclass(frozen=True, eq=False)
 class AprioriCertificate:
@@ -486,15 +353,15 @@ class AprioriCertificate:
 
     def to_dict(self):
         """The ``h2lmi certify --json`` document (without matrices)."""
-        sp = self.spectra[0] if len(self.spectra) == 1 else None
+        one = self.spectra[0] if len(self.spectra) == 1 else None
         d = {"a_priori_gamma": self.gamma, "degree": self.degree,
              "status": self.status, "reason": self.reason or None,
              "seconds": self.seconds, "terms": dict(self.terms),
              "checks": self.certificate.to_list()}
-        if sp is not None:
-            d.update(M=sp.n_followers, lambda_min=sp.lambda_min,
-                     lambda_max=sp.lambda_max, moments=list(sp.moments),
-                     enclosure=sp.enclosure)
+        if one is not None:
+            d.update(M=one.n_followers, lambda_min=one.lambda_min,
+                     lambda_max=one.lambda_max, moments=list(one.moments),
+                     enclosure=one.enclosure)
         else:
             d["graphs"] = [s.to_dict() for s in self.spectra]
         return d
@@ -642,6 +509,110 @@ def _transform_errors(fam, T, Ti):
             dual(fam.Minf))
 
 
+def certificate_program(fam, lam_max, a, d, mus, qterm, onorm, floor):
+    """The conic program of the control part for one Gram floor.
+
+    Variables: ``Pt_0..Pt_d`` (multiplying ``t^-j``, ``t = l / l_M``), the
+    Gram matrices of the mode inequality's Lukacs form (degree ``D = max(d,
+    2) + 1`` on ``[a, 1]``) and of ``t^d P(t)``'s (degree ``d``), and the
+    objective ``tau``. Equalities: the upper triangles of every coefficient
+    of :func:`mode_polynomial` and of ``t^d P(t)`` equal their Lukacs forms;
+    inequalities ``tau >= (sum_j mu_{4-j} tr(Min Pt_j) + qterm / l_M^4) /
+    onorm`` per graph (``mus`` the moments of ``t``); cones ``Z - floor I >=
+    0`` for every Gram matrix.
+
+    Returns
+    -------
+    problem : ConicProblem
+    unpack : callable
+        ``(x, s) -> (Pts, grams, grams_pi)`` as symmetric matrices, from the
+        solver's point ``x`` and cone point ``s``.
+    """
+    n, nt = fam.n, triu_count(fam.n)
+    k = max(d, 2)
+    D = k + 1
+    sizes, rows = gram_coefficient_rows(n, D, a, 1.0)
+    sizes2, rows2 = gram_coefficient_rows(n, d, a, 1.0)
+    offP = [j * nt for j in range(d + 1)]
+    offZ = list((d + 1) * nt + np.cumsum([0] + [triu_count(m) for m in
+                                                sizes + sizes2])[:-1])
+    ntau = (d + 1) * nt + sum(triu_count(m) for m in sizes + sizes2)
+    rr, cc, vv, rhs = [], [], [], []
+    # equations between symmetric matrices, off-diagonal rows times sqrt 2
+    # (the residual's Frobenius norm, as Clarabel's cones measure it)
+    w = psd_scaling(n)
+
+    def block(row, lin, grams, goff, b):
+        for off, Mx in lin:
+            i, j = np.nonzero(Mx)
+            rr.append(row + i)
+            cc.append(off + j)
+            vv.append(w[i] * Mx[i, j])
+        for g, r, c, factor in grams:
+            rr.append(row + r)
+            cc.append(offZ[goff + g] + c)
+            vv.append(-factor * w[r])
+        rhs.append(w * b)
+        return row + nt
+
+    # coefficient p of the mode polynomial: the Lyapunov terms of Pt_{d-q}
+    # (p = q + k - d with A0, p + 1 with l_M A1) minus the constant weights
+    LA, LK = -lyapunov_map(fam.A0), -lyapunov_map(lam_max * fam.A1)
+    lin = [[] for _ in range(D + 1)]
+    for q in range(d + 1):
+        lin[q + k - d].append((offP[d - q], LA))
+        lin[q + k - d + 1].append((offP[d - q], LK))
+    const = [np.zeros(nt) for _ in range(D + 1)]
+    const[k - 2] = const[k - 2] + triu_vector(fam.Wm2) / lam_max**2
+    const[k] = const[k] + triu_vector(fam.W0)
+    row = 0
+    for p in range(D + 1):
+        if lin[p] or rows[p] or np.any(const[p]):
+            row = block(row, lin[p], rows[p], 0, const[p])
+    eye = np.eye(nt)
+    for p in range(d + 1):                  # t^d P(t) = sum_p Pt_{d-p} t^p
+        row = block(row, [(offP[d - p], eye)], rows2[p], len(sizes), np.zeros(nt))
+    n_zero = row
+    wmin = triu_vector(fam.Min * (2 - np.eye(n)))     # tr(Min P) on triangles
+    for mu, qt in zip(mus, qterm):
+        for j in range(d + 1):
+            rr.append(np.full(nt, row))
+            cc.append(offP[j] + np.arange(nt))
+            vv.append(mu[4 - j] * wmin / onorm)
+        rr.append([row])
+        cc.append([ntau])
+        vv.append([-1.0])
+        rhs.append([-qt / lam_max**4 / onorm])
+        row += 1
+    for off, m in zip(offZ, sizes + sizes2):
+        scale = psd_scaling(m)
+        t = triu_count(m)
+        rr.append(row + np.arange(t))
+        cc.append(off + np.arange(t))
+        vv.append(-scale)
+        rhs.append(-floor * scale * triu_vector(np.eye(m)))
+        row += t
+    A = sp.csc_matrix((np.concatenate(vv), (np.concatenate(rr), np.concatenate(cc))),
+                      shape=(row, ntau + 1))
+    q = np.zeros(ntau + 1)
+    q[ntau] = 1.0
+    problem = ConicProblem(q, A, np.concatenate(rhs), n_zero, len(mus),
+                           tuple(sizes + sizes2))
+
+    def unpack(x, s):
+        """``(Pts, grams, grams_pi)`` from the solver's point: the Gram
+        matrices from the cone point ``s`` (positive semidefinite up to
+        rounding; the equations' residual is what the proof bounds)."""
+        Ps = [sym_from_triu(x[o:o + nt], n) for o in offP]
+        Zs, r = [], n_zero + len(mus)
+        for m in sizes + sizes2:
+            t = triu_count(m)
+            Zs.append(floor * np.eye(m) + sym_from_triu(s[r:r + t] / psd_scaling(m), m))
+            r += t
+        return Ps, Zs[:len(sizes)], Zs[len(sizes):]
+    return problem, unpack
+
+
 def _control_part(fam, spectra, degree, q_filter, settings):
     """Solve for ``P_0..P_d`` of the family ``fam`` and verify; returns
     ``(Ps (original coordinates, powers of 1/l), gamma, per_graph, checks)``.
@@ -650,10 +621,6 @@ def _control_part(fam, spectra, degree, q_filter, settings):
     ``x = T xt`` (where the matrices are well scaled); the verification adds
     the error of the change of coordinates to its margins, so the
     certificate ``P_j = Ti^T Pt_j Ti`` holds for the original system."""
-    import cvxpy as cp
-
-    from ..linalg.sdp import solve
-
     n = fam.n
     l1 = min(s.lambda_min for s in spectra)
     lM = max(s.lambda_max for s in spectra)
@@ -672,43 +639,20 @@ def _control_part(fam, spectra, degree, q_filter, settings):
     scale = max(np.linalg.norm(ft.Wm2, 2) / lM**2 + np.linalg.norm(ft.W0, 2), 1e-300)
     onorm = max(float(np.trace(ft.Min)) * scale, 1e-300)
     last = None
-    def build(floor):
-        """The SDP for one Gram floor (rebuilt per floor: with the floor as
-        a cvxpy Parameter, Clarabel failed on the full form)."""
-        Ps = [cp.Variable((n, n), symmetric=True) for _ in range(d + 1)]
-        coeffs = mode_polynomial(ft, Ps, lM)
-        grams = [cp.Variable((n * (s + 1), n * (s + 1)), PSD=True)
-                 for s in _gram_sizes(D)]
-        rep = lukacs_coefficients(grams, D, n, a, 1.0)
-        cons = [Z >> floor * np.eye(Z.shape[0]) for Z in grams]
-        cons += [coeffs[p] == rep[p] for p in range(D + 1)
-                 if not (np.isscalar(coeffs[p]) and np.isscalar(rep[p]))]
-        pi = _pi_polynomial(Ps)
-        grams2 = [cp.Variable((n * (s + 1), n * (s + 1)), PSD=True)
-                  for s in _gram_sizes(d)]
-        rep2 = lukacs_coefficients(grams2, d, n, a, 1.0)
-        cons += [Z >> floor * np.eye(Z.shape[0]) for Z in grams2]
-        cons += [pi[p] == rep2[p] for p in range(d + 1)]
-        # gamma / l_M^4 per graph: sum_j mu_{4-j} tr(Min P_j) + filter term
-        ctrl = [sum(mu[4 - j] * cp.trace(ft.Min @ Ps[j]) for j in range(d + 1))
-                for mu in mus]
-        tau = cp.Variable()
-        cons += [tau >= (c + qt / lM**4) / onorm for c, qt in zip(ctrl, qterm)]
-        return cp.Problem(cp.Minimize(tau), cons), Ps, grams, grams2
-
     # how the certified eigenvalue bound mu follows the floor (odd degree:
     # (b - a) floor; even: floor)
     gain = {D: (1 - a) if D % 2 else 1.0, d: (1 - a) if d % 2 else 1.0}
     value = settings.rel_margin * scale
     failures = 0
+    ratio = np.inf      # residual / certified eigenvalue of the last proof
     for _ in range(FLOOR_ATTEMPTS):
         if failures > 2:
             break
-        prob, Ps, grams, grams2 = build(value)
+        prob, unpack = certificate_program(ft, lM, a, d, mus, qterm, onorm, value)
         try:
-            solve(prob, settings, f"a-priori certificate, degree {d}")
-            if any(v.value is None for v in Ps + grams + grams2):
-                raise SolverError("the solver returned no values")
+            Pb, grams, grams2 = unpack(*solve_conic(
+                prob, settings, f"a-priori certificate, degree {d}",
+                max_iter=settings.certificate_max_iter))
         except SolverError as exc:
             # interior-point methods struggle when the floor leaves the
             # optimum nearly degenerate: retry with a larger floor
@@ -716,9 +660,7 @@ def _control_part(fam, spectra, degree, q_filter, settings):
             failures += 1
             value *= 10
             continue
-        Pb = [sym(P.value) for P in Ps]
-        chk, gam, per = _verify_control(ft, Pb, [Z.value for Z in grams],
-                                        [Z.value for Z in grams2], spectra, qterm,
+        chk, gam, per = _verify_control(ft, Pb, grams, grams2, spectra, qterm,
                                         l1, lM, errs)
         if all(c.passed for c in chk):
             # the certificate in the original coordinates, powers of 1 / l
@@ -726,6 +668,14 @@ def _control_part(fam, spectra, degree, q_filter, settings):
             return Porig, gam, per, chk
         last = ", ".join(f"{c.name} ({c.value:.3g} !< {c.threshold:.3g})"
                          for c in chk if not c.passed)
+        c = chk[0]
+        now = c.value / c.threshold if c.threshold > 0 else np.inf
+        if np.isfinite(now) and now > STAGNATION * ratio:
+            # a larger floor made the residual grow as much: the program is
+            # feasible only with a vanishing floor (on the families spec no
+            # such run ever verified at a later floor)
+            break
+        ratio = now
         # the floor the failed proofs needed, with room to spare
         need = max([value + (c.value - c.threshold) / gain[D if i == 0 else d]
                     for i, c in enumerate(chk[:2]) if not c.passed] + [0.0])

@@ -32,6 +32,11 @@ class SolverSettings:
         Clarabel's termination tolerances.
     max_iter : int
         Clarabel's iteration limit per solve.
+    certificate_max_iter : int
+        Clarabel's iteration limit on the a-priori certificate programs
+        (:mod:`h2lmi.evaluate.apriori`): of 647 such solves on the first 30
+        families instances, the 34 beyond 80 iterations took 31 % of the
+        time and 5 of them verified (benchmarks/apriori_programs.py).
     rel_margin : float
         Strictness of the LMIs: ``LMI <= -rel_margin * scale * I`` with
         ``scale`` the 2-norm of the LMI at the starting point.
@@ -60,6 +65,7 @@ class SolverSettings:
     tol_gap_rel: float = 1e-8
     tol_feas: float = 1e-8
     max_iter: int = 200
+    certificate_max_iter: int = 100
     rel_margin: float = 1e-7
     max_alternations: int = 50
     rtol: float = 1e-6
@@ -70,7 +76,7 @@ class SolverSettings:
         if not isinstance(self.solver, str):
             raise ParameterError(f"solver must be a cvxpy solver name, got "
                                  f"{self.solver!r}")
-        if self.solver.upper() not in _installed_solvers():
+        if not _is_installed(self.solver.upper()):
             raise ParameterError(f"solver {self.solver!r} is not installed (installed "
                                  f"conic solvers: "
                                  f"{', '.join(sorted(_installed_solvers()))})")
@@ -81,7 +87,7 @@ class SolverSettings:
             v = getattr(self, name)
             if not (isinstance(v, (int, float)) and np.isfinite(v) and v > 0):
                 raise ParameterError(f"{name} must be a positive number, got {v!r}")
-        for name in ("max_iter", "max_alternations"):
+        for name in ("max_iter", "certificate_max_iter", "max_alternations"):
             v = getattr(self, name)
             if isinstance(v, bool) or not isinstance(v, (int, np.integer)) or v < 1:
                 raise ParameterError(f"{name} must be a positive integer, got {v!r}")
@@ -150,6 +156,17 @@ def _installed_solvers():
 
 def _has_scs():
     return "SCS" in _installed_solvers()
+
+
+def _is_installed(name):
+    """Whether the solver ``name`` is available; Clarabel (a dependency) is
+    checked without importing cvxpy (0.5-1 s), which the certificate
+    programs do not need."""
+    if name == "CLARABEL":
+        import importlib.util
+        if importlib.util.find_spec("clarabel") is not None:
+            return True
+    return name in _installed_solvers()
 
 
 def solve(problem, settings, what):
