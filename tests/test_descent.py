@@ -295,3 +295,33 @@ def test_descent_reports_the_best_run_that_certifies(hom, monkeypatch):
     monkeypatch.setattr(descent_module, "a_posteriori_certificate", always_fails)
     with pytest.raises(CertificateError, match="pretend"):
         descent_module.descent_homogeneous(hom, starts, maxiter=30)
+
+
+def test_interval_keeps_the_closed_loops_stable_between_the_eigenvalues():
+    """Descent only sees the eigenvalues of L1; families instance 44 ends
+    with A + l B F unstable between them, so no a-priori certificate on
+    [l_1, l_M] exists. With ``interval`` every iterate stays Hurwitz on the
+    grid the certificate checks (``certified`` descends again so when its
+    refinement's certificate is not applicable)."""
+    from h2lmi.batch.spec import load_spec
+    from h2lmi.linalg.checks import first_unstable
+    from h2lmi.methods.certified import kalman_gains
+    from h2lmi.methods.descent import descent_homogeneous, riccati_starts
+
+    problem = load_spec("benchmarks/specs/families.toml").instance_at(44).problem
+    g = problem.graph
+    grid = np.linspace(g.lambda_min, g.lambda_max, 257)
+    starts = [("kalman", *kalman_gains(problem))] + riccati_starts(problem)
+
+    def grid_stable(d):
+        A, B = problem.agent.A, problem.agent.B
+        return first_unstable(A[None] + grid[:, None, None] * (B @ d.F)[None]) is None
+
+    free = descent_homogeneous(problem, starts, gain_cap=1e3, maxiter=200)
+    kept = descent_homogeneous(problem, starts, gain_cap=1e3, maxiter=200,
+                               interval=(g.lambda_min, g.lambda_max))
+    assert not grid_stable(free) and grid_stable(kept)
+    with pytest.raises(ParameterError, match="interval"):
+        descent_homogeneous(problem, starts, interval=(2.0, 1.0))
+    with pytest.raises(ParameterError, match="interval"):
+        descent_homogeneous(problem, starts, interval="wide")

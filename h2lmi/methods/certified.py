@@ -21,11 +21,14 @@ Three steps (docs/theory.md, "Mode-dependent certificates"):
 
 Unless a candidate is already within :data:`TIGHT` of the lower bound, the
 gains of the paper's recipe (``riccati``) are certified too (on spread
-spectra they can be far better than the Kalman structure), and the best
-certified candidate is reported. When the recipe's gains are the best so
-far (or nothing verified), descent from them is tried too, then the
-common-``P`` LMI alternation of
-:mod:`h2lmi.methods.lmi_designs` (``data["fallback"]`` says why).
+spectra they can be far better than the Kalman structure) unless their
+exact ``J`` is already above the best certified bound (no certificate of
+them can be lower), and the best certified candidate is reported. When the
+recipe's gains are the best so far, nothing verified, or the best bound is
+more than :data:`RICCATI_REFINE` times the lower bound or the recipe gains'
+``J``, descent from them is tried too; when nothing verified at all, the
+common-``P`` LMI alternation of :mod:`h2lmi.methods.lmi_designs`
+(``data["fallback"]`` says why).
 """
 
 from __future__ import annotations
@@ -239,6 +242,11 @@ CAP_LADDER = (1.0, 0.1)
 #: conic solve at n = 6 takes 1-3 s at degree 2 and more at 3 and 4
 #: (benchmarks/apriori_families).
 FULL_DEGREE_N = 4
+#: The recipe's gains are refined by descent when the best certified bound
+#: so far is above this times the lower bound or this times their exact J
+#: (families instance 129: the Kalman route certified 2521 x its J, descent
+#: from the recipe's gains 1.047 x).
+RICCATI_REFINE = 2.0
 #: A certificate within this relative distance of the a-posteriori bound
 #: (or of the lower bound) is not worth more work.
 TIGHT = 1e-3
@@ -257,6 +265,7 @@ class _Options:
     settings: object
     tried: list
     lower_bound: float | None = None
+    interval: tuple | None = None
 
 
 def _refined_candidate(problem, F, G, opts):
@@ -265,41 +274,59 @@ def _refined_candidate(problem, F, G, opts):
     :func:`h2lmi.evaluate.apriori.a_priori_certificate` falls back to); a verified
     but loose one gets one try at degree 4. The first cap with a verified
     certificate gives the candidate."""
-    from .descent import descent_homogeneous, riccati_starts
-
-    degree, gain_cap, maxiter, st, tried = (opts.degree, opts.gain_cap, opts.maxiter,
-                                            opts.settings, opts.tried)
+    degree, gain_cap = opts.degree, opts.gain_cap
     base = 1.01 * float(max(np.linalg.norm(F), np.linalg.norm(G)))
+    top = degree if problem.agent.n <= FULL_DEGREE_N else min(degree, 2)
     for rel in CAP_LADDER:
         cap = max(gain_cap * rel, base)
-        try:
-            starts = [("start", F, G)] + riccati_starts(problem)
-            # the previous line search: the refined designs (and their
-            # certificates) are those of earlier versions
-            d = descent_homogeneous(problem, starts, gain_cap=cap, maxiter=maxiter,
-                                    line_search="halve", evaluation="kron")
-        except (CertificateError, NumericalError) as exc:
-            tried.append(f"refined, cap {cap:.3g}: {exc}")
-            continue
-        top = degree if problem.agent.n <= FULL_DEGREE_N else min(degree, 2)
-        # a_priori_certificate itself falls back to lower degrees
-        c = a_priori_certificate(problem, d.F, d.G, degree=top, form="full",
-                                 settings=st)
-        best = c if c.certified else None
-        if best is None:
-            tried.append(f"refined, cap {cap:.3g}, degree {top}: {c.status}: "
-                         f"{c.reason}")
-        if best is not None and best.gamma > (1 + TIGHT) * d.gamma \
-                and best.degree < MAX_DEGREE and problem.agent.n <= FULL_DEGREE_N:
-            c = a_priori_certificate(problem, d.F, d.G, degree=MAX_DEGREE,
-                                     form="full", settings=st)
-            if c.certified and c.gamma < best.gamma:
-                best = c
-        if best is not None:
-            return ("refined", best, np.asarray(d.F), np.asarray(d.G))
+        found, status = _refine_at_cap(problem, F, G, cap, top, opts, None)
+        if status == "not-applicable" and opts.interval is not None:
+            # descent sees only the eigenvalues of L1: when its gains leave
+            # A + l B F unstable between them, descend again keeping the
+            # whole interval stable (families instance 44: 148 -> 1.14 x the
+            # lower bound); not by default, since the constraint can steer
+            # other runs into worse minima (instance 176: 1.21 -> 202)
+            found, status = _refine_at_cap(problem, F, G, cap, top, opts,
+                                           opts.interval)
+        if found is not None:
+            return found
         if cap == base:
             break
     return None
+
+
+def _refine_at_cap(problem, F, G, cap, top, opts, interval):
+    """One refinement: ``(("refined", cert, F, G), "certified")`` or
+    ``(None, status)`` (``"descent-failed"``, or the certificate's status),
+    what failed recorded in ``opts.tried``."""
+    from .descent import descent_homogeneous, riccati_starts
+
+    st = opts.settings
+    where = "" if interval is None else ", interval-stable descent"
+    try:
+        starts = [("start", F, G)] + riccati_starts(problem)
+        # the previous line search: the refined designs (and their
+        # certificates) are those of earlier versions
+        d = descent_homogeneous(problem, starts, gain_cap=cap, maxiter=opts.maxiter,
+                                line_search="halve", evaluation="kron",
+                                interval=interval)
+    except (CertificateError, NumericalError) as exc:
+        opts.tried.append(f"refined, cap {cap:.3g}{where}: {exc}")
+        return None, "descent-failed"
+    # a_priori_certificate itself falls back to lower degrees
+    c = a_priori_certificate(problem, d.F, d.G, degree=top, form="full", settings=st)
+    if not c.certified:
+        opts.tried.append(f"refined, cap {cap:.3g}{where}, degree {top}: "
+                          f"{c.status}: {c.reason}")
+        return None, c.status
+    best = c
+    if best.gamma > (1 + TIGHT) * d.gamma and best.degree < MAX_DEGREE \
+            and problem.agent.n <= FULL_DEGREE_N:
+        c = a_priori_certificate(problem, d.F, d.G, degree=MAX_DEGREE, form="full",
+                                 settings=st)
+        if c.certified and c.gamma < best.gamma:
+            best = c
+    return ("refined", best, np.asarray(d.F), np.asarray(d.G)), "certified"
 
 
 def _riccati_gains(problem, tried):
@@ -407,7 +434,9 @@ def certified_homogeneous_design(problem, *, degree=DEFAULT_DEGREE, graphs=None,
     spectra = spectra_of(problem, graphs)
     tried = []
     opts = _Options(degree, gain_cap, maxiter, st, tried,
-                    None if graphs is not None else _lower_bound_or_none(problem))
+                    None if graphs is not None else _lower_bound_or_none(problem),
+                    (min(s.lambda_min for s in spectra),
+                     max(s.lambda_max for s in spectra)))
     cands, info = _kalman_route(problem, spectra, graphs, refine, opts)
     if graphs is None and not _near_optimal(
             opts, min((c[1] for c in cands), key=lambda c: c.gamma,
@@ -471,27 +500,33 @@ def _kalman_route(problem, spectra, graphs, refine, opts):
 
 
 def _riccati_route(problem, cands, refine, opts):
-    """The recipe's gains certified, and refined by descent when the Kalman
-    route gave nothing better; returns the new candidates. Skipped when the
-    gains' exact J is already above the best certified bound (their
-    certificate cannot be lower than J)."""
+    """The recipe's gains certified (unless their exact J is already above
+    the best certified bound: their certificate cannot be lower than J), and
+    refined by descent when the candidates so far are far from optimal (see
+    the module docstring); returns the new candidates."""
     degree, st, tried = opts.degree, opts.settings, opts.tried
     gains = _riccati_gains(problem, tried)
     if gains is None:
         return []
     best = min(cands, key=lambda c: c[1].gamma, default=None)
-    if best is not None:
-        J = _exact_cost_or_none(problem, *gains)
-        if J is not None and J >= best[1].gamma:
-            tried.append(f"riccati gains: J = {J:.6g} >= the best certified "
-                         f"bound {best[1].gamma:.6g}; not certified")
-            return []
+    J = _exact_cost_or_none(problem, *gains)
     out = []
-    rec = _riccati_candidate(problem, *gains, degree, st, tried)
-    if rec is not None:
-        out.append(rec)
+    if best is not None and J is not None and J >= best[1].gamma:
+        tried.append(f"riccati gains: J = {J:.6g} >= the best certified "
+                     f"bound {best[1].gamma:.6g}; not certified")
+    else:
+        rec = _riccati_candidate(problem, *gains, degree, st, tried)
+        if rec is not None:
+            out.append(rec)
     best = min(cands + out, key=lambda c: c[1].gamma, default=None)
-    if refine and (best is None or best[0] == "riccati"):
+    # descent from the recipe's gains when they are the best candidate, or
+    # when the best bound so far is far from the lower bound or from the
+    # recipe gains' own J (descent can move far from either start)
+    far = best is None or best[0] == "riccati" or (
+        opts.lower_bound is not None
+        and best[1].gamma > RICCATI_REFINE * opts.lower_bound) or (
+        J is not None and RICCATI_REFINE * J < best[1].gamma)
+    if refine and far:
         ref = _refined_candidate(problem, *gains, opts)
         if ref is not None:
             out.append(("refined-riccati",) + ref[1:])

@@ -303,9 +303,11 @@ def riccati_starts(problem, count=4, span=(1.0, 1.0)):
 class _GainVector:
     """``(F, G)`` as one vector ``x`` for BFGS, with ``J`` and its gradient."""
 
-    def __init__(self, problem, evaluation="cascade"):
+    def __init__(self, problem, evaluation="cascade", interval=None):
         self.problem = problem
         self.evaluation = evaluation
+        self.grid = (None if interval is None
+                     else np.linspace(*interval, INTERVAL_POINTS))
         ag = problem.agent
         self.shapes = ((ag.m, ag.n), (ag.n, ag.r))
         self.split = ag.m * ag.n
@@ -345,6 +347,13 @@ class _GainVector:
             J, dF, dG = cost_and_gradient(self.problem, *pairs[k])
             if np.isfinite(J):
                 fs[k], gs[k] = J, np.concatenate([dF.ravel(), dG.ravel()])
+        if self.grid is not None:
+            ag = self.problem.agent
+            for k in np.flatnonzero(np.isfinite(fs)):
+                BF = ag.B @ pairs[k][0]
+                if first_unstable(ag.A[None] + self.grid[:, None, None] * BF[None]) \
+                        is not None:
+                    fs[k], gs[k] = np.inf, None
         return fs, gs
 
     def norms(self, x):
@@ -358,6 +367,9 @@ PROBE = None
 KEEP = 3
 #: Relative-decrease stopping tolerance of each BFGS run.
 FTOL = 1e-12
+#: Grid of ``interval`` on which ``A + l B F`` must stay Hurwitz (the grid
+#: :func:`h2lmi.evaluate.apriori.a_priori_certificate` checks).
+INTERVAL_POINTS = 257
 
 
 def _run_starts(gv, cands, gain_cap, maxiter, probe, keep, options):
@@ -409,7 +421,8 @@ def _best_certified(problem, gv, results, rel_gap):
 
 def descent_homogeneous(problem, initial, *, max_starts=None, gain_cap=1e4,
                         maxiter=1000, rel_gap=1e-7, probe=PROBE, keep=KEEP,
-                        ftol=FTOL, line_search="interpolate", evaluation="cascade"):
+                        ftol=FTOL, line_search="interpolate", evaluation="cascade",
+                        interval=None):
     """Method ``descent`` for homogeneous problems (see module docstring).
 
     Parameters
@@ -442,6 +455,11 @@ def descent_homogeneous(problem, initial, *, max_starts=None, gain_cap=1e4,
         version's; ``line_search="halve", evaluation="kron"`` repeat its
         iterates). The result's ``gamma`` and ``J`` do not depend on it
         beyond the iterates it leads to.
+    interval : (float, float), optional
+        Also keep ``A + l B F`` Hurwitz on a grid of this interval, not only
+        at the eigenvalues of ``L1`` (a step leaving it is rejected like an
+        unstable one): the necessary condition of an a-priori certificate
+        on ``[l_1, l_M]``, which ``certified`` asks of its refinement.
 
     Returns
     -------
@@ -457,7 +475,16 @@ def descent_homogeneous(problem, initial, *, max_starts=None, gain_cap=1e4,
     rel_gap = positive_scalar("rel_gap", rel_gap, upper=1.0)
     if max_starts is not None:
         max_starts = positive_int("max_starts", max_starts)
-    gv = _GainVector(problem, evaluation)
+    if interval is not None:
+        try:
+            lo, hi = (positive_scalar("interval", v) for v in interval)
+        except (TypeError, ValueError):
+            raise ParameterError(f"interval must be (low, high), got "
+                                 f"{interval!r}") from None
+        if not lo <= hi:
+            raise ParameterError(f"interval must be (low, high), got {interval!r}")
+        interval = (lo, hi)
+    gv = _GainVector(problem, evaluation, interval)
     t0 = time.perf_counter()
     packed = [(name, gv.pack(name, F0, G0)) for name, F0, G0 in initial]
     packed = [(name, x0) for name, x0 in packed if max(gv.norms(x0)) <= gain_cap]
