@@ -23,9 +23,10 @@ numbers. Polynomial positivity on an interval is exactly an LMI in Gram
 matrices (matrix Lukacs theorem); the certificate of given gains is one
 semidefinite program in ``(P_0, ..., P_d)`` plus one in ``Qt``.
 
-Nothing the solver returns is trusted. :func:`prove_positive` proves
-``N(t) > 0`` on the interval in floating point with explicit margins, in
-the original state coordinates: the returned Gram matrices give a Lukacs
+Nothing the solver returns is trusted.
+:func:`~h2lmi.evaluate.lukacs.prove_positive` proves ``N(t) > 0`` on the
+interval in floating point with explicit margins, in the original state
+coordinates: the returned Gram matrices give a Lukacs
 form ``L(t) >= mu I`` (``mu`` from their certified smallest eigenvalues),
 and the coefficient identity ``N = L + R`` leaves a residual ``R`` whose
 norm on the interval is bounded from its coefficients; the proof holds when

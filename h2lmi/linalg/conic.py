@@ -108,11 +108,12 @@ def solve_conic(prob, settings, what, *, max_iter=None):
 
     Clarabel is called directly, another solver of ``settings`` through
     cvxpy with the same data; ``max_iter`` overrides the settings' iteration
-    limit of Clarabel (other solvers count iterations differently). ``s`` is what the solver keeps inside the cones (Clarabel's
-    interior slack, cvxpy's value of PSD-typed variables), so a matrix read
-    from ``s`` is positive semidefinite up to rounding, while ``b - A x``
-    carries the solver's residual: callers that prove something from the
-    cones read them from ``s`` and bound the residual of the equations.
+    limit of Clarabel (other solvers count iterations differently). ``s`` is
+    what the solver keeps inside the cones (Clarabel's interior slack,
+    cvxpy's value of PSD-typed variables), so a matrix read from ``s`` is
+    positive semidefinite up to rounding, while ``b - A x`` carries the
+    solver's residual: callers that prove something from the cones read
+    them from ``s`` and bound the residual of the equations.
 
     Raises
     ------

@@ -34,9 +34,10 @@ class SolverSettings:
         Clarabel's iteration limit per solve.
     certificate_max_iter : int
         Clarabel's iteration limit on the a-priori certificate programs
-        (:mod:`h2lmi.evaluate.apriori`): of 647 such solves on the first 30
-        families instances, the 34 beyond 80 iterations took 31 % of the
-        time and 5 of them verified (benchmarks/apriori_programs.py).
+        (:mod:`h2lmi.evaluate.apriori`): on the 306 such programs of the
+        first 30 families instances, 100 instead of 200 verified the same
+        213, in 73.8 s instead of 79.9 s (benchmarks/apriori_programs.py);
+        runs that need more iterations rarely verify.
     rel_margin : float
         Strictness of the LMIs: ``LMI <= -rel_margin * scale * I`` with
         ``scale`` the 2-norm of the LMI at the starting point.
