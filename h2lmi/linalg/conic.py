@@ -5,8 +5,9 @@ of a zero cone, a nonnegative cone and positive semidefinite cones in
 Clarabel's triangular vectorisation (the upper triangle, column by column,
 off-diagonal entries times ``sqrt 2``). Programs whose structure is known
 (the sums-of-squares certificates of :mod:`h2lmi.evaluate.apriori`) are
-assembled here as sparse matrices without cvxpy's compilation, which cost
-as much as Clarabel's own solve on those programs; any other solver named in
+assembled as sparse matrices with the helpers here, without cvxpy's
+compilation (a third of the time on those programs,
+benchmarks/apriori_programs.py); any other solver named in
 :class:`~h2lmi.linalg.sdp.SolverSettings` gets the same data through cvxpy.
 
 Symmetric matrix variables are stored by their upper triangle, column by

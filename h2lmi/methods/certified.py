@@ -244,8 +244,8 @@ CAP_LADDER = (1.0, 0.1)
 FULL_DEGREE_N = 4
 #: The recipe's gains are refined by descent when the best certified bound
 #: so far is above this times the lower bound or this times their exact J
-#: (families instance 129: the Kalman route certified 2521 x its J, descent
-#: from the recipe's gains 1.047 x).
+#: (families instance 88: the refined Kalman gains certified 114 x the lower
+#: bound, descent from the recipe's gains 1.13 x).
 RICCATI_REFINE = 2.0
 #: A certificate within this relative distance of the a-posteriori bound
 #: (or of the lower bound) is not worth more work.
