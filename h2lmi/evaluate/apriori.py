@@ -75,8 +75,14 @@ from .lukacs import (
 )
 
 __all__ = ["Spectrum", "AprioriCertificate", "a_priori_certificate",
-           "mode_polynomial", "certificate_program", "side_certificates", "ModeFamily",
-           "spectra_of", "DEFAULT_DEGREE", "MAX_DEGREE"]
+           "mode_polynomial", "certificate_program", "stable_on_interval",
+           "side_certificates", "ModeFamily", "spectra_of", "DEFAULT_DEGREE",
+           "MAX_DEGREE"]
+
+#: Points of the grid of ``[l_1, l_M]`` on which ``A + l B F`` must be
+#: Hurwitz (:func:`stable_on_interval`) and the mode inequality is checked
+#: for information.
+GRID_POINTS = 257
 
 #: A floor raise that leaves the proof's residual / eigenvalue ratio above
 #: this fraction of the previous one ends the attempts at that degree.
@@ -510,6 +516,14 @@ def _transform_errors(fam, T, Ti):
             dual(fam.Minf))
 
 
+def stable_on_interval(agent, F, lo, hi):
+    """Whether ``A + l B F`` is Hurwitz on the :data:`GRID_POINTS`-point grid
+    of ``[lo, hi]`` (necessary for a mode-dependent certificate there)."""
+    ts = np.linspace(lo, hi, GRID_POINTS)
+    return first_unstable(agent.A[None] + ts[:, None, None] * (agent.B @ F)[None]) \
+        is None
+
+
 def certificate_program(fam, lam_max, a, d, mus, qterm, onorm, floor):
     """The conic program of the control part for one Gram floor.
 
@@ -723,8 +737,8 @@ def _verify_control(fam, Pt, grams, grams_pi, spectra, qterm, l1, lM, errs):
     for s in spectra:
         if s.eigenvalues is not None:
             extra.extend((np.asarray(s.eigenvalues) / lM).tolist())
-    g = grid_minimum(coeffs, a, 1.0, extra=extra)
-    checks.append(Check("mode inequality on a 257-point grid"
+    g = grid_minimum(coeffs, a, 1.0, points=GRID_POINTS, extra=extra)
+    checks.append(Check(f"mode inequality on a {GRID_POINTS}-point grid"
                         + (f" and at all {len(extra)} eigenvalues" if extra else ""),
                         -g, 0.0, g > -1e-12, "information: -min relative "
                                               "lambda_min (balanced coordinates)"))
@@ -833,9 +847,7 @@ def a_priori_certificate(problem, F, G, *, degree=DEFAULT_DEGREE, graphs=None,
         return _nothing("failed", degree, f"the spectrum enclosure [{l1:.3g}, "
                         f"{lM:.3g}] reaches 0", spectra, t0)
     # stability on the whole interval is necessary for P(l) to exist
-    ts = np.linspace(l1, lM, 257)
-    if first_unstable(agent.A[None] + ts[:, None, None] * (agent.B @ F)[None]) \
-            is not None:
+    if not stable_on_interval(agent, F, l1, lM):
         return _nothing("not-applicable", degree, "A + l B F is not Hurwitz for "
                         "some l in [l_1, l_M]", spectra, t0)
     if first_unstable(agent.A + G @ agent.C1) is not None:

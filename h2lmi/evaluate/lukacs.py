@@ -192,7 +192,7 @@ def gram_coefficient_rows(n, degree, a, b):
         of Gram matrix ``gram``.
     """
     ru, cu = np.triu_indices(n)
-    pos = cu * (cu + 1) // 2 + ru
+    pos = triu_index(n)[ru, cu]
     orders = gram_sizes(degree)
     rows = [[] for _ in range(degree + 1)]
     for g, (s, weights) in enumerate(zip(orders, lukacs_weights(degree, a, b))):

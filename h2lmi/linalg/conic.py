@@ -52,16 +52,14 @@ def triu_vector(X):
     n = X.shape[0]
     r, c = np.triu_indices(n)
     v = np.empty(triu_count(n))
-    v[c * (c + 1) // 2 + r] = X[r, c]
+    v[triu_index(n)[r, c]] = X[r, c]
     return v
 
 
 def psd_scaling(n):
     """Clarabel's scaling of the triangular vectorisation: 1 on the
     diagonal, ``sqrt 2`` off it (in :func:`triu_index` order)."""
-    r, c = np.triu_indices(n)
-    order = np.argsort(c * (c + 1) // 2 + r)
-    return np.where(r[order] == c[order], 1.0, np.sqrt(2.0))
+    return triu_vector(np.where(np.eye(n, dtype=bool), 1.0, np.sqrt(2.0)))
 
 
 def _dup(n):
@@ -74,8 +72,7 @@ def _dup(n):
 def _upper(n):
     """Selection of the upper triangle from ``vec`` (column-major)."""
     r, c = np.triu_indices(n)
-    pos = c * (c + 1) // 2 + r
-    return sp.csr_matrix((np.ones(len(r)), (pos, c * n + r)),
+    return sp.csr_matrix((np.ones(len(r)), (triu_index(n)[r, c], c * n + r)),
                          shape=(triu_count(n), n * n))
 
 

@@ -36,6 +36,7 @@ import numpy as np
 
 from .._validation import positive_int, positive_scalar
 from ..errors import CertificateError, H2LMIError, NumericalError, ParameterError
+from ..evaluate.apriori import stable_on_interval
 from ..evaluate.cascade import CascadeModes
 from ..evaluate.optimal import agent_optimum, lower_bound
 from ..evaluate.posteriori import a_posteriori_certificate
@@ -306,8 +307,7 @@ class _GainVector:
     def __init__(self, problem, evaluation="cascade", interval=None):
         self.problem = problem
         self.evaluation = evaluation
-        self.grid = (None if interval is None
-                     else np.linspace(*interval, INTERVAL_POINTS))
+        self.interval = interval
         ag = problem.agent
         self.shapes = ((ag.m, ag.n), (ag.n, ag.r))
         self.split = ag.m * ag.n
@@ -347,12 +347,10 @@ class _GainVector:
             J, dF, dG = cost_and_gradient(self.problem, *pairs[k])
             if np.isfinite(J):
                 fs[k], gs[k] = J, np.concatenate([dF.ravel(), dG.ravel()])
-        if self.grid is not None:
-            ag = self.problem.agent
+        if self.interval is not None:
             for k in np.flatnonzero(np.isfinite(fs)):
-                BF = ag.B @ pairs[k][0]
-                if first_unstable(ag.A[None] + self.grid[:, None, None] * BF[None]) \
-                        is not None:
+                if not stable_on_interval(self.problem.agent, pairs[k][0],
+                                          *self.interval):
                     fs[k], gs[k] = np.inf, None
         return fs, gs
 
@@ -367,9 +365,6 @@ PROBE = None
 KEEP = 3
 #: Relative-decrease stopping tolerance of each BFGS run.
 FTOL = 1e-12
-#: Grid of ``interval`` on which ``A + l B F`` must stay Hurwitz (the grid
-#: :func:`h2lmi.evaluate.apriori.a_priori_certificate` checks).
-INTERVAL_POINTS = 257
 
 
 def _run_starts(gv, cands, gain_cap, maxiter, probe, keep, options):
