@@ -208,7 +208,7 @@ def monte_carlo(problem, *, samples=100, seed=0, methods=None, amplitude=0.5,
         Processes for the samples (they are independent; the same numbers
         for any ``workers``: the matrices ``E`` are drawn first, in order).
         Workers are spawned with one BLAS thread each (``paper --figures``
-        at 100 samples: 75 s on 2 workers, 156 s on one;
+        at 100 samples: 41 s on 2 workers, 62 s on one;
         benchmarks/paper_figures_time.py).
 
     Raises
