@@ -117,19 +117,27 @@ def run_heterogeneous(sizes=(1000, 10_000, 100_000), full=(10, 50), models=8,
     rows = []
     out(f"# exact H2, heterogeneous, per follower ({models} distinct models, "
         f"n_i in 3..4), sparse L1")
-    out(f"{'M':>7} {'build s':>8} {'per-follower s':>15} {'full s':>9} "
-        f"{'ratio':>7} {'rel diff':>9}")
+    out("# per-follower s: one gain array per follower; shared s: each model's "
+        "gains one object (solved once per model)")
+    out(f"{'M':>7} {'build s':>8} {'per-follower s':>15} {'shared s':>9} "
+        f"{'full s':>9} {'ratio':>7} {'rel diff':>9}")
     for M in list(full) + list(sizes):
         p, F, G, build = _heterogeneous(M, models, seed)
-        ts, a = _best(lambda p=p, F=F, G=G: h2_cost(p, F, G), repeat)
-        row = {"M": M, "build_s": build, "structured_s": ts, "J": a.J}
+        Fd, Gd = [f.copy() for f in F], [g.copy() for g in G]
+        ts, a = _best(lambda p=p, F=Fd, G=Gd: h2_cost(p, F, G), repeat)
+        tsh, b = _best(lambda p=p, F=F, G=G: h2_cost(p, F, G), repeat)
+        if abs(b.J - a.J) > 1e-12 * abs(a.J):
+            raise AssertionError(f"shared gains give J = {b.J!r}, distinct {a.J!r}")
+        row = {"M": M, "build_s": build, "structured_s": ts, "shared_s": tsh,
+               "J": a.J}
         if M in full:
             row.update(_vs_full(lambda p=p, F=F, G=G: h2_cost(p, F, G, method="full"),
                                 ts, a))
-            out(f"{M:>7} {build:>8.3f} {ts:>15.4f} {row['full_s']:>9.3f} "
+            out(f"{M:>7} {build:>8.3f} {ts:>15.4f} {tsh:>9.4f} {row['full_s']:>9.3f} "
                 f"{row['ratio']:>7.0f} {row['rel_diff']:>9.1e}")
         else:
-            out(f"{M:>7} {build:>8.3f} {ts:>15.4f} {'-':>9} {'-':>7} {'-':>9}")
+            out(f"{M:>7} {build:>8.3f} {ts:>15.4f} {tsh:>9.4f} {'-':>9} {'-':>7} "
+                f"{'-':>9}")
         rows.append(row)
     return rows
 

@@ -196,11 +196,42 @@ def gains(problem, F, G):
             raise ShapeError(f"{name} must be a sequence of {len(fol)} matrices "
                              f"(one per follower)")
         out.append(X)
-    Fs = tuple(as_matrix(f"F[{i}]", X, rows=a.m, cols=a.n)
-               for i, (X, a) in enumerate(zip(out[0], fol)))
-    Gs = tuple(as_matrix(f"G[{i}]", X, rows=a.n, cols=a.r)
-               for i, (X, a) in enumerate(zip(out[1], fol)))
-    return Fs, Gs
+    return (_per_follower("F", out[0], [(a.m, a.n) for a in fol]),
+            _per_follower("G", out[1], [(a.n, a.r) for a in fol]))
+
+
+def _per_follower(name, Xs, shapes):
+    """Validated read-only copies of the gains ``Xs[i]`` of shapes
+    ``shapes[i]``. Each distinct object is validated once (followers of one
+    model often share one gain object, and the H2 evaluation then solves
+    them once); real arrays of the right shapes are checked and copied as
+    one stack per shape, others (and any that fail) by :func:`as_matrix`,
+    which gives the precise error. At 10^5 followers one :func:`as_matrix`
+    per gain took 4.3 s of a 9.4 s evaluation (benchmarks/exact_h2.py)."""
+    index, distinct, where = {}, [], []
+    for i, (X, shape) in enumerate(zip(Xs, shapes)):
+        key = (id(X), shape)
+        if key not in index:
+            index[key] = len(distinct)
+            distinct.append((X, shape))
+            where.append(i)             # the first follower with this object
+    checked = [None] * len(distinct)
+    groups = {}
+    for j, (X, shape) in enumerate(distinct):
+        if (type(X) is np.ndarray and X.shape == shape
+                and X.dtype.kind in "fiu"):
+            groups.setdefault(shape, []).append(j)
+    for js in groups.values():
+        stack = np.stack([distinct[j][0] for j in js]).astype(float)
+        if np.all(np.isfinite(stack)):
+            stack = frozen(stack)
+            for k, j in enumerate(js):
+                checked[j] = stack[k]
+    for j, (X, shape) in enumerate(distinct):
+        if checked[j] is None:
+            checked[j] = as_matrix(f"{name}[{where[j]}]", X, rows=shape[0],
+                                   cols=shape[1])
+    return tuple(checked[index[(id(X), shape)]] for X, shape in zip(Xs, shapes))
 
 
 def random_generator(seed, name="seed"):

@@ -8,10 +8,14 @@ from hypothesis import assume, given
 from hypothesis import strategies as st
 
 from h2lmi import design, h2_cost
-from h2lmi.errors import NumericalError, ShapeError
+from h2lmi.errors import NonFiniteError, NumericalError, ShapeError
 from h2lmi.evaluate.h2 import heterogeneous_cost, homogeneous_cost
 from h2lmi.evaluate.reference import mp_cost, mp_full_cost
-from h2lmi.linalg.lyap import solve_lyapunov_batched, solve_sylvester_batched
+from h2lmi.linalg.lyap import (
+    kronecker_sum,
+    solve_lyapunov_batched,
+    solve_sylvester_batched,
+)
 from h2lmi.model.generate import random_homogeneous
 from h2lmi.protocols.paper import homogeneous_error_system
 
@@ -164,6 +168,46 @@ def test_gain_shapes_are_checked(hom, het):
         heterogeneous_cost(het, [np.zeros((1, 3))], [np.zeros((3, 1))])
     with pytest.raises(ValueError, match="unknown method"):
         h2_cost(hom, np.zeros((1, 3)), np.zeros((3, 1)), method="fast")
+
+
+@given(st.integers(1, 5), st.integers(1, 5), st.integers(1, 4), st.integers(0, 2**31))
+def test_kronecker_sum_is_numpys_kron(n, m, k, seed):
+    """The strided assembly against numpy.kron, and its meaning: it maps the
+    row-major vec of X to that of A X + X B."""
+    rng = np.random.default_rng(seed)
+    A, B = rng.standard_normal((k, n, n)), rng.standard_normal((k, m, m))
+    K = kronecker_sum(A, B)
+    X = rng.standard_normal((k, n, m))
+    for j in range(k):
+        np.testing.assert_array_equal(
+            K[j], np.kron(A[j], np.eye(m)) + np.kron(np.eye(n), B[j].T))
+        np.testing.assert_allclose(K[j] @ X[j].ravel(),
+                                   (A[j] @ X[j] + X[j] @ B[j]).ravel(), atol=1e-12)
+
+
+def test_heterogeneous_shared_gains_are_solved_once_and_agree(het):
+    """Followers sharing one gain object are solved once: the same J as one
+    copy per follower, and as python-control's full error system."""
+    r = design(het, "riccati")
+    shared_F = [r.F[0]] * len(het.followers)
+    shared_G = [r.G[0]] * len(het.followers)
+    same_model = type(het)(het.leader, (het.followers[0],) * len(het.followers),
+                           het.graph)
+    a = heterogeneous_cost(same_model, shared_F, shared_G)
+    b = heterogeneous_cost(same_model, [f.copy() for f in shared_F],
+                           [g.copy() for g in shared_G])
+    full = h2_cost(same_model, shared_F, shared_G, method="full")
+    assert rel(a.J, b.J) < 1e-14
+    np.testing.assert_allclose(a.contributions, b.contributions, rtol=1e-14)
+    assert rel(a.J, full.J) < 1e-8
+    # a bad gain among shared ones is reported at its first follower
+    bad = list(shared_F)
+    bad[3] = bad[3] * np.nan
+    with pytest.raises(NonFiniteError, match=r"F\[3\]"):
+        heterogeneous_cost(same_model, bad, shared_G)
+    bad[4] = bad[3]
+    with pytest.raises(NonFiniteError, match=r"F\[3\]"):
+        heterogeneous_cost(same_model, bad, shared_G)
 
 
 @given(st.integers(1, 5), st.integers(1, 5), st.integers(0, 2**31))

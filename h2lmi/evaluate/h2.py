@@ -165,9 +165,15 @@ def heterogeneous_cost(problem, F, G, *, lyapunov="auto"):
                          f"{len(F)} and {len(G)}")
     F, G = gains(problem, F, G)
     w = np.asarray(problem.graph.diag_L1_squared)
-    out = np.empty(M)
-    groups = {}
+    # J_i depends on (model, F_i, G_i) only: followers sharing all three
+    # objects (one model's gains used for all its followers) are solved once
+    first, rep = {}, np.empty(M, dtype=int)
     for i, a in enumerate(fol):
+        rep[i] = first.setdefault((id(a), id(F[i]), id(G[i])), i)
+    distinct = np.zeros(M)
+    groups = {}
+    for i in first.values():
+        a = fol[i]
         groups.setdefault((a.n, a.m, a.q, a.r, a.p), []).append(i)
     for idx in groups.values():
         ags = [fol[i] for i in idx]
@@ -186,7 +192,8 @@ def heterogeneous_cost(problem, F, G, *, lyapunov="auto"):
             st(lambda a, f, g: a.E), st(lambda a, f, g: a.E + g @ a.D1),
             st(lambda a, f, g: a.C2 + a.D2 @ f), st(lambda a, f, g: -a.D2 @ f),
             method=lyapunov)
-        out[idx] = w[idx] * J
+        distinct[idx] = J
+    out = w * distinct[rep]
     return H2Cost(float(out.sum()), True, "followers", contributions=out)
 
 

@@ -13,12 +13,39 @@ import numpy as np
 import scipy.linalg as sla
 
 __all__ = ["solve_sylvester_batched", "solve_lyapunov_batched",
-           "solve_lyapunov_pair_batched"]
+           "solve_lyapunov_pair_batched", "kronecker_sum"]
 
 #: Use the batched Kronecker form when ``n * m`` is at most this.
 KRON_LIMIT = 64
-#: Memory budget (bytes) of one batched Kronecker chunk.
-CHUNK_BYTES = 64 * 2**20
+#: Memory budget (bytes) of one batched Kronecker chunk: small enough for the
+#: assembly and the LU of a chunk to stay in cache (10^5 heterogeneous
+#: followers: 4.3 s with 2 MiB, 5.5 s with 64 MiB; benchmarks/exact_h2.py).
+CHUNK_BYTES = 2 * 2**20
+
+
+def kronecker_sum(A, B):
+    """The Kronecker matrices of ``X -> A_k X + X B_k`` in row-major ``vec``:
+    ``kron(A_k, I_m) + kron(I_n, B_k^T)``, shape ``(k, n m, n m)``.
+
+    Assembled by ``n + m`` strided additions into a zero array rather than
+    by :func:`numpy.einsum` with identity factors, which is up to 27x slower
+    for large stacks (``k = 10^5``, ``n = m = 4``: 4.6 s against 0.17 s)
+    and no faster for small ones (benchmarks/exact_h2.py times the
+    evaluations that use it).
+
+    Parameters
+    ----------
+    A : (k, n, n) ndarray
+    B : (k, m, m) ndarray
+    """
+    k, n, m = A.shape[0], A.shape[-1], B.shape[-1]
+    K = np.zeros((k, n, m, n, m), dtype=np.result_type(A, B))
+    Bt = np.swapaxes(B, -1, -2)
+    for j in range(m):                  # kron(A, I_m)[(i, j), (l, j)] = A[i, l]
+        K[:, :, j, :, j] += A
+    for i in range(n):                  # kron(I_n, B^T)[(i, a), (i, b)] = B[b, a]
+        K[:, i, :, i, :] += Bt
+    return K.reshape(k, n * m, n * m)
 
 
 def solve_sylvester_batched(A, B, C, *, method="auto", refine=0):
@@ -75,14 +102,10 @@ def solve_sylvester_batched(A, B, C, *, method="auto", refine=0):
     if method == "kron":
         nm = n * m
         step = max(1, CHUNK_BYTES // (8 * nm * nm))
-        In, Im = np.eye(n), np.eye(m)
         for s in range(0, C.shape[0], step):
             a, b, c = A[s:s + step], B[s:s + step], C[s:s + step]
-            # row-major vec: vec(A X) = kron(A, I_m) vec X,
-            #                vec(X B) = kron(I_n, B^T) vec X
-            K = (np.einsum("kij,ab->kiajb", a, Im)
-                 + np.einsum("ij,kba->kiajb", In, b)).reshape(-1, nm, nm)
-            x = np.linalg.solve(K, -c.reshape(-1, nm, 1))
+            # row-major vec: vec(A X + X B) = kronecker_sum(A, B) vec X
+            x = np.linalg.solve(kronecker_sum(a, b), -c.reshape(-1, nm, 1))
             out[s:s + step] = x.reshape(-1, n, m)
     elif method == "schur":
         for i in range(C.shape[0]):
@@ -124,9 +147,7 @@ def solve_lyapunov_pair_batched(A, W, Q):
         return (solve_lyapunov_batched(A, W),
                 solve_lyapunov_batched(np.swapaxes(A, -1, -2), Q))
     k, nn = A.shape[0], n * n
-    I = np.eye(n)
-    K = (np.einsum("kij,ab->kiajb", A, I)
-         + np.einsum("ij,kba->kiajb", I, np.swapaxes(A, -1, -2))).reshape(k, nn, nn)
+    K = kronecker_sum(A, np.swapaxes(A, -1, -2))
     rhs = np.concatenate([np.broadcast_to(W, (k, n, n)).reshape(k, nn, 1),
                           np.broadcast_to(Q, (k, n, n)).reshape(k, nn, 1)])
     sol = np.linalg.solve(np.concatenate([K, np.swapaxes(K, 1, 2)]), -rhs)
