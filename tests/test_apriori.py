@@ -237,6 +237,28 @@ def test_prove_positive_refuses_an_indefinite_polynomial():
     assert not ok2
 
 
+def test_lowest_limits_the_degree_fallbacks(hom, monkeypatch):
+    """When every proof fails, degree 3 falls back to 2 and 1; ``lowest``
+    stops the fallbacks there (``certified`` passes it so as not to repeat
+    degrees it has just tried on the same gains)."""
+    import h2lmi.evaluate.apriori as ap
+    from h2lmi.errors import CertificateError
+    r = design(hom, "riccati")
+    tried = []
+
+    def failing(fam, spectra, d, q, settings):
+        tried.append(d)
+        raise CertificateError("refused by the test")
+    monkeypatch.setattr(ap, "_control_part", failing)
+    for lowest, expected in ((None, [3, 2, 1]), (2, [3, 2]), (3, [3]), (4, [3])):
+        tried.clear()
+        c = a_priori_certificate(hom, r.F, r.G, degree=3, form="full", lowest=lowest)
+        assert not c.certified and c.status == "failed"
+        assert tried == expected
+    with pytest.raises(ParameterError, match="lowest"):
+        a_priori_certificate(hom, r.F, r.G, lowest=-1)
+
+
 def test_bad_input():
     p = h2lmi.builtin_problem("paper-homogeneous")
     r = design(p, "riccati")

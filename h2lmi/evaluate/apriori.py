@@ -786,7 +786,7 @@ def spectra_of(problem, graphs=None):
 
 
 def a_priori_certificate(problem, F, G, *, degree=DEFAULT_DEGREE, graphs=None,
-                         form="auto", Qt=None, settings=None):
+                         form="auto", Qt=None, settings=None, lowest=None):
     """Certify ``J(F, G) < gamma`` from ``M``, ``l_1``, ``l_M`` and the
     moments ``tr(L1^k)``, ``k <= 4`` (module docstring).
 
@@ -816,6 +816,11 @@ def a_priori_certificate(problem, F, G, *, degree=DEFAULT_DEGREE, graphs=None,
     Qt : (n, n) array_like, optional
         A candidate filter matrix for the reduction (tried first).
     settings : SolverSettings, optional
+    lowest : int, optional
+        The lowest degree tried when the proof at ``degree`` fails (default
+        ``degree - 2``, not below 1). A caller that already holds the lower
+        degrees' results for these gains raises it: the programs are
+        deterministic, so those fallbacks would only repeat them.
 
     Returns
     -------
@@ -856,7 +861,10 @@ def a_priori_certificate(problem, F, G, *, degree=DEFAULT_DEGREE, graphs=None,
     found, reasons = [], []
     # the requested degree first; when its proof fails, up to two lower ones
     # (cheaper and better conditioned)
-    degrees = [x for x in (degree, degree - 1, degree - 2) if x >= min(degree, 1)]
+    if lowest is not None:
+        lowest = positive_int("lowest", lowest, minimum=0, maximum=MAX_DEGREE)
+    degrees = [x for x in (degree, degree - 1, degree - 2) if x >= min(degree, 1)
+               and (lowest is None or x >= lowest)] or [degree]
     if form in ("auto", "reduction"):
         try:
             Qv, fchecks = _filter_part(agent, G, Qt, settings)

@@ -322,8 +322,11 @@ def _refine_at_cap(problem, F, G, cap, top, opts, interval):
     best = c
     if best.gamma > (1 + TIGHT) * d.gamma and best.degree < MAX_DEGREE \
             and problem.agent.n <= FULL_DEGREE_N:
+        # no fallback to the degrees just tried (deterministic programs, the
+        # same results: families instances 5, 20, 21, 28, 29 spent 1.1-4.7 s
+        # repeating them)
         c = a_priori_certificate(problem, d.F, d.G, degree=MAX_DEGREE, form="full",
-                                 settings=st)
+                                 settings=st, lowest=top + 1)
         if c.certified and c.gamma < best.gamma:
             best = c
     return ("refined", best, np.asarray(d.F), np.asarray(d.G)), "certified"
