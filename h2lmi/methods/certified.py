@@ -34,7 +34,7 @@ common-``P`` LMI alternation of :mod:`h2lmi.methods.lmi_designs`
 from __future__ import annotations
 
 import time
-from dataclasses import dataclass, replace
+from dataclasses import dataclass, field, replace
 
 import numpy as np
 
@@ -266,6 +266,10 @@ class _Options:
     tried: list
     lower_bound: float | None = None
     interval: tuple | None = None
+    #: refinement results by refined gains: descents from different
+    #: starts share the Riccati-scaled starts and can end at the same gains
+    #: (families instance 23: twice, 12 s of certificates each time)
+    refined: dict = field(default_factory=dict)
 
 
 def _refined_candidate(problem, F, G, opts):
@@ -301,7 +305,6 @@ def _refine_at_cap(problem, F, G, cap, top, opts, interval):
     what failed recorded in ``opts.tried``."""
     from .descent import descent_homogeneous, riccati_starts
 
-    st = opts.settings
     where = "" if interval is None else ", interval-stable descent"
     try:
         starts = [("start", F, G)] + riccati_starts(problem)
@@ -313,6 +316,19 @@ def _refine_at_cap(problem, F, G, cap, top, opts, interval):
     except (CertificateError, NumericalError) as exc:
         opts.tried.append(f"refined, cap {cap:.3g}{where}: {exc}")
         return None, "descent-failed"
+    key = (np.asarray(d.F).tobytes(), np.asarray(d.G).tobytes(), top)
+    if key in opts.refined:
+        opts.tried.append(f"refined, cap {cap:.3g}{where}: the gains of an "
+                          f"earlier refinement (its result reused)")
+        return opts.refined[key]
+    opts.refined[key] = out = _certify_refined(problem, d, cap, top, opts, where)
+    return out
+
+
+def _certify_refined(problem, d, cap, top, opts, where):
+    """The full-form certificate of the refined design ``d`` (see
+    :func:`_refine_at_cap`)."""
+    st = opts.settings
     # a_priori_certificate itself falls back to lower degrees
     c = a_priori_certificate(problem, d.F, d.G, degree=top, form="full", settings=st)
     if not c.certified:
