@@ -259,6 +259,13 @@ def test_lowest_limits_the_degree_fallbacks(hom, monkeypatch):
         a_priori_certificate(hom, r.F, r.G, lowest=-1)
 
 
+def test_certified_at_the_highest_degree(hom):
+    """degree=4 in certified: the refinement's retry at degree 4 is skipped
+    (it has just been tried), and the bound is still verified and >= J."""
+    d = design(hom, "certified", degree=4)
+    assert d.design.bound == "certified" and d.J <= d.gamma <= 3.0
+
+
 def test_bad_input():
     p = h2lmi.builtin_problem("paper-homogeneous")
     r = design(p, "riccati")

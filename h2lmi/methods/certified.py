@@ -336,11 +336,11 @@ def _certify_refined(problem, d, cap, top, opts, where):
                           f"{c.status}: {c.reason}")
         return None, c.status
     best = c
-    if best.gamma > (1 + TIGHT) * d.gamma and best.degree < MAX_DEGREE \
+    if best.gamma > (1 + TIGHT) * d.gamma and top < MAX_DEGREE \
             and problem.agent.n <= FULL_DEGREE_N:
-        # no fallback to the degrees just tried (deterministic programs, the
-        # same results: families instances 5, 20, 21, 28, 29 spent 1.1-4.7 s
-        # repeating them)
+        # degree MAX_DEGREE, without falling back to the degrees just tried
+        # (deterministic programs, the same results: families instances 5,
+        # 20, 21, 28, 29 spent 1.1-4.7 s repeating them)
         c = a_priori_certificate(problem, d.F, d.G, degree=MAX_DEGREE, form="full",
                                  settings=st, lowest=top + 1)
         if c.certified and c.gamma < best.gamma:
