@@ -266,6 +266,25 @@ def test_certified_at_the_highest_degree(hom):
     assert d.design.bound == "certified" and d.J <= d.gamma <= 3.0
 
 
+def test_descent_route_on_an_instance_far_from_the_lower_bound():
+    """Families instance 185 (n = 3, a 13-follower ring): the Kalman and
+    recipe routes certify 16.4 x the lower bound; descent's own schedule,
+    certified in the full form, 1.074 x. The certified gamma is above J, and
+    J agrees with python-control's full error system."""
+    from pathlib import Path
+
+    from h2lmi.batch.spec import load_spec
+    spec = load_spec(Path(__file__).resolve().parents[1] / "benchmarks" / "specs"
+                     / "families.toml")
+    p = spec.instance_at(185).problem
+    d = design(p, "certified")
+    lb = lower_bound(p)
+    full = h2_cost(p, d.F, d.G, method="full")
+    assert d.design.data.source == "descent"
+    assert abs(full.J - d.J) <= 1e-8 * d.J
+    assert lb <= d.J <= d.gamma <= 1.1 * lb
+
+
 def test_bad_input():
     p = h2lmi.builtin_problem("paper-homogeneous")
     r = design(p, "riccati")

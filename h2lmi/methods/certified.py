@@ -28,7 +28,10 @@ recipe's gains are the best so far, nothing verified, or the best bound is
 more than :data:`RICCATI_REFINE` times the lower bound or the recipe gains'
 ``J``, descent from them is tried too; when nothing verified at all, the
 common-``P`` LMI alternation of :mod:`h2lmi.methods.lmi_designs`
-(``data["fallback"]`` says why).
+(``data["fallback"]`` says why). When the best bound is still more than
+:data:`RICCATI_REFINE` times the lower bound (or nothing verified), method
+``descent``'s own schedule from the Kalman-route, recipe and ``lmi-free``
+gains is certified as one more candidate (``source = "descent"``).
 """
 
 from __future__ import annotations
@@ -39,7 +42,13 @@ from dataclasses import dataclass, field, replace
 import numpy as np
 
 from .._validation import positive_int, positive_scalar
-from ..errors import CertificateError, NumericalError, ParameterError, RiccatiError
+from ..errors import (
+    CertificateError,
+    H2LMIError,
+    NumericalError,
+    ParameterError,
+    RiccatiError,
+)
 from ..evaluate.apriori import DEFAULT_DEGREE, MAX_DEGREE, a_priori_certificate
 from ..linalg.are import control_are, control_gain, observer_gain, solve_fare
 from ..linalg.checks import first_unstable
@@ -316,6 +325,11 @@ def _refine_at_cap(problem, F, G, cap, top, opts, interval):
     except (CertificateError, NumericalError) as exc:
         opts.tried.append(f"refined, cap {cap:.3g}{where}: {exc}")
         return None, "descent-failed"
+    return _certified_once(problem, d, cap, top, opts, where)
+
+
+def _certified_once(problem, d, cap, top, opts, where):
+    """:func:`_certify_refined`, once per refined gains (``opts.refined``)."""
     key = (np.asarray(d.F).tobytes(), np.asarray(d.G).tobytes(), top)
     if key in opts.refined:
         opts.tried.append(f"refined, cap {cap:.3g}{where}: the gains of an "
@@ -436,7 +450,7 @@ def certified_homogeneous_design(problem, *, degree=DEFAULT_DEGREE, graphs=None,
         ``bound = "certified"``; ``data`` has the ``a_priori`` certificate
         record (degree, form, spectrum numbers, terms), ``source``
         (``"kalman"``, ``"refined"``, ``"kalman-capped"``, ``"refined-capped"``,
-        ``"riccati"`` or ``"refined-riccati"``),
+        ``"riccati"``, ``"refined-riccati"`` or ``"descent"``),
         the candidates' bounds, the
         optimisation record and what was tried.
     """
@@ -461,6 +475,8 @@ def certified_homogeneous_design(problem, *, degree=DEFAULT_DEGREE, graphs=None,
             opts, min((c[1] for c in cands), key=lambda c: c.gamma,
                          default=None)):
         cands += _riccati_route(problem, cands, refine, opts)
+    if graphs is None and refine and _far(cands, opts):
+        cands += _descent_route(problem, opts)
     common = None
     if not cands and graphs is None:
         # neither worked: the common-P LMI design, and descent from its gains
@@ -550,6 +566,62 @@ def _riccati_route(problem, cands, refine, opts):
         if ref is not None:
             out.append(("refined-riccati",) + ref[1:])
     return out
+
+
+def _far(cands, opts):
+    """Nothing certified yet, or the best bound is more than
+    :data:`RICCATI_REFINE` times the lower bound."""
+    best = min((c[1].gamma for c in cands), default=None)
+    return best is None or (opts.lower_bound is not None
+                            and best > RICCATI_REFINE * opts.lower_bound)
+
+
+def _descent_route(problem, opts):
+    """Method ``descent``'s own schedule (its starts: the Kalman-route,
+    recipe and ``lmi-free`` gains and the Riccati-scaled ones; its gain cap
+    and line search) with the result certified in the full form, for
+    instances still far from the lower bound: its minimum can be lower and
+    certifiable where the refinements' (smaller cap, halving line search)
+    are not (families instance 185: 16.4 -> 1.07 x the lower bound, 190:
+    2.99 -> 1.36). When its gains leave ``A + l B F`` unstable between the
+    eigenvalues, the same descent keeps the interval stable."""
+    from .descent import descent_homogeneous, riccati_starts
+    from .lmi_designs import lmi_free_homogeneous_design
+
+    starts = []
+    for name, make in (("kalman", lambda: kalman_gains(problem)),
+                       ("riccati", lambda: _riccati_gains(problem, opts.tried)),
+                       ("lmi-free", lambda: _design_gains(
+                           lmi_free_homogeneous_design(problem,
+                                                       settings=opts.settings)))):
+        try:
+            gains = make()
+        except H2LMIError as exc:
+            opts.tried.append(f"descent route, {name} start: {exc}")
+            continue
+        if gains is not None:
+            starts.append((name, *gains))
+    starts += riccati_starts(problem)
+    top = opts.degree if problem.agent.n <= FULL_DEGREE_N else min(opts.degree, 2)
+    for interval in (None, opts.interval):
+        where = ", descent's schedule" + ("" if interval is None
+                                           else ", interval-stable")
+        try:
+            d = descent_homogeneous(problem, starts, interval=interval)
+        except (CertificateError, NumericalError) as exc:
+            opts.tried.append(f"descent route{where}: {exc}")
+            return []
+        found, status = _certified_once(problem, d, d.data.gain_cap, top, opts,
+                                        where)
+        if found is not None:
+            return [("descent",) + found[1:]]
+        if status != "not-applicable" or opts.interval is None:
+            return []
+    return []
+
+
+def _design_gains(design):
+    return np.asarray(design.F), np.asarray(design.G)
 
 
 def _best_design(cands, info, spectra, tried, t0):
