@@ -583,8 +583,9 @@ def _descent_route(problem, opts):
     instances still far from the lower bound: its minimum can be lower and
     certifiable where the refinements' (smaller cap, halving line search)
     are not (families instance 185: 16.4 -> 1.07 x the lower bound, 190:
-    2.99 -> 1.36). When its gains leave ``A + l B F`` unstable between the
-    eigenvalues, the same descent keeps the interval stable."""
+    2.99 -> 1.21, 24: 21.1 -> 1.74). When its gains leave ``A + l B F``
+    unstable between the eigenvalues, the same descent keeps the interval
+    stable."""
     from .descent import descent_homogeneous, riccati_starts
     from .lmi_designs import lmi_free_homogeneous_design
 
