@@ -279,6 +279,29 @@ class _Options:
     #: starts share the Riccati-scaled starts and can end at the same gains
     #: (families instance 23: twice, 12 s of certificates each time)
     refined: dict = field(default_factory=dict)
+    #: the Kalman-route and recipe gains, as the routes computed them (the
+    #: descent route starts from them)
+    gains: dict = field(default_factory=dict)
+
+
+def _top_degree(problem, degree):
+    """The highest degree certified in the full form: ``degree``, at most 2
+    above :data:`FULL_DEGREE_N` states."""
+    return degree if problem.agent.n <= FULL_DEGREE_N else min(degree, 2)
+
+
+def _with_interval_fallback(descend_and_certify, opts):
+    """``descend_and_certify(interval)`` without an interval, and again with
+    ``opts.interval`` when its certificate was not applicable: descent sees
+    only the eigenvalues of L1, and when its gains leave ``A + l B F``
+    unstable between them it descends again keeping the whole interval
+    stable (families instance 44: 148 -> 1.14 x the lower bound); not by
+    default, since the constraint can steer other runs into worse minima
+    (instance 176: 1.21 -> 202). Returns ``(candidate or None, status)``."""
+    found, status = descend_and_certify(None)
+    if status == "not-applicable" and opts.interval is not None:
+        found, status = descend_and_certify(opts.interval)
+    return found, status
 
 
 def _refined_candidate(problem, F, G, opts):
@@ -289,18 +312,12 @@ def _refined_candidate(problem, F, G, opts):
     certificate gives the candidate."""
     degree, gain_cap = opts.degree, opts.gain_cap
     base = 1.01 * float(max(np.linalg.norm(F), np.linalg.norm(G)))
-    top = degree if problem.agent.n <= FULL_DEGREE_N else min(degree, 2)
+    top = _top_degree(problem, degree)
     for rel in CAP_LADDER:
         cap = max(gain_cap * rel, base)
-        found, status = _refine_at_cap(problem, F, G, cap, top, opts, None)
-        if status == "not-applicable" and opts.interval is not None:
-            # descent sees only the eigenvalues of L1: when its gains leave
-            # A + l B F unstable between them, descend again keeping the
-            # whole interval stable (families instance 44: 148 -> 1.14 x the
-            # lower bound); not by default, since the constraint can steer
-            # other runs into worse minima (instance 176: 1.21 -> 202)
-            found, status = _refine_at_cap(problem, F, G, cap, top, opts,
-                                           opts.interval)
+        found, _ = _with_interval_fallback(
+            lambda interval, cap=cap: _refine_at_cap(problem, F, G, cap, top, opts,
+                                                     interval), opts)
         if found is not None:
             return found
         if cap == base:
@@ -379,7 +396,7 @@ def _riccati_candidate(problem, F, G, degree, st, tried):
     regularised with ``E E^T / l_1^2``, its ``F`` scaled by ``c_p``: on
     spread spectra these gains can beat the Kalman structure by a wide
     margin, measured on the families spec)."""
-    top = degree if problem.agent.n <= FULL_DEGREE_N else min(degree, 2)
+    top = _top_degree(problem, degree)
     c = a_priori_certificate(problem, F, G, degree=top, settings=st)
     if not c.certified:
         tried.append(f"riccati gains, degree {top}: {c.status}: {c.reason}")
@@ -510,6 +527,8 @@ def _kalman_route(problem, spectra, graphs, refine, opts):
     cands = []
     cert, F, G, info = _kalman_candidate(problem, spectra, node_sets, degree,
                                          graphs, st, tried)
+    if F is not None:
+        opts.gains["kalman"] = (F, G)
     if cert is not None:
         cands.append(("kalman", cert, F, G))
     if not (refine and graphs is None and F is not None
@@ -543,6 +562,7 @@ def _riccati_route(problem, cands, refine, opts):
     gains = _riccati_gains(problem, tried)
     if gains is None:
         return []
+    opts.gains["riccati"] = gains
     best = min(cands, key=lambda c: c[1].gamma, default=None)
     J = _exact_cost_or_none(problem, *gains)
     out = []
@@ -557,9 +577,7 @@ def _riccati_route(problem, cands, refine, opts):
     # descent from the recipe's gains when they are the best candidate, or
     # when the best bound so far is far from the lower bound or from the
     # recipe gains' own J (descent can move far from either start)
-    far = best is None or best[0] == "riccati" or (
-        opts.lower_bound is not None
-        and best[1].gamma > RICCATI_REFINE * opts.lower_bound) or (
+    far = _far(cands + out, opts) or best[0] == "riccati" or (
         J is not None and RICCATI_REFINE * J < best[1].gamma)
     if refine and far:
         ref = _refined_candidate(problem, *gains, opts)
@@ -589,40 +607,28 @@ def _descent_route(problem, opts):
     from .descent import descent_homogeneous, riccati_starts
     from .lmi_designs import lmi_free_homogeneous_design
 
-    starts = []
-    for name, make in (("kalman", lambda: kalman_gains(problem)),
-                       ("riccati", lambda: _riccati_gains(problem, opts.tried)),
-                       ("lmi-free", lambda: _design_gains(
-                           lmi_free_homogeneous_design(problem,
-                                                       settings=opts.settings)))):
-        try:
-            gains = make()
-        except H2LMIError as exc:
-            opts.tried.append(f"descent route, {name} start: {exc}")
-            continue
-        if gains is not None:
-            starts.append((name, *gains))
+    # the Kalman-route and recipe gains as those routes computed them
+    starts = [(name, *opts.gains[name]) for name in ("kalman", "riccati")
+              if name in opts.gains]
+    try:
+        lf = lmi_free_homogeneous_design(problem, settings=opts.settings)
+        starts.append(("lmi-free", np.asarray(lf.F), np.asarray(lf.G)))
+    except H2LMIError as exc:
+        opts.tried.append(f"descent route, lmi-free start: {exc}")
     starts += riccati_starts(problem)
-    top = opts.degree if problem.agent.n <= FULL_DEGREE_N else min(opts.degree, 2)
-    for interval in (None, opts.interval):
+    top = _top_degree(problem, opts.degree)
+
+    def descend_and_certify(interval):
         where = ", descent's schedule" + ("" if interval is None
                                            else ", interval-stable")
         try:
             d = descent_homogeneous(problem, starts, interval=interval)
         except (CertificateError, NumericalError) as exc:
             opts.tried.append(f"descent route{where}: {exc}")
-            return []
-        found, status = _certified_once(problem, d, d.data.gain_cap, top, opts,
-                                        where)
-        if found is not None:
-            return [("descent",) + found[1:]]
-        if status != "not-applicable" or opts.interval is None:
-            return []
-    return []
-
-
-def _design_gains(design):
-    return np.asarray(design.F), np.asarray(design.G)
+            return None, "descent-failed"
+        return _certified_once(problem, d, d.data.gain_cap, top, opts, where)
+    found, _ = _with_interval_fallback(descend_and_certify, opts)
+    return [] if found is None else [("descent",) + found[1:]]
 
 
 def _best_design(cands, info, spectra, tried, t0):
