@@ -108,3 +108,13 @@ def fake_clarabel(monkeypatch, status="NumericalError", garbage=False):
         return np.zeros(prob.A.shape[1]), -np.ones(prob.A.shape[0])
 
     monkeypatch.setattr(conic, "_clarabel", fake)
+
+
+def families_instance(index):
+    """Instance ``index`` of benchmarks/specs/families.toml (the same on
+    every machine: the spec is seeded), wherever pytest runs from."""
+    from pathlib import Path
+
+    from h2lmi.batch.spec import load_spec
+    specs = Path(__file__).resolve().parents[1] / "benchmarks" / "specs"
+    return load_spec(specs / "families.toml").instance_at(index).problem

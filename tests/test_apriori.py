@@ -24,7 +24,7 @@ from h2lmi.evaluate.lukacs import lukacs_coefficients, project_grams, prove_posi
 from h2lmi.evaluate.reference import mp_cost
 
 from .reference_values import REFS, approx
-from .strategies import homogeneous_problems, moderate
+from .strategies import families_instance, homogeneous_problems, moderate
 
 
 def _assert_not_below_J(problem, gamma, F, G):
@@ -271,12 +271,7 @@ def test_descent_route_on_an_instance_far_from_the_lower_bound():
     recipe routes certify 16.4 x the lower bound; descent's own schedule,
     certified in the full form, 1.074 x. The certified gamma is above J, and
     J agrees with python-control's full error system."""
-    from pathlib import Path
-
-    from h2lmi.batch.spec import load_spec
-    spec = load_spec(Path(__file__).resolve().parents[1] / "benchmarks" / "specs"
-                     / "families.toml")
-    p = spec.instance_at(185).problem
+    p = families_instance(185)
     d = design(p, "certified")
     lb = lower_bound(p)
     full = h2_cost(p, d.F, d.G, method="full")

@@ -17,6 +17,7 @@ from h2lmi.protocols.paper import mode_systems
 
 from .reference_values import REFS, approx
 from .strategies import (
+    families_instance,
     fd_gradient,
     heterogeneous_problems,
     homogeneous_problems,
@@ -303,12 +304,11 @@ def test_interval_keeps_the_closed_loops_stable_between_the_eigenvalues():
     [l_1, l_M] exists. With ``interval`` every iterate stays Hurwitz on the
     grid the certificate checks (``certified`` descends again so when its
     refinement's certificate is not applicable)."""
-    from h2lmi.batch.spec import load_spec
     from h2lmi.linalg.checks import first_unstable
     from h2lmi.methods.certified import kalman_gains
     from h2lmi.methods.descent import descent_homogeneous, riccati_starts
 
-    problem = load_spec("benchmarks/specs/families.toml").instance_at(44).problem
+    problem = families_instance(44)
     g = problem.graph
     grid = np.linspace(g.lambda_min, g.lambda_max, 257)
     starts = [("kalman", *kalman_gains(problem))] + riccati_starts(problem)
