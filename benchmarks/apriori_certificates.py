@@ -45,6 +45,9 @@ from h2lmi.model.generate import random_graph
 from .record import Recorder
 
 SPEC = Path(__file__).parent / "specs" / "families.toml"
+#: The checked-in sweep of the same spec (six methods): its lowest J per
+#: instance says how close any design came to the lower bound.
+SWEEP = Path(__file__).parent / "results" / "sweep_families.parquet"
 
 
 def _percentile(xs, q):
@@ -59,6 +62,21 @@ def _not_below_J(problem, gamma, F, G):
         ref = mp_cost(problem, F, G, dps=40)
         return gamma >= ref, full, ref
     return True, full, ref
+
+
+def _sweep_best_J(path=SWEEP):
+    """Per instance, the lowest exact J of any method of the checked-in
+    families sweep (``{}`` without pyarrow or the file)."""
+    try:
+        import pyarrow.parquet as pq
+        d = pq.read_table(path, columns=["instance", "J"]).to_pydict()
+    except (ImportError, OSError):
+        return {}
+    best = {}
+    for i, J in zip(d["instance"], d["J"]):
+        if J is not None and np.isfinite(J):
+            best[i] = min(best.get(i, np.inf), J)
+    return best
 
 
 def families(count=200, out=print, progress=None):
@@ -113,6 +131,9 @@ def families(count=200, out=print, progress=None):
     g_j = [r["gamma"] / r["J"] for r in good]
     j_lb = [r["J"] / r["lower_bound"] for r in good]
     secs = [r["seconds"] for r in good]
+    best = _sweep_best_J()
+    with_best = [r for r in good if r["instance"] in best]
+    b_lb = [min(best[r["instance"]], r["J"]) / r["lower_bound"] for r in with_best]
     summary = {
         "instances": len(rows), "certified": len(good),
         "errors": len(rows) - len(good), "wrong_numbers": wrong,
@@ -123,6 +144,11 @@ def families(count=200, out=print, progress=None):
         "J_over_lb_p95": _percentile(j_lb, 95),
         "gamma_over_J_median": _percentile(g_j, 50),
         "gamma_over_J_p95": _percentile(g_j, 95),
+        # the lowest J of the sweep's six methods and of this run
+        "best_J_over_lb_p95": _percentile(b_lb, 95),
+        "best_J_above_1_5_lb": sum(x > 1.5 for x in b_lb),
+        "gamma_over_best_J_median": _percentile(
+            [r["gamma"] / min(best[r["instance"]], r["J"]) for r in with_best], 50),
         "fallbacks": sum(r["source"] == "common-P" for r in good),
         "sources": {s: sum(r["source"] == s for r in good)
                     for s in sorted({r["source"] for r in good})},
@@ -139,6 +165,11 @@ def families(count=200, out=print, progress=None):
         f"{summary['gamma_over_J_p95']:.4f}; common-P fallbacks "
         f"{summary['fallbacks']}; gamma below J: {len(wrong)}; "
         f"median {summary['seconds_median']:.1f} s, max {summary['seconds_max']:.1f} s")
+    if with_best:
+        out(f"# lowest J of any method (the checked-in sweep and this run) / LB: "
+            f"p95 {summary['best_J_over_lb_p95']:.4f}, above 1.5 on "
+            f"{summary['best_J_above_1_5_lb']} of {len(with_best)}; gamma / that J "
+            f"median {summary['gamma_over_best_J_median']:.5f}")
     return {"rows": rows, "summary": summary}
 
 

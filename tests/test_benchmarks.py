@@ -181,6 +181,34 @@ def test_apriori_tree_small_without_dense_matrices(monkeypatch):
     assert ref["J"] <= r["a_priori_gamma"] <= 1.01 * ref["J"]
 
 
+def test_apriori_families_small():
+    """Two instances of the families benchmark: certified, no gamma below J,
+    and the lowest J of the checked-in sweep (when pyarrow reads it) not
+    below this run's lower bound (a lower bound is never above the truth)."""
+    from benchmarks import apriori_certificates as ac
+    res = ac.families(count=2, out=lambda *a: None)
+    s = res["summary"]
+    assert s["certified"] == 2 and s["wrong_numbers"] == []
+    best = ac._sweep_best_J()
+    for r in res["rows"]:
+        assert r["lower_bound"] <= r["J"] <= r["gamma"]
+        if r["instance"] in best:
+            assert best[r["instance"]] >= r["lower_bound"]
+    if best:
+        assert s["best_J_over_lb_p95"] >= 1.0
+
+
+def test_apriori_scaling_small():
+    """One families instance, the previous and the current program scaling:
+    both verify, and every verified gamma is at least J."""
+    from benchmarks import apriori_scaling as sc
+    rows = sc.run(first=2, count=1, variants=(sc.VARIANTS[0], sc.VARIANTS[3]),
+                  degrees=(3,), out=lambda *a: None)
+    assert [r["variant"] for r in rows] == [sc.VARIANTS[0][0], sc.VARIANTS[3][0]]
+    assert all(r["failed"] == 0 and len(r["ratios"]) == 1 for r in rows)
+    assert all(x >= 1.0 for r in rows for x in r["ratios"])
+
+
 def test_paper_figures_benchmark_small():
     from benchmarks import paper_figures_time
     rows = paper_figures_time.run(samples=2, workers=(2,), out=lambda *a: None)

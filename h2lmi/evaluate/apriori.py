@@ -102,8 +102,30 @@ _EPS = np.finfo(float).eps
 #: the proof lacked (a larger floor leaves room for the
 #: rounding and change-of-coordinates margins at a small cost in the bound).
 FLOOR_ATTEMPTS = 4
-#: The first floor, in units of ``rel_margin`` times that scale.
-FIRST_FLOOR = 10.0
+#: The first floor, in units of ``rel_margin`` times that scale (1e-10 of
+#: the scale with the default ``rel_margin``). The floor is what the bound
+#: pays for: the mode polynomial is ``t^k`` times the inequality, so a floor
+#: uniform on ``[a, 1]`` asks ``a^-k`` times more slack at ``l_1`` than at
+#: ``l_M``. On the full-form certificates of descent's gains on 79 families
+#: instances, gamma / J at degree 4 had median 1.0080 and maximum 720 with
+#: the floor at 1e-7 of the scale, median 1.0005 and maximum 1.30 at 1e-10,
+#: with no more failed proofs (the proof's own margins are separate:
+#: :func:`~h2lmi.evaluate.lukacs.prove_positive`).
+FIRST_FLOOR = 1e-3
+#: The first floor for SCS, a first-order solver whose solutions are not
+#: accurate enough for the interior-point floor (benchmarks/lmi_scaling.py's
+#: solver comparison, n = 2: 1801 at 1e-3 against Clarabel's 1134.83; 1134.83
+#: at 1e-2 and at 1).
+FIRST_FLOOR_SCS = 1.0
+#: Modes whose Gramians define the balanced coordinates of the certificate's
+#: program (:func:`_balance`). The mode at ``l_M`` alone left the Gramians
+#: at ``l_1`` with condition numbers up to 1e8 on spread spectra with high
+#: gains, where every solve failed or verified nothing (families instances
+#: 0, 14, 148: no certificate of descent's gains at degrees 2-4; with nine
+#: modes 1.005, 1.025 and 1.74 x J at degree 3, before the smaller
+#: :data:`FIRST_FLOOR`; benchmarks/README.md, "Mode-dependent
+#: certificates").
+BALANCE_POINTS = 9
 
 
 # --------------------------------------------------------------- spectrum
@@ -453,20 +475,28 @@ class _NotApplicable(Exception):
     pass
 
 
-def _balance(fam, lam_max):
+def _balance(fam, lam_min, lam_max, points=BALANCE_POINTS):
     """A state transformation ``T`` making the certificate's matrices well
-    scaled: the Lyapunov solutions of the mode at ``l = l_M`` for the output
-    weight and for ``Min`` (dual), balanced as in
-    :meth:`h2lmi.methods.alternation.AgentView.balanced`. Identity when that fails."""
+    scaled on the whole interval: the Lyapunov solutions of the modes at
+    ``points`` geometrically spaced ``l`` in ``[l_1, l_M]`` (``points = 1``:
+    ``l_M`` only) for the output weight and for ``Min`` (dual), each
+    normalised to norm 1 and summed, then balanced as in
+    :meth:`h2lmi.methods.alternation.AgentView.balanced`. Identity when that
+    fails."""
     n = fam.n
+    modes = np.geomspace(lam_min, lam_max, points) if points > 1 else [lam_max]
     try:
-        Ac = fam.A0 + lam_max * fam.A1
-        W = fam.W0 + fam.Wm2 / lam_max**2
-        P1 = sla.solve_continuous_lyapunov(
-            Ac.T, -(W + 1e-12 * max(np.trace(W), 1e-300) * np.eye(n)))
-        X1 = sla.solve_continuous_lyapunov(
-            Ac, -(fam.Min + 1e-12 * max(np.trace(fam.Min), 1e-300) * np.eye(n)))
-        L = np.linalg.cholesky(sym(X1))
+        P1, X1 = np.zeros((n, n)), np.zeros((n, n))
+        for lam in modes:
+            Ac = fam.A0 + lam * fam.A1
+            W = fam.W0 + fam.Wm2 / lam**2
+            Pl = sym(sla.solve_continuous_lyapunov(
+                Ac.T, -(W + 1e-12 * max(np.trace(W), 1e-300) * np.eye(n))))
+            Xl = sym(sla.solve_continuous_lyapunov(
+                Ac, -(fam.Min + 1e-12 * max(np.trace(fam.Min), 1e-300) * np.eye(n))))
+            P1 += Pl / np.linalg.norm(Pl, 2)
+            X1 += Xl / np.linalg.norm(Xl, 2)
+        L = np.linalg.cholesky(X1)
         mu, V = np.linalg.eigh(sym(L.T @ P1 @ L))
         if mu[0] <= 0 or not np.all(np.isfinite(mu)):
             raise np.linalg.LinAlgError
@@ -640,7 +670,7 @@ def _control_part(fam, spectra, degree, q_filter, settings):
     l1 = min(s.lambda_min for s in spectra)
     lM = max(s.lambda_max for s in spectra)
     a = l1 / lM
-    T, Ti = _balance(fam, lM)
+    T, Ti = _balance(fam, l1, lM)
     ft = fam.transformed(T, Ti)
     errs = _transform_errors(fam, T, Ti)
     if errs is None:
@@ -657,7 +687,8 @@ def _control_part(fam, spectra, degree, q_filter, settings):
     # how the certified eigenvalue bound mu follows the floor (odd degree:
     # (b - a) floor; even: floor)
     gain = {D: (1 - a) if D % 2 else 1.0, d: (1 - a) if d % 2 else 1.0}
-    value = settings.rel_margin * scale
+    first = FIRST_FLOOR_SCS if settings.solver == "SCS" else FIRST_FLOOR
+    value = first * settings.rel_margin * scale
     failures = 0
     ratio = np.inf      # residual / certified eigenvalue of the last proof
     for _ in range(FLOOR_ATTEMPTS):
