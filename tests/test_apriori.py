@@ -7,6 +7,7 @@ tests/test_h2.py), python-control / 40-digit references for J, and
 invariants (lower bound <= J <= certified gamma) on random instances."""
 
 import json
+import types
 
 import numpy as np
 import pytest
@@ -280,6 +281,40 @@ def test_descent_route_on_an_instance_far_from_the_lower_bound():
     assert abs(full.J - d.J) <= 1e-8 * d.J
     assert lb <= d.J <= d.gamma <= 2 * lb
     assert d.design.bounds["a_priori_riccati"] > 10 * lb
+
+
+def test_interval_margin_when_the_interval_stable_gains_do_not_certify():
+    """Families instance 33 (n = 4, a 12-follower grid): the refinement's
+    gains leave A + l B F unstable between the eigenvalues, the
+    interval-stable descent's end on the stability boundary (no certificate
+    exists there), and the descent with a stability margin on the interval
+    certifies 1.30 x the lower bound (the recipe's gains: 24 x)."""
+    p = families_instance(33)
+    d = design(p, "certified")
+    lb = lower_bound(p)
+    tried = d.design.data.tried
+    # the interval-stable descent without the margin failed to certify; no
+    # failure with it
+    assert any(t.startswith("refined, cap 1e+03, interval-stable descent, degree")
+               and "failed" in t for t in tried)
+    assert not any("margin" in t for t in tried)
+    assert d.design.data.source == "refined"
+    assert lb <= d.J <= d.gamma <= 1.5 * lb
+    assert abs(h2_cost(p, d.F, d.G, method="full").J - d.J) <= 1e-8 * d.J
+
+
+def test_stable_on_interval_margin():
+    """A scalar agent x' = x + l u with F = -1/l0: A + l B F = 1 - l / l0 is
+    stable exactly for l > l0; a margin asks 1 - l / l0 < -margin (1 + |1 -
+    l / l0|)."""
+    from h2lmi.evaluate.apriori import stable_on_interval
+    agent = types.SimpleNamespace(A=np.array([[1.0]]), B=np.array([[1.0]]))
+    F = np.array([[-1.0 / 0.5]])                      # stable for l > 0.5
+    assert stable_on_interval(agent, F, 0.51, 2.0)
+    assert not stable_on_interval(agent, F, 0.49, 2.0)
+    # at l = 0.51: 1 - 1.02 = -0.02 against -0.1 (1 + 0.02)
+    assert not stable_on_interval(agent, F, 0.51, 2.0, margin=0.1)
+    assert stable_on_interval(agent, F, 0.6, 2.0, margin=0.1)
 
 
 def test_bad_input():

@@ -54,6 +54,7 @@ from ..linalg.checks import (
     Check,
     check_positive_definite,
     first_unstable,
+    spectral_abscissa,
     sym,
 )
 from ..linalg.conic import (
@@ -546,12 +547,23 @@ def _transform_errors(fam, T, Ti):
             dual(fam.Minf))
 
 
-def stable_on_interval(agent, F, lo, hi):
-    """Whether ``A + l B F`` is Hurwitz on the :data:`GRID_POINTS`-point grid
-    of ``[lo, hi]`` (necessary for a mode-dependent certificate there)."""
-    ts = np.linspace(lo, hi, GRID_POINTS)
-    return first_unstable(agent.A[None] + ts[:, None, None] * (agent.B @ F)[None]) \
-        is None
+def stable_on_interval(agent, F, lo, hi, margin=None):
+    """Whether ``A + l B F`` is Hurwitz on the :data:`GRID_POINTS`-point
+    uniform and geometric grids of ``[lo, hi]`` (necessary for a
+    mode-dependent certificate there). The geometric grid resolves the low
+    end of spread spectra: on families instance 33 the interval-stable
+    descent's gains passed the uniform grid (spacing 0.027) with ``A + l B
+    F`` unstable on a narrow band around ``l = 0.41``, and the certificate's
+    program was infeasible. ``margin``: ask for a spectral abscissa below
+    ``-margin (1 + ||A + l B F||_F)`` instead of the rounding rule of
+    :func:`~h2lmi.linalg.checks.first_unstable`."""
+    ts = np.concatenate([np.linspace(lo, hi, GRID_POINTS),
+                         np.geomspace(lo, hi, GRID_POINTS)])
+    M = agent.A[None] + ts[:, None, None] * (agent.B @ F)[None]
+    if margin is None:
+        return first_unstable(M) is None
+    return bool(np.all(spectral_abscissa(M)
+                       < -margin * (1.0 + np.linalg.norm(M, axis=(-2, -1)))))
 
 
 def certificate_program(fam, lam_max, a, d, mus, qterm, onorm, floor):

@@ -297,11 +297,26 @@ def _with_interval_fallback(descend_and_certify, opts):
     unstable between them it descends again keeping the whole interval
     stable (families instance 44: 148 -> 1.14 x the lower bound); not by
     default, since the constraint can steer other runs into worse minima
-    (instance 176: 1.21 -> 202). Returns ``(candidate or None, status)``."""
-    found, status = descend_and_certify(None)
+    (instance 176: 1.21 -> 202). When the interval-stable descent's gains
+    do not certify either, once more with a stability margin on the
+    interval (:data:`h2lmi.methods.descent.INTERVAL_MARGIN`; instance 33:
+    24 -> 1.30 x the lower bound). ``descend_and_certify(interval,
+    margin)``; returns ``(candidate or None, status)``."""
+    from .descent import INTERVAL_MARGIN
+
+    found, status = descend_and_certify(None, None)
     if status == "not-applicable" and opts.interval is not None:
-        found, status = descend_and_certify(opts.interval)
+        found, status = descend_and_certify(opts.interval, None)
+        if found is None and status != "descent-failed":
+            found, status = descend_and_certify(opts.interval, INTERVAL_MARGIN)
     return found, status
+
+
+def _where(what, interval, margin):
+    """The record's words for a descent with ``interval`` and ``margin``."""
+    if interval is None:
+        return ""
+    return what + ("" if margin is None else f", margin {margin:g}")
 
 
 def _refined_candidate(problem, F, G, opts):
@@ -316,8 +331,8 @@ def _refined_candidate(problem, F, G, opts):
     for rel in CAP_LADDER:
         cap = max(gain_cap * rel, base)
         found, _ = _with_interval_fallback(
-            lambda interval, cap=cap: _refine_at_cap(problem, F, G, cap, top, opts,
-                                                     interval), opts)
+            lambda interval, margin, cap=cap: _refine_at_cap(
+                problem, F, G, cap, top, opts, interval, margin), opts)
         if found is not None:
             return found
         if cap == base:
@@ -325,20 +340,20 @@ def _refined_candidate(problem, F, G, opts):
     return None
 
 
-def _refine_at_cap(problem, F, G, cap, top, opts, interval):
+def _refine_at_cap(problem, F, G, cap, top, opts, interval, margin=None):
     """One refinement: ``(("refined", cert, F, G), "certified")`` or
     ``(None, status)`` (``"descent-failed"``, or the certificate's status),
     what failed recorded in ``opts.tried``."""
     from .descent import descent_homogeneous, riccati_starts
 
-    where = "" if interval is None else ", interval-stable descent"
+    where = _where(", interval-stable descent", interval, margin)
     try:
         starts = [("start", F, G)] + riccati_starts(problem)
         # the previous line search: the refined designs (and their
         # certificates) are those of earlier versions
         d = descent_homogeneous(problem, starts, gain_cap=cap, maxiter=opts.maxiter,
                                 line_search="halve", evaluation="kron",
-                                interval=interval)
+                                interval=interval, interval_margin=margin)
     except (CertificateError, NumericalError) as exc:
         opts.tried.append(f"refined, cap {cap:.3g}{where}: {exc}")
         return None, "descent-failed"
@@ -618,11 +633,11 @@ def _descent_route(problem, opts):
     starts += riccati_starts(problem)
     top = _top_degree(problem, opts.degree)
 
-    def descend_and_certify(interval):
-        where = ", descent's schedule" + ("" if interval is None
-                                           else ", interval-stable")
+    def descend_and_certify(interval, margin):
+        where = ", descent's schedule" + _where(", interval-stable", interval, margin)
         try:
-            d = descent_homogeneous(problem, starts, interval=interval)
+            d = descent_homogeneous(problem, starts, interval=interval,
+                                    interval_margin=margin)
         except (CertificateError, NumericalError) as exc:
             opts.tried.append(f"descent route{where}: {exc}")
             return None, "descent-failed"

@@ -301,13 +301,22 @@ def riccati_starts(problem, count=4, span=(1.0, 1.0)):
     return [(f"are/l={ell:.4g}", opt.F / ell, opt.G) for ell in ells]
 
 
+def _screen_starts(gv, packed):
+    """The finite-cost starts of ``packed`` as ``(J0, name, x0)``, lowest
+    first."""
+    J0s = gv.fg_many([x0 for _, x0 in packed])[0] if packed else []
+    return sorted(((J0, name, x0) for (name, x0), J0 in zip(packed, J0s)
+                   if np.isfinite(J0)), key=lambda c: c[0])
+
+
 class _GainVector:
     """``(F, G)`` as one vector ``x`` for BFGS, with ``J`` and its gradient."""
 
-    def __init__(self, problem, evaluation="cascade", interval=None):
+    def __init__(self, problem, evaluation="cascade", interval=None, margin=None):
         self.problem = problem
         self.evaluation = evaluation
         self.interval = interval
+        self.margin = margin
         ag = problem.agent
         self.shapes = ((ag.m, ag.n), (ag.n, ag.r))
         self.split = ag.m * ag.n
@@ -350,7 +359,7 @@ class _GainVector:
         if self.interval is not None:
             for k in np.flatnonzero(np.isfinite(fs)):
                 if not stable_on_interval(self.problem.agent, pairs[k][0],
-                                          *self.interval):
+                                          *self.interval, margin=self.margin):
                     fs[k], gs[k] = np.inf, None
         return fs, gs
 
@@ -365,6 +374,15 @@ PROBE = None
 KEEP = 3
 #: Relative-decrease stopping tolerance of each BFGS run.
 FTOL = 1e-12
+#: The stability margin ``certified`` asks of ``interval_margin=`` when the
+#: interval-stable descent's gains do not certify: those runs can end on the
+#: stability boundary between the grid points (families instance 33: a
+#: spectral abscissa of +1.5e-6 at l = 0.415), where no certificate exists;
+#: with the margin 1e-3 its gains certify at 1.37 x the lower bound (the
+#: recipe's gains: 24 x); 1e-2 left no start. Not the default of
+#: ``interval=``: on instance 60 it steers descent to 5.0 x the lower bound
+#: instead of 2.2 x.
+INTERVAL_MARGIN = 1e-3
 
 
 def _run_starts(gv, cands, gain_cap, maxiter, probe, keep, options):
@@ -417,7 +435,7 @@ def _best_certified(problem, gv, results, rel_gap):
 def descent_homogeneous(problem, initial, *, max_starts=None, gain_cap=1e4,
                         maxiter=1000, rel_gap=1e-7, probe=PROBE, keep=KEEP,
                         ftol=FTOL, line_search="interpolate", evaluation="cascade",
-                        interval=None):
+                        interval=None, interval_margin=None):
     """Method ``descent`` for homogeneous problems (see module docstring).
 
     Parameters
@@ -455,6 +473,11 @@ def descent_homogeneous(problem, initial, *, max_starts=None, gain_cap=1e4,
         at the eigenvalues of ``L1`` (a step leaving it is rejected like an
         unstable one): the necessary condition of an a-priori certificate
         on ``[l_1, l_M]``, which ``certified`` asks of its refinement.
+    interval_margin : float, optional
+        With ``interval``: ask for a spectral abscissa of ``A + l B F`` below
+        ``-interval_margin (1 + ||A + l B F||_F)`` on the interval's grids
+        (:func:`h2lmi.evaluate.apriori.stable_on_interval`), when some start
+        has it (otherwise the plain interval rule).
 
     Returns
     -------
@@ -479,13 +502,18 @@ def descent_homogeneous(problem, initial, *, max_starts=None, gain_cap=1e4,
         if not lo <= hi:
             raise ParameterError(f"interval must be (low, high), got {interval!r}")
         interval = (lo, hi)
-    gv = _GainVector(problem, evaluation, interval)
+    if interval_margin is not None:
+        interval_margin = positive_scalar("interval_margin", interval_margin)
+    gv = _GainVector(problem, evaluation, interval,
+                     None if interval is None else interval_margin)
     t0 = time.perf_counter()
     packed = [(name, gv.pack(name, F0, G0)) for name, F0, G0 in initial]
     packed = [(name, x0) for name, x0 in packed if max(gv.norms(x0)) <= gain_cap]
-    J0s = gv.fg_many([x0 for _, x0 in packed])[0] if packed else []
-    cands = sorted(((J0, name, x0) for (name, x0), J0 in zip(packed, J0s)
-                    if np.isfinite(J0)), key=lambda c: c[0])
+    cands = _screen_starts(gv, packed)
+    if not cands and interval is not None and interval_margin is not None:
+        # no start has the margin: the interval without it
+        gv = _GainVector(problem, evaluation, interval)
+        cands = _screen_starts(gv, packed)
     cands = cands[:None if max_starts is None else max(1, int(max_starts))]
     results = _run_starts(gv, cands, gain_cap, maxiter, probe, keep,
                           dict(ftol=ftol, line_search=line_search))
