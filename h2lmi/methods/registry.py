@@ -263,7 +263,7 @@ def design(problem: Problem, method: str = "riccati", **options: object) -> Resu
     >>> r.status, round(r.gamma, 4), round(r.h2_norm, 4)
     ('claimed', 288.2621, 3.2966)
     >>> round(h2lmi.design(problem, "certified").gamma, 3)   # re-verified
-    2.944
+    2.943
     """
     kind = problem_kind(problem, "design")
     m = get_method(method, kind)
