@@ -50,11 +50,12 @@ import scipy.sparse as sp
 from .._validation import frozen, gains, positive_int
 from ..errors import CertificateError, NumericalError, ParameterError, SolverError
 from ..linalg.checks import (
+    STABILITY_RTOL,
     Certificate,
     Check,
+    check_hurwitz,
     check_positive_definite,
     first_unstable,
-    spectral_abscissa,
     sym,
 )
 from ..linalg.conic import (
@@ -555,15 +556,14 @@ def stable_on_interval(agent, F, lo, hi, margin=None):
     descent's gains passed the uniform grid (spacing 0.027) with ``A + l B
     F`` unstable on a narrow band around ``l = 0.41``, and the certificate's
     program was infeasible. ``margin``: ask for a spectral abscissa below
-    ``-margin (1 + ||A + l B F||_F)`` instead of the rounding rule of
-    :func:`~h2lmi.linalg.checks.first_unstable`."""
+    ``-margin (1 + ||A + l B F||_F)`` instead of the rounding rule
+    (:data:`~h2lmi.linalg.checks.STABILITY_RTOL`) of
+    :func:`~h2lmi.linalg.checks.check_hurwitz`."""
     ts = np.concatenate([np.linspace(lo, hi, GRID_POINTS),
                          np.geomspace(lo, hi, GRID_POINTS)])
     M = agent.A[None] + ts[:, None, None] * (agent.B @ F)[None]
-    if margin is None:
-        return first_unstable(M) is None
-    return bool(np.all(spectral_abscissa(M)
-                       < -margin * (1.0 + np.linalg.norm(M, axis=(-2, -1)))))
+    return check_hurwitz("A + l B F on the interval", M, rtol=STABILITY_RTOL
+                         if margin is None else margin).passed
 
 
 def certificate_program(fam, lam_max, a, d, mus, qterm, onorm, floor):

@@ -341,45 +341,51 @@ def _refined_candidate(problem, F, G, opts):
 
 
 def _refine_at_cap(problem, F, G, cap, top, opts, interval, margin=None):
-    """One refinement: ``(("refined", cert, F, G), "certified")`` or
-    ``(None, status)`` (``"descent-failed"``, or the certificate's status),
-    what failed recorded in ``opts.tried``."""
-    from .descent import descent_homogeneous, riccati_starts
+    """One refinement: descent from ``(F, G)`` and the Riccati-scaled starts
+    under the gain cap ``cap`` (see :func:`_descend_and_certify`)."""
+    from .descent import riccati_starts
 
-    where = _where(", interval-stable descent", interval, margin)
+    label = f"refined, cap {cap:.3g}" + _where(", interval-stable descent",
+                                                interval, margin)
+    # the previous line search: the refined designs (and their certificates)
+    # are those of earlier versions
+    return _descend_and_certify(
+        problem, [("start", F, G)] + riccati_starts(problem), top, opts, label,
+        gain_cap=cap, maxiter=opts.maxiter, line_search="halve", evaluation="kron",
+        interval=interval, interval_margin=margin)
+
+
+def _descend_and_certify(problem, starts, top, opts, label, **options):
+    """:func:`~h2lmi.methods.descent.descent_homogeneous` from ``starts``
+    with ``options``, and the full-form certificate of its gains, once per
+    gains (``opts.refined``: descents from different starts can end at the
+    same gains). Returns ``(("refined", cert, F, G), "certified")`` or
+    ``(None, status)`` (``"descent-failed"``, or the certificate's status);
+    what failed is recorded in ``opts.tried`` under ``label``."""
+    from .descent import descent_homogeneous
+
     try:
-        starts = [("start", F, G)] + riccati_starts(problem)
-        # the previous line search: the refined designs (and their
-        # certificates) are those of earlier versions
-        d = descent_homogeneous(problem, starts, gain_cap=cap, maxiter=opts.maxiter,
-                                line_search="halve", evaluation="kron",
-                                interval=interval, interval_margin=margin)
+        d = descent_homogeneous(problem, starts, **options)
     except (CertificateError, NumericalError) as exc:
-        opts.tried.append(f"refined, cap {cap:.3g}{where}: {exc}")
+        opts.tried.append(f"{label}: {exc}")
         return None, "descent-failed"
-    return _certified_once(problem, d, cap, top, opts, where)
-
-
-def _certified_once(problem, d, cap, top, opts, where):
-    """:func:`_certify_refined`, once per refined gains (``opts.refined``)."""
     key = (np.asarray(d.F).tobytes(), np.asarray(d.G).tobytes(), top)
     if key in opts.refined:
-        opts.tried.append(f"refined, cap {cap:.3g}{where}: the gains of an "
-                          f"earlier refinement (its result reused)")
+        opts.tried.append(f"{label}: the gains of an earlier refinement (its "
+                          f"result reused)")
         return opts.refined[key]
-    opts.refined[key] = out = _certify_refined(problem, d, cap, top, opts, where)
+    opts.refined[key] = out = _certify_refined(problem, d, top, opts, label)
     return out
 
 
-def _certify_refined(problem, d, cap, top, opts, where):
+def _certify_refined(problem, d, top, opts, label):
     """The full-form certificate of the refined design ``d`` (see
-    :func:`_refine_at_cap`)."""
+    :func:`_descend_and_certify`)."""
     st = opts.settings
     # a_priori_certificate itself falls back to lower degrees
     c = a_priori_certificate(problem, d.F, d.G, degree=top, form="full", settings=st)
     if not c.certified:
-        opts.tried.append(f"refined, cap {cap:.3g}{where}, degree {top}: "
-                          f"{c.status}: {c.reason}")
+        opts.tried.append(f"{label}, degree {top}: {c.status}: {c.reason}")
         return None, c.status
     best = c
     if best.gamma > (1 + TIGHT) * d.gamma and top < MAX_DEGREE \
@@ -619,7 +625,7 @@ def _descent_route(problem, opts):
     2.99 -> 1.21, 24: 21.1 -> 1.74). When its gains leave ``A + l B F``
     unstable between the eigenvalues, the same descent keeps the interval
     stable."""
-    from .descent import descent_homogeneous, riccati_starts
+    from .descent import riccati_starts
     from .lmi_designs import lmi_free_homogeneous_design
 
     # the Kalman-route and recipe gains as those routes computed them
@@ -634,14 +640,10 @@ def _descent_route(problem, opts):
     top = _top_degree(problem, opts.degree)
 
     def descend_and_certify(interval, margin):
-        where = ", descent's schedule" + _where(", interval-stable", interval, margin)
-        try:
-            d = descent_homogeneous(problem, starts, interval=interval,
-                                    interval_margin=margin)
-        except (CertificateError, NumericalError) as exc:
-            opts.tried.append(f"descent route{where}: {exc}")
-            return None, "descent-failed"
-        return _certified_once(problem, d, d.data.gain_cap, top, opts, where)
+        label = "descent route, descent's schedule" + _where(
+            ", interval-stable", interval, margin)
+        return _descend_and_certify(problem, starts, top, opts, label,
+                                    interval=interval, interval_margin=margin)
     found, _ = _with_interval_fallback(descend_and_certify, opts)
     return [] if found is None else [("descent",) + found[1:]]
 

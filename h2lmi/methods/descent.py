@@ -301,14 +301,6 @@ def riccati_starts(problem, count=4, span=(1.0, 1.0)):
     return [(f"are/l={ell:.4g}", opt.F / ell, opt.G) for ell in ells]
 
 
-def _screen_starts(gv, packed):
-    """The finite-cost starts of ``packed`` as ``(J0, name, x0)``, lowest
-    first."""
-    J0s = gv.fg_many([x0 for _, x0 in packed])[0] if packed else []
-    return sorted(((J0, name, x0) for (name, x0), J0 in zip(packed, J0s)
-                   if np.isfinite(J0)), key=lambda c: c[0])
-
-
 class _GainVector:
     """``(F, G)`` as one vector ``x`` for BFGS, with ``J`` and its gradient."""
 
@@ -476,8 +468,8 @@ def descent_homogeneous(problem, initial, *, max_starts=None, gain_cap=1e4,
     interval_margin : float, optional
         With ``interval``: ask for a spectral abscissa of ``A + l B F`` below
         ``-interval_margin (1 + ||A + l B F||_F)`` on the interval's grids
-        (:func:`h2lmi.evaluate.apriori.stable_on_interval`), when some start
-        has it (otherwise the plain interval rule).
+        (:func:`h2lmi.evaluate.apriori.stable_on_interval`); starts without
+        it are skipped like unstable ones.
 
     Returns
     -------
@@ -509,11 +501,9 @@ def descent_homogeneous(problem, initial, *, max_starts=None, gain_cap=1e4,
     t0 = time.perf_counter()
     packed = [(name, gv.pack(name, F0, G0)) for name, F0, G0 in initial]
     packed = [(name, x0) for name, x0 in packed if max(gv.norms(x0)) <= gain_cap]
-    cands = _screen_starts(gv, packed)
-    if not cands and interval is not None and interval_margin is not None:
-        # no start has the margin: the interval without it
-        gv = _GainVector(problem, evaluation, interval)
-        cands = _screen_starts(gv, packed)
+    J0s = gv.fg_many([x0 for _, x0 in packed])[0] if packed else []
+    cands = sorted(((J0, name, x0) for (name, x0), J0 in zip(packed, J0s)
+                    if np.isfinite(J0)), key=lambda c: c[0])
     cands = cands[:None if max_starts is None else max(1, int(max_starts))]
     results = _run_starts(gv, cands, gain_cap, maxiter, probe, keep,
                           dict(ftol=ftol, line_search=line_search))
