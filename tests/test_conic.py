@@ -74,6 +74,27 @@ def test_direct_clarabel_and_cvxpy_agree_with_the_largest_eigenvalue(n, seed):
         assert np.linalg.eigvalsh(S)[0] > -1e-7
 
 
+def test_solver_threads_do_not_change_the_solution(monkeypatch):
+    """Clarabel on one thread (the default) and on its own choice of threads
+    solve a certificate program to the same bits, and the setting reaches
+    Clarabel."""
+    import clarabel
+
+    seen = []
+    original = clarabel.DefaultSolver
+
+    def spy(P, q, A, b, cones, settings):
+        seen.append(settings.max_threads)
+        return original(P, q, A, b, cones, settings)
+
+    monkeypatch.setattr(clarabel, "DefaultSolver", spy)
+    prob = _max_eig_program(_sym(np.random.default_rng(3), 5))
+    x1, s1 = solve_conic(prob, SolverSettings(), "test")
+    x0, s0 = solve_conic(prob, SolverSettings(solver_threads=0), "test")
+    assert seen == [1, 0]
+    assert np.array_equal(x0, x1) and np.array_equal(s0, s1)
+
+
 def test_infeasible_program_is_a_solver_error():
     # t = 1 and t = 2 at once
     prob = ConicProblem(np.zeros(1), sp.csc_matrix(np.array([[1.0], [1.0]])),

@@ -326,6 +326,10 @@ def test_solver_settings_validation():
         SolverSettings(tol_feas=-1)
     with pytest.raises(ParameterError, match="max_alternations"):
         SolverSettings(max_alternations=0)
+    for bad in (-1, 1.5, True, "2"):
+        with pytest.raises(ParameterError, match="solver_threads"):
+            SolverSettings(solver_threads=bad)
+    assert SolverSettings().solver_options()["max_threads"] == 1
     labels = [r[0] for r in SolverSettings().ladder()]
     assert labels[0] == "clarabel" and labels[-1] == "feasibility below the bound"
     assert len(SolverSettings(retry=False).ladder()) == 1

@@ -136,6 +136,7 @@ def _clarabel(prob, settings, what):
     st.tol_gap_rel = settings.tol_gap_rel
     st.tol_feas = settings.tol_feas
     st.max_iter = settings.max_iter
+    st.max_threads = int(settings.solver_threads)
     cones = []
     if prob.zero:
         cones.append(clarabel.ZeroConeT(prob.zero))

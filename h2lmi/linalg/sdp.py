@@ -38,6 +38,13 @@ class SolverSettings:
         first 30 families instances, 100 instead of 200 verified the same
         213, in 73.8 s instead of 79.9 s (benchmarks/apriori_programs.py);
         runs that need more iterations rarely verify.
+    solver_threads : int
+        Clarabel's ``max_threads`` (``0``: Clarabel's own choice, every
+        core). One thread by default: the programs here are small, and on
+        the certificate programs of the families spec one thread gave the
+        same iterates to the bit in 0.6 x the time of Clarabel's default
+        on this project's 2-core machine (benchmarks/solver_threads.py);
+        a sweep's workers then do not compete for the cores either.
     rel_margin : float
         Strictness of the LMIs: ``LMI <= -rel_margin * scale * I`` with
         ``scale`` the 2-norm of the LMI at the starting point.
@@ -67,6 +74,7 @@ class SolverSettings:
     tol_feas: float = 1e-8
     max_iter: int = 200
     certificate_max_iter: int = 100
+    solver_threads: int = 1
     rel_margin: float = 1e-7
     max_alternations: int = 50
     rtol: float = 1e-6
@@ -92,6 +100,10 @@ class SolverSettings:
             v = getattr(self, name)
             if isinstance(v, bool) or not isinstance(v, (int, np.integer)) or v < 1:
                 raise ParameterError(f"{name} must be a positive integer, got {v!r}")
+        v = self.solver_threads
+        if isinstance(v, bool) or not isinstance(v, (int, np.integer)) or v < 0:
+            raise ParameterError(f"solver_threads must be a non-negative integer, "
+                                 f"got {v!r}")
 
     def ladder(self):
         """The retry ladder: ``(label, settings, margin factor, mode)`` rungs,
@@ -123,7 +135,8 @@ class SolverSettings:
         """Keyword options for ``Problem.solve``."""
         if self.solver == "CLARABEL":
             return {"tol_gap_abs": self.tol_gap_abs, "tol_gap_rel": self.tol_gap_rel,
-                    "tol_feas": self.tol_feas, "max_iter": self.max_iter}
+                    "tol_feas": self.tol_feas, "max_iter": self.max_iter,
+                    "max_threads": int(self.solver_threads)}
         if self.solver == "SCS":
             return {"eps": self.tol_feas, "max_iters": 100 * self.max_iter}
         return {}
