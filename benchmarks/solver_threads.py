@@ -116,10 +116,12 @@ def run_dims(dims=(6, 8, 10, 12), instances=3, out=print):
                     walls.append(time.perf_counter() - t0)
                     gammas[threads, k] = r.gamma
                 med[threads] = statistics.median(walls)
-            same += sum(gammas[0, k] == gammas[1, k] for k in range(len(probs[n])))
+            equal = sum(gammas[0, k] == gammas[1, k] for k in range(len(probs[n])))
+            same += equal
             total += len(probs[n])
             rows.append({"n": n, "method": m, "default_s": med[0],
-                         "one_thread_s": med[1]})
+                         "one_thread_s": med[1], "identical": equal,
+                         "designs": len(probs[n])})
             out(f"{n:>3} {m:<9} {med[0]:>9.3f} {med[1]:>9.3f}")
     out(f"identical bounds on {same} of {total} designs")
     return rows

@@ -209,6 +209,16 @@ def test_apriori_scaling_small():
     assert all(x >= 1.0 for r in rows for x in r["ratios"])
 
 
+def test_solver_threads_small():
+    """Clarabel on one thread and on its default threads: the same solutions
+    to the bit on one instance's certificate programs, the same LMI bounds."""
+    from benchmarks import solver_threads
+    row = solver_threads.run_programs(count=1, out=lambda *a: None)
+    assert row["programs"] > 0 and row["not_identical"] == 0
+    rows = solver_threads.run_dims(dims=(6,), instances=1, out=lambda *a: None)
+    assert [r["identical"] for r in rows] == [1, 1]
+
+
 def test_paper_figures_benchmark_small():
     from benchmarks import paper_figures_time
     rows = paper_figures_time.run(samples=2, workers=(2,), out=lambda *a: None)
