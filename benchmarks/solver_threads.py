@@ -6,19 +6,22 @@ Run ``python -m benchmarks.solver_threads [--families 10] [--dims]``.
   (:func:`h2lmi.evaluate.apriori.side_certificates`) of the ``riccati`` and
   ``lmi-free`` designs of the first ``--families`` instances of
   ``benchmarks/specs/families.toml`` (reduction and full form, every Gram
-  floor tried), each solved by Clarabel directly with ``max_threads`` 0
-  (Clarabel's choice: every core) and 1, alternately. Reported: total
-  seconds each way and on how many programs the two solutions (primal point
-  and cone point) are not identical to the bit.
+  floor tried) and those ``certified`` solves on them, each solved by
+  Clarabel directly with ``max_threads`` 0 (Clarabel's choice: every core)
+  and 1, alternately. Reported: total seconds each way and on how many
+  programs the two solutions (primal point and cone point) are not
+  identical to the bit, with the largest relative difference of the
+  objective.
 - ``--dims``: ``lmi`` and ``lmi-free`` (through cvxpy) on the n = 6..12
   instances of benchmarks/lmi_scaling.py (M = 8, 3 per n) with
   ``solver_threads=0`` and ``1``: median design seconds and whether the
   bounds are identical.
 
-Threads only change how Clarabel's linear algebra is scheduled, not what it
-computes, so the bit comparison is the check that one thread is the same
-solver; the time is what ``SolverSettings.solver_threads = 1`` (the
-default) is for.
+Threads change how Clarabel's linear algebra is scheduled, and with it the
+rounding of some factorisations: the bit comparison says how often that
+changes a solution, the objective difference by how much (every solution is
+re-verified either way); the time is what ``SolverSettings.solver_threads =
+1`` (the default) is for.
 """
 
 from __future__ import annotations
@@ -43,7 +46,8 @@ SPEC = Path(__file__).parent / "specs" / "families.toml"
 def certificate_programs(count=10):
     """``[(ConicProblem, SolverSettings)]`` of the side certificates of the
     ``riccati`` and ``lmi-free`` designs of the first ``count`` families
-    instances (recorded as the certificates solve them)."""
+    instances and of ``certified``'s own certificates (recorded as they are
+    solved)."""
     from h2lmi.batch.spec import load_spec
     from h2lmi.evaluate.apriori import side_certificates
 
@@ -62,6 +66,7 @@ def certificate_programs(count=10):
                 continue
             for method in ("riccati", "lmi-free"):
                 side_certificates(problem, design(problem, method))
+            design(problem, "certified")
     finally:
         conic._clarabel = original
     return seen
@@ -78,19 +83,24 @@ def run_programs(count=10, out=print):
     """Time every recorded program both ways; returns the summary row."""
     progs = certificate_programs(count)
     secs = {0: 0.0, 1: 0.0}
-    differ = 0
+    differ, worst = 0, 0.0
     for prob, settings in progs:
         t0, x0, s0 = _solve(prob, settings, 0)
         t1, x1, s1 = _solve(prob, settings, 1)
         secs[0] += t0
         secs[1] += t1
-        differ += not (np.array_equal(x0, x1) and np.array_equal(s0, s1))
+        if not (np.array_equal(x0, x1) and np.array_equal(s0, s1)):
+            differ += 1
+            f0, f1 = prob.q @ x0, prob.q @ x1
+            worst = max(worst, abs(f1 - f0) / max(abs(f0), 1e-300))
     row = {"programs": len(progs), "default_s": secs[0], "one_thread_s": secs[1],
-           "ratio": secs[1] / secs[0], "not_identical": differ}
-    out(f"{len(progs)} certificate programs (first {count} families instances, "
-        f"riccati and lmi-free gains): Clarabel default {secs[0]:.2f} s, one thread "
-        f"{secs[1]:.2f} s ({row['ratio']:.2f} x); solutions not bit-identical: "
-        f"{differ}")
+           "ratio": secs[1] / secs[0], "not_identical": differ,
+           "max_objective_difference": worst}
+    out(f"{len(progs)} certificate programs (first {count} families instances: "
+        f"side certificates of the riccati and lmi-free gains, certified's own): "
+        f"Clarabel default {secs[0]:.2f} s, one thread {secs[1]:.2f} s "
+        f"({row['ratio']:.2f} x); solutions not bit-identical: {differ} (objective "
+        f"differing by at most {worst:.2g} relative)")
     return row
 
 

@@ -210,11 +210,13 @@ def test_apriori_scaling_small():
 
 
 def test_solver_threads_small():
-    """Clarabel on one thread and on its default threads: the same solutions
-    to the bit on one instance's certificate programs, the same LMI bounds."""
+    """Clarabel on one thread and on its default threads: on one instance's
+    certificate programs the objectives agree to the solver's tolerance (the
+    threads change the rounding of some factorisations, not the solution),
+    and so do the LMI bounds at n = 6."""
     from benchmarks import solver_threads
     row = solver_threads.run_programs(count=1, out=lambda *a: None)
-    assert row["programs"] > 0 and row["not_identical"] == 0
+    assert row["programs"] > 0 and row["max_objective_difference"] < 1e-6
     rows = solver_threads.run_dims(dims=(6,), instances=1, out=lambda *a: None)
     assert [r["identical"] for r in rows] == [1, 1]
 

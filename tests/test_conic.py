@@ -75,9 +75,9 @@ def test_direct_clarabel_and_cvxpy_agree_with_the_largest_eigenvalue(n, seed):
 
 
 def test_solver_threads_do_not_change_the_solution(monkeypatch):
-    """Clarabel on one thread (the default) and on its own choice of threads
-    solve a certificate program to the same bits, and the setting reaches
-    Clarabel."""
+    """The setting reaches Clarabel, and on a small program one thread (the
+    default) and Clarabel's own choice give the same solution to the bit
+    (larger programs can round differently: benchmarks/solver_threads.py)."""
     import clarabel
 
     seen = []

@@ -41,10 +41,14 @@ class SolverSettings:
     solver_threads : int
         Clarabel's ``max_threads`` (``0``: Clarabel's own choice, every
         core). One thread by default: the programs here are small, and on
-        the certificate programs of the families spec one thread gave the
-        same iterates to the bit in 0.6 x the time of Clarabel's default
-        on this project's 2-core machine (benchmarks/solver_threads.py);
-        a sweep's workers then do not compete for the cores either.
+        the 97 certificate programs of the first 10 families instances one
+        thread took 0.63 x the time of Clarabel's default on this project's
+        2-core machine, with the same solutions to the bit
+        (benchmarks/solver_threads.py); a sweep's workers then do not
+        compete for the cores either. On larger programs the threaded
+        factorisation rounds differently: on the families sweep
+        ``certified``'s gamma moved on 44 of 200 instances, by at most
+        6.9e-5 relative (re-verified either way).
     rel_margin : float
         Strictness of the LMIs: ``LMI <= -rel_margin * scale * I`` with
         ``scale`` the 2-norm of the LMI at the starting point.
