@@ -153,7 +153,8 @@ def _descent_options(args):
 def _solver_options(args):
     return {"solver": args.solver, "tol_feas": args.tol, "tol_gap_abs": args.tol,
             "tol_gap_rel": args.tol, "rel_margin": args.rel_margin,
-            "max_alternations": args.max_alternations, "fallback": args.fallback}
+            "max_alternations": args.max_alternations, "fallback": args.fallback,
+            "solver_threads": args.solver_threads}
 
 
 def cmd_tune(args, out):
@@ -505,6 +506,9 @@ def _add_solver_arguments(p):
     g.add_argument("--fallback", choices=("start", "raise"),
                    help="when no LMI step can be verified: return the verified "
                    "starting point (default: start) or fail with exit code 3")
+    g.add_argument("--solver-threads", dest="solver_threads", type=int,
+                   metavar="N", help="Clarabel's threads (default: 1, fastest on "
+                   "these small programs; 0: Clarabel's choice, every core)")
 
 
 def _add_descent_arguments(p):

@@ -289,6 +289,9 @@ def test_solver_options_on_the_command_line(capsys):
     assert info.value.code == 2 and "apply to the LMI methods" in err
     rc, _, err = run(["compare", "--methods", "riccati,magic"], capsys)
     assert rc == 2 and "unknown method 'magic'" in err
+    rc, _, err = run(["tune", "--method", "lmi", "--solver-threads", "-1"], capsys)
+    assert rc == 2 and "solver_threads must be a non-negative integer" in err
+    assert err.count("\n") == 1
 
 
 def test_solver_failure_exit_code_3(capsys, monkeypatch):
