@@ -1,7 +1,10 @@
 """The LMI retry ladder's SCS rung, side by side: always tried with 20 000
 iterations ("before", the code before), tried only while a design has no
 verified LMI step with 20 000 or with 2 000 iterations ("rescue-20000",
-"rescue", the current rule), and never.
+"rescue", the current rule), and never. With ``--levels``: the current
+feasibility rung (its 1 % level first, the others skipped when the solver
+finds it infeasible) against trying every level in order ("all-levels",
+the code before; both with the "rescue" SCS rule).
 
 Run ``python -m benchmarks.lmi_ladder [--count 120] [--seed 0]``: ``lmi`` and
 ``lmi-free`` on instances of the robustness suite
@@ -24,18 +27,41 @@ from pathlib import Path
 from h2lmi import design
 from h2lmi.errors import H2LMIError
 from h2lmi.linalg import sdp
+from h2lmi.methods.alternation import FEASIBILITY_LEVELS, Alternation
 
 from .lmi_robustness import instance
 from .record import Recorder
 
 METHODS = ("lmi", "lmi-free")
 RULES = ("before", "rescue-20000", "rescue", "never")
+LEVEL_RULES = ("all-levels", "rescue")
+
+
+def _all_levels(self, rung, st, step, prob, level, candidate, track, tries):
+    """The feasibility rung before the 1 % probe: every level in order, the
+    first that verifies wins."""
+    for frac in FEASIBILITY_LEVELS:
+        level(frac)
+        value = self._try(f"{rung} ({frac:.0%} lower)", st, step, prob, candidate,
+                          track, tries)[0]
+        if value is not None:
+            return value
+    return None
 
 
 @contextmanager
 def _rule(rule):
     """The ladder with the SCS rung as ``rule`` says (a test double of
-    SolverSettings.ladder, restored afterwards)."""
+    SolverSettings.ladder, restored afterwards); ``"all-levels"``: the
+    "rescue" rule with the previous feasibility rung."""
+    if rule == "all-levels":
+        current = Alternation._feasibility_rung
+        Alternation._feasibility_rung = _all_levels
+        try:
+            yield
+        finally:
+            Alternation._feasibility_rung = current
+        return
     current = sdp.SolverSettings.ladder
 
     def ladder(self):
@@ -160,13 +186,19 @@ def main(argv=None):
     ap.add_argument("--seed", type=int, default=0)
     ap.add_argument("--dims", action="store_true", help="instead: the n = 6..12 "
                     "instances of lmi_scaling under 'before' and 'rescue'")
+    ap.add_argument("--levels", action="store_true", help="compare the "
+                    "feasibility rung's 1 %% probe with every level in order "
+                    "(with --dims: on those instances)")
     args = ap.parse_args(argv)
+    suffix = "_levels" if args.levels else ""
+    rules = LEVEL_RULES if args.levels else RULES
     if args.dims:
-        rec = Recorder(Path(__file__).parent / "results" / "lmi_ladder_dims")
-        rec.save(rows=run_dims(out=rec))
+        rec = Recorder(Path(__file__).parent / "results" / f"lmi_ladder_dims{suffix}")
+        rec.save(rows=run_dims(rules=rules if args.levels else ("before", "rescue"),
+                               out=rec))
         return
-    rec = Recorder(Path(__file__).parent / "results" / "lmi_ladder")
-    summary = run(args.count, args.seed, out=rec)
+    rec = Recorder(Path(__file__).parent / "results" / f"lmi_ladder{suffix}")
+    summary = run(args.count, args.seed, rules=rules, out=rec)
     rec.save(summary=summary)
 
 

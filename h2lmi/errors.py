@@ -141,7 +141,15 @@ class RiccatiError(NumericalError):
 
 
 class SolverError(NumericalError):
-    """A conic (LMI) solver failed or returned an unusable status."""
+    """A conic (LMI) solver failed or returned an unusable status.
+
+    ``status`` is the solver's status when it returned one (cvxpy's names,
+    e.g. ``"infeasible_inaccurate"``), else None.
+    """
+
+    def __init__(self, message, *, status=None):
+        super().__init__(message)
+        self.status = status
 
 
 class CertificateError(NumericalError):

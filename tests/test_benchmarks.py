@@ -3,6 +3,7 @@
 import pytest
 
 from benchmarks import exact_h2, lmi_time
+from h2lmi import design
 
 from .reference_values import REFS, approx
 
@@ -238,6 +239,24 @@ def test_lmi_ladder_small():
     for m in lmi_ladder.METHODS:
         assert s["rescue-20000"][m]["start_only"] <= s["before"][m]["start_only"]
         assert s["before"][m]["same"] == 2 and s["before"][m]["errors"] == 0
+
+
+def test_lmi_ladder_levels_small():
+    """One n = 10 instance of lmi_scaling (start-only: every rung fails) with
+    the feasibility rung's 1 % probe and with every level in order: the same
+    bound, no more start-only designs, fewer solves."""
+    from benchmarks import lmi_ladder
+    from benchmarks.lmi_scaling import _instances
+    p = _instances(10, 8, 1, 0)[0]
+    got = {}
+    for rule in lmi_ladder.LEVEL_RULES:
+        with lmi_ladder._rule(rule):
+            r = design(p, "lmi")
+        got[rule] = (r.gamma, r.design.data["lmi_steps"],
+                     len(r.design.data["solve_seconds"]))
+    before, now = got["all-levels"], got["rescue"]
+    assert now[0] == before[0] and now[1] >= before[1]
+    assert now[2] < before[2]
 
 
 def test_dense_eigenvalues_small():

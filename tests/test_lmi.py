@@ -373,3 +373,39 @@ def test_a_solver_panic_is_a_solver_error(monkeypatch):
     x = cp.Variable()
     with pytest.raises(SolverError, match="panicked"):
         solve(cp.Problem(cp.Minimize(x), [x >= 1]), SolverSettings(), "test")
+
+
+class _LadderStub:
+    """Stands in for an Alternation in its feasibility rung: ``outcomes``
+    maps a level to what one solve there returns (``(value, status)``)."""
+
+    def __init__(self, outcomes):
+        self.outcomes, self.levels, self.current = outcomes, [], None
+
+    def level(self, frac):
+        self.current = frac
+
+    def _try(self, tag, st, step, prob, candidate, track, tries):
+        self.levels.append(self.current)
+        tries.append(tag)
+        return self.outcomes.get(self.current, (None, None))
+
+
+@pytest.mark.parametrize("outcomes,levels,value", [
+    # the least demanding level infeasible: nothing more demanding is tried
+    ({0.01: (None, "infeasible_inaccurate")}, [0.01], None),
+    ({0.01: (None, "infeasible")}, [0.01], None),
+    # a solver failure without an infeasible status proves nothing
+    ({0.01: (None, "solver_error")}, [0.01, 0.5, 0.2, 0.05], None),
+    # the most demanding verified level wins, as before the probe
+    ({0.01: ("1%", None), 0.2: ("20%", None)}, [0.01, 0.5, 0.2], "20%"),
+    ({0.01: ("1%", None)}, [0.01, 0.5, 0.2, 0.05], "1%"),
+])
+def test_feasibility_rung_probes_the_least_demanding_level_first(outcomes, levels,
+                                                                 value):
+    from h2lmi.methods.alternation import Alternation
+    stub, tries = _LadderStub(outcomes), []
+    got = Alternation._feasibility_rung(stub, "feasibility", None, "P step", None,
+                                        stub.level, None, None, tries)
+    assert got == value and stub.levels == levels
+    assert ("skipped" in tries[-1]) == (levels == [0.01])

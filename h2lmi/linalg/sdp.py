@@ -64,7 +64,9 @@ class SolverSettings:
         the design has verified: it is slow and rarely helps otherwise), then
         feasibility problems with the objective bounded 50, 20, 5 and 1 %
         below its current value (a coarse bisection on the bound: interior
-        solutions verify where boundary optima do not).
+        solutions verify where boundary optima do not; the most demanding
+        level that verifies wins, and when the solver finds the 1 % level,
+        solved first, infeasible the others are skipped).
     fallback : {"start", "raise"}
         When no LMI step at all can be verified: return the verified
         starting point (a certificate never worse than the constructive or
@@ -218,5 +220,5 @@ def solve(problem, settings, what):
     status = problem.status
     if status not in (cp.OPTIMAL, cp.OPTIMAL_INACCURATE):
         raise SolverError(f"{what}: {settings.solver} returned status "
-                          f"'{status}'")
+                          f"'{status}'", status=status)
     return status

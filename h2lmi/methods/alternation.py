@@ -34,6 +34,10 @@ from ..linalg.are import observer_gain
 from ..linalg.checks import Certificate, sym
 from ..linalg.sdp import SolverSettings, solve
 
+#: The feasibility rung's levels: the bound forced this far below its
+#: current value, the most demanding first (a coarse bisection on the bound).
+FEASIBILITY_LEVELS = (0.5, 0.2, 0.05, 0.01)
+
 __all__ = ["Formulation", "Alternation", "AlternationResult", "Step", "AgentView",
            "sym_psd_sqrt"]
 
@@ -470,6 +474,49 @@ class Alternation:
         track.record(f"Q {it}", self._bound(s.P, s.Q), s, cert)
         return True
 
+    def _try(self, tag, st, step, prob, candidate, track, tries):
+        """One solve of the ladder and its re-verification: ``(value or None,
+        the solver's status when it failed with one)``; logged in ``tries``."""
+        ts = time.perf_counter()
+        try:
+            status = solve(prob, st, f"{self.what}: {step}")
+        except SolverError as exc:
+            tries.append(f"{tag}: {str(exc).split(': ', 2)[-1]}")
+            return None, exc.status
+        finally:
+            track.solve_seconds.append(time.perf_counter() - ts)
+        track.statuses.append(status)
+        try:
+            ok, value, detail = candidate(status)
+        except (np.linalg.LinAlgError, NumericalError) as exc:
+            ok, value, detail = False, None, f"unusable solution ({exc})"
+        tries.append(f"{tag}: verified" if ok else f"{tag}: '{status}', {detail}")
+        return (value if ok else None), None
+
+    def _feasibility_rung(self, rung, st, step, prob, level, candidate, track, tries):
+        """The feasibility rung: the bound forced :data:`FEASIBILITY_LEVELS`
+        below its current value, the most demanding level that verifies
+        wins. The least demanding level is solved first: when the solver
+        calls it infeasible, so are the others (their feasible sets are
+        subsets of its), and they are skipped (on start-only designs at n
+        >= 10 all four levels were infeasible; benchmarks/lmi_ladder.py);
+        otherwise the others follow in order, and the first level's result
+        is kept for last."""
+        *demanding, least = FEASIBILITY_LEVELS
+        level(least)
+        kept, status = self._try(f"{rung} ({least:.0%} lower)", st, step, prob,
+                                 candidate, track, tries)
+        if status in ("infeasible", "infeasible_inaccurate"):
+            tries.append(f"{rung}: the more demanding levels skipped")
+            return None
+        for frac in demanding:
+            level(frac)
+            value = self._try(f"{rung} ({frac:.0%} lower)", st, step, prob,
+                              candidate, track, tries)[0]
+            if value is not None:
+                return value
+        return kept
+
     def _ladder(self, label, step, problems, level, candidate, margins, track):
         """Solve one step down the retry ladder; returns the verified value
         or ``None``, and logs what was tried in ``track``.
@@ -486,29 +533,14 @@ class Alternation:
                 if mode == "rescue" and len(track.steps) > 1:
                     continue        # the design already has a verified step
                 margins.scale(factor)
-                fracs = (0.5, 0.2, 0.05, 0.01) if mode == "feasibility" else (None,)
-                for frac in fracs:
-                    prob = problems[0] if frac is None else problems[1]
-                    if frac is not None:
-                        level(frac)
-                    tag = rung if frac is None else f"{rung} ({frac:.0%} lower)"
-                    ts = time.perf_counter()
-                    try:
-                        status = solve(prob, st, f"{self.what}: {step}")
-                    except SolverError as exc:
-                        tries.append(f"{tag}: {str(exc).split(': ', 2)[-1]}")
-                        continue
-                    finally:
-                        track.solve_seconds.append(time.perf_counter() - ts)
-                    track.statuses.append(status)
-                    try:
-                        ok, value, detail = candidate(status)
-                    except (np.linalg.LinAlgError, NumericalError) as exc:
-                        ok, value, detail = False, None, f"unusable solution ({exc})"
-                    if ok:
-                        tries.append(f"{tag}: verified")
-                        return value
-                    tries.append(f"{tag}: '{status}', {detail}")
+                if mode == "feasibility":
+                    value = self._feasibility_rung(rung, st, step, problems[1], level,
+                                                   candidate, track, tries)
+                else:
+                    value = self._try(rung, st, step, problems[0], candidate, track,
+                                      tries)[0]
+                if value is not None:
+                    return value
             return None
         finally:
             margins.scale(1.0)
