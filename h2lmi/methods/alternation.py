@@ -498,10 +498,10 @@ class Alternation:
         below its current value, the most demanding level that verifies
         wins. The least demanding level is solved first: when the solver
         calls it infeasible, so are the others (their feasible sets are
-        subsets of its), and they are skipped (on start-only designs at n
-        >= 10 all four levels were infeasible; benchmarks/lmi_ladder.py);
-        otherwise the others follow in order, and the first level's result
-        is kept for last."""
+        subsets of its), and they are skipped (the start-only designs at
+        n = 10, 12 of ``benchmarks/lmi_ladder.py --levels --dims``: their Q
+        steps' levels were all reported infeasible); otherwise the others
+        follow in order, and the first level's result is kept for last."""
         *demanding, least = FEASIBILITY_LEVELS
         level(least)
         kept, status = self._try(f"{rung} ({least:.0%} lower)", st, step, prob,
