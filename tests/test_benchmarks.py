@@ -222,6 +222,36 @@ def test_solver_threads_small():
     assert [r["identical"] for r in rows] == [1, 1]
 
 
+def test_certified_time_small():
+    """certified with its refinement on the Kronecker and on the cascade
+    evaluation: on the paper's example the previous path really evaluates
+    with the Kronecker solve, and on one families instance both variants
+    certify above the lower bound."""
+    import h2lmi
+    from benchmarks import certified_time
+    from h2lmi.methods import descent
+    paper = h2lmi.builtin_problem("paper-homogeneous")
+    calls, original = {}, descent.cost_and_gradient
+    for variant in certified_time.VARIANTS:
+        seen = []
+
+        def spy(*args, seen=seen):
+            seen.append(1)
+            return original(*args)
+
+        descent.cost_and_gradient = spy
+        try:
+            with certified_time._variant(variant):
+                design(paper, "certified")
+        finally:
+            descent.cost_and_gradient = original
+        calls[variant] = len(seen)
+    assert calls["kron"] > 100 * max(calls["cascade"], 1)
+    row = certified_time.run(first=0, count=1, out=lambda *a: None)[0]
+    assert row["kron_gamma"] >= row["lower_bound"]
+    assert row["cascade_gamma"] >= row["lower_bound"]
+
+
 def test_paper_figures_benchmark_small():
     from benchmarks import paper_figures_time
     rows = paper_figures_time.run(samples=2, workers=(2,), out=lambda *a: None)

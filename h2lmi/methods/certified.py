@@ -347,11 +347,13 @@ def _refine_at_cap(problem, F, G, cap, top, opts, interval, margin=None):
 
     label = f"refined, cap {cap:.3g}" + _where(", interval-stable descent",
                                                 interval, margin)
-    # the previous line search: the refined designs (and their certificates)
-    # are those of earlier versions
+    # the halving line search: with descent's interpolating one the gamma of
+    # 7 of the first 30 families instances rose by more than 1e-4 (3 fell);
+    # the cascade evaluation instead of the Kronecker one: 1.85x faster
+    # there, gamma the same in the median (benchmarks/certified_time.py)
     return _descend_and_certify(
         problem, [("start", F, G)] + riccati_starts(problem), top, opts, label,
-        gain_cap=cap, maxiter=opts.maxiter, line_search="halve", evaluation="kron",
+        gain_cap=cap, maxiter=opts.maxiter, line_search="halve",
         interval=interval, interval_margin=margin)
 
 

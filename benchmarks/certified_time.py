@@ -1,0 +1,110 @@
+"""Method ``certified``: its refinement's descent on the cascade evaluation
+against the Kronecker one (the code before), side by side.
+
+Run ``python -m benchmarks.certified_time [--first 0] [--count 30]``.
+
+``certified`` refines its Kalman-route (and recipe) gains by a descent on
+the exact J with the halving line search, then certifies them. That descent
+evaluated J and its gradient with the ``2n x 2n`` Kronecker solve of every
+mode (:func:`h2lmi.methods.descent.cost_and_gradient`); it now uses the
+batched eigen-decomposition cascade (:class:`h2lmi.evaluate.cascade.
+CascadeModes`) as method ``descent`` does, falling back on the Kronecker
+solve for ill-conditioned eigenvectors. The two evaluations agree to about
+1e-13 relative, but after hundreds of iterations the iterates part, so the
+refined gains, and with them gamma, can end elsewhere: this compares the
+whole design, instance by instance, on the families spec (both variants
+in one process, alternately). The "kron" variant is the previous code path
+(a test double of ``descent_homogeneous`` that asks for
+``evaluation="kron"`` where the refinement asks for the halving line
+search).
+"""
+
+from __future__ import annotations
+
+import argparse
+import statistics
+import time
+from contextlib import contextmanager
+from pathlib import Path
+
+from h2lmi import design
+from h2lmi.evaluate.optimal import lower_bound
+from h2lmi.methods import descent
+
+from .record import Recorder
+
+SPEC = Path(__file__).parent / "specs" / "families.toml"
+VARIANTS = ("kron", "cascade")
+
+
+@contextmanager
+def _variant(name):
+    """``certified`` as ``name`` says ("kron": the refinement's descent on
+    the Kronecker evaluation, as before; "cascade": the current code)."""
+    if name == "cascade":
+        yield
+        return
+    current = descent.descent_homogeneous
+
+    def kron(problem, initial, **options):
+        if options.get("line_search") == "halve":   # the refinement's descent
+            options = dict(options, evaluation="kron")
+        return current(problem, initial, **options)
+
+    descent.descent_homogeneous = kron
+    try:
+        yield
+    finally:
+        descent.descent_homogeneous = current
+
+
+def run(first=0, count=30, out=print):
+    """Rows ``{instance, <variant>_s, <variant>_gamma, lower_bound}``."""
+    from h2lmi.batch.spec import load_spec
+
+    spec = load_spec(SPEC)
+    design(spec.instance_at(first).problem, "riccati")          # imports
+    rows = []
+    out(f"{'inst':>4} " + " ".join(f"{v + ' s':>10} {v + ' g/LB':>12}"
+                                   for v in VARIANTS) + f" {'ratio':>10}")
+    for i in range(first, first + count):
+        problem = spec.instance_at(i).problem
+        if problem is None:
+            continue
+        row = {"instance": i, "lower_bound": lower_bound(problem)}
+        for v in VARIANTS:
+            with _variant(v):
+                t0 = time.perf_counter()
+                r = design(problem, "certified")
+                row[f"{v}_s"] = time.perf_counter() - t0
+            row[f"{v}_gamma"] = r.gamma
+        row["ratio"] = row["cascade_gamma"] / row["kron_gamma"]
+        rows.append(row)
+        lb = row["lower_bound"]
+        out(f"{i:>4} " + " ".join(f"{row[v + '_s']:>10.3f} "
+                                  f"{row[v + '_gamma'] / lb:>12.6f}" for v in VARIANTS)
+            + f" {row['ratio']:>10.6f}")
+    ratios = [r["ratio"] for r in rows]
+    tk = sum(r["kron_s"] for r in rows)
+    tc = sum(r["cascade_s"] for r in rows)
+    out(f"{len(rows)} instances: certified {tk:.1f} s -> {tc:.1f} s ({tk / tc:.2f}x); "
+        f"median {statistics.median(r['kron_s'] for r in rows):.3f} s -> "
+        f"{statistics.median(r['cascade_s'] for r in rows):.3f} s; gamma cascade / "
+        f"kron median {statistics.median(ratios):.7f}, higher by > 1e-4 on "
+        f"{sum(x > 1 + 1e-4 for x in ratios)}, lower by > 1e-4 on "
+        f"{sum(x < 1 - 1e-4 for x in ratios)}, min {min(ratios):.4f}, "
+        f"max {max(ratios):.4f}")
+    return rows
+
+
+def main(argv=None):
+    ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    ap.add_argument("--first", type=int, default=0)
+    ap.add_argument("--count", type=int, default=30)
+    args = ap.parse_args(argv)
+    rec = Recorder(Path(__file__).parent / "results" / "certified_time")
+    rec.save(rows=run(args.first, args.count, out=rec))
+
+
+if __name__ == "__main__":
+    main()
