@@ -1,22 +1,22 @@
-"""Method ``certified``: its refinement's descent on the cascade evaluation
-against the Kronecker one (the code before), side by side.
+"""Method ``certified``: its refinement's descent on the Kronecker evaluation
+(the code) against the batched cascade, side by side.
 
 Run ``python -m benchmarks.certified_time [--first 0] [--count 30]``.
 
 ``certified`` refines its Kalman-route (and recipe) gains by a descent on
 the exact J with the halving line search, then certifies them. That descent
-evaluated J and its gradient with the ``2n x 2n`` Kronecker solve of every
-mode (:func:`h2lmi.methods.descent.cost_and_gradient`); it now uses the
-batched eigen-decomposition cascade (:class:`h2lmi.evaluate.cascade.
-CascadeModes`) as method ``descent`` does, falling back on the Kronecker
-solve for ill-conditioned eigenvectors. The two evaluations agree to about
-1e-13 relative, but after hundreds of iterations the iterates part, so the
+evaluates J and its gradient with the ``2n x 2n`` Kronecker solve of every
+mode (:func:`h2lmi.methods.descent.cost_and_gradient`); the "cascade"
+variant (a test double of ``descent_homogeneous`` that drops
+``evaluation="kron"`` where the refinement asks for it) uses the batched
+eigen-decomposition cascade (:class:`h2lmi.evaluate.cascade.CascadeModes`)
+as method ``descent`` does. The two evaluations agree to about 1e-13
+relative, but after hundreds of iterations the iterates part, so the
 refined gains, and with them gamma, can end elsewhere: this compares the
-whole design, instance by instance, on the families spec (both variants
-in one process, alternately). The "kron" variant is the previous code path
-(a test double of ``descent_homogeneous`` that asks for
-``evaluation="kron"`` where the refinement asks for the halving line
-search).
+whole design, instance by instance, on the families spec (both variants in
+one process, alternately). The cascade is faster; it stays out of
+``certified`` because on the whole families spec more of its bounds rose
+than fell, one of them to the common-``P`` fallback (benchmarks/README.md).
 """
 
 from __future__ import annotations
@@ -39,19 +39,19 @@ VARIANTS = ("kron", "cascade")
 
 @contextmanager
 def _variant(name):
-    """``certified`` as ``name`` says ("kron": the refinement's descent on
-    the Kronecker evaluation, as before; "cascade": the current code)."""
-    if name == "cascade":
+    """``certified`` as ``name`` says ("kron": the code; "cascade": the
+    refinement's descent on the cascade evaluation)."""
+    if name == "kron":
         yield
         return
     current = descent.descent_homogeneous
 
-    def kron(problem, initial, **options):
+    def cascade(problem, initial, **options):
         if options.get("line_search") == "halve":   # the refinement's descent
-            options = dict(options, evaluation="kron")
+            options = {k: v for k, v in options.items() if k != "evaluation"}
         return current(problem, initial, **options)
 
-    descent.descent_homogeneous = kron
+    descent.descent_homogeneous = cascade
     try:
         yield
     finally:

@@ -268,18 +268,19 @@ def test_certified_at_the_highest_degree(hom):
 
 
 def test_descent_route_on_an_instance_far_from_the_lower_bound():
-    """Families instance 35 (n = 2, 12 followers): no refinement certifies
-    within 2 x the lower bound, and descent's own schedule, certified in the
-    full form, gives 2.44 x (its J 2.41 x: no method of the families sweep
-    gets below 2.4 x there). The certified gamma is above J, and J agrees
-    with python-control's full error system."""
-    p = families_instance(35)
+    """Families instance 24 (n = 4, a 13-follower star): the recipe's gains
+    certify 20.5 x the lower bound and no refinement certifies; descent's
+    own schedule, certified in the full form, 1.86 x (its J 1.43 x). The
+    certified gamma is above J, and J agrees with python-control's full
+    error system."""
+    p = families_instance(24)
     d = design(p, "certified")
     lb = lower_bound(p)
     full = h2_cost(p, d.F, d.G, method="full")
     assert d.design.data.source == "descent"
     assert abs(full.J - d.J) <= 1e-8 * d.J
-    assert lb <= d.J <= d.gamma <= 2.5 * lb
+    assert lb <= d.J <= d.gamma <= 2 * lb
+    assert d.design.bounds["a_priori_riccati"] > 10 * lb
 
 
 def test_interval_margin_when_the_interval_stable_gains_do_not_certify():

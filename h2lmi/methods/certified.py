@@ -347,13 +347,14 @@ def _refine_at_cap(problem, F, G, cap, top, opts, interval, margin=None):
 
     label = f"refined, cap {cap:.3g}" + _where(", interval-stable descent",
                                                 interval, margin)
-    # the halving line search: with descent's interpolating one the gamma of
-    # 7 of the first 30 families instances rose by more than 1e-4 (3 fell);
-    # the cascade evaluation instead of the Kronecker one: 1.85x faster
-    # there, gamma the same in the median (benchmarks/certified_time.py)
+    # the halving line search and the Kronecker evaluation, not descent's
+    # interpolation and cascade: the cascade was 1.3x faster on the families
+    # spec but ended 37 refinements higher and 24 lower (instance 172: 5.95 ->
+    # 1.9e4 x the lower bound, the common-P fallback), and with the
+    # interpolation more bounds rose than fell (benchmarks/certified_time.py)
     return _descend_and_certify(
         problem, [("start", F, G)] + riccati_starts(problem), top, opts, label,
-        gain_cap=cap, maxiter=opts.maxiter, line_search="halve",
+        gain_cap=cap, maxiter=opts.maxiter, line_search="halve", evaluation="kron",
         interval=interval, interval_margin=margin)
 
 

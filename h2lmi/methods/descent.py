@@ -113,10 +113,9 @@ def bfgs(fg, x0, *, cap=np.inf, norms=None, maxiter=1000, ftol=1e-12, gtol=1e-9,
         inadmissible points), at most ``max_trials`` trials, and when they
         run out resets the quasi-Newton matrix to a scaled identity once
         before giving up; ``"halve"`` halves down to ``1e-14`` and gives up
-        at once (the previous rule, which ``certified``'s refinement keeps:
-        with ``"interpolate"`` more of its certified bounds rose than fell,
-        benchmarks/certified_time.py). ``descent`` uses ``"interpolate"``
-        (benchmarks/descent_time.py).
+        at once (the previous rule, which ``certified``'s refinement keeps
+        with the Kronecker evaluation: benchmarks/certified_time.py).
+        ``descent`` uses ``"interpolate"`` (benchmarks/descent_time.py).
     max_trials : int
         Line-search trials per iteration with ``"interpolate"``.
 
