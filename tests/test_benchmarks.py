@@ -223,10 +223,11 @@ def test_solver_threads_small():
 
 
 def test_certified_time_small():
-    """certified with its refinement on the Kronecker and on the cascade
-    evaluation: on the paper's example the previous path really evaluates
-    with the Kronecker solve, and on one families instance both variants
-    certify above the lower bound."""
+    """certified with its refinement on the Kronecker evaluation (the code)
+    and on the cascade (the benchmark's test double): on the paper's example
+    the code's refinement really evaluates by the Kronecker solve and the
+    double's does not, and on one families instance both certify above the
+    lower bound."""
     import h2lmi
     from benchmarks import certified_time
     from h2lmi.methods import descent
