@@ -351,7 +351,8 @@ def _refine_at_cap(problem, F, G, cap, top, opts, interval, margin=None):
     # interpolation and cascade: the cascade was 1.3x faster on the families
     # spec but ended 37 refinements higher and 24 lower (instance 172: 5.95 ->
     # 1.9e4 x the lower bound, the common-P fallback), and with the
-    # interpolation more bounds rose than fell (benchmarks/certified_time.py)
+    # interpolation as well 7 of the first 30 rose by more than 1e-4, 3 fell
+    # (benchmarks/certified_time.py, benchmarks/README.md)
     return _descend_and_certify(
         problem, [("start", F, G)] + riccati_starts(problem), top, opts, label,
         gain_cap=cap, maxiter=opts.maxiter, line_search="halve", evaluation="kron",
