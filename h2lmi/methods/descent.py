@@ -370,8 +370,9 @@ FTOL = 1e-12
 #: interval-stable descent's gains do not certify: those runs can end on the
 #: stability boundary between the grid points (families instance 33: a
 #: spectral abscissa of +1.5e-6 at l = 0.415), where no certificate exists;
-#: with the margin 1e-3 its gains certify at 1.37 x the lower bound (the
-#: recipe's gains: 24 x); 1e-2 left no start. Not the default of
+#: with the margin 1e-3 certified's gamma there is 1.30 x the lower bound
+#: (benchmarks/results/apriori_families.txt; the recipe's gains: 24 x); 1e-2
+#: left no start. Not the default of
 #: ``interval=``: on instance 60 it steers descent to 5.0 x the lower bound
 #: instead of 2.2 x.
 INTERVAL_MARGIN = 1e-3
