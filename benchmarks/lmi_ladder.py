@@ -4,7 +4,10 @@ verified LMI step with 20 000 or with 2 000 iterations ("rescue-20000",
 "rescue", the current rule), and never. With ``--levels``: the current
 feasibility rung (its 1 % level first, the others skipped when the solver
 finds it infeasible) against trying every level in order ("all-levels",
-the code before; both with the "rescue" SCS rule).
+the code before; both with the "rescue" SCS rule). With ``--skip``: the
+current ladder, which skips the retry rungs (tighter tolerances, margins
+x10) and SCS when the solver failed outright on the first rung, against
+trying them ("no-skip", the code before).
 
 Run ``python -m benchmarks.lmi_ladder [--count 120] [--seed 0]``: ``lmi`` and
 ``lmi-free`` on instances of the robustness suite
@@ -35,6 +38,7 @@ from .record import Recorder
 METHODS = ("lmi", "lmi-free")
 RULES = ("before", "rescue-20000", "rescue", "never")
 LEVEL_RULES = ("all-levels", "rescue")
+SKIP_RULES = ("no-skip", "rescue")
 
 
 def _all_levels(self, rung, st, step, prob, level, candidate, track, tries):
@@ -49,18 +53,50 @@ def _all_levels(self, rung, st, step, prob, level, candidate, track, tries):
     return None
 
 
+def _ladder_no_skip(self, label, step, problems, level, candidate, margins, track):
+    """The ladder before the skip rule: every rung whatever the first one's
+    outcome (the "retry" rungs are plain minimisations, SCS a rescue)."""
+    tries = []
+    try:
+        for rung, st, factor, mode in self.settings.ladder():
+            if mode == "rescue" and len(track.steps) > 1:
+                continue
+            margins.scale(factor)
+            if mode == "feasibility":
+                value = self._feasibility_rung(rung, st, step, problems[1], level,
+                                               candidate, track, tries)
+            else:
+                value = self._try(rung, st, step, problems[0], candidate, track,
+                                  tries)[0]
+            if value is not None:
+                return value
+        return None
+    finally:
+        margins.scale(1.0)
+        track.log.append(f"{label}: " + "; ".join(tries))
+
+
+@contextmanager
+def _patched(cls, name, replacement):
+    current = getattr(cls, name)
+    setattr(cls, name, replacement)
+    try:
+        yield
+    finally:
+        setattr(cls, name, current)
+
+
 @contextmanager
 def _rule(rule):
     """The ladder with the SCS rung as ``rule`` says (a test double of
     SolverSettings.ladder, restored afterwards); ``"all-levels"``: the
-    "rescue" rule with the previous feasibility rung."""
-    if rule == "all-levels":
-        current = Alternation._feasibility_rung
-        Alternation._feasibility_rung = _all_levels
-        try:
+    "rescue" rule with the previous feasibility rung; ``"no-skip"``: the
+    "rescue" rule without skipping rungs after a solver failure."""
+    if rule in ("all-levels", "no-skip"):
+        with (_patched(Alternation, "_feasibility_rung", _all_levels)
+              if rule == "all-levels" else
+              _patched(Alternation, "_ladder", _ladder_no_skip)):
             yield
-        finally:
-            Alternation._feasibility_rung = current
         return
     current = sdp.SolverSettings.ladder
 
@@ -189,13 +225,19 @@ def main(argv=None):
     ap.add_argument("--levels", action="store_true", help="compare the "
                     "feasibility rung's 1 %% probe with every level in order "
                     "(with --dims: on those instances)")
+    ap.add_argument("--skip", action="store_true", help="compare skipping the "
+                    "retry and SCS rungs after a solver failure on the first "
+                    "rung (the current rule) with trying them (with --dims: on "
+                    "those instances)")
     args = ap.parse_args(argv)
-    suffix = "_levels" if args.levels else ""
-    rules = LEVEL_RULES if args.levels else RULES
+    if args.levels and args.skip:
+        ap.error("choose one of --levels and --skip")
+    suffix = "_levels" if args.levels else "_skip" if args.skip else ""
+    rules = LEVEL_RULES if args.levels else SKIP_RULES if args.skip else RULES
     if args.dims:
         rec = Recorder(Path(__file__).parent / "results" / f"lmi_ladder_dims{suffix}")
-        rec.save(rows=run_dims(rules=rules if args.levels else ("before", "rescue"),
-                               out=rec))
+        rec.save(rows=run_dims(rules=rules if args.levels or args.skip
+                               else ("before", "rescue"), out=rec))
         return
     rec = Recorder(Path(__file__).parent / "results" / f"lmi_ladder{suffix}")
     summary = run(args.count, args.seed, rules=rules, out=rec)

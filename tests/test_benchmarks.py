@@ -290,6 +290,27 @@ def test_lmi_ladder_levels_small():
     assert now[2] < before[2]
 
 
+def test_lmi_ladder_skip_small():
+    """The same n = 10 instance with and without skipping the retry and SCS
+    rungs after a solver failure on the first rung: the skip rule solves
+    fewer programs, logs what it skipped, and its design is no worse."""
+    from benchmarks import lmi_ladder
+    from benchmarks.lmi_scaling import _instances
+    p = _instances(10, 8, 1, 0)[0]
+    got = {}
+    for rule in lmi_ladder.SKIP_RULES:
+        with lmi_ladder._rule(rule):
+            r = design(p, "lmi")
+        got[rule] = (r.gamma, r.design.data["lmi_steps"],
+                     len(r.design.data["solve_seconds"]),
+                     " ".join(r.design.data["ladder_log"]))
+    before, now = got["no-skip"], got["rescue"]
+    assert now[0] <= before[0] and now[1] >= before[1]
+    assert now[2] < before[2]
+    assert "skipped (the solver failed on the first rung)" in now[3]
+    assert "skipped (the solver failed" not in before[3]
+
+
 def test_dense_eigenvalues_small():
     from benchmarks import dense_eigenvalues
     from h2lmi.linalg.spectrum import _two_stage

@@ -113,11 +113,18 @@ class SolverSettings:
 
     def ladder(self):
         """The retry ladder: ``(label, settings, margin factor, mode)`` rungs,
-        mode ``"min"`` (minimise), ``"feasibility"`` (bisection levels) or
-        ``"rescue"`` (minimise, but only while the design has no verified
-        LMI step: the SCS rung, slow next to Clarabel's 10-30 ms, verified 4
-        of the 240 robustness-suite designs' steps, 2 of them a design's
-        first; benchmarks/lmi_ladder.py)."""
+        mode ``"min"`` (minimise), ``"feasibility"`` (bisection levels),
+        ``"retry"`` (minimise, but not after the solver failed outright on
+        the first rung) or ``"rescue"`` (the same, and only while the design
+        has no verified LMI step: the SCS rung, slow next to Clarabel's
+        10-30 ms, verified 4 of the 240 robustness-suite designs' steps, 2
+        of them a design's first; benchmarks/lmi_ladder.py).
+
+        The ``"retry"`` rungs (tighter tolerances, margins x10) and SCS never
+        verified a step whose first rung the solver could not solve (0 of 59
+        such steps on 120 robustness-suite instances and the n = 6..12
+        scaling instances, where margins x100 verified 2 and the
+        feasibility rung 13; benchmarks/lmi_ladder.py ``--skip``)."""
         rungs = [(self.solver.lower(), self, 1.0, "min")]
         if not self.retry:
             return rungs
@@ -125,8 +132,8 @@ class SolverSettings:
                         tol_gap_rel=min(self.tol_gap_rel, 1e-10),
                         tol_feas=min(self.tol_feas, 1e-10),
                         max_iter=max(self.max_iter, 1000))
-        rungs += [(f"{self.solver.lower()}, tolerances 1e-10", tight, 1.0, "min"),
-                  ("margins x10", self, 10.0, "min"),
+        rungs += [(f"{self.solver.lower()}, tolerances 1e-10", tight, 1.0, "retry"),
+                  ("margins x10", self, 10.0, "retry"),
                   ("margins x100", self, 100.0, "min")]
         if self.solver != "SCS" and _has_scs():
             # SCS_RUNG_ITERATIONS first-order iterations (max_iter counts

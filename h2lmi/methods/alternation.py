@@ -476,13 +476,14 @@ class Alternation:
 
     def _try(self, tag, st, step, prob, candidate, track, tries):
         """One solve of the ladder and its re-verification: ``(value or None,
-        the solver's status when it failed with one)``; logged in ``tries``."""
+        None when the solver returned a solution, else its status or
+        "failed")``; logged in ``tries``."""
         ts = time.perf_counter()
         try:
             status = solve(prob, st, f"{self.what}: {step}")
         except SolverError as exc:
             tries.append(f"{tag}: {str(exc).split(': ', 2)[-1]}")
-            return None, exc.status
+            return None, exc.status or "failed"
         finally:
             track.solve_seconds.append(time.perf_counter() - ts)
         track.statuses.append(status)
@@ -527,18 +528,23 @@ class Alternation:
         original coordinates and re-verifies it, returning ``(ok, value,
         detail)``.
         """
-        tries = []
+        tries, failed = [], False
         try:
-            for rung, st, factor, mode in self.settings.ladder():
+            for k, (rung, st, factor, mode) in enumerate(self.settings.ladder()):
                 if mode == "rescue" and len(track.steps) > 1:
                     continue        # the design already has a verified step
+                if failed and mode in ("retry", "rescue"):
+                    tries.append(f"{rung}: skipped (the solver failed on the "
+                                 f"first rung)")
+                    continue
                 margins.scale(factor)
                 if mode == "feasibility":
                     value = self._feasibility_rung(rung, st, step, problems[1], level,
                                                    candidate, track, tries)
                 else:
-                    value = self._try(rung, st, step, problems[0], candidate, track,
-                                      tries)[0]
+                    value, outcome = self._try(rung, st, step, problems[0], candidate,
+                                               track, tries)
+                    failed = failed or (k == 0 and outcome == "failed")
                 if value is not None:
                     return value
             return None
