@@ -119,21 +119,23 @@ def _rule(rule):
 
 def run(count=120, seed=0, rules=RULES, methods=METHODS, out=print):
     """Returns ``{rule: {method: summary}}``."""
-    results = {}
-    for rule in rules:
-        rows = {m: [] for m in methods}
-        with _rule(rule):
-            for k in range(seed, seed + count):
-                p = instance(k)
+    results = {rule: {m: [] for m in methods} for rule in rules}
+    # instance by instance, every rule in turn: this shared machine's speed
+    # drifts by tens of percent over minutes, which rule-by-rule blocks
+    # would book to the rules
+    for k in range(seed, seed + count):
+        p = instance(k)
+        for rule in rules:
+            with _rule(rule):
                 for m in methods:
                     t0 = time.perf_counter()
                     try:
                         r = design(p, m)
-                        rows[m].append((time.perf_counter() - t0, r.gamma,
-                                        r.design.data["lmi_steps"]))
+                        results[rule][m].append((time.perf_counter() - t0, r.gamma,
+                                                 r.design.data["lmi_steps"]))
                     except H2LMIError:
-                        rows[m].append((time.perf_counter() - t0, None, None))
-        results[rule] = rows
+                        results[rule][m].append((time.perf_counter() - t0, None,
+                                                 None))
     base = results[rules[0]]
     summary = {}
     for rule in rules:
@@ -185,11 +187,13 @@ def run_dims(dims=(6, 8, 10, 12), instances=3, rules=("before", "rescue"),
     from .lmi_scaling import _instances
 
     probs = {n: _instances(n, 8, instances, 0) for n in dims}
-    runs = {}
-    for rule in rules:
-        with _rule(rule):
-            runs[rule] = {(n, k, m): _timed(p, m) for n in dims
-                          for k, p in enumerate(probs[n]) for m in methods}
+    runs = {rule: {} for rule in rules}
+    for n in dims:                          # interleaved, as in run()
+        for k, p in enumerate(probs[n]):
+            for rule in rules:
+                with _rule(rule):
+                    for m in methods:
+                        runs[rule][(n, k, m)] = _timed(p, m)
     out(f"LMI design seconds (median of {instances} instances, M = 8) per rule")
     out(f"{'n':>3} {'method':<9} " + " ".join(f"{r:>13}" for r in rules))
     rows = []
