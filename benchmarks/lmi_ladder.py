@@ -6,7 +6,8 @@ feasibility rung (its 1 % level first, the others skipped when the solver
 finds it infeasible) against trying every level in order ("all-levels",
 the code before; both with the "rescue" SCS rule). With ``--skip``: the
 current ladder, which skips the retry rungs (tighter tolerances, margins
-x10) and SCS when the solver failed outright on the first rung, against
+x10) and SCS when the solver failed outright on the first rung, and the
+feasibility rung's demanding levels unless its 1 % probe verified, against
 trying them ("no-skip", the code before).
 
 Run ``python -m benchmarks.lmi_ladder [--count 120] [--seed 0]``: ``lmi`` and
@@ -53,9 +54,30 @@ def _all_levels(self, rung, st, step, prob, level, candidate, track, tries):
     return None
 
 
+def _feasibility_no_skip(self, rung, st, step, prob, level, candidate, track,
+                         tries):
+    """The feasibility rung before the skip rule: the more demanding levels
+    skipped only when the 1 % probe is infeasible."""
+    *demanding, least = FEASIBILITY_LEVELS
+    level(least)
+    kept, status = self._try(f"{rung} ({least:.0%} lower)", st, step, prob,
+                             candidate, track, tries)
+    if status in ("infeasible", "infeasible_inaccurate"):
+        tries.append(f"{rung}: the more demanding levels skipped")
+        return None
+    for frac in demanding:
+        level(frac)
+        value = self._try(f"{rung} ({frac:.0%} lower)", st, step, prob,
+                          candidate, track, tries)[0]
+        if value is not None:
+            return value
+    return kept
+
+
 def _ladder_no_skip(self, label, step, problems, level, candidate, margins, track):
     """The ladder before the skip rule: every rung whatever the first one's
-    outcome (the "retry" rungs are plain minimisations, SCS a rescue)."""
+    outcome (the "retry" rungs are plain minimisations, SCS a rescue), and
+    the feasibility rung of :func:`_feasibility_no_skip`."""
     tries = []
     try:
         for rung, st, factor, mode in self.settings.ladder():
@@ -63,8 +85,8 @@ def _ladder_no_skip(self, label, step, problems, level, candidate, margins, trac
                 continue
             margins.scale(factor)
             if mode == "feasibility":
-                value = self._feasibility_rung(rung, st, step, problems[1], level,
-                                               candidate, track, tries)
+                value = _feasibility_no_skip(self, rung, st, step, problems[1], level,
+                                             candidate, track, tries)
             else:
                 value = self._try(rung, st, step, problems[0], candidate, track,
                                   tries)[0]
@@ -231,8 +253,9 @@ def main(argv=None):
                     "(with --dims: on those instances)")
     ap.add_argument("--skip", action="store_true", help="compare skipping the "
                     "retry and SCS rungs after a solver failure on the first "
-                    "rung (the current rule) with trying them (with --dims: on "
-                    "those instances)")
+                    "rung and the demanding feasibility levels after an "
+                    "unverified probe (the current rules) with trying them "
+                    "(with --dims: on those instances)")
     args = ap.parse_args(argv)
     if args.levels and args.skip:
         ap.error("choose one of --levels and --skip")

@@ -497,17 +497,20 @@ class Alternation:
     def _feasibility_rung(self, rung, st, step, prob, level, candidate, track, tries):
         """The feasibility rung: the bound forced :data:`FEASIBILITY_LEVELS`
         below its current value, the most demanding level that verifies
-        wins. The least demanding level is solved first: when the solver
-        calls it infeasible, so are the others (their feasible sets are
-        subsets of its), and they are skipped (the start-only designs at
-        n = 10, 12 of ``benchmarks/lmi_ladder.py --levels --dims``: their Q
-        steps' levels were all reported infeasible); otherwise the others
-        follow in order, and the first level's result is kept for last."""
+        wins. The least demanding level is solved first, and the others
+        (whose feasible sets are subsets of its) only when its solution
+        verified: when the solver calls it infeasible, so are they; when it
+        fails or its solution does not verify, none of them verified in
+        the measurements (0 of 197 such rungs on 120 robustness-suite
+        instances and the n = 6..12 scaling instances, while 46 of the 100
+        verified probes were improved on by a more demanding level;
+        benchmarks/lmi_ladder.py ``--skip``). Otherwise the others follow in
+        order, and the first level's result is kept for last."""
         *demanding, least = FEASIBILITY_LEVELS
         level(least)
         kept, status = self._try(f"{rung} ({least:.0%} lower)", st, step, prob,
                                  candidate, track, tries)
-        if status in ("infeasible", "infeasible_inaccurate"):
+        if kept is None:
             tries.append(f"{rung}: the more demanding levels skipped")
             return None
         for frac in demanding:
