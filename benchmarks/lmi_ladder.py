@@ -22,6 +22,7 @@ relative loss).
 from __future__ import annotations
 
 import argparse
+import collections
 import statistics
 import time
 from contextlib import contextmanager
@@ -236,6 +237,66 @@ def run_dims(dims=(6, 8, 10, 12), instances=3, rules=("before", "rescue"),
     return rows
 
 
+def _step_outcomes(entry):
+    """``(first rung failed in the solver, verified rung or None, probe
+    outcome or None, level that won over a verified probe or None)`` of one
+    ladder log entry ("P 3: rung: outcome; rung: outcome; ...")."""
+    tries = entry.split(": ", 1)[1].split("; ")
+    first = tries[0].split(": ", 1)[1]
+    failed = first.startswith(("CLARABEL failed", "CLARABEL panicked"))
+    won = next((t.rsplit(": ", 1)[0] for t in tries if t.endswith(": verified")),
+               None)
+    levels = [t for t in tries if t.startswith("feasibility below the bound (")]
+    probe = beaten = None
+    if levels:
+        head = levels[0].split(": ", 1)[1]
+        probe = ("verified" if head == "verified" else
+                 "failed" if head.startswith(("CLARABEL failed", "CLARABEL panicked"))
+                 else "infeasible" if "status 'infeasible" in head else "unverified")
+        beaten = next((t.split(": ", 1)[0] for t in levels[1:]
+                       if t.endswith(": verified")), None)
+    return failed, won, probe, beaten
+
+
+def run_outcomes(count=120, seed=0, dims=(6, 8, 10, 12), methods=METHODS, out=print):
+    """The ladder before the skip rules ("no-skip") on the robustness and
+    n = 6..12 instances, and what its logs say about the skipped rungs:
+    which rung verified the steps whose first rung failed in the solver,
+    and whether a demanding feasibility level verified after the 1 % probe
+    did not (the evidence for the current rules)."""
+    from .lmi_scaling import _instances
+
+    probs = [instance(k) for k in range(seed, seed + count)]
+    probs += [p for n in dims for p in _instances(n, 8, 3, 0)]
+    after_failure, after_probe = collections.Counter(), collections.Counter()
+    steps = 0
+    with _rule("no-skip"):
+        for p in probs:
+            for m in methods:
+                try:
+                    r = design(p, m)
+                except H2LMIError:
+                    continue
+                for entry in r.design.data["ladder_log"]:
+                    steps += 1
+                    failed, won, probe, beaten = _step_outcomes(entry)
+                    if failed:
+                        after_failure[won or "none"] += 1
+                    if probe is not None:
+                        after_probe[(probe, beaten or "none")] += 1
+    out(f"{steps} ladder steps of {len(probs)} instances x {len(methods)} methods "
+        f"(the ladder before the skip rules)")
+    won = ", ".join(f"{k} {v}" for k, v in after_failure.most_common())
+    out(f"steps whose first rung failed in the solver: "
+        f"{sum(after_failure.values())}; verified by: {won}")
+    out("feasibility rungs by the 1 % probe's outcome, and the demanding level "
+        "that verified after it:")
+    for (probe, beaten), v in sorted(after_probe.items()):
+        out(f"  probe {probe:<10} then {beaten:<40} {v}")
+    return {"steps": steps, "after_failure": dict(after_failure),
+            "after_probe": [[a, b, v] for (a, b), v in sorted(after_probe.items())]}
+
+
 def _timed(problem, method):
     t0 = time.perf_counter()
     r = design(problem, method)
@@ -256,7 +317,14 @@ def main(argv=None):
                     "rung and the demanding feasibility levels after an "
                     "unverified probe (the current rules) with trying them "
                     "(with --dims: on those instances)")
+    ap.add_argument("--outcomes", action="store_true", help="instead: tally "
+                    "the previous ladder's logs (the evidence for the skip "
+                    "rules) on --count robustness and the n = 6..12 instances")
     args = ap.parse_args(argv)
+    if args.outcomes:
+        rec = Recorder(Path(__file__).parent / "results" / "lmi_ladder_outcomes")
+        rec.save(summary=run_outcomes(args.count, args.seed, out=rec))
+        return
     if args.levels and args.skip:
         ap.error("choose one of --levels and --skip")
     suffix = "_levels" if args.levels else "_skip" if args.skip else ""
