@@ -1,7 +1,8 @@
 """Method ``certified``: its refinement's descent on the Kronecker evaluation
 (the code) against the batched cascade, side by side.
 
-Run ``python -m benchmarks.certified_time [--first 0] [--count 30]``.
+Run ``python -m benchmarks.certified_time [--first 0] [--count 30]
+[--variants kron,cascade]``.
 
 ``certified`` refines its Kalman-route (and recipe) gains by a descent on
 the exact J with the halving line search, then certifies them. That descent
@@ -17,6 +18,11 @@ whole design, instance by instance, on the families spec (both variants in
 one process, alternately). The cascade is faster; it stays out of
 ``certified`` because on the whole families spec more of its bounds rose
 than fell, one of them to the common-``P`` fallback (benchmarks/README.md).
+
+``--variants one-by-one,kron``: the Kronecker evaluation one gain pair per
+call (the code before :func:`h2lmi.methods.descent.cost_and_gradient_many`
+batched the pairs a lockstep round evaluates; a test double) against the
+code. Both give the same numbers to the bit, so gamma must not move.
 """
 
 from __future__ import annotations
@@ -34,15 +40,28 @@ from h2lmi.methods import descent
 from .record import Recorder
 
 SPEC = Path(__file__).parent / "specs" / "families.toml"
-VARIANTS = ("kron", "cascade")
+VARIANTS = ("kron", "cascade", "one-by-one")
 
 
 @contextmanager
 def _variant(name):
     """``certified`` as ``name`` says ("kron": the code; "cascade": the
-    refinement's descent on the cascade evaluation)."""
+    refinement's descent on the cascade evaluation; "one-by-one": the
+    Kronecker evaluation one gain pair per call)."""
     if name == "kron":
         yield
+        return
+    if name == "one-by-one":
+        batched = descent.cost_and_gradient_many
+
+        def one_by_one(problem, Fs, Gs):
+            return [batched(problem, F[None], G[None])[0] for F, G in zip(Fs, Gs)]
+
+        descent.cost_and_gradient_many = one_by_one
+        try:
+            yield
+        finally:
+            descent.cost_and_gradient_many = batched
         return
     current = descent.descent_homogeneous
 
@@ -58,39 +77,44 @@ def _variant(name):
         descent.descent_homogeneous = current
 
 
-def run(first=0, count=30, out=print):
-    """Rows ``{instance, <variant>_s, <variant>_gamma, lower_bound}``."""
+def run(first=0, count=30, out=print, variants=("kron", "cascade")):
+    """Rows ``{instance, <variant>_s, <variant>_gamma, lower_bound, ratio}``
+    (``ratio``: the second variant's gamma over the first's)."""
+    if len(variants) != 2 or not set(variants) <= set(VARIANTS):
+        raise ValueError(f"two of {VARIANTS}, got {variants!r}")
+    a, b = variants
     from h2lmi.batch.spec import load_spec
 
     spec = load_spec(SPEC)
     design(spec.instance_at(first).problem, "riccati")          # imports
     rows = []
     out(f"{'inst':>4} " + " ".join(f"{v + ' s':>10} {v + ' g/LB':>12}"
-                                   for v in VARIANTS) + f" {'ratio':>10}")
+                                   for v in variants) + f" {'ratio':>10}")
     for i in range(first, first + count):
         problem = spec.instance_at(i).problem
         if problem is None:
             continue
         row = {"instance": i, "lower_bound": lower_bound(problem)}
-        for v in VARIANTS:
+        for v in variants:
             with _variant(v):
                 t0 = time.perf_counter()
                 r = design(problem, "certified")
                 row[f"{v}_s"] = time.perf_counter() - t0
             row[f"{v}_gamma"] = r.gamma
-        row["ratio"] = row["cascade_gamma"] / row["kron_gamma"]
+        row["ratio"] = row[f"{b}_gamma"] / row[f"{a}_gamma"]
         rows.append(row)
         lb = row["lower_bound"]
         out(f"{i:>4} " + " ".join(f"{row[v + '_s']:>10.3f} "
-                                  f"{row[v + '_gamma'] / lb:>12.6f}" for v in VARIANTS)
+                                  f"{row[v + '_gamma'] / lb:>12.6f}" for v in variants)
             + f" {row['ratio']:>10.6f}")
     ratios = [r["ratio"] for r in rows]
-    tk = sum(r["kron_s"] for r in rows)
-    tc = sum(r["cascade_s"] for r in rows)
-    out(f"{len(rows)} instances: certified {tk:.1f} s -> {tc:.1f} s ({tk / tc:.2f}x); "
-        f"median {statistics.median(r['kron_s'] for r in rows):.3f} s -> "
-        f"{statistics.median(r['cascade_s'] for r in rows):.3f} s; gamma cascade / "
-        f"kron median {statistics.median(ratios):.7f}, higher by > 1e-4 on "
+    ta = sum(r[f"{a}_s"] for r in rows)
+    tb = sum(r[f"{b}_s"] for r in rows)
+    out(f"{len(rows)} instances: certified {a} {ta:.1f} s -> {b} {tb:.1f} s "
+        f"({ta / tb:.2f}x); median {statistics.median(r[a + '_s'] for r in rows):.3f}"
+        f" s -> {statistics.median(r[b + '_s'] for r in rows):.3f} s; gamma {b} / "
+        f"{a} median {statistics.median(ratios):.7f}, identical on "
+        f"{sum(x == 1 for x in ratios)}, higher by > 1e-4 on "
         f"{sum(x > 1 + 1e-4 for x in ratios)}, lower by > 1e-4 on "
         f"{sum(x < 1 - 1e-4 for x in ratios)}, min {min(ratios):.4f}, "
         f"max {max(ratios):.4f}")
@@ -101,9 +125,17 @@ def main(argv=None):
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     ap.add_argument("--first", type=int, default=0)
     ap.add_argument("--count", type=int, default=30)
+    ap.add_argument("--variants", default="kron,cascade",
+                    help=f"two of {', '.join(VARIANTS)}, comma-separated "
+                         f"(default kron,cascade)")
     args = ap.parse_args(argv)
-    rec = Recorder(Path(__file__).parent / "results" / "certified_time")
-    rec.save(rows=run(args.first, args.count, out=rec))
+    variants = tuple(args.variants.split(","))
+    if len(variants) != 2 or not set(variants) <= set(VARIANTS):
+        ap.error(f"--variants: two of {', '.join(VARIANTS)}")
+    name = "certified_time" + ("" if variants == ("kron", "cascade")
+                               else "_" + "_".join(variants).replace("-", ""))
+    rec = Recorder(Path(__file__).parent / "results" / name)
+    rec.save(rows=run(args.first, args.count, out=rec, variants=variants))
 
 
 if __name__ == "__main__":

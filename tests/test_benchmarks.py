@@ -223,34 +223,40 @@ def test_solver_threads_small():
 
 
 def test_certified_time_small():
-    """certified with its refinement on the Kronecker evaluation (the code)
-    and on the cascade (the benchmark's test double): on the paper's example
-    the code's refinement really evaluates by the Kronecker solve and the
-    double's does not, and on one families instance both certify above the
-    lower bound."""
+    """certified with its refinement on the Kronecker evaluation (the code),
+    on the cascade and one gain pair per call (the benchmark's test
+    doubles): on the paper's example the code's refinement really evaluates
+    by the Kronecker solve, the cascade's does not, and one pair per call
+    evaluates the same pairs; on one families instance the cascade
+    certifies above the lower bound and one pair per call repeats the
+    code's gamma to the bit."""
     import h2lmi
     from benchmarks import certified_time
     from h2lmi.methods import descent
     paper = h2lmi.builtin_problem("paper-homogeneous")
-    calls, original = {}, descent.cost_and_gradient
+    pairs, calls, original = {}, {}, descent.cost_and_gradient_many
     for variant in certified_time.VARIANTS:
         seen = []
 
-        def spy(*args, seen=seen):
-            seen.append(1)
-            return original(*args)
+        def spy(problem, Fs, Gs, seen=seen):
+            seen.append(len(Fs))
+            return original(problem, Fs, Gs)
 
-        descent.cost_and_gradient = spy
+        descent.cost_and_gradient_many = spy
         try:
             with certified_time._variant(variant):
                 design(paper, "certified")
         finally:
-            descent.cost_and_gradient = original
-        calls[variant] = len(seen)
-    assert calls["kron"] > 100 * max(calls["cascade"], 1)
+            descent.cost_and_gradient_many = original
+        pairs[variant], calls[variant] = sum(seen), len(seen)
+    assert pairs["kron"] > 100 * max(pairs["cascade"], 1)
+    assert pairs["one-by-one"] == calls["one-by-one"] == pairs["kron"] > calls["kron"]
     row = certified_time.run(first=0, count=1, out=lambda *a: None)[0]
     assert row["kron_gamma"] >= row["lower_bound"]
     assert row["cascade_gamma"] >= row["lower_bound"]
+    row = certified_time.run(first=0, count=1, out=lambda *a: None,
+                             variants=("one-by-one", "kron"))[0]
+    assert row["ratio"] == 1
 
 
 def test_paper_figures_benchmark_small():
@@ -309,6 +315,22 @@ def test_lmi_ladder_skip_small():
     assert now[2] < before[2]
     assert "skipped (the solver failed on the first rung)" in now[3]
     assert "skipped (the solver failed" not in before[3]
+
+
+def test_lmi_ladder_outcomes_small():
+    """The log tally behind the skip rules, on one robustness and one n = 10
+    instance: every feasibility rung and every solver failure is counted
+    once, and a log entry is parsed as the ladder writes it."""
+    from benchmarks import lmi_ladder
+    s = lmi_ladder.run_outcomes(count=1, dims=(10,), out=lambda *a: None)
+    assert s["steps"] > 0 and sum(s["after_failure"].values()) <= s["steps"]
+    assert sum(v for _, _, v in s["after_probe"]) <= s["steps"]
+    entry = ("P 2: clarabel: CLARABEL failed (x); margins x100: 'optimal', fails "
+             "re-verification (P > 0); feasibility below the bound (1% lower): "
+             "verified; feasibility below the bound (50% lower): verified")
+    assert lmi_ladder._step_outcomes(entry) == (
+        True, "feasibility below the bound (1% lower)", "verified",
+        "feasibility below the bound (50% lower)")
 
 
 def test_dense_eigenvalues_small():

@@ -12,7 +12,12 @@ from h2lmi import compare, design, h2_cost
 from h2lmi.errors import CertificateError, NumericalError, ParameterError
 from h2lmi.evaluate.cascade import CascadeModes
 from h2lmi.evaluate.posteriori import a_posteriori_certificate
-from h2lmi.methods.descent import bfgs, bfgs_many, cost_and_gradient
+from h2lmi.methods.descent import (
+    bfgs,
+    bfgs_many,
+    cost_and_gradient,
+    cost_and_gradient_many,
+)
 from h2lmi.protocols.paper import mode_systems
 
 from .reference_values import REFS, approx
@@ -49,6 +54,34 @@ def test_gradient_matches_finite_differences(problem):
     an = np.concatenate([dF.ravel(), dG.ravel()])
     num = kron_fd_gradient(problem, F, G)
     assert np.linalg.norm(an - num) <= 1e-5 * np.linalg.norm(num) + 1e-9 * J
+
+
+@settings(max_examples=15)
+@given(homogeneous_problems(max_followers=5))
+def test_batched_kronecker_evaluation_repeats_single_calls(problem):
+    """Several gain pairs in one cost_and_gradient_many call (stable and
+    unstable ones mixed) give each pair's numbers to the bit, and the
+    batched mode systems are each pair's own."""
+    r = moderate_design(problem)
+    F, G = np.array(r.F), np.array(r.G)
+    rng = np.random.default_rng(0)
+    Fs = np.stack([F, 3 * F, -F] + [F * (1 + 0.2 * rng.standard_normal(F.shape))
+                                    for _ in range(3)])
+    Gs = np.stack([G, G, G] + [G * (1 + 0.2 * rng.standard_normal(G.shape))
+                               for _ in range(3)])
+    many = cost_and_gradient_many(problem, Fs, Gs)
+    assert np.isfinite(many[0][0]) and len(many) == len(Fs)
+    batched = mode_systems(problem, Fs, Gs)
+    for k, (Fk, Gk) in enumerate(zip(Fs, Gs)):
+        one = cost_and_gradient(problem, Fk, Gk)
+        assert one[0] == many[k][0] or (np.isnan(one[0]) and np.isnan(many[k][0]))
+        if one[1] is None:
+            assert many[k][1] is None and one[0] == np.inf
+        else:
+            assert np.array_equal(one[1], many[k][1])
+            assert np.array_equal(one[2], many[k][2])
+        for a, b in zip(mode_systems(problem, Fk, Gk), batched):
+            assert np.array_equal(a, b[k])
 
 
 @settings(max_examples=15)

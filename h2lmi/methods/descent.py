@@ -40,14 +40,14 @@ from ..evaluate.apriori import stable_on_interval
 from ..evaluate.cascade import CascadeModes
 from ..evaluate.optimal import agent_optimum, lower_bound
 from ..evaluate.posteriori import a_posteriori_certificate
-from ..linalg.checks import first_unstable
+from ..linalg.checks import STABILITY_RTOL, spectral_abscissa
 from ..linalg.lyap import solve_lyapunov_pair_batched
 from ..protocols.paper import mode_systems
 from .details import DescentDetails, OptimalFollowersDetails
 from .result import Design
 
-__all__ = ["cost_and_gradient", "descent_homogeneous", "descent_heterogeneous",
-           "riccati_starts", "bfgs", "bfgs_many"]
+__all__ = ["cost_and_gradient", "cost_and_gradient_many", "descent_homogeneous",
+           "descent_heterogeneous", "riccati_starts", "bfgs", "bfgs_many"]
 
 
 def cost_and_gradient(problem, F, G):
@@ -59,26 +59,67 @@ def cost_and_gradient(problem, F, G):
         ``inf`` when a mode is unstable (the gradient is then ``None``).
     dF : (m, n) ndarray
     dG : (n, r) ndarray
+
+    See Also
+    --------
+    cost_and_gradient_many : several gain pairs in one call.
+    """
+    F, G = np.asarray(F, float), np.asarray(G, float)
+    return cost_and_gradient_many(problem, F[None], G[None])[0]
+
+
+def cost_and_gradient_many(problem, Fs, Gs):
+    """:func:`cost_and_gradient` of several gain pairs: the mode systems of
+    all pairs are stacked, so that the stability test and the Kronecker
+    solves are one batched LAPACK call each (the same numbers, to the bit,
+    as one pair at a time: each matrix of a stack is factored on its own,
+    and each pair's sums run over its own modes in the same order;
+    tests/test_descent.py).
+
+    Parameters
+    ----------
+    Fs : (S, m, n) array_like
+    Gs : (S, n, r) array_like
+
+    Returns
+    -------
+    list of (J, dF, dG)
+        One :func:`cost_and_gradient` result per pair.
     """
     ag = problem.agent
     n = ag.n
-    F, G = np.asarray(F, float), np.asarray(G, float)
-    A, E, C = mode_systems(problem, F, G)
-    if first_unstable(A) is not None:
-        return np.inf, None, None
+    Fs, Gs = np.asarray(Fs, float), np.asarray(Gs, float)
+    A, E, C = mode_systems(problem, Fs, Gs)          # (S, M, ..), C (S, p, 2n)
+    S, M = A.shape[:2]
+    out = [(np.inf, None, None)] * S
+    alpha = spectral_abscissa(A)
+    norms = np.linalg.norm(A, axis=(-2, -1))
+    idx = np.flatnonzero(np.all(alpha < -STABILITY_RTOL * (1.0 + norms), axis=1))
+    if idx.size == 0:
+        return out
+    k, nn = idx.size, 2 * n
+    Ek = E[idx].reshape(k * M, nn, -1)
+    Ck = np.repeat(C[idx], M, axis=0)
+    X, Y = solve_lyapunov_pair_batched(A[idx].reshape(k * M, nn, nn),
+                                       Ek @ np.swapaxes(Ek, -1, -2),
+                                       np.swapaxes(Ck, -1, -2) @ Ck)
+    X, Y = X.reshape(k, M, nn, nn), Y.reshape(k, M, nn, nn)
+    Ek = Ek.reshape(k, M, nn, -1)
     lam = np.asarray(problem.graph.eigenvalues)
-    X, Y = solve_lyapunov_pair_batched(A, E @ np.swapaxes(E, -1, -2), C.T @ C)
-    J = float(np.einsum("kii->", C @ X @ C.T))
-    Gam = 2 * Y @ X                       # d J / d A_i
-    YE = 2 * Y @ E                        # d J / d E_i
-    CX = 2 * C @ X                        # d J / d C (per mode)
     B, C1, D1, D2 = ag.B, ag.C1, ag.D1, ag.D2
     l = lam[:, None, None]
-    dF = (B.T @ (Gam[:, :n, n:] + l * Gam[:, n:, n:])).sum(axis=0) \
-        + D2.T @ CX[:, :, n:].sum(axis=0)
-    dG = ((Gam[:, n:, n:] - l * Gam[:, n:, :n]) @ C1.T
-          - l**2 * YE[:, n:, :] @ D1.T).sum(axis=0)
-    return J, dF, dG
+    for j, s in enumerate(idx):
+        Cs, Xs, Ys = C[s], X[j], Y[j]
+        J = float(np.einsum("kii->", Cs @ Xs @ Cs.T))
+        Gam = 2 * Ys @ Xs                     # d J / d A_i
+        YE = 2 * Ys @ Ek[j]                   # d J / d E_i
+        CX = 2 * Cs @ Xs                      # d J / d C (per mode)
+        dF = (B.T @ (Gam[:, :n, n:] + l * Gam[:, n:, n:])).sum(axis=0) \
+            + D2.T @ CX[:, :, n:].sum(axis=0)
+        dG = ((Gam[:, n:, n:] - l * Gam[:, n:, :n]) @ C1.T
+              - l**2 * YE[:, n:, :] @ D1.T).sum(axis=0)
+        out[s] = (J, dF, dG)
+    return out
 
 
 def bfgs(fg, x0, *, cap=np.inf, norms=None, maxiter=1000, ftol=1e-12, gtol=1e-9,
@@ -344,10 +385,13 @@ class _GainVector:
             dF, dG = sub.gradient()
             for j, k in enumerate(good):
                 gs[k] = np.concatenate([dF[j].ravel(), dG[j].ravel()])
-        for k in others:
-            J, dF, dG = cost_and_gradient(self.problem, *pairs[k])
-            if np.isfinite(J):
-                fs[k], gs[k] = J, np.concatenate([dF.ravel(), dG.ravel()])
+        if others.size:
+            done = cost_and_gradient_many(self.problem,
+                                          np.stack([pairs[k][0] for k in others]),
+                                          np.stack([pairs[k][1] for k in others]))
+            for k, (J, dF, dG) in zip(others, done):
+                if np.isfinite(J):
+                    fs[k], gs[k] = J, np.concatenate([dF.ravel(), dG.ravel()])
         if self.interval is not None:
             for k in np.flatnonzero(np.isfinite(fs)):
                 if not stable_on_interval(self.problem.agent, pairs[k][0],

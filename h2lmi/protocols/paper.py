@@ -30,6 +30,11 @@ __all__ = ["PAPER", "mode_systems", "follower_systems", "error_system",
 def mode_systems(problem, F, G):
     """The ``M`` mode systems of docs/theory.md section 1 as stacked arrays.
 
+    ``F`` and ``G`` may carry a leading batch axis (``(S, m, n)``,
+    ``(S, n, r)``: several gain pairs at once); every array returned then
+    has it too, and each pair's matrices are the same numbers as its own
+    call's.
+
     Returns
     -------
     A : (M, 2n, 2n), E : (M, 2n, q), C : (p, 2n)
@@ -42,13 +47,16 @@ def mode_systems(problem, F, G):
     A, B, E, C1, D1, C2, D2 = ag.A, ag.B, ag.E, ag.C1, ag.D1, ag.C2, ag.D2
     n = ag.n
     M = lam.shape[0]
-    Am = np.empty((M, 2 * n, 2 * n))
-    Am[:, :n, :n] = A
-    Am[:, :n, n:] = B @ F
-    Am[:, n:, :n] = -lam * (G @ C1)
-    Am[:, n:, n:] = A + G @ C1 + lam * (B @ F)
-    Em = np.concatenate([lam * E, -lam**2 * (G @ D1)], axis=1)
-    Cm = np.hstack([C2, D2 @ F])
+    batch = F.shape[:-2]
+    BF, GC = (B @ F)[..., None, :, :], (G @ C1)[..., None, :, :]
+    Am = np.empty(batch + (M, 2 * n, 2 * n))
+    Am[..., :n, :n] = A
+    Am[..., :n, n:] = BF
+    Am[..., n:, :n] = -lam * GC
+    Am[..., n:, n:] = A + GC + lam * BF
+    Em = np.concatenate([np.broadcast_to(lam * E, batch + (M,) + E.shape),
+                         -lam**2 * (G @ D1)[..., None, :, :]], axis=-2)
+    Cm = np.concatenate([np.broadcast_to(C2, batch + C2.shape), D2 @ F], axis=-1)
     return Am, Em, Cm
 
 
