@@ -395,8 +395,11 @@ class _LadderStub:
     # the least demanding level infeasible: nothing more demanding is tried
     ({0.01: (None, "infeasible_inaccurate")}, [0.01], None),
     ({0.01: (None, "infeasible")}, [0.01], None),
-    # a solver failure without an infeasible status proves nothing
-    ({0.01: (None, "solver_error")}, [0.01, 0.5, 0.2, 0.05], None),
+    # a solver failure, or a solution that does not verify: no more
+    # demanding level verified after one in the measurements
+    # (benchmarks/lmi_ladder.py --outcomes), so they are skipped too
+    ({0.01: (None, "failed")}, [0.01], None),
+    ({0.01: (None, None)}, [0.01], None),
     # the most demanding verified level wins, as before the probe
     ({0.01: ("1%", None), 0.2: ("20%", None)}, [0.01, 0.5, 0.2], "20%"),
     ({0.01: ("1%", None)}, [0.01, 0.5, 0.2, 0.05], "1%"),
@@ -409,3 +412,44 @@ def test_feasibility_rung_probes_the_least_demanding_level_first(outcomes, level
                                         stub.level, None, None, tries)
     assert got == value and stub.levels == levels
     assert ("skipped" in tries[-1]) == (levels == [0.01])
+
+
+class _RungStub:
+    """Stands in for an Alternation in its ladder: the first rung's solve
+    ends as ``first`` (``"failed"``: the solver failed outright; ``None``:
+    a solution that does not verify), every other one unverified."""
+
+    def __init__(self, first):
+        from h2lmi.methods.alternation import Alternation
+        self.settings, self.first, self.solved = SolverSettings(), first, []
+        self._ladder = Alternation._ladder.__get__(self)
+
+    def _try(self, tag, st, step, prob, candidate, track, tries):
+        self.solved.append(tag)
+        tries.append(f"{tag}: tried")
+        return None, (self.first if len(self.solved) == 1 else None)
+
+    def _feasibility_rung(self, rung, st, step, prob, level, candidate, track, tries):
+        self.solved.append(rung)
+        return None
+
+
+@pytest.mark.parametrize("first", ["failed", None])
+def test_ladder_skips_the_retry_rungs_after_a_solver_failure(first):
+    """After the solver failed outright on the first rung, the tighter
+    tolerances, margins x10 and SCS are skipped (logged), margins x100 and
+    the feasibility rung still run; after an unverified solution every rung
+    runs (SCS too, while the design has no verified step)."""
+    from types import SimpleNamespace
+    stub = _RungStub(first)
+    track = SimpleNamespace(steps=[None], log=[])
+    margins = SimpleNamespace(scale=lambda factor: None)
+    got = stub._ladder("P 1", "P step", (None, None), None, None, margins, track)
+    labels = [r[0] for r in SolverSettings().ladder()]
+    assert got is None
+    if first == "failed":
+        assert stub.solved == [labels[0], "margins x100", labels[-1]]
+        assert track.log[0].count("skipped (the solver failed on the first rung)") \
+            == len(labels) - 3
+    else:
+        assert stub.solved == labels and "skipped" not in track.log[0]
