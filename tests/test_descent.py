@@ -275,17 +275,33 @@ def test_lockstep_bfgs_repeats_the_sequential_runs(line_search):
         out = [fg(x) for x in xs]
         return np.array([f for f, _ in out]), [g for _, g in out]
 
+    asked = []
+
+    def fg_lazy(xs):
+        """Values now, gradients on request (only where a run needs one)."""
+        out = [fg(x) for x in xs]
+
+        def gradients(index):
+            asked.extend(index)
+            return [out[k][1] for k in index]
+        return np.array([f for f, _ in out]), gradients
+
     starts = [np.array([-1.2, 1.0]), np.array([2.0, -1.0]), np.array([0.0, 3.0])]
     budgets = [500, 7, 500]
-    many = bfgs_many(fg_many, [{"x0": x, "maxiter": b}
-                               for x, b in zip(starts, budgets)],
-                     line_search=line_search)
-    for x0, b, res in zip(starts, budgets, many):
+    runs = [{"x0": x, "maxiter": b} for x, b in zip(starts, budgets)]
+    many = bfgs_many(fg_many, runs, line_search=line_search)
+    lazy = bfgs_many(fg_lazy, runs, line_search=line_search)
+    for x0, b, res, res2 in zip(starts, budgets, many, lazy):
         one = bfgs(fg, x0, maxiter=b, line_search=line_search)
-        assert np.array_equal(res["x"], one["x"])
-        assert res["history"] == one["history"]
-        assert res["stop_reason"] == one["stop_reason"]
+        for r in (res, res2):
+            assert np.array_equal(r["x"], one["x"])
+            assert r["history"] == one["history"]
+            assert r["stop_reason"] == one["stop_reason"]
     assert many[0]["f"] < 1e-10 and many[1]["stop_reason"] == "maxiter"
+    # a gradient per start and per accepted step at most, none for the
+    # rejected trials
+    assert len(asked) <= sum(r["iterations"] + 1 for r in lazy) \
+        < sum(r["evaluations"] for r in lazy)
 
 
 def test_descent_in_the_command_line(capsys):

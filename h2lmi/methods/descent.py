@@ -194,7 +194,10 @@ def bfgs_many(fg_many, x0s, **options):
     ----------
     fg_many : callable
         ``fg_many(xs) -> (fs, gs)`` for a list of points: their values
-        (``inf`` inadmissible) and gradients (``None`` where inadmissible).
+        (``inf`` inadmissible) and gradients (``None`` where inadmissible);
+        ``gs`` may instead be a callable ``gs(index) -> gradients at the
+        points xs[index]``, asked once per round for the points whose
+        gradient a run needs (a rejected line-search trial needs none).
     x0s : sequence of ndarray or dict
         Starting points, or dicts ``{"x0": ..., **options}`` with options of
         their own (``H0``, ``maxiter``).
@@ -214,23 +217,28 @@ def bfgs_many(fg_many, x0s, **options):
         own = dict(options, **x0) if isinstance(x0, dict) else dict(options, x0=x0)
         runs.append(_bfgs_steps(own.pop("x0"), **own))
 
-    def advance(k, f=None, g=None, first=False):
+    def send(k, value):
+        """Run ``k``'s next request (``None``: the gradient of its last
+        point) after ``value``; the run leaves ``requests`` when it ends."""
         try:
-            request = next(runs[k]) if first else runs[k].send(f)
-            if request is None:             # the gradient at that point
-                request = runs[k].send(g)
-            requests[k] = request
+            request = runs[k].send(value)
         except StopIteration as done:
             results[k] = done.value
             requests.pop(k, None)
+            return False
+        requests[k] = request
+        return request is None
 
     for k in range(len(runs)):
-        advance(k, first=True)
+        send(k, None)                         # the first request: x0
     while requests:
         order = list(requests)
         fs, gs = fg_many([requests[k] for k in order])
-        for k, f, g in zip(order, fs, gs):
-            advance(k, f, g)
+        want = [j for j, (k, f) in enumerate(zip(order, fs)) if send(k, f)]
+        if want:
+            grads = gs(want) if callable(gs) else [gs[j] for j in want]
+            for j, g in zip(want, grads):
+                send(order[j], g)
     return results
 
 
@@ -367,10 +375,20 @@ class _GainVector:
                 x[self.split:].reshape(self.shapes[1]))
 
     def fg_many(self, xs):
-        """``(fs, gs)`` for a list of points (see :func:`bfgs_many`): one
-        batched cascade evaluation, the Kronecker one for points whose
-        eigenvectors are ill-conditioned (or all, with ``evaluation="kron"``)."""
-        fs, gs = np.full(len(xs), np.inf), [None] * len(xs)
+        """``(fs, gs)`` for a list of points (see :func:`bfgs_many`)."""
+        fs, gradients = self.fg_lazy(xs)
+        return fs, gradients(range(len(xs)))
+
+    def fg_lazy(self, xs):
+        """``(fs, gradients)`` for a list of points: one batched cascade
+        evaluation, the Kronecker one for points whose eigenvectors are
+        ill-conditioned (or all, with ``evaluation="kron"``);
+        ``gradients(index)`` computes the cascade gradients of those points
+        only, from the Gramians of the same evaluation (the Kronecker
+        solves give theirs with ``J``). The gradient of a rejected
+        line-search trial is never computed: 25-45 % of the points of a
+        descent."""
+        fs = np.full(len(xs), np.inf)
         pairs = [self.unpack(x) for x in xs]
         if self.evaluation == "cascade":
             modes = CascadeModes(self.problem, np.stack([F for F, _ in pairs]),
@@ -379,25 +397,36 @@ class _GainVector:
             others = np.flatnonzero(modes.stable & ~modes.ok)
         else:
             good, others = np.empty(0, int), np.arange(len(xs))
+        sub = None
         if good.size:
             sub = modes.take(good)
             fs[good] = sub.cost()
-            dF, dG = sub.gradient()
-            for j, k in enumerate(good):
-                gs[k] = np.concatenate([dF[j].ravel(), dG[j].ravel()])
+        kron = {}
         if others.size:
             done = cost_and_gradient_many(self.problem,
                                           np.stack([pairs[k][0] for k in others]),
                                           np.stack([pairs[k][1] for k in others]))
             for k, (J, dF, dG) in zip(others, done):
                 if np.isfinite(J):
-                    fs[k], gs[k] = J, np.concatenate([dF.ravel(), dG.ravel()])
+                    fs[k], kron[k] = J, np.concatenate([dF.ravel(), dG.ravel()])
         if self.interval is not None:
             for k in np.flatnonzero(np.isfinite(fs)):
                 if not stable_on_interval(self.problem.agent, pairs[k][0],
                                           *self.interval, margin=self.margin):
-                    fs[k], gs[k] = np.inf, None
-        return fs, gs
+                    fs[k] = np.inf
+        position = {int(k): j for j, k in enumerate(good)}
+
+        def gradients(index):
+            index = [int(k) for k in index]
+            out = [kron.get(k) if np.isfinite(fs[k]) else None for k in index]
+            cascade = [(i, position[k]) for i, k in enumerate(index)
+                       if k in position and np.isfinite(fs[k])]
+            if cascade:
+                dF, dG = sub.take([j for _, j in cascade]).gradient()
+                for (i, _), a, b in zip(cascade, dF, dG):
+                    out[i] = np.concatenate([a.ravel(), b.ravel()])
+            return out
+        return fs, gradients
 
     def norms(self, x):
         F, G = self.unpack(x)
@@ -426,7 +455,7 @@ def _run_starts(gv, cands, gain_cap, maxiter, probe, keep, options):
     """``[(name, bfgs result)]``: every start probed, the best continued
     (all runs of a stage in lockstep, :func:`bfgs_many`)."""
     options = dict(options, cap=gain_cap, norms=gv.norms)
-    run = lambda starts: bfgs_many(gv.fg_many, starts, **options)  # noqa: E731
+    run = lambda starts: bfgs_many(gv.fg_lazy, starts, **options)  # noqa: E731
     names = [name for _, name, _ in cands]
     if probe is None or probe >= maxiter:
         return list(zip(names, run([{"x0": x0, "maxiter": maxiter}
@@ -546,7 +575,7 @@ def descent_homogeneous(problem, initial, *, max_starts=None, gain_cap=1e4,
     t0 = time.perf_counter()
     packed = [(name, gv.pack(name, F0, G0)) for name, F0, G0 in initial]
     packed = [(name, x0) for name, x0 in packed if max(gv.norms(x0)) <= gain_cap]
-    J0s = gv.fg_many([x0 for _, x0 in packed])[0] if packed else []
+    J0s = gv.fg_lazy([x0 for _, x0 in packed])[0] if packed else []
     cands = sorted(((J0, name, x0) for (name, x0), J0 in zip(packed, J0s)
                     if np.isfinite(J0)), key=lambda c: c[0])
     cands = cands[:None if max_starts is None else max(1, int(max_starts))]
