@@ -6,7 +6,7 @@ feasibility rung (its 1 % level first, the others skipped when the solver
 finds it infeasible) against trying every level in order ("all-levels",
 the code before; both with the "rescue" SCS rule). With ``--skip``: the
 current ladder, which skips the retry rungs (tighter tolerances, margins
-x10) and SCS when the solver failed outright on the first rung, and the
+x10) when the solver failed outright on the first rung, and the
 feasibility rung's demanding levels unless its 1 % probe verified, against
 trying them ("no-skip", the code before).
 
@@ -313,7 +313,7 @@ def main(argv=None):
                     "feasibility rung's 1 %% probe with every level in order "
                     "(with --dims: on those instances)")
     ap.add_argument("--skip", action="store_true", help="compare skipping the "
-                    "retry and SCS rungs after a solver failure on the first "
+                    "retry rungs after a solver failure on the first "
                     "rung and the demanding feasibility levels after an "
                     "unverified probe (the current rules) with trying them "
                     "(with --dims: on those instances)")

@@ -297,9 +297,11 @@ def test_lmi_ladder_levels_small():
 
 
 def test_lmi_ladder_skip_small():
-    """The same n = 10 instance with and without skipping the retry and SCS
-    rungs after a solver failure on the first rung: the skip rule solves
-    fewer programs, logs what it skipped, and its design is no worse."""
+    """The same n = 10 instance with and without skipping the retry rungs
+    after a solver failure on the first rung: the skip rule solves fewer
+    programs, logs what it skipped, and its design is no worse. On families
+    instance 142 only SCS verifies lmi-free's first step after Clarabel
+    failed on every rung: the rule keeps SCS, and the design is the same."""
     from benchmarks import lmi_ladder
     from benchmarks.lmi_scaling import _instances
     p = _instances(10, 8, 1, 0)[0]
@@ -315,6 +317,15 @@ def test_lmi_ladder_skip_small():
     assert now[2] < before[2]
     assert "skipped (the solver failed on the first rung)" in now[3]
     assert "skipped (the solver failed" not in before[3]
+    from .strategies import families_instance
+    p = families_instance(142)
+    got = {}
+    for rule in lmi_ladder.SKIP_RULES:
+        with lmi_ladder._rule(rule):
+            r = design(p, "lmi-free")
+        got[rule] = (r.gamma, r.design.data["ladder_log"][0])
+    assert got["rescue"][0] == got["no-skip"][0]
+    assert "scs: verified" in got["rescue"][1] and "skipped" in got["rescue"][1]
 
 
 def test_lmi_ladder_outcomes_small():

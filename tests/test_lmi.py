@@ -437,9 +437,9 @@ class _RungStub:
 @pytest.mark.parametrize("first", ["failed", None])
 def test_ladder_skips_the_retry_rungs_after_a_solver_failure(first):
     """After the solver failed outright on the first rung, the tighter
-    tolerances, margins x10 and SCS are skipped (logged), margins x100 and
-    the feasibility rung still run; after an unverified solution every rung
-    runs (SCS too, while the design has no verified step)."""
+    tolerances and margins x10 are skipped (logged), margins x100, SCS (while
+    the design has no verified step) and the feasibility rung still run;
+    after an unverified solution every rung runs."""
     from types import SimpleNamespace
     stub = _RungStub(first)
     track = SimpleNamespace(steps=[None], log=[])
@@ -448,8 +448,10 @@ def test_ladder_skips_the_retry_rungs_after_a_solver_failure(first):
     labels = [r[0] for r in SolverSettings().ladder()]
     assert got is None
     if first == "failed":
-        assert stub.solved == [labels[0], "margins x100", labels[-1]]
+        assert stub.solved == [x for x in labels
+                               if x not in (labels[1], "margins x10")]
+        assert "tolerances 1e-10" in labels[1]
         assert track.log[0].count("skipped (the solver failed on the first rung)") \
-            == len(labels) - 3
+            == 2
     else:
         assert stub.solved == labels and "skipped" not in track.log[0]

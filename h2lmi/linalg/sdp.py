@@ -115,16 +115,19 @@ class SolverSettings:
         """The retry ladder: ``(label, settings, margin factor, mode)`` rungs,
         mode ``"min"`` (minimise), ``"feasibility"`` (bisection levels),
         ``"retry"`` (minimise, but not after the solver failed outright on
-        the first rung) or ``"rescue"`` (the same, and only while the design
+        the first rung) or ``"rescue"`` (minimise, only while the design
         has no verified LMI step: the SCS rung, slow next to Clarabel's
         10-30 ms, verified 4 of the 240 robustness-suite designs' steps, 2
         of them a design's first; benchmarks/lmi_ladder.py).
 
-        The ``"retry"`` rungs (tighter tolerances, margins x10) and SCS never
-        verified a step whose first rung the solver could not solve (0 of 59
-        such steps on 120 robustness-suite instances and the n = 6..12
-        scaling instances, where margins x100 verified 2 and the
-        feasibility rung 13; benchmarks/lmi_ladder.py ``--skip``)."""
+        The ``"retry"`` rungs (Clarabel again with tighter tolerances, and
+        with margins x10) never verified a step whose first rung Clarabel
+        could not solve (0 of 59 such steps on 120 robustness-suite
+        instances and the n = 6..12 scaling instances, where margins x100
+        verified 2 and the feasibility rung 13; benchmarks/lmi_ladder.py
+        ``--outcomes``). SCS, a different algorithm, is not skipped: on 4
+        families instances it verified the first step of ``lmi-free`` after
+        every Clarabel rung had failed."""
         rungs = [(self.solver.lower(), self, 1.0, "min")]
         if not self.retry:
             return rungs

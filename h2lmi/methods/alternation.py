@@ -536,7 +536,7 @@ class Alternation:
             for k, (rung, st, factor, mode) in enumerate(self.settings.ladder()):
                 if mode == "rescue" and len(track.steps) > 1:
                     continue        # the design already has a verified step
-                if failed and mode in ("retry", "rescue"):
+                if failed and mode == "retry":
                     tries.append(f"{rung}: skipped (the solver failed on the "
                                  f"first rung)")
                     continue
