@@ -504,7 +504,7 @@ class Alternation:
         the measurements (0 of 197 such rungs on 120 robustness-suite
         instances and the n = 6..12 scaling instances, while 46 of the 100
         verified probes were improved on by a more demanding level;
-        benchmarks/lmi_ladder.py ``--skip``). Otherwise the others follow in
+        benchmarks/lmi_ladder.py ``--outcomes``). Otherwise the others follow in
         order, and the first level's result is kept for last."""
         *demanding, least = FEASIBILITY_LEVELS
         level(least)
