@@ -361,3 +361,27 @@ def test_directed_h2_benchmark_small():
     assert grads[0]["grad_rel_diff"] < 1e-8
     des = directed_h2.design_small(out=lambda *a: None)
     assert des.bound == "certified" and des.certificate.passed
+
+
+def test_sweep_compare_small(tmp_path):
+    """The checked-in families table against itself (all identical) and
+    against a copy with one gamma raised by 1 % and one status changed."""
+    from pathlib import Path
+
+    from benchmarks import sweep_compare
+    from h2lmi.batch.results import read_rows, write_rows
+    path = Path(__file__).resolve().parents[1] / "benchmarks" / "results"
+    rows = read_rows(path / "sweep_families.parquet")[:60]
+    s = sweep_compare.compare(rows, rows, out=lambda *a: None)
+    assert s["rows"] == 60 and s["numbers"]["gamma"]["identical"] == 60
+    changed = [dict(r) for r in rows]
+    k = next(i for i, r in enumerate(changed) if r["method"] == "lmi")
+    changed[k]["gamma"] *= 1.01
+    changed[k]["status"] = "violated"
+    write_rows(tmp_path / "new.csv", changed)
+    s = sweep_compare.compare(rows, read_rows(tmp_path / "new.csv"),
+                              out=lambda *a: None)
+    g = s["numbers"]["gamma"]
+    assert g["differ"] == 1 and g["by_method"] == {"lmi": 1}
+    assert abs(g["max_rise"] - 0.01) < 1e-12 and g["max_fall"] == 0
+    assert s["numbers"]["J"]["differ"] == 0 and len(s["status_changes"]) == 1
