@@ -1,6 +1,7 @@
 """Runtime of ``descent``: the previous code path and the current one, side by side.
 
-Run ``python -m benchmarks.descent_time [--repeat 3] [--families 60]``.
+Run ``python -m benchmarks.descent_time [--repeat 3] [--families 60]``
+or ``python -m benchmarks.descent_time --gradients 20``.
 
 - Paper example: the median wall time of a whole ``design(problem,
   "descent")`` (its starting designs, the BFGS runs, the a-posteriori
@@ -20,6 +21,11 @@ Run ``python -m benchmarks.descent_time [--repeat 3] [--families 60]``.
   process: time per instance and the ratio of exact J (now / previous).
   The landscape has many local minima, and a different line search ends
   some starts in different ones: the ratio is reported both ways.
+- ``--gradients N`` (instead): the lockstep descent with gradients on
+  request (the code) against computing the gradient of every evaluated
+  point (before; a test double), from the same starts, on the paper's
+  example and the first ``N`` families instances; the designs must be the
+  same to the bit.
 """
 
 from __future__ import annotations
@@ -27,6 +33,7 @@ from __future__ import annotations
 import argparse
 import statistics
 import time
+from contextlib import contextmanager, nullcontext
 from pathlib import Path
 
 import numpy as np
@@ -34,8 +41,11 @@ import numpy as np
 from h2lmi import builtin_problem, design, h2_cost
 from h2lmi.evaluate.cascade import CascadeModes
 from h2lmi.evaluate.optimal import lower_bound
+from h2lmi.methods import descent
 from h2lmi.methods.descent import cost_and_gradient, descent_homogeneous, riccati_starts
 from h2lmi.methods.registry import START_METHODS, _descent_starts
+
+from .record import Recorder
 
 SPEC = Path(__file__).parent / "specs" / "families.toml"
 
@@ -137,12 +147,72 @@ def run_families(count=60, out=print):
     return rows
 
 
+@contextmanager
+def _eager_gradients():
+    """Descent as before its gradients on request: every point a lockstep
+    round evaluates gets its gradient (a test double of
+    ``_GainVector.fg_lazy``)."""
+    lazy = descent._GainVector.fg_lazy
+
+    def eager(self, xs):
+        fs, gradients = lazy(self, xs)
+        return fs, gradients(range(len(xs)))
+
+    descent._GainVector.fg_lazy = eager
+    try:
+        yield
+    finally:
+        descent._GainVector.fg_lazy = lazy
+
+
+def run_gradients(count=20, repeat=3, out=print):
+    """Descent with gradients on request (the code) and with every
+    gradient computed (before), alternately: the paper's example
+    (median of ``repeat``) and the first ``count`` families instances,
+    from the same starts; the designs must be the same to the bit."""
+    from h2lmi.batch.spec import load_spec
+    spec = load_spec(SPEC)
+    problems = [("paper", builtin_problem("paper-homogeneous"))] + [
+        (i, spec.instance_at(i).problem) for i in range(count)]
+    rows = []
+    for name, p in problems:
+        if p is None:
+            continue
+        starts = _descent_starts(p, ("certified", "lmi-free", "riccati"), None) \
+            + riccati_starts(p)
+        got = {}
+        for label in ("eager", "lazy"):
+            with (_eager_gradients() if label == "eager" else nullcontext()):
+                got[label] = _median_time(
+                    lambda p=p, starts=starts: descent_homogeneous(p, starts),
+                    repeat if name == "paper" else 1)
+        (te, de), (tl, dl) = got["eager"], got["lazy"]
+        same = (np.array_equal(de.F, dl.F) and np.array_equal(de.G, dl.G)
+                and de.gamma == dl.gamma)
+        rows.append({"instance": name, "eager_s": te, "lazy_s": tl, "same": same})
+        out(f"{name!s:>5}  every gradient {te:6.3f} s  on request {tl:6.3f} s  "
+            f"same design: {same}")
+    fam = [r for r in rows if r["instance"] != "paper"]
+    te, tl = sum(r["eager_s"] for r in fam), sum(r["lazy_s"] for r in fam)
+    out(f"{len(fam)} families instances: {te:.1f} s -> {tl:.1f} s ({te / tl:.2f}x); "
+        f"the same design on {sum(r['same'] for r in rows)} of {len(rows)}")
+    return rows
+
+
 def main(argv=None):
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     ap.add_argument("--repeat", type=int, default=3)
     ap.add_argument("--families", type=int, default=0, metavar="N",
                     help="also compare on the first N families instances")
+    ap.add_argument("--gradients", type=int, default=0, metavar="N",
+                    help="instead: gradients on request against every "
+                         "gradient, on the paper's example and the first N "
+                         "families instances")
     args = ap.parse_args(argv)
+    if args.gradients:
+        rec = Recorder(Path(__file__).parent / "results" / "descent_gradients")
+        rec.save(rows=run_gradients(args.gradients, args.repeat, out=rec))
+        return
     run(args.repeat)
     if args.families:
         run_families(args.families)

@@ -385,3 +385,12 @@ def test_sweep_compare_small(tmp_path):
     assert g["differ"] == 1 and g["by_method"] == {"lmi": 1}
     assert abs(g["max_rise"] - 0.01) < 1e-12 and g["max_fall"] == 0
     assert s["numbers"]["J"]["differ"] == 0 and len(s["status_changes"]) == 1
+
+
+def test_descent_gradients_small():
+    """Descent with gradients on request and with every gradient computed
+    (the test double): the same design to the bit on the paper's example
+    and one families instance."""
+    from benchmarks import descent_time
+    rows = descent_time.run_gradients(count=1, repeat=1, out=lambda *a: None)
+    assert len(rows) == 2 and all(r["same"] for r in rows)
