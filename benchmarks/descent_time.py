@@ -148,6 +148,29 @@ def run_families(count=60, out=print):
 
 
 @contextmanager
+def _counting(counts):
+    """The code's ``fg_lazy``, counting the points evaluated and the
+    gradients asked for (``counts["points"]``, ``counts["gradients"]``)."""
+    lazy = descent._GainVector.fg_lazy
+
+    def counted(self, xs):
+        fs, gradients = lazy(self, xs)
+        counts["points"] += len(xs)
+
+        def asked(index):
+            index = list(index)
+            counts["gradients"] += len(index)
+            return gradients(index)
+        return fs, asked
+
+    descent._GainVector.fg_lazy = counted
+    try:
+        yield
+    finally:
+        descent._GainVector.fg_lazy = lazy
+
+
+@contextmanager
 def _eager_gradients():
     """Descent as before its gradients on request: every point a lockstep
     round evaluates gets its gradient (a test double of
@@ -189,13 +212,21 @@ def run_gradients(count=20, repeat=3, out=print):
         (te, de), (tl, dl) = got["eager"], got["lazy"]
         same = (np.array_equal(de.F, dl.F) and np.array_equal(de.G, dl.G)
                 and de.gamma == dl.gamma)
-        rows.append({"instance": name, "eager_s": te, "lazy_s": tl, "same": same})
+        counts = {"points": 0, "gradients": 0}
+        with _counting(counts):
+            descent_homogeneous(p, starts)
+        share = 1 - counts["gradients"] / counts["points"]
+        rows.append({"instance": name, "eager_s": te, "lazy_s": tl, "same": same,
+                     "gradients_saved": share})
         out(f"{name!s:>5}  every gradient {te:6.3f} s  on request {tl:6.3f} s  "
-            f"same design: {same}")
+            f"same design: {same}  gradients not computed {share:.0%}")
     fam = [r for r in rows if r["instance"] != "paper"]
     te, tl = sum(r["eager_s"] for r in fam), sum(r["lazy_s"] for r in fam)
+    saved = [r["gradients_saved"] for r in rows]
     out(f"{len(fam)} families instances: {te:.1f} s -> {tl:.1f} s ({te / tl:.2f}x); "
-        f"the same design on {sum(r['same'] for r in rows)} of {len(rows)}")
+        f"the same design on {sum(r['same'] for r in rows)} of {len(rows)}; "
+        f"gradients not computed {min(saved):.0%}-{max(saved):.0%} of the points "
+        f"(median {statistics.median(saved):.0%})")
     return rows
 
 
