@@ -386,9 +386,9 @@ class _GainVector:
         ``gradients(index)`` computes the cascade gradients of those points
         only, from the Gramians of the same evaluation (the Kronecker
         solves give theirs with ``J``). The gradient of a rejected
-        line-search trial is never computed: 17-45 % of the points of a
-        descent on the paper's example and the first 12 families instances
-        (benchmarks/descent_time.py ``--gradients``: 1.04x)."""
+        line-search trial is never computed: 18-46 % of the points of a
+        descent on the paper's example and the first 40 families instances
+        (benchmarks/descent_time.py ``--gradients``: 1.08x)."""
         fs = np.full(len(xs), np.inf)
         pairs = [self.unpack(x) for x in xs]
         if self.evaluation == "cascade":
