@@ -394,3 +394,14 @@ def test_descent_gradients_small():
     from benchmarks import descent_time
     rows = descent_time.run_gradients(count=1, repeat=1, out=lambda *a: None)
     assert len(rows) == 2 and all(r["same"] for r in rows)
+
+
+def test_multistart_small():
+    """More starts on families instance 72 (certified 1.65 x the lower
+    bound): every run ends at or above the best, the best is no worse than
+    descent's own design, and J stays above the lower bound."""
+    from benchmarks import multistart
+    rows = multistart.run(instances=[72], perturbed=2, out=lambda *a: None)
+    r = rows[0]
+    assert 1 <= r["best"] <= r["descent"] and r["within_1e-4"] >= 1
+    assert r["starts"] >= 2
