@@ -71,6 +71,17 @@ def test_batched_kronecker_evaluation_repeats_single_calls(problem):
                                for _ in range(3)])
     many = cost_and_gradient_many(problem, Fs, Gs)
     assert np.isfinite(many[0][0]) and len(many) == len(Fs)
+    from h2lmi.methods import descent
+    stack = descent.STACK_MODES
+    descent.STACK_MODES = 2 * len(problem.graph.eigenvalues)   # chunks of 2
+    try:
+        chunked = cost_and_gradient_many(problem, Fs, Gs)
+    finally:
+        descent.STACK_MODES = stack
+    for a, b in zip(many, chunked):
+        assert a[0] == b[0] and (a[1] is None) == (b[1] is None)
+        if a[1] is not None:
+            assert np.array_equal(a[1], b[1]) and np.array_equal(a[2], b[2])
     batched = mode_systems(problem, Fs, Gs)
     for k, (Fk, Gk) in enumerate(zip(Fs, Gs)):
         one = cost_and_gradient(problem, Fk, Gk)

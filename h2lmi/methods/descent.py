@@ -50,6 +50,12 @@ __all__ = ["cost_and_gradient", "cost_and_gradient_many", "descent_homogeneous",
            "descent_heterogeneous", "riccati_starts", "bfgs", "bfgs_many"]
 
 
+#: Mode systems stacked in one call of :func:`cost_and_gradient_many` (its
+#: Kronecker matrices take ``2 (2n)^4`` doubles per mode: 64 MB at n = 4);
+#: more gain pairs are evaluated in chunks, with the same numbers.
+STACK_MODES = 1024
+
+
 def cost_and_gradient(problem, F, G):
     """Exact ``J(F, G)`` and its gradient (homogeneous problems).
 
@@ -86,9 +92,15 @@ def cost_and_gradient_many(problem, Fs, Gs):
     list of (J, dF, dG)
         One :func:`cost_and_gradient` result per pair.
     """
+    Fs, Gs = np.asarray(Fs, float), np.asarray(Gs, float)
+    M = len(problem.graph.eigenvalues)
+    step = max(1, STACK_MODES // max(M, 1))
+    if len(Fs) > step:      # bounded memory: the Kronecker stack of a chunk
+        return [r for k in range(0, len(Fs), step)
+                for r in cost_and_gradient_many(problem, Fs[k:k + step],
+                                                Gs[k:k + step])]
     ag = problem.agent
     n = ag.n
-    Fs, Gs = np.asarray(Fs, float), np.asarray(Gs, float)
     A, E, C = mode_systems(problem, Fs, Gs)          # (S, M, ..), C (S, p, 2n)
     S, M = A.shape[:2]
     out = [(np.inf, None, None)] * S
