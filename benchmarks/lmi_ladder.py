@@ -2,9 +2,10 @@
 iterations ("before", the code before), tried only while a design has no
 verified LMI step with 20 000 or with 2 000 iterations ("rescue-20000",
 "rescue", the current rule), and never. With ``--levels``: the current
-feasibility rung (its 1 % level first, the others skipped when the solver
-finds it infeasible) against trying every level in order ("all-levels",
-the code before; both with the "rescue" SCS rule). With ``--skip``: the
+feasibility rung (its 1 % level first, the others only when its solution
+verified; when the benchmark was first run: unless the solver found it
+infeasible) against trying every level in order ("all-levels", the code
+before; both with the "rescue" SCS rule). With ``--skip``: the
 current ladder, which skips the retry rungs (tighter tolerances, margins
 x10) when the solver failed outright on the first rung, and the
 feasibility rung's demanding levels unless its 1 % probe verified, against
@@ -114,7 +115,8 @@ def _rule(rule):
     """The ladder with the SCS rung as ``rule`` says (a test double of
     SolverSettings.ladder, restored afterwards); ``"all-levels"``: the
     "rescue" rule with the previous feasibility rung; ``"no-skip"``: the
-    "rescue" rule without skipping rungs after a solver failure."""
+    "rescue" rule without the skip rules (no rung skipped after a solver
+    failure, the demanding levels skipped only after an infeasible probe)."""
     if rule in ("all-levels", "no-skip"):
         with (_patched(Alternation, "_feasibility_rung", _all_levels)
               if rule == "all-levels" else
