@@ -65,8 +65,10 @@ class SolverSettings:
         feasibility problems with the objective bounded 50, 20, 5 and 1 %
         below its current value (a coarse bisection on the bound: interior
         solutions verify where boundary optima do not; the most demanding
-        level that verifies wins, and when the solver finds the 1 % level,
-        solved first, infeasible the others are skipped).
+        level that verifies wins; the 1 % level is solved first, and the
+        others only when its solution verified). After Clarabel failed
+        outright on a step's first rung, the tighter-tolerance and margins
+        x10 rungs are skipped (:meth:`ladder`).
     fallback : {"start", "raise"}
         When no LMI step at all can be verified: return the verified
         starting point (a certificate never worse than the constructive or

@@ -386,13 +386,9 @@ class _GainVector:
         return (x[:self.split].reshape(self.shapes[0]),
                 x[self.split:].reshape(self.shapes[1]))
 
-    def fg_many(self, xs):
-        """``(fs, gs)`` for a list of points (see :func:`bfgs_many`)."""
-        fs, gradients = self.fg_lazy(xs)
-        return fs, gradients(range(len(xs)))
-
     def fg_lazy(self, xs):
-        """``(fs, gradients)`` for a list of points: one batched cascade
+        """``(fs, gradients)`` for a list of points (the ``fg_many`` of
+        :func:`bfgs_many`, gradients on request): one batched cascade
         evaluation, the Kronecker one for points whose eigenvectors are
         ill-conditioned (or all, with ``evaluation="kron"``);
         ``gradients(index)`` computes the cascade gradients of those points
