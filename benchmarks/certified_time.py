@@ -30,8 +30,9 @@ from __future__ import annotations
 import argparse
 import statistics
 import time
-from contextlib import contextmanager
+from contextlib import nullcontext
 from pathlib import Path
+from unittest.mock import patch
 
 from h2lmi import design
 from h2lmi.evaluate.optimal import lower_bound
@@ -43,26 +44,19 @@ SPEC = Path(__file__).parent / "specs" / "families.toml"
 VARIANTS = ("kron", "cascade", "one-by-one")
 
 
-@contextmanager
 def _variant(name):
     """``certified`` as ``name`` says ("kron": the code; "cascade": the
     refinement's descent on the cascade evaluation; "one-by-one": the
-    Kronecker evaluation one gain pair per call)."""
+    Kronecker evaluation one gain pair per call), as a context manager."""
     if name == "kron":
-        yield
-        return
+        return nullcontext()
     if name == "one-by-one":
         batched = descent.cost_and_gradient_many
 
         def one_by_one(problem, Fs, Gs):
             return [batched(problem, F[None], G[None])[0] for F, G in zip(Fs, Gs)]
 
-        descent.cost_and_gradient_many = one_by_one
-        try:
-            yield
-        finally:
-            descent.cost_and_gradient_many = batched
-        return
+        return patch.object(descent, "cost_and_gradient_many", one_by_one)
     current = descent.descent_homogeneous
 
     def cascade(problem, initial, **options):
@@ -70,11 +64,7 @@ def _variant(name):
             options = {k: v for k, v in options.items() if k != "evaluation"}
         return current(problem, initial, **options)
 
-    descent.descent_homogeneous = cascade
-    try:
-        yield
-    finally:
-        descent.descent_homogeneous = current
+    return patch.object(descent, "descent_homogeneous", cascade)
 
 
 def run(first=0, count=30, out=print, variants=("kron", "cascade")):

@@ -33,8 +33,9 @@ from __future__ import annotations
 import argparse
 import statistics
 import time
-from contextlib import contextmanager, nullcontext
+from contextlib import nullcontext
 from pathlib import Path
+from unittest.mock import patch
 
 import numpy as np
 
@@ -147,10 +148,10 @@ def run_families(count=60, out=print):
     return rows
 
 
-@contextmanager
 def _counting(counts):
     """The code's ``fg_lazy``, counting the points evaluated and the
-    gradients asked for (``counts["points"]``, ``counts["gradients"]``)."""
+    gradients asked for (``counts["points"]``, ``counts["gradients"]``), as
+    a context manager."""
     lazy = descent._GainVector.fg_lazy
 
     def counted(self, xs):
@@ -163,29 +164,20 @@ def _counting(counts):
             return gradients(index)
         return fs, asked
 
-    descent._GainVector.fg_lazy = counted
-    try:
-        yield
-    finally:
-        descent._GainVector.fg_lazy = lazy
+    return patch.object(descent._GainVector, "fg_lazy", counted)
 
 
-@contextmanager
 def _eager_gradients():
     """Descent as before its gradients on request: every point a lockstep
     round evaluates gets its gradient (a test double of
-    ``_GainVector.fg_lazy``)."""
+    ``_GainVector.fg_lazy``, as a context manager)."""
     lazy = descent._GainVector.fg_lazy
 
     def eager(self, xs):
         fs, gradients = lazy(self, xs)
         return fs, gradients(range(len(xs)))
 
-    descent._GainVector.fg_lazy = eager
-    try:
-        yield
-    finally:
-        descent._GainVector.fg_lazy = lazy
+    return patch.object(descent._GainVector, "fg_lazy", eager)
 
 
 def run_gradients(count=20, repeat=3, out=print):

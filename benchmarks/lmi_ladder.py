@@ -29,6 +29,7 @@ import time
 from contextlib import contextmanager
 from dataclasses import replace
 from pathlib import Path
+from unittest.mock import patch
 
 from h2lmi import design
 from h2lmi.errors import H2LMIError
@@ -56,58 +57,10 @@ def _all_levels(self, rung, st, step, prob, level, candidate, track, tries):
     return None
 
 
-def _feasibility_no_skip(self, rung, st, step, prob, level, candidate, track,
-                         tries):
-    """The feasibility rung before the skip rule: the more demanding levels
-    skipped only when the 1 % probe is infeasible."""
-    *demanding, least = FEASIBILITY_LEVELS
-    level(least)
-    kept, status = self._try(f"{rung} ({least:.0%} lower)", st, step, prob,
-                             candidate, track, tries)
-    if status in ("infeasible", "infeasible_inaccurate"):
-        tries.append(f"{rung}: the more demanding levels skipped")
-        return None
-    for frac in demanding:
-        level(frac)
-        value = self._try(f"{rung} ({frac:.0%} lower)", st, step, prob,
-                          candidate, track, tries)[0]
-        if value is not None:
-            return value
-    return kept
-
-
-def _ladder_no_skip(self, label, step, problems, level, candidate, margins, track):
-    """The ladder before the skip rule: every rung whatever the first one's
-    outcome (the "retry" rungs are plain minimisations, SCS a rescue), and
-    the feasibility rung of :func:`_feasibility_no_skip`."""
-    tries = []
-    try:
-        for rung, st, factor, mode in self.settings.ladder():
-            if mode == "rescue" and len(track.steps) > 1:
-                continue
-            margins.scale(factor)
-            if mode == "feasibility":
-                value = _feasibility_no_skip(self, rung, st, step, problems[1], level,
-                                             candidate, track, tries)
-            else:
-                value = self._try(rung, st, step, problems[0], candidate, track,
-                                  tries)[0]
-            if value is not None:
-                return value
-        return None
-    finally:
-        margins.scale(1.0)
-        track.log.append(f"{label}: " + "; ".join(tries))
-
-
-@contextmanager
-def _patched(cls, name, replacement):
-    current = getattr(cls, name)
-    setattr(cls, name, replacement)
-    try:
-        yield
-    finally:
-        setattr(cls, name, current)
+def _infeasible_probe_only(kept, outcome):
+    """The feasibility rung's skip before the skip rules: the demanding
+    levels skipped only after an infeasible probe."""
+    return outcome in ("infeasible", "infeasible_inaccurate")
 
 
 @contextmanager
@@ -115,12 +68,11 @@ def _rule(rule):
     """The ladder with the SCS rung as ``rule`` says (a test double of
     SolverSettings.ladder, restored afterwards); ``"all-levels"``: the
     "rescue" rule with the previous feasibility rung; ``"no-skip"``: the
-    "rescue" rule without the skip rules (no rung skipped after a solver
-    failure, the demanding levels skipped only after an infeasible probe)."""
-    if rule in ("all-levels", "no-skip"):
-        with (_patched(Alternation, "_feasibility_rung", _all_levels)
-              if rule == "all-levels" else
-              _patched(Alternation, "_ladder", _ladder_no_skip)):
+    "rescue" rule without the skip rules (the retry rungs plain
+    minimisations, never skipped; the demanding levels skipped only after an
+    infeasible probe)."""
+    if rule == "all-levels":
+        with patch.object(Alternation, "_feasibility_rung", _all_levels):
             yield
         return
     current = sdp.SolverSettings.ladder
@@ -133,13 +85,17 @@ def _rule(rule):
             old = "min" if rule == "before" else "rescue"
             return [(a, replace(b, max_iter=200) if a == "scs" else b, c,
                      old if d == "rescue" else d) for a, b, c, d in rungs]
+        if rule == "no-skip":
+            return [(a, b, c, "min" if d == "retry" else d) for a, b, c, d in rungs]
         return rungs
 
-    sdp.SolverSettings.ladder = ladder
-    try:
-        yield
-    finally:
-        sdp.SolverSettings.ladder = current
+    with patch.object(sdp.SolverSettings, "ladder", ladder):
+        if rule == "no-skip":
+            with patch.object(Alternation, "_skip_demanding_levels",
+                              staticmethod(_infeasible_probe_only)):
+                yield
+        else:
+            yield
 
 
 def run(count=120, seed=0, rules=RULES, methods=METHODS, out=print):

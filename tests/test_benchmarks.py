@@ -278,19 +278,27 @@ def test_lmi_ladder_small():
         assert s["before"][m]["same"] == 2 and s["before"][m]["errors"] == 0
 
 
+def _under_rules(rules, problem, method):
+    """``{rule: (gamma, verified LMI steps, solves, ladder log)}`` of one
+    design under each of benchmarks/lmi_ladder.py's rules."""
+    from benchmarks import lmi_ladder
+    got = {}
+    for rule in rules:
+        with lmi_ladder._rule(rule):
+            r = design(problem, method)
+        d = r.design.data
+        got[rule] = (r.gamma, d["lmi_steps"], len(d["solve_seconds"]),
+                     tuple(d["ladder_log"]))
+    return got
+
+
 def test_lmi_ladder_levels_small():
     """One n = 10 instance of lmi_scaling (start-only: every rung fails) with
     the feasibility rung's 1 % probe and with every level in order: the same
     bound, no more start-only designs, fewer solves."""
     from benchmarks import lmi_ladder
     from benchmarks.lmi_scaling import _instances
-    p = _instances(10, 8, 1, 0)[0]
-    got = {}
-    for rule in lmi_ladder.LEVEL_RULES:
-        with lmi_ladder._rule(rule):
-            r = design(p, "lmi")
-        got[rule] = (r.gamma, r.design.data["lmi_steps"],
-                     len(r.design.data["solve_seconds"]))
+    got = _under_rules(lmi_ladder.LEVEL_RULES, _instances(10, 8, 1, 0)[0], "lmi")
     before, now = got["all-levels"], got["rescue"]
     assert now[0] == before[0] and now[1] >= before[1]
     assert now[2] < before[2]
@@ -304,28 +312,18 @@ def test_lmi_ladder_skip_small():
     failed on every rung: the rule keeps SCS, and the design is the same."""
     from benchmarks import lmi_ladder
     from benchmarks.lmi_scaling import _instances
-    p = _instances(10, 8, 1, 0)[0]
-    got = {}
-    for rule in lmi_ladder.SKIP_RULES:
-        with lmi_ladder._rule(rule):
-            r = design(p, "lmi")
-        got[rule] = (r.gamma, r.design.data["lmi_steps"],
-                     len(r.design.data["solve_seconds"]),
-                     " ".join(r.design.data["ladder_log"]))
+
+    from .strategies import families_instance
+    got = _under_rules(lmi_ladder.SKIP_RULES, _instances(10, 8, 1, 0)[0], "lmi")
     before, now = got["no-skip"], got["rescue"]
     assert now[0] <= before[0] and now[1] >= before[1]
     assert now[2] < before[2]
-    assert "skipped (the solver failed on the first rung)" in now[3]
-    assert "skipped (the solver failed" not in before[3]
-    from .strategies import families_instance
-    p = families_instance(142)
-    got = {}
-    for rule in lmi_ladder.SKIP_RULES:
-        with lmi_ladder._rule(rule):
-            r = design(p, "lmi-free")
-        got[rule] = (r.gamma, r.design.data["ladder_log"][0])
+    assert "skipped (the solver failed on the first rung)" in " ".join(now[3])
+    assert "skipped (the solver failed" not in " ".join(before[3])
+    got = _under_rules(lmi_ladder.SKIP_RULES, families_instance(142), "lmi-free")
     assert got["rescue"][0] == got["no-skip"][0]
-    assert "scs: verified" in got["rescue"][1] and "skipped" in got["rescue"][1]
+    first_step = got["rescue"][3][0]
+    assert "scs: verified" in first_step and "skipped" in first_step
 
 
 def test_lmi_ladder_outcomes_small():

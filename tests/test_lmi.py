@@ -380,7 +380,9 @@ class _LadderStub:
     maps a level to what one solve there returns (``(value, status)``)."""
 
     def __init__(self, outcomes):
+        from h2lmi.methods.alternation import Alternation
         self.outcomes, self.levels, self.current = outcomes, [], None
+        self._skip_demanding_levels = Alternation._skip_demanding_levels
 
     def level(self, frac):
         self.current = frac

@@ -508,9 +508,9 @@ class Alternation:
         order, and the first level's result is kept for last."""
         *demanding, least = FEASIBILITY_LEVELS
         level(least)
-        kept, status = self._try(f"{rung} ({least:.0%} lower)", st, step, prob,
-                                 candidate, track, tries)
-        if kept is None:
+        kept, outcome = self._try(f"{rung} ({least:.0%} lower)", st, step, prob,
+                                  candidate, track, tries)
+        if self._skip_demanding_levels(kept, outcome):
             tries.append(f"{rung}: the more demanding levels skipped")
             return None
         for frac in demanding:
@@ -520,6 +520,13 @@ class Alternation:
             if value is not None:
                 return value
         return kept
+
+    @staticmethod
+    def _skip_demanding_levels(kept, outcome):
+        """After the feasibility rung's probe (``kept`` its verified value or
+        None, ``outcome`` as :meth:`_try` returns it): skip the more
+        demanding levels unless the probe verified."""
+        return kept is None
 
     def _ladder(self, label, step, problems, level, candidate, margins, track):
         """Solve one step down the retry ladder; returns the verified value
