@@ -20,9 +20,13 @@ one process, alternately). The cascade is faster; it stays out of
 than fell, one of them to the common-``P`` fallback (benchmarks/README.md).
 
 ``--variants one-by-one,kron``: the Kronecker evaluation one gain pair per
-call (the code before :func:`h2lmi.methods.descent.cost_and_gradient_many`
-batched the pairs a lockstep round evaluates; a test double) against the
-code. Both give the same numbers to the bit, so gamma must not move.
+call (the code before :class:`h2lmi.methods.descent.KronModes` batched the
+pairs a lockstep round evaluates; a test double) against the code.
+``--variants eager,kron``: every evaluated pair's gradient solved with its
+``J`` (the code before the adjoint solves were made lazy; a test double)
+against the code, which solves them only for the pairs whose gradient the
+line search asks for. Both doubles give the same numbers to the bit, so
+gamma must not move.
 """
 
 from __future__ import annotations
@@ -34,6 +38,8 @@ from contextlib import nullcontext
 from pathlib import Path
 from unittest.mock import patch
 
+import numpy as np
+
 from h2lmi import design
 from h2lmi.evaluate.optimal import lower_bound
 from h2lmi.methods import descent
@@ -41,22 +47,20 @@ from h2lmi.methods import descent
 from .record import Recorder
 
 SPEC = Path(__file__).parent / "specs" / "families.toml"
-VARIANTS = ("kron", "cascade", "one-by-one")
+VARIANTS = ("kron", "cascade", "one-by-one", "eager")
 
 
 def _variant(name):
     """``certified`` as ``name`` says ("kron": the code; "cascade": the
     refinement's descent on the cascade evaluation; "one-by-one": the
-    Kronecker evaluation one gain pair per call), as a context manager."""
+    Kronecker evaluation one gain pair per call; "eager": every pair's
+    gradient solved with its J), as a context manager."""
     if name == "kron":
         return nullcontext()
     if name == "one-by-one":
-        batched = descent.cost_and_gradient_many
-
-        def one_by_one(problem, Fs, Gs):
-            return [batched(problem, F[None], G[None])[0] for F, G in zip(Fs, Gs)]
-
-        return patch.object(descent, "cost_and_gradient_many", one_by_one)
+        return patch.object(descent, "KronModes", _OneByOne)
+    if name == "eager":
+        return patch.object(descent, "KronModes", _Eager)
     current = descent.descent_homogeneous
 
     def cascade(problem, initial, **options):
@@ -65,6 +69,34 @@ def _variant(name):
         return current(problem, initial, **options)
 
     return patch.object(descent, "descent_homogeneous", cascade)
+
+
+#: The code's evaluation (the doubles below wrap it while it is patched).
+_KRON_MODES = descent.KronModes
+
+
+class _OneByOne:
+    """:class:`~h2lmi.methods.descent.KronModes` of each pair on its own."""
+
+    def __init__(self, problem, Fs, Gs):
+        self._each = [_KRON_MODES(problem, F[None], G[None]) for F, G in zip(Fs, Gs)]
+        self.costs = np.array([m.costs[0] for m in self._each])
+
+    def gradients(self, index):
+        return [self._each[k].gradients([0])[0] for k in index]
+
+
+class _Eager(_KRON_MODES):
+    """:class:`~h2lmi.methods.descent.KronModes` with the gradient of every
+    stable pair solved at once with ``J``."""
+
+    def __init__(self, problem, Fs, Gs):
+        super().__init__(problem, Fs, Gs)
+        stable = np.flatnonzero(np.isfinite(self.costs))
+        self._done = dict(zip(stable.tolist(), super().gradients(stable)))
+
+    def gradients(self, index):
+        return [self._done[int(k)] for k in index]
 
 
 def run(first=0, count=30, out=print, variants=("kron", "cascade")):

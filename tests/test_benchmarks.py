@@ -1,5 +1,7 @@
 """Benchmarks run in a small form so they cannot rot; full size is slow."""
 
+from unittest.mock import patch
+
 import pytest
 
 from benchmarks import exact_h2, lmi_time
@@ -224,39 +226,47 @@ def test_solver_threads_small():
 
 def test_certified_time_small():
     """certified with its refinement on the Kronecker evaluation (the code),
-    on the cascade and one gain pair per call (the benchmark's test
-    doubles): on the paper's example the code's refinement really evaluates
-    by the Kronecker solve, the cascade's does not, and one pair per call
-    evaluates the same pairs; on one families instance the cascade
-    certifies above the lower bound and one pair per call repeats the
-    code's gamma to the bit."""
+    on the cascade, one gain pair per call and every gradient solved with
+    J (the benchmark's test doubles): on the paper's example the code's
+    refinement really evaluates by the Kronecker solve, the cascade's does
+    not, one pair per call evaluates the same pairs, and the eager double
+    solves more adjoint equations than the code; on one families instance
+    the cascade certifies above the lower bound and both other doubles
+    repeat the code's gamma to the bit."""
     import h2lmi
     from benchmarks import certified_time
-    from h2lmi.methods import descent
     paper = h2lmi.builtin_problem("paper-homogeneous")
-    pairs, calls, original = {}, {}, descent.cost_and_gradient_many
+    pairs, calls, grads = {}, {}, {}
+    real = certified_time._KRON_MODES
+    init, gradients = real.__init__, real.gradients
     for variant in certified_time.VARIANTS:
-        seen = []
+        seen, asked = [], []
 
-        def spy(problem, Fs, Gs, seen=seen):
+        def spy_init(self, problem, Fs, Gs, seen=seen):
             seen.append(len(Fs))
-            return original(problem, Fs, Gs)
+            init(self, problem, Fs, Gs)
 
-        descent.cost_and_gradient_many = spy
-        try:
-            with certified_time._variant(variant):
-                design(paper, "certified")
-        finally:
-            descent.cost_and_gradient_many = original
+        def spy_gradients(self, index, asked=asked):
+            asked.append(len(index))
+            return gradients(self, index)
+
+        with patch.object(real, "__init__", spy_init), \
+                patch.object(real, "gradients", spy_gradients), \
+                certified_time._variant(variant):
+            design(paper, "certified")
         pairs[variant], calls[variant] = sum(seen), len(seen)
+        grads[variant] = sum(asked)
     assert pairs["kron"] > 100 * max(pairs["cascade"], 1)
     assert pairs["one-by-one"] == calls["one-by-one"] == pairs["kron"] > calls["kron"]
+    # the code solves fewer adjoints than the eager double: one per wanted gradient
+    assert pairs["eager"] == pairs["kron"] and grads["kron"] < grads["eager"]
     row = certified_time.run(first=0, count=1, out=lambda *a: None)[0]
     assert row["kron_gamma"] >= row["lower_bound"]
     assert row["cascade_gamma"] >= row["lower_bound"]
-    row = certified_time.run(first=0, count=1, out=lambda *a: None,
-                             variants=("one-by-one", "kron"))[0]
-    assert row["ratio"] == 1
+    for double in ("one-by-one", "eager"):
+        row = certified_time.run(first=0, count=1, out=lambda *a: None,
+                                 variants=(double, "kron"))[0]
+        assert row["ratio"] == 1
 
 
 def test_paper_figures_benchmark_small():

@@ -2,6 +2,7 @@
 a-posteriori certificates for any gains."""
 
 import dataclasses
+from unittest.mock import patch
 
 import numpy as np
 import pytest
@@ -12,7 +13,9 @@ from h2lmi import compare, design, h2_cost
 from h2lmi.errors import CertificateError, NumericalError, ParameterError
 from h2lmi.evaluate.cascade import CascadeModes
 from h2lmi.evaluate.posteriori import a_posteriori_certificate
+from h2lmi.linalg import lyap
 from h2lmi.methods.descent import (
+    KronModes,
     bfgs,
     bfgs_many,
     cost_and_gradient,
@@ -71,17 +74,20 @@ def test_batched_kronecker_evaluation_repeats_single_calls(problem):
                                for _ in range(3)])
     many = cost_and_gradient_many(problem, Fs, Gs)
     assert np.isfinite(many[0][0]) and len(many) == len(Fs)
-    from h2lmi.methods import descent
-    stack = descent.STACK_MODES
-    descent.STACK_MODES = 2 * len(problem.graph.eigenvalues)   # chunks of 2
-    try:
+    nn = 2 * problem.agent.n
+    # Kronecker solves in chunks of two equations instead of one call
+    with patch.object(lyap, "CHUNK_BYTES", 2 * 8 * nn**4):
         chunked = cost_and_gradient_many(problem, Fs, Gs)
-    finally:
-        descent.STACK_MODES = stack
     for a, b in zip(many, chunked):
         assert a[0] == b[0] and (a[1] is None) == (b[1] is None)
         if a[1] is not None:
             assert np.array_equal(a[1], b[1]) and np.array_equal(a[2], b[2])
+    # gradients on request: those of a subset, in any order, are the same
+    modes = KronModes(problem, Fs, Gs)
+    stable = [k for k in range(len(Fs)) if np.isfinite(many[k][0])]
+    assert np.array_equal(modes.costs, [r[0] for r in many])
+    for k, (dF, dG) in zip(stable[::-1], modes.gradients(stable[::-1])):
+        assert np.array_equal(dF, many[k][1]) and np.array_equal(dG, many[k][2])
     batched = mode_systems(problem, Fs, Gs)
     for k, (Fk, Gk) in enumerate(zip(Fs, Gs)):
         one = cost_and_gradient(problem, Fk, Gk)

@@ -13,7 +13,7 @@ import numpy as np
 import scipy.linalg as sla
 
 __all__ = ["solve_sylvester_batched", "solve_lyapunov_batched",
-           "solve_lyapunov_pair_batched", "kronecker_sum"]
+           "kronecker_sum"]
 
 #: Use the batched Kronecker form when ``n * m`` is at most this.
 KRON_LIMIT = 64
@@ -125,31 +125,3 @@ def solve_lyapunov_batched(A, W, *, method="auto", refine=0):
     X = solve_sylvester_batched(A, np.swapaxes(A, -1, -2), W, method=method,
                                 refine=refine)
     return (X + np.swapaxes(X, -1, -2)) / 2
-
-
-def solve_lyapunov_pair_batched(A, W, Q):
-    """The controllability and observability equations of a stack of loops:
-    ``A_k X_k + X_k A_k^T + W_k = 0`` and ``A_k^T Y_k + Y_k A_k + Q_k = 0``.
-
-    In Kronecker form the second matrix is the transpose of the first, so
-    for small loops both are assembled once and solved in one batched LU
-    call (the same numbers as two :func:`solve_lyapunov_batched` calls, at
-    about half the cost: benchmarks/descent_time.py); larger loops take
-    :func:`solve_lyapunov_batched` twice.
-
-    Returns
-    -------
-    X, Y : (k, n, n) ndarrays, symmetrised
-    """
-    A = np.asarray(A, dtype=float)
-    n = A.shape[-1]
-    if A.ndim != 3 or n * n > KRON_LIMIT:
-        return (solve_lyapunov_batched(A, W),
-                solve_lyapunov_batched(np.swapaxes(A, -1, -2), Q))
-    k, nn = A.shape[0], n * n
-    K = kronecker_sum(A, np.swapaxes(A, -1, -2))
-    rhs = np.concatenate([np.broadcast_to(W, (k, n, n)).reshape(k, nn, 1),
-                          np.broadcast_to(Q, (k, n, n)).reshape(k, nn, 1)])
-    sol = np.linalg.solve(np.concatenate([K, np.swapaxes(K, 1, 2)]), -rhs)
-    X, Y = sol[:k].reshape(k, n, n), sol[k:].reshape(k, n, n)
-    return (X + np.swapaxes(X, 1, 2)) / 2, (Y + np.swapaxes(Y, 1, 2)) / 2

@@ -41,19 +41,14 @@ from ..evaluate.cascade import CascadeModes
 from ..evaluate.optimal import agent_optimum, lower_bound
 from ..evaluate.posteriori import a_posteriori_certificate
 from ..linalg.checks import STABILITY_RTOL, spectral_abscissa
-from ..linalg.lyap import solve_lyapunov_pair_batched
+from ..linalg.lyap import solve_lyapunov_batched
 from ..protocols.paper import mode_systems
 from .details import DescentDetails, OptimalFollowersDetails
 from .result import Design
 
-__all__ = ["cost_and_gradient", "cost_and_gradient_many", "descent_homogeneous",
+__all__ = ["cost_and_gradient", "cost_and_gradient_many", "KronModes",
+           "descent_homogeneous",
            "descent_heterogeneous", "riccati_starts", "bfgs", "bfgs_many"]
-
-
-#: Mode systems stacked in one call of :func:`cost_and_gradient_many` (its
-#: Kronecker matrices take ``2 (2n)^4`` doubles per mode: 64 MB at n = 4);
-#: more gain pairs are evaluated in chunks, with the same numbers.
-STACK_MODES = 1024
 
 
 def cost_and_gradient(problem, F, G):
@@ -69,18 +64,16 @@ def cost_and_gradient(problem, F, G):
     See Also
     --------
     cost_and_gradient_many : several gain pairs in one call.
+    KronModes : the same evaluation, gradients on request.
     """
     F, G = np.asarray(F, float), np.asarray(G, float)
     return cost_and_gradient_many(problem, F[None], G[None])[0]
 
 
 def cost_and_gradient_many(problem, Fs, Gs):
-    """:func:`cost_and_gradient` of several gain pairs: the mode systems of
-    all pairs are stacked, so that the stability test and the Kronecker
-    solves are one batched LAPACK call each (the same numbers, to the bit,
-    as one pair at a time: each matrix of a stack is factored on its own,
-    and each pair's sums run over its own modes in the same order;
-    tests/test_descent.py).
+    """:func:`cost_and_gradient` of several gain pairs in one
+    :class:`KronModes` evaluation (the same numbers, to the bit, as one
+    pair at a time; tests/test_descent.py).
 
     Parameters
     ----------
@@ -92,46 +85,87 @@ def cost_and_gradient_many(problem, Fs, Gs):
     list of (J, dF, dG)
         One :func:`cost_and_gradient` result per pair.
     """
-    Fs, Gs = np.asarray(Fs, float), np.asarray(Gs, float)
-    M = len(problem.graph.eigenvalues)
-    step = max(1, STACK_MODES // max(M, 1))
-    if len(Fs) > step:      # bounded memory: the Kronecker stack of a chunk
-        return [r for k in range(0, len(Fs), step)
-                for r in cost_and_gradient_many(problem, Fs[k:k + step],
-                                                Gs[k:k + step])]
-    ag = problem.agent
-    n = ag.n
-    A, E, C = mode_systems(problem, Fs, Gs)          # (S, M, ..), C (S, p, 2n)
-    S, M = A.shape[:2]
-    out = [(np.inf, None, None)] * S
-    alpha = spectral_abscissa(A)
-    norms = np.linalg.norm(A, axis=(-2, -1))
-    idx = np.flatnonzero(np.all(alpha < -STABILITY_RTOL * (1.0 + norms), axis=1))
-    if idx.size == 0:
-        return out
-    k, nn = idx.size, 2 * n
-    Ek = E[idx].reshape(k * M, nn, -1)
-    Ck = np.repeat(C[idx], M, axis=0)
-    X, Y = solve_lyapunov_pair_batched(A[idx].reshape(k * M, nn, nn),
-                                       Ek @ np.swapaxes(Ek, -1, -2),
-                                       np.swapaxes(Ck, -1, -2) @ Ck)
-    X, Y = X.reshape(k, M, nn, nn), Y.reshape(k, M, nn, nn)
-    Ek = Ek.reshape(k, M, nn, -1)
-    lam = np.asarray(problem.graph.eigenvalues)
-    B, C1, D1, D2 = ag.B, ag.C1, ag.D1, ag.D2
-    l = lam[:, None, None]
-    for j, s in enumerate(idx):
-        Cs, Xs, Ys = C[s], X[j], Y[j]
-        J = float(np.einsum("kii->", Cs @ Xs @ Cs.T))
-        Gam = 2 * Ys @ Xs                     # d J / d A_i
-        YE = 2 * Ys @ Ek[j]                   # d J / d E_i
-        CX = 2 * Cs @ Xs                      # d J / d C (per mode)
-        dF = (B.T @ (Gam[:, :n, n:] + l * Gam[:, n:, n:])).sum(axis=0) \
-            + D2.T @ CX[:, :, n:].sum(axis=0)
-        dG = ((Gam[:, n:, n:] - l * Gam[:, n:, :n]) @ C1.T
-              - l**2 * YE[:, n:, :] @ D1.T).sum(axis=0)
-        out[s] = (J, dF, dG)
+    modes = KronModes(problem, Fs, Gs)
+    stable = np.flatnonzero(np.isfinite(modes.costs))
+    out = [(np.inf, None, None)] * len(modes.costs)
+    for s, (dF, dG) in zip(stable, modes.gradients(stable)):
+        out[s] = (float(modes.costs[s]), dF, dG)
     return out
+
+
+class KronModes:
+    """The mode systems of several gain pairs by ``2n x 2n`` Kronecker
+    solves: ``J`` of every pair at once, gradients on request.
+
+    The stability test and the controllability Gramians are batched LAPACK
+    calls over the modes of all pairs; the observability Gramians (the
+    adjoint solves, half of the Kronecker work) are solved only for the
+    pairs whose gradient is asked for, so a rejected line-search trial
+    costs one solve per mode, not two (benchmarks/certified_time.py
+    ``--variants eager,kron``). Each matrix of a stack is factored on its
+    own, so every number is the same, to the bit, as one pair at a time
+    and as computing every gradient (tests/test_descent.py).
+
+    Parameters
+    ----------
+    problem : HomogeneousProblem
+    Fs : (S, m, n) array_like
+    Gs : (S, n, r) array_like
+
+    Attributes
+    ----------
+    costs : (S,) ndarray
+        ``J`` of each pair, ``inf`` where a mode is unstable.
+    """
+
+    def __init__(self, problem, Fs, Gs):
+        Fs, Gs = np.asarray(Fs, float), np.asarray(Gs, float)
+        self._problem = problem
+        A, E, C = mode_systems(problem, Fs, Gs)          # (S, M, ..), C (S, p, 2n)
+        S, M = A.shape[:2]
+        alpha = spectral_abscissa(A)
+        norms = np.linalg.norm(A, axis=(-2, -1))
+        idx = np.flatnonzero(np.all(alpha < -STABILITY_RTOL * (1.0 + norms), axis=1))
+        self.costs = np.full(S, np.inf)
+        self._row = {int(s): j for j, s in enumerate(idx)}
+        self._A, self._E, self._C = A[idx], E[idx], C[idx]
+        if idx.size == 0:
+            return
+        k, nn = idx.size, A.shape[-1]
+        Ek = self._E.reshape(k * M, nn, -1)
+        X = solve_lyapunov_batched(self._A.reshape(k * M, nn, nn),
+                                   Ek @ np.swapaxes(Ek, -1, -2))
+        self._X = X.reshape(k, M, nn, nn)
+        for j, s in enumerate(idx):
+            Cs = self._C[j]
+            self.costs[s] = float(np.einsum("kii->", Cs @ self._X[j] @ Cs.T))
+
+    def gradients(self, index):
+        """``[(dF, dG)]`` of the pairs ``index`` (batch positions of stable
+        pairs): one batched adjoint solve for all of them."""
+        rows = [self._row[int(s)] for s in index]
+        if not rows:
+            return []
+        ag = self._problem.agent
+        n = ag.n
+        A, E, C, X = self._A[rows], self._E[rows], self._C[rows], self._X[rows]
+        k, M, nn = A.shape[0], A.shape[1], A.shape[-1]
+        Ck = np.repeat(C, M, axis=0)
+        Y = solve_lyapunov_batched(np.swapaxes(A.reshape(k * M, nn, nn), -1, -2),
+                                   np.swapaxes(Ck, -1, -2) @ Ck).reshape(k, M, nn, nn)
+        l = np.asarray(self._problem.graph.eigenvalues)[:, None, None]
+        B, C1, D1, D2 = ag.B, ag.C1, ag.D1, ag.D2
+        out = []
+        for j in range(k):
+            Gam = 2 * Y[j] @ X[j]                 # d J / d A_i
+            YE = 2 * Y[j] @ E[j]                  # d J / d E_i
+            CX = 2 * C[j] @ X[j]                  # d J / d C (per mode)
+            dF = (B.T @ (Gam[:, :n, n:] + l * Gam[:, n:, n:])).sum(axis=0) \
+                + D2.T @ CX[:, :, n:].sum(axis=0)
+            dG = ((Gam[:, n:, n:] - l * Gam[:, n:, :n]) @ C1.T
+                  - l**2 * YE[:, n:, :] @ D1.T).sum(axis=0)
+            out.append((dF, dG))
+        return out
 
 
 def bfgs(fg, x0, *, cap=np.inf, norms=None, maxiter=1000, ftol=1e-12, gtol=1e-9,
@@ -391,12 +425,14 @@ class _GainVector:
         :func:`bfgs_many`, gradients on request): one batched cascade
         evaluation, the Kronecker one for points whose eigenvectors are
         ill-conditioned (or all, with ``evaluation="kron"``);
-        ``gradients(index)`` computes the cascade gradients of those points
-        only, from the Gramians of the same evaluation (the Kronecker
-        solves give theirs with ``J``). The gradient of a rejected
-        line-search trial is never computed: 18-46 % of the points of a
-        descent on the paper's example and the first 40 families instances
-        (benchmarks/descent_time.py ``--gradients``: 1.08x)."""
+        ``gradients(index)`` computes the gradients of those points only,
+        from the Gramians of the same evaluation (:class:`KronModes` solves
+        its adjoint equations then). The gradient of a rejected line-search
+        trial is never computed: 18-46 % of the points of a descent on the
+        paper's example and the first 40 families instances
+        (benchmarks/descent_time.py ``--gradients``: 1.08x), about 40 % of
+        those of ``certified``'s refinement on the Kronecker evaluation
+        (benchmarks/certified_time.py ``--variants eager,kron``)."""
         fs = np.full(len(xs), np.inf)
         pairs = [self.unpack(x) for x in xs]
         if self.evaluation == "cascade":
@@ -410,29 +446,32 @@ class _GainVector:
         if good.size:
             sub = modes.take(good)
             fs[good] = sub.cost()
-        kron = {}
+        kron = None
         if others.size:
-            done = cost_and_gradient_many(self.problem,
-                                          np.stack([pairs[k][0] for k in others]),
-                                          np.stack([pairs[k][1] for k in others]))
-            for k, (J, dF, dG) in zip(others, done):
-                if np.isfinite(J):
-                    fs[k], kron[k] = J, np.concatenate([dF.ravel(), dG.ravel()])
+            kron = KronModes(self.problem, np.stack([pairs[k][0] for k in others]),
+                             np.stack([pairs[k][1] for k in others]))
+            fs[others] = kron.costs
         if self.interval is not None:
             for k in np.flatnonzero(np.isfinite(fs)):
                 if not stable_on_interval(self.problem.agent, pairs[k][0],
                                           *self.interval, margin=self.margin):
                     fs[k] = np.inf
         position = {int(k): j for j, k in enumerate(good)}
+        position_kron = {int(k): j for j, k in enumerate(others)}
 
         def gradients(index):
             index = [int(k) for k in index]
-            out = [kron.get(k) if np.isfinite(fs[k]) else None for k in index]
-            cascade = [(i, position[k]) for i, k in enumerate(index)
-                       if k in position and np.isfinite(fs[k])]
+            out = [None] * len(index)
+            wanted = [(i, k) for i, k in enumerate(index) if np.isfinite(fs[k])]
+            cascade = [(i, position[k]) for i, k in wanted if k in position]
             if cascade:
                 dF, dG = sub.take([j for _, j in cascade]).gradient()
                 for (i, _), a, b in zip(cascade, dF, dG):
+                    out[i] = np.concatenate([a.ravel(), b.ravel()])
+            solved = [(i, position_kron[k]) for i, k in wanted if k in position_kron]
+            if solved:
+                grads = kron.gradients([j for _, j in solved])
+                for (i, _), (a, b) in zip(solved, grads):
                     out[i] = np.concatenate([a.ravel(), b.ravel()])
             return out
         return fs, gradients
