@@ -1,7 +1,7 @@
 """Runtime of ``descent``: the previous code path and the current one, side by side.
 
 Run ``python -m benchmarks.descent_time [--repeat 3] [--families 60]``
-or ``python -m benchmarks.descent_time --gradients 20``.
+or ``python -m benchmarks.descent_time --gradients 20`` or ``--target 40``.
 
 - Paper example: the median wall time of a whole ``design(problem,
   "descent")`` (its starting designs, the BFGS runs, the a-posteriori
@@ -21,6 +21,10 @@ or ``python -m benchmarks.descent_time --gradients 20``.
   process: time per instance and the ratio of exact J (now / previous).
   The landscape has many local minima, and a different line search ends
   some starts in different ones: the ratio is reported both ways.
+- ``--target N`` (instead): the descent stopping once a run is within
+  ``LB_RTOL`` of the lower bound (the code) against running every start to
+  the end (``lb_rtol=0``, before), from the same starts, on the paper's
+  example and the first ``N`` families instances.
 - ``--gradients N`` (instead): the lockstep descent with gradients on
   request (the code) against computing the gradient of every evaluated
   point (before; a test double), from the same starts, on the paper's
@@ -222,6 +226,54 @@ def run_gradients(count=20, repeat=3, out=print):
     return rows
 
 
+def run_target(count=20, repeat=3, out=print, first=0):
+    """Descent stopping at the lower bound's tolerance (the code:
+    ``lb_rtol=LB_RTOL``) and running every start to the end (before:
+    ``lb_rtol=0``), alternately from the same starts: the paper's example
+    (median of ``repeat``, also the whole ``design`` with its starting
+    designs) and ``count`` families instances from ``first``. Only designs that
+    reach ``(1 + LB_RTOL) LB`` can differ, and those are then within
+    ``LB_RTOL`` of the optimum."""
+    from h2lmi.batch.spec import load_spec
+    spec = load_spec(SPEC)
+    problems = [("paper", builtin_problem("paper-homogeneous"))] + [
+        (i, spec.instance_at(i).problem) for i in range(first, first + count)]
+    rows = []
+    for name, p in problems:
+        if p is None:
+            continue
+        starts = _descent_starts(p, ("certified", "lmi-free", "riccati"), None) \
+            + riccati_starts(p)
+        got = {}
+        for label, tol in (("before", 0), ("now", descent.LB_RTOL)):
+            got[label] = _median_time(
+                lambda p=p, starts=starts, tol=tol: descent_homogeneous(
+                    p, starts, lb_rtol=tol), repeat if name == "paper" else 1)
+        (tb, db), (tn, dn) = got["before"], got["now"]
+        lb = db.data["lower_bound"]
+        Jb, Jn = h2_cost(p, db.F, db.G).J, h2_cost(p, dn.F, dn.G).J
+        rows.append({"instance": name, "before_s": tb, "now_s": tn, "J_ratio": Jn / Jb,
+                     "before_J_over_LB": Jb / lb, "now_J_over_LB": Jn / lb,
+                     "stop_reason": dn.data["stop_reason"]})
+        out(f"{name!s:>5}  to the end {tb:6.3f} s  J/LB {Jb / lb:.7f}   at the target "
+            f"{tn:6.3f} s  J/LB {Jn / lb:.7f}  ({dn.data['stop_reason']})")
+    p = problems[0][1]
+    for label, opts in (("before", {"lb_rtol": 0}), ("now", {})):
+        t, r = _median_time(lambda opts=opts: design(p, "descent", **opts), repeat)
+        rows[0][f"{label}_design_s"] = t
+    out(f"paper, whole design (median of {repeat}): {rows[0]['before_design_s']:.3f} s "
+        f"-> {rows[0]['now_design_s']:.3f} s")
+    fam = [r for r in rows if r["instance"] != "paper"]
+    tb, tn = sum(r["before_s"] for r in fam), sum(r["now_s"] for r in fam)
+    moved = [r for r in fam if r["J_ratio"] != 1]
+    stopped = sum("target" in r["stop_reason"] for r in fam)
+    out(f"{len(fam)} families instances: {tb:.1f} s -> {tn:.1f} s ({tb / tn:.2f}x); "
+        f"stopped at the target on {stopped}, "
+        f"J changed on {len(moved)} (largest J now / before "
+        f"{max([r['J_ratio'] for r in moved], default=1):.7f})")
+    return rows
+
+
 def main(argv=None):
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     ap.add_argument("--repeat", type=int, default=3)
@@ -231,7 +283,15 @@ def main(argv=None):
                     help="instead: gradients on request against every "
                          "gradient, on the paper's example and the first N "
                          "families instances")
+    ap.add_argument("--target", type=int, default=None, metavar="N",
+                    help="instead: stopping at the lower bound's tolerance "
+                         "against running to the end, on the paper's example "
+                         "and the first N families instances")
     args = ap.parse_args(argv)
+    if args.target is not None:
+        rec = Recorder(Path(__file__).parent / "results" / "descent_target")
+        rec.save(rows=run_target(args.target, args.repeat, out=rec))
+        return
     if args.gradients:
         rec = Recorder(Path(__file__).parent / "results" / "descent_gradients")
         rec.save(rows=run_gradients(args.gradients, args.repeat, out=rec))

@@ -40,9 +40,24 @@ def test_descent_benchmark_small():
     # (benchmarks/README.md, "Direct descent": J / LB = 1.000044, 1276 iterations)
     assert row["previous"]["iterations"] == 1276
     assert row["previous"]["ratio"] == pytest.approx(1.000044, abs=1e-6)
-    assert row["now"]["J"] <= row["previous"]["J"]
+    # now it stops within 5e-5 of the lower bound (lb_rtol), which no gains
+    # can beat: at most that above the previous path's J
+    assert row["now"]["ratio"] <= 1.00005
     rows = descent_time.run_families(count=2, out=lambda *a: None)
     assert len(rows) == 2 and all(r["J_ratio"] > 0 for r in rows)
+
+
+def test_descent_target_benchmark_small():
+    """The lower bound's stopping rule on the paper's example stops there
+    and changes J by less than 5e-5; on families instance 2 (J / LB 1.026,
+    benchmarks/results/descent_target.txt) it never fires, so the design
+    is the same."""
+    from benchmarks import descent_time
+    rows = descent_time.run_target(first=2, count=1, repeat=1, out=lambda *a: None)
+    paper, fam = rows
+    assert "target" in paper["stop_reason"] and paper["now_J_over_LB"] <= 1.00005
+    assert 1 <= paper["J_ratio"] <= 1.00005
+    assert fam["J_ratio"] == 1 and fam["before_J_over_LB"] > 1.00005
 
 
 def test_apriori_programs_benchmark_small():

@@ -164,14 +164,45 @@ def test_paper_example_within_one_percent_of_the_lower_bound(hom_descent):
 def test_descent_reaches_the_lower_bound_on_paper_example(hom_descent, hom):
     """Against references outside the code: the exact J of descent's gains
     on the full error system in 40 digits, and the lower bound
-    tr(L1^2) J0* from 60-digit Riccati solutions, are within 4e-5 (the
-    README's "within 0.004 %")."""
+    tr(L1^2) J0* from 60-digit Riccati solutions, are within 5e-5 (the
+    README's "within 0.005 %": descent stops there, lb_rtol); run to the
+    end (lb_rtol=0) within 4e-5."""
     from h2lmi.evaluate.reference import mp_agent_optimum, mp_full_cost
-    r = hom_descent
-    J = mp_full_cost(hom, r.F, r.G)
     lb = float(hom.graph.trace_L1_squared * mp_agent_optimum(hom.agent))
-    assert J == pytest.approx(r.J, rel=1e-10)
-    assert lb <= J <= 1.00004 * lb and r.J <= r.gamma
+    full = design(hom, "descent", lb_rtol=0)
+    for r, tol in ((hom_descent, 5e-5), (full, 4e-5)):
+        J = mp_full_cost(hom, r.F, r.G)
+        assert J == pytest.approx(r.J, rel=1e-10)
+        assert lb <= J <= (1 + tol) * lb and r.J <= r.gamma
+    assert "target" in hom_descent.design.data["stop_reason"]
+    assert "target" not in full.design.data["stop_reason"]
+    assert full.J < hom_descent.J
+
+
+def test_bfgs_target_stops_every_run():
+    """On a convex quadratic (minimum 0 at the origin): a run stops once
+    f <= target, at the start or after a step; in lockstep the others stop
+    where they stand (the iteration under way dropped), and without the
+    target every run goes on."""
+    w = np.array([1.0, 100.0])
+
+    def fg(x):
+        return float(w @ x**2), 2 * w * x
+
+    def fg_many(xs):
+        return [fg(x)[0] for x in xs], [fg(x)[1] for x in xs]
+
+    far, near = np.array([30.0, -4.0]), np.array([0.01, 0.0])
+    r = bfgs(fg, far, target=1.0)
+    assert r["f"] <= 1.0 < r["history"][-2] and r["stop_reason"] == "reached the target"
+    assert bfgs(fg, near, target=1e-3)["iterations"] == 0
+    both = bfgs_many(fg_many, [far, near], target=1e-3)
+    assert both[1]["iterations"] == 0 and both[1]["stop_reason"] == "reached the target"
+    assert both[0]["stop_reason"] == "another start reached the target"
+    assert np.array_equal(both[0]["x"], far) and both[0]["iterations"] == 0
+    alone = bfgs_many(fg_many, [far, near])
+    assert alone[0]["f"] < 1e-12 and "target" not in alone[0]["stop_reason"]
+    assert alone[0]["iterations"] > 1
 
 
 def test_heterogeneous_descent_is_the_optimum(het):

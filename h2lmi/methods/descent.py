@@ -169,7 +169,7 @@ class KronModes:
 
 
 def bfgs(fg, x0, *, cap=np.inf, norms=None, maxiter=1000, ftol=1e-12, gtol=1e-9,
-         H0=None, line_search="interpolate", max_trials=40):
+         H0=None, line_search="interpolate", max_trials=40, target=None):
     """BFGS with a backtracking line search and step rejection.
 
     Parameters
@@ -205,6 +205,10 @@ def bfgs(fg, x0, *, cap=np.inf, norms=None, maxiter=1000, ftol=1e-12, gtol=1e-9,
         ``descent`` uses ``"interpolate"`` (benchmarks/descent_time.py).
     max_trials : int
         Line-search trials per iteration with ``"interpolate"``.
+    target : float, optional
+        Stop once ``f <= target`` (at the start or after a step; ``descent``
+        passes its lower bound times ``1 + lb_rtol``: no point is below the
+        bound, so no more than that margin is left to gain).
 
     Returns
     -------
@@ -217,7 +221,7 @@ def bfgs(fg, x0, *, cap=np.inf, norms=None, maxiter=1000, ftol=1e-12, gtol=1e-9,
     """
     run = _bfgs_steps(x0, cap=cap, norms=norms, maxiter=maxiter, ftol=ftol,
                       gtol=gtol, H0=H0, line_search=line_search,
-                      max_trials=max_trials)
+                      max_trials=max_trials, target=target)
     grad = None
     try:
         request = next(run)
@@ -254,7 +258,10 @@ def bfgs_many(fg_many, x0s, **options):
     -------
     list of dict
         One :func:`bfgs` result per start, in order: the same iterates as
-        :func:`bfgs` from each start alone. An inadmissible start raises
+        :func:`bfgs` from each start alone, except that once one run has
+        reached ``target`` (an option) the others stop where they stand,
+        at the end of that round (stop reason "another start reached the
+        target"). An inadmissible start raises
         :class:`~h2lmi.errors.NumericalError` as in :func:`bfgs`.
     """
     results, requests = [None] * len(x0s), {}
@@ -275,6 +282,7 @@ def bfgs_many(fg_many, x0s, **options):
         requests[k] = request
         return request is None
 
+    target = options.get("target")
     for k in range(len(runs)):
         send(k, None)                         # the first request: x0
     while requests:
@@ -285,7 +293,20 @@ def bfgs_many(fg_many, x0s, **options):
             grads = gs(want) if callable(gs) else [gs[j] for j in want]
             for j, g in zip(want, grads):
                 send(order[j], g)
+        if target is not None and any(r is not None and r["f"] <= target
+                                      for r in results):
+            for k in list(requests):
+                try:
+                    runs[k].throw(_OtherReached)
+                except StopIteration as done:
+                    results[k] = done.value
+            break
     return results
+
+
+class _OtherReached(Exception):
+    """Thrown into the runs of :func:`bfgs_many` that are still going when
+    one has reached the target."""
 
 
 def _backtrack(x, f, p, slope, cap, norms, interpolate, max_trials):
@@ -314,10 +335,11 @@ def _backtrack(x, f, p, slope, cap, norms, interpolate, max_trials):
 
 
 def _bfgs_steps(x0, *, cap=np.inf, norms=None, maxiter=1000, ftol=1e-12, gtol=1e-9,
-                H0=None, line_search="interpolate", max_trials=40):
+                H0=None, line_search="interpolate", max_trials=40, target=None):
     """The iteration of :func:`bfgs` as a generator: it yields a point to
     be evaluated and receives ``f`` there, or yields ``None`` and receives
-    the gradient at the last point it yielded; it returns the result."""
+    the gradient at the last point it yielded; it returns the result (also
+    when :class:`_OtherReached` is thrown in: at its last accepted point)."""
     x = np.asarray(x0, float).copy()
     f = yield x
     if not np.isfinite(f):
@@ -337,45 +359,57 @@ def _bfgs_steps(x0, *, cap=np.inf, norms=None, maxiter=1000, ftol=1e-12, gtol=1e
     if not interpolate:
         max_trials = np.inf
     it = 0
-    for it in range(1, maxiter + 1):
-        p = -H @ g
-        slope = g @ p
-        if not slope < 0:  # lost descent direction: restart from steepest descent
-            H, fresh = identity(), True
+    reached = target is not None and f <= target
+    try:
+        for it in range(1, 0 if reached else maxiter + 1):
             p = -H @ g
-            slope = g @ p
-        xn, fn, capped, used = yield from _backtrack(x, f, p, slope, cap, norms,
-                                                     interpolate, max_trials)
-        evaluations += used
-        if xn is None:
-            if interpolate and not fresh:   # retry once along steepest descent
+            if not g @ p < 0:  # lost descent direction: restart from steepest descent
                 H, fresh = identity(), True
-                continue
-            stop = "gain cap reached" if capped else "line search failed"
-            cap_hit = capped
-            break
-        gn = yield None
-        cap_hit = cap_hit or capped
-        s, y = xn - x, gn - g
-        sy = s @ y
-        if sy > 1e-300:
-            if fresh and H0 is None and it == 1:
-                H = np.eye(x.size) * sy / (y @ y)
-            rho = 1.0 / sy
-            V = np.eye(x.size) - rho * np.outer(s, y)
-            H = V @ H @ V.T + rho * np.outer(s, s)
-            fresh = False
-        small = small + 1 if f - fn <= ftol * abs(fn) else 0
-        x, f, g = xn, fn, gn
-        history.append(f)
-        if small >= 3:
-            stop = "converged (no decrease)"
-            break
-        if np.linalg.norm(g) * max(np.linalg.norm(x), 1.0) <= gtol * abs(f):
-            stop = "converged (gradient)"
-            break
+                p = -H @ g
+            xn, fn, capped, used = yield from _backtrack(x, f, p, g @ p, cap, norms,
+                                                         interpolate, max_trials)
+            evaluations += used
+            if xn is None:
+                if interpolate and not fresh:   # retry once along steepest descent
+                    H, fresh = identity(), True
+                    continue
+                stop = "gain cap reached" if capped else "line search failed"
+                cap_hit = capped
+                break
+            gn = yield None
+            cap_hit = cap_hit or capped
+            H, fresh = _bfgs_update(H, xn - x, gn - g, fresh and H0 is None and it == 1,
+                                    fresh)
+            small = small + 1 if f - fn <= ftol * abs(fn) else 0
+            x, f, g = xn, fn, gn
+            history.append(f)
+            reached = target is not None and f <= target
+            if reached or small >= 3:
+                stop = "reached the target" if reached else "converged (no decrease)"
+                break
+            if np.linalg.norm(g) * max(np.linalg.norm(x), 1.0) <= gtol * abs(f):
+                stop = "converged (gradient)"
+                break
+    except _OtherReached:              # the iteration under way is dropped
+        it, stop = it - 1, "another start reached the target"
+    if reached and it == 0:
+        stop = "reached the target"
     return {"x": x, "f": f, "g": g, "iterations": it, "evaluations": evaluations,
             "history": history, "stop_reason": stop, "cap_hit": cap_hit, "H": H}
+
+
+def _bfgs_update(H, s, y, first, fresh):
+    """The BFGS update of the inverse Hessian ``H`` by the step ``s`` and
+    the gradient change ``y`` (skipped without positive curvature), scaled
+    by ``s^T y / y^T y`` first when ``first``; returns ``(H, fresh)``."""
+    sy = s @ y
+    if not sy > 1e-300:
+        return H, fresh
+    if first:
+        H = np.eye(s.size) * sy / (y @ y)
+    rho = 1.0 / sy
+    V = np.eye(s.size) - rho * np.outer(s, y)
+    return V @ H @ V.T + rho * np.outer(s, s), False
 
 
 def riccati_starts(problem, count=4, span=(1.0, 1.0)):
@@ -487,6 +521,12 @@ PROBE = None
 KEEP = 3
 #: Relative-decrease stopping tolerance of each BFGS run.
 FTOL = 1e-12
+#: The registered method stops every run once one is within this of the
+#: lower bound (``lb_rtol`` of :func:`descent_homogeneous`): on the paper's
+#: example 181 lockstep rounds instead of 450, J / LB 1.000034 -> 1.00005
+#: (benchmarks/descent_time.py ``--target``); on the families spec 12 of
+#: 200 designs were that close.
+LB_RTOL = 5e-5
 #: The stability margin ``certified`` asks of ``interval_margin=`` when the
 #: interval-stable descent's gains do not certify: those runs can end on the
 #: stability boundary between the grid points (families instance 33: a
@@ -512,6 +552,9 @@ def _run_starts(gv, cands, gain_cap, maxiter, probe, keep, options):
                                   for _, _, x0 in cands])))
     ranked = sorted(range(len(probed)), key=lambda i: probed[i][1]["f"])
     go_on = [i for i in ranked[:keep] if probed[i][1]["stop_reason"] == "maxiter"]
+    if options.get("target") is not None and probed \
+            and probed[ranked[0]][1]["f"] <= options["target"]:
+        go_on = []                    # a probe reached the target: done
     more = run([{"x0": probed[i][1]["x"], "H0": probed[i][1]["H"],
                  "maxiter": maxiter - probed[i][1]["iterations"]} for i in go_on])
     for i, res in zip(go_on, more):
@@ -549,7 +592,7 @@ def _best_certified(problem, gv, results, rel_gap):
 def descent_homogeneous(problem, initial, *, max_starts=None, gain_cap=1e4,
                         maxiter=1000, rel_gap=1e-7, probe=PROBE, keep=KEEP,
                         ftol=FTOL, line_search="interpolate", evaluation="cascade",
-                        interval=None, interval_margin=None):
+                        interval=None, interval_margin=None, lb_rtol=None):
     """Method ``descent`` for homogeneous problems (see module docstring).
 
     Parameters
@@ -592,6 +635,12 @@ def descent_homogeneous(problem, initial, *, max_starts=None, gain_cap=1e4,
         ``-interval_margin (1 + ||A + l B F||_F)`` on the interval's grids
         (:func:`h2lmi.evaluate.apriori.stable_on_interval`); starts without
         it are skipped like unstable ones.
+    lb_rtol : float, optional
+        Stop every run as soon as one reaches ``J <= (1 + lb_rtol) LB``
+        with ``LB`` the lower bound (:func:`h2lmi.evaluate.optimal.lower_bound`,
+        the best gains mode by mode): no gains have a lower J, so the result
+        is then within ``lb_rtol`` of the optimum (the registered method
+        passes :data:`LB_RTOL`; ``None`` or 0: run to the end).
 
     Returns
     -------
@@ -618,6 +667,12 @@ def descent_homogeneous(problem, initial, *, max_starts=None, gain_cap=1e4,
         interval = (lo, hi)
     if interval_margin is not None:
         interval_margin = positive_scalar("interval_margin", interval_margin)
+    lb = lower_bound(problem)
+    target = None
+    if lb_rtol is not None:
+        lb_rtol = positive_scalar("lb_rtol", lb_rtol, allow_zero=True, upper=1.0)
+        if lb_rtol > 0 and np.isfinite(lb) and lb > 0:
+            target = lb * (1 + lb_rtol)
     gv = _GainVector(problem, evaluation, interval,
                      None if interval is None else interval_margin)
     t0 = time.perf_counter()
@@ -628,7 +683,7 @@ def descent_homogeneous(problem, initial, *, max_starts=None, gain_cap=1e4,
                     if np.isfinite(J0)), key=lambda c: c[0])
     cands = cands[:None if max_starts is None else max(1, int(max_starts))]
     results = _run_starts(gv, cands, gain_cap, maxiter, probe, keep,
-                          dict(ftol=ftol, line_search=line_search))
+                          dict(ftol=ftol, line_search=line_search, target=target))
     runs = [{"start": name, "J_start": res["history"][0], "J": res["f"],
              "iterations": res["iterations"], "stop_reason": res["stop_reason"]}
             for name, res in results]
@@ -643,7 +698,7 @@ def descent_homogeneous(problem, initial, *, max_starts=None, gain_cap=1e4,
         {"a_posteriori": post.gamma},
         DescentDetails(res["iterations"], tuple(res["history"]), res["stop_reason"],
                        name, tuple(runs), cap_active, gain_cap,
-                       float(np.linalg.norm(res["g"])), lower_bound(problem),
+                       float(np.linalg.norm(res["g"])), lb,
                        post.rel_gap, tuple(skipped), time.perf_counter() - t0))
 
 

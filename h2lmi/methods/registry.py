@@ -126,7 +126,8 @@ def _descent_starts(problem, methods, settings):
 
 def descent_method(problem, *, starts=DEFAULT_STARTS, initial=None,
                    max_starts=None, gain_cap=1e4, maxiter=1000, rel_gap=1e-7,
-                   probe=descent.PROBE, keep=descent.KEEP, settings=None):
+                   probe=descent.PROBE, keep=descent.KEEP, lb_rtol=descent.LB_RTOL,
+                   settings=None):
     """Method ``descent`` for homogeneous problems: BFGS on the exact cost
     (:func:`h2lmi.methods.descent.descent_homogeneous`) from the designs of the
     ``starts`` methods, or from ``initial`` gains ``[(name, F, G), ...]``
@@ -134,7 +135,9 @@ def descent_method(problem, *, starts=DEFAULT_STARTS, initial=None,
     :func:`h2lmi.methods.descent.riccati_starts`.
 
     ``settings`` (a :class:`~h2lmi.linalg.sdp.SolverSettings`) goes to the LMI
-    starting designs; the other options to the descent itself.
+    starting designs; the other options to the descent itself (``lb_rtol``:
+    stop once a run is within this of the lower bound, 0 to run every
+    start to the end).
     """
     if isinstance(starts, str):
         starts = (starts,)
@@ -153,7 +156,7 @@ def descent_method(problem, *, starts=DEFAULT_STARTS, initial=None,
     return descent.descent_homogeneous(
         problem, list(initial) + descent.riccati_starts(problem),
         max_starts=max_starts, gain_cap=gain_cap, maxiter=maxiter, rel_gap=rel_gap,
-        probe=probe, keep=keep)
+        probe=probe, keep=keep, lb_rtol=lb_rtol)
 
 
 #: Registry of design methods (name -> :class:`Method`), in display order.
