@@ -152,6 +152,19 @@ def run_families(count=60, out=print):
     return rows
 
 
+def _with_starts(instances):
+    """``(name, problem, starts)`` of the paper's example and the families
+    ``instances`` (those that exist), with descent's default starts."""
+    from h2lmi.batch.spec import load_spec
+    spec = load_spec(SPEC)
+    problems = [("paper", builtin_problem("paper-homogeneous"))] + [
+        (i, spec.instance_at(i).problem) for i in instances]
+    for name, p in problems:
+        if p is not None:
+            yield name, p, (_descent_starts(p, ("certified", "lmi-free", "riccati"),
+                                            None) + riccati_starts(p))
+
+
 def _counting(counts):
     """The code's ``fg_lazy``, counting the points evaluated and the
     gradients asked for (``counts["points"]``, ``counts["gradients"]``), as
@@ -189,16 +202,8 @@ def run_gradients(count=20, repeat=3, out=print):
     gradient computed (before), alternately: the paper's example
     (median of ``repeat``) and the first ``count`` families instances,
     from the same starts; the designs must be the same to the bit."""
-    from h2lmi.batch.spec import load_spec
-    spec = load_spec(SPEC)
-    problems = [("paper", builtin_problem("paper-homogeneous"))] + [
-        (i, spec.instance_at(i).problem) for i in range(count)]
     rows = []
-    for name, p in problems:
-        if p is None:
-            continue
-        starts = _descent_starts(p, ("certified", "lmi-free", "riccati"), None) \
-            + riccati_starts(p)
+    for name, p, starts in _with_starts(range(count)):
         got = {}
         for label in ("eager", "lazy"):
             with (_eager_gradients() if label == "eager" else nullcontext()):
@@ -234,16 +239,8 @@ def run_target(count=20, repeat=3, out=print, first=0):
     designs) and ``count`` families instances from ``first``. Only designs that
     reach ``(1 + LB_RTOL) LB`` can differ, and those are then within
     ``LB_RTOL`` of the optimum."""
-    from h2lmi.batch.spec import load_spec
-    spec = load_spec(SPEC)
-    problems = [("paper", builtin_problem("paper-homogeneous"))] + [
-        (i, spec.instance_at(i).problem) for i in range(first, first + count)]
     rows = []
-    for name, p in problems:
-        if p is None:
-            continue
-        starts = _descent_starts(p, ("certified", "lmi-free", "riccati"), None) \
-            + riccati_starts(p)
+    for name, p, starts in _with_starts(range(first, first + count)):
         got = {}
         for label, tol in (("before", 0), ("now", descent.LB_RTOL)):
             got[label] = _median_time(
@@ -257,7 +254,7 @@ def run_target(count=20, repeat=3, out=print, first=0):
                      "stop_reason": dn.data["stop_reason"]})
         out(f"{name!s:>5}  to the end {tb:6.3f} s  J/LB {Jb / lb:.7f}   at the target "
             f"{tn:6.3f} s  J/LB {Jn / lb:.7f}  ({dn.data['stop_reason']})")
-    p = problems[0][1]
+    p = builtin_problem("paper-homogeneous")
     for label, opts in (("before", {"lb_rtol": 0}), ("now", {})):
         t, r = _median_time(lambda opts=opts: design(p, "descent", **opts), repeat)
         rows[0][f"{label}_design_s"] = t
