@@ -360,6 +360,8 @@ def _bfgs_steps(x0, *, cap=np.inf, norms=None, maxiter=1000, ftol=1e-12, gtol=1e
         max_trials = np.inf
     it = 0
     reached = target is not None and f <= target
+    if reached:
+        stop = "reached the target"
     try:
         for it in range(1, 0 if reached else maxiter + 1):
             p = -H @ g
@@ -392,8 +394,6 @@ def _bfgs_steps(x0, *, cap=np.inf, norms=None, maxiter=1000, ftol=1e-12, gtol=1e
                 break
     except _OtherReached:              # the iteration under way is dropped
         it, stop = it - 1, "another start reached the target"
-    if reached and it == 0:
-        stop = "reached the target"
     return {"x": x, "f": f, "g": g, "iterations": it, "evaluations": evaluations,
             "history": history, "stop_reason": stop, "cap_hit": cap_hit, "H": H}
 
