@@ -147,7 +147,8 @@ def _check_output(path, suffixes):
 
 
 def _descent_options(args):
-    return {"maxiter": args.maxiter, "gain_cap": args.gain_cap}
+    return {"maxiter": args.maxiter, "gain_cap": args.gain_cap,
+            "lb_rtol": args.lb_rtol}
 
 
 def _solver_options(args):
@@ -516,8 +517,11 @@ def _add_descent_arguments(p):
     g.add_argument("--maxiter", type=int, help="BFGS iterations per start "
                    "(default: 1000)")
     g.add_argument("--gain-cap", dest="gain_cap", type=float, help="largest "
-                   "entry of F or G a step may reach (default: 1e4; "
+                   "Frobenius norm of F or G a step may reach (default: 1e4; "
                    "data['cap_active'] says when it bound)")
+    g.add_argument("--lb-rtol", dest="lb_rtol", type=float, help="stop every "
+                   "start once one is within this of the lower bound, which no "
+                   "gains beat (default: 5e-5; 0: run every start to the end)")
 
 
 def _subparser(sub, name, summary, description, examples, exit_codes=EXIT_CODES):
@@ -620,7 +624,8 @@ def build_parser():
         + methods + ".",
         ["h2lmi tune", "h2lmi tune my.toml --method certified -o gains.mat",
          "h2lmi tune paper-heterogeneous --method lmi --json",
-         "h2lmi tune --method descent --maxiter 200 --gain-cap 1e3"])
+         "h2lmi tune --method descent --maxiter 200 --gain-cap 1e3",
+         "h2lmi tune --method descent --lb-rtol 0   # every start to the end"])
     _problem_argument(p)
     p.add_argument("--method", default="riccati", choices=list(METHODS),
                    help="design method (default: riccati)")
