@@ -165,8 +165,9 @@ def test_descent_reaches_the_lower_bound_on_paper_example(hom_descent, hom):
     """Against references outside the code: the exact J of descent's gains
     on the full error system in 40 digits, and the lower bound
     tr(L1^2) J0* from 60-digit Riccati solutions, are within 5e-5 (the
-    README's "within 0.005 %": descent stops there, lb_rtol); run to the
-    end (lb_rtol=0) within 4e-5."""
+    README's J / LB = 1.000048: descent stops within lb_rtol = 5e-5 of the
+    bound); run to the end (lb_rtol=0) within 4e-5 (the README's "within
+    0.004 %")."""
     from h2lmi.evaluate.reference import mp_agent_optimum, mp_full_cost
     lb = float(hom.graph.trace_L1_squared * mp_agent_optimum(hom.agent))
     full = design(hom, "descent", lb_rtol=0)
