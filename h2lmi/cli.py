@@ -180,7 +180,7 @@ def cmd_tune(args, out):
             res = replace(res, lower_bound=lower_bound(problem))
         except H2LMIError as exc:
             note = f"no lower bound: {exc}"
-    doc = res.to_dict(checks=args.checks)
+    doc = res.to_dict(checks=args.checks, details=args.details)
     if args.output:
         res.save(args.output)
     if args.json:
@@ -625,7 +625,7 @@ def build_parser():
         ["h2lmi tune", "h2lmi tune my.toml --method certified -o gains.mat",
          "h2lmi tune paper-heterogeneous --method lmi --json",
          "h2lmi tune --method descent --maxiter 200 --gain-cap 1e3",
-         "h2lmi tune --method descent --lb-rtol 0   # every start to the end"])
+         "h2lmi tune --method descent --lb-rtol 0 --json --details"])
     _problem_argument(p)
     p.add_argument("--method", default="riccati", choices=list(METHODS),
                    help="design method (default: riccati)")
@@ -638,6 +638,9 @@ def build_parser():
     p.add_argument("--json", action="store_true", help="print JSON")
     p.add_argument("--checks", action="store_true", help="include every "
                    "floating-point check in the printed JSON")
+    p.add_argument("--details", action="store_true", help="include the "
+                   "method's record in the printed JSON (P, Q, c_p, histories, "
+                   "starts, stop reasons: what -o writes)")
     p.add_argument("-o", "--output", metavar="FILE", help="also write the "
                    "design here (.json or .mat)")
     _add_solver_arguments(p)

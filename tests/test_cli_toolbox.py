@@ -138,9 +138,12 @@ def test_descent_options_reach_descent_only(capsys):
     assert rc == 2 and "maxiter" in err
     # lb_rtol: every start stops once one is within 1e-3 of the lower bound
     # (on the paper's example the default 5e-5 ends at J / LB 1.000048)
-    rc, out, _ = run(["tune", "--method", "descent", "--lb-rtol", "1e-3", "--json"],
-                     capsys)
-    assert rc == 0 and 1.0001 < json.loads(out)["J_over_lower_bound"] <= 1.001
+    rc, out, _ = run(["tune", "--method", "descent", "--lb-rtol", "1e-3", "--json",
+                      "--details"], capsys)
+    doc = json.loads(out)
+    assert rc == 0 and 1.0001 < doc["J_over_lower_bound"] <= 1.001
+    assert doc["details"]["stop_reason"] == "reached the target"
+    assert "details" not in json.loads(run(["tune", "--json"], capsys)[1])
     rc, _, err = run(["tune", "--method", "descent", "--lb-rtol", "-1"], capsys)
     assert rc == 2 and "lb_rtol" in err and len(err.strip().splitlines()) == 1
 
