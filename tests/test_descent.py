@@ -248,6 +248,10 @@ def test_descent_is_best_and_above_lower_bound(problem):
             assert d.J <= row.result.J * (1 + 1e-9)
     assert d.J >= c.lower_bound * (1 - 1e-7)
     assert d.status == "certified" and d.J <= d.gamma
+    if "target" in d.design.data["stop_reason"]:
+        # stopped within lb_rtol = 5e-5 of the bound (the optimiser's J and
+        # the exact one agree to far better than 1e-9)
+        assert d.J <= c.lower_bound * (1 + 5e-5) * (1 + 1e-9)
 
 
 @settings(max_examples=8)
