@@ -272,3 +272,18 @@ def test_robustness_suite_instance_where_python_control_drifts():
     assert rel(r.J, ref) < 1e-8
     if assume_big:
         assert rel(h2_cost(p, r.F, r.G, method="full").J, ref) < 1e-3
+
+
+def test_hurwitz_rule_is_one_rule():
+    """hurwitz, first_unstable and check_hurwitz apply the same
+    STABILITY_RTOL rule: eigenvalues within rtol (1 + ||A||_F) of the
+    imaginary axis count as unstable (by hand: -1e-13 is inside that band
+    for a 1 x 1 matrix, -1e-11 is not)."""
+    from h2lmi.linalg.checks import check_hurwitz, first_unstable, hurwitz
+    stack = np.array([[[-1.0]], [[-1e-11]], [[-1e-13]], [[0.0]], [[2.0]]])
+    assert hurwitz(stack).tolist() == [True, True, False, False, False]
+    assert hurwitz(stack.reshape(5, 1, 1, 1)).shape == (5, 1)
+    assert first_unstable(stack) == (2, -1e-13)
+    assert first_unstable(stack[:2]) is None
+    assert check_hurwitz("two", stack[:2]).passed
+    assert not check_hurwitz("three", stack[:3]).passed

@@ -16,6 +16,7 @@ import scipy.linalg as sla
 __all__ = [
     "Check",
     "STABILITY_RTOL",
+    "hurwitz",
     "first_unstable",
     "Certificate",
     "check_negative_definite",
@@ -133,14 +134,28 @@ def spectral_abscissa(A):
 STABILITY_RTOL = 1e-12
 
 
+def _abscissa_and_margin(A, rtol):
+    """Spectral abscissae and Hurwitz margins ``rtol (1 + ||A||_F)`` of the
+    stack ``A`` (at least 1-d, the stack's leading shape)."""
+    A = np.asarray(A, dtype=float)
+    return (np.atleast_1d(spectral_abscissa(A)),
+            rtol * (1.0 + np.atleast_1d(np.linalg.norm(A, axis=(-2, -1)))))
+
+
+def hurwitz(A, *, rtol=STABILITY_RTOL):
+    """Which matrices of the stack ``A`` (shape ``(..., n, n)``) are Hurwitz
+    by the :data:`STABILITY_RTOL` rule: a boolean array of shape ``A.shape[:-2]``
+    (at least 1-d)."""
+    alpha, margin = _abscissa_and_margin(A, rtol)
+    return alpha < -margin
+
+
 def first_unstable(A):
     """``(index, spectral abscissa)`` of the first non-Hurwitz matrix in the
     stack ``A`` (shape ``(..., n, n)``, flattened order; the
     :data:`STABILITY_RTOL` rule), or ``None`` when all are Hurwitz."""
-    A = np.asarray(A)
-    alpha = np.atleast_1d(spectral_abscissa(A)).ravel()
-    norms = np.atleast_1d(np.linalg.norm(A, axis=(-2, -1))).ravel()
-    bad = np.flatnonzero(alpha >= -STABILITY_RTOL * (1.0 + norms))
+    alpha, margin = (x.ravel() for x in _abscissa_and_margin(A, STABILITY_RTOL))
+    bad = np.flatnonzero(~(alpha < -margin))
     return None if bad.size == 0 else (int(bad[0]), float(alpha[bad[0]]))
 
 
@@ -151,10 +166,7 @@ def check_hurwitz(name, A, *, rtol=STABILITY_RTOL):
     ``-rtol * (1 + ||A||)``: eigenvalues within rounding of the imaginary
     axis are treated as unstable, as MATLAB's ``norm(sys, 2)`` does.
     """
-    A = np.asarray(A, dtype=float)
-    alpha = np.atleast_1d(spectral_abscissa(A))
-    norms = np.atleast_1d(np.linalg.norm(A, axis=(-2, -1)))
-    margins = rtol * (1.0 + norms)
+    alpha, margins = _abscissa_and_margin(A, rtol)
     worst = int(np.argmax(alpha + margins))
     return Check(name, float(alpha[worst]), float(-margins[worst]),
                  bool(np.all(alpha < -margins)),

@@ -40,7 +40,7 @@ from ..evaluate.apriori import stable_on_interval
 from ..evaluate.cascade import CascadeModes
 from ..evaluate.optimal import agent_optimum, lower_bound
 from ..evaluate.posteriori import a_posteriori_certificate
-from ..linalg.checks import STABILITY_RTOL, spectral_abscissa
+from ..linalg.checks import hurwitz
 from ..linalg.lyap import solve_lyapunov_batched
 from ..protocols.paper import mode_systems
 from .details import DescentDetails, OptimalFollowersDetails
@@ -123,9 +123,7 @@ class KronModes:
         self._problem = problem
         A, E, C = mode_systems(problem, Fs, Gs)          # (S, M, ..), C (S, p, 2n)
         S, M = A.shape[:2]
-        alpha = spectral_abscissa(A)
-        norms = np.linalg.norm(A, axis=(-2, -1))
-        idx = np.flatnonzero(np.all(alpha < -STABILITY_RTOL * (1.0 + norms), axis=1))
+        idx = np.flatnonzero(np.all(hurwitz(A), axis=1))
         self.costs = np.full(S, np.inf)
         self._row = {int(s): j for j, s in enumerate(idx)}
         self._A, self._E, self._C = A[idx], E[idx], C[idx]
@@ -523,7 +521,7 @@ KEEP = 3
 FTOL = 1e-12
 #: The registered method stops every run once one is within this of the
 #: lower bound (``lb_rtol`` of :func:`descent_homogeneous`): on the paper's
-#: example 181 lockstep rounds instead of 450, J / LB 1.000034 -> 1.00005
+#: example 181 lockstep rounds instead of 450, J / LB 1.000034 -> 1.000048
 #: (benchmarks/descent_time.py ``--target``); on the families spec 12 of
 #: 200 designs were that close.
 LB_RTOL = 5e-5
