@@ -66,7 +66,8 @@ def test_direct_clarabel_and_cvxpy_agree_with_the_largest_eigenvalue(n, seed):
     st_ = SolverSettings()
     lmax = np.linalg.eigvalsh(A)[-1]       # the closed form
     # directly, and the same data through cvxpy
-    for x, s in (solve_conic(prob, st_, "test"), _via_cvxpy(prob, st_, "test")):
+    via = _via_cvxpy(prob, st_, "test")
+    for x, s in (solve_conic(prob, st_, "test"), (via.x, via.s)):
         assert x[-1] == pytest.approx(lmax, abs=1e-6)
         # the cone point is lambda_max I - A, positive semidefinite
         S = sym_from_triu(s[triu_count(n):] / psd_scaling(n), n)

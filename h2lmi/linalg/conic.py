@@ -1,7 +1,8 @@
 """Conic programs in standard form, solved by Clarabel directly.
 
-``minimise q^T x  subject to  A x + s = b,  s in K`` with ``K`` a product
-of a zero cone, a nonnegative cone and positive semidefinite cones in
+``minimise q^T x (+ x^T P x / 2)  subject to  A x + s = b,  s in K`` with
+``K`` a product of a zero cone, a nonnegative cone, second-order cones and
+positive semidefinite cones in
 Clarabel's triangular vectorisation (the upper triangle, column by column,
 off-diagonal entries times ``sqrt 2``). Programs whose structure is known
 (the sums-of-squares certificates of :mod:`h2lmi.evaluate.apriori`) are
@@ -25,8 +26,9 @@ import scipy.sparse as sp
 
 from ..errors import SolverError
 
-__all__ = ["ConicProblem", "triu_count", "triu_index", "sym_from_triu",
-           "triu_vector", "psd_scaling", "lyapunov_map", "solve_conic"]
+__all__ = ["ConicProblem", "ConicSolution", "conic_solution", "triu_count",
+           "triu_index", "sym_from_triu", "triu_vector", "psd_scaling",
+           "lyapunov_map", "solve_conic"]
 
 
 def triu_count(n):
@@ -88,9 +90,11 @@ def lyapunov_map(X):
 
 @dataclass(frozen=True)
 class ConicProblem:
-    """``min q^T x`` s.t. ``A x + s = b``, ``s`` in ``zero`` equalities,
-    ``nonneg`` inequalities, then PSD cones of orders ``psd`` (rows in that
-    order)."""
+    """``min q^T x + x^T P x / 2`` s.t. ``A x + s = b``, ``s`` in ``zero``
+    equalities, ``nonneg`` inequalities, second-order cones of dimensions
+    ``soc`` (``s_0 >= ||s_1..||``), then PSD cones of orders ``psd`` (rows
+    in that order). ``P`` (upper triangle, positive semidefinite) is
+    optional."""
 
     q: np.ndarray
     A: sp.csc_matrix
@@ -98,6 +102,28 @@ class ConicProblem:
     zero: int
     nonneg: int
     psd: tuple
+    soc: tuple = ()
+    P: object = None
+
+
+@dataclass(frozen=True)
+class ConicSolution:
+    """A solver's primal point ``x``, cone point ``s`` and status, named as
+    cvxpy names them (``"optimal"`` or ``"optimal_inaccurate"``: any other
+    status is a :class:`~h2lmi.errors.SolverError`)."""
+
+    x: np.ndarray
+    s: np.ndarray
+    status: str
+
+
+#: Clarabel's statuses as cvxpy reports them (cvxpy's Clarabel interface);
+#: ``None``: the solver failed (cvxpy raises its SolverError).
+_STATUS = {"Solved": "optimal", "AlmostSolved": "optimal_inaccurate",
+           "PrimalInfeasible": "infeasible", "DualInfeasible": "unbounded",
+           "AlmostPrimalInfeasible": "infeasible_inaccurate",
+           "AlmostDualInfeasible": "unbounded_inaccurate",
+           "MaxIterations": "user_limit", "MaxTime": "user_limit"}
 
 
 def solve_conic(prob, settings, what, *, max_iter=None):
@@ -120,11 +146,31 @@ def solve_conic(prob, settings, what, *, max_iter=None):
         solved / almost solved): the caller retries or gives up; a returned
         point is still only a candidate to re-verify.
     """
+    sol = conic_solution(prob, settings, what, max_iter=max_iter)
+    return sol.x, sol.s
+
+
+def conic_solution(prob, settings, what, *, max_iter=None, cone_point=True):
+    """:func:`solve_conic` with the solver's status: a :class:`ConicSolution`.
+
+    ``cone_point=False`` (callers that use ``x`` only): a solver other than
+    Clarabel gets the PSD constraints as cvxpy's ``>>`` on the affine
+    expressions, without a PSD variable per cone tied to them by
+    equalities (better conditioned for first-order solvers: on the paper's
+    example SCS then verifies the common-``P`` design's first P step at
+    margins x100, as it did with the cvxpy model), and ``s`` is ``b - A x``.
+
+    Raises
+    ------
+    SolverError
+        As :func:`solve_conic`; ``status`` set when the solver returned one
+        (e.g. ``"infeasible"``), ``None`` when it failed outright.
+    """
     if settings.solver == "CLARABEL":
         if max_iter is not None:
             settings = replace(settings, max_iter=max_iter)
         return _clarabel(prob, settings, what)
-    return _via_cvxpy(prob, settings, what)
+    return _via_cvxpy(prob, settings, what, cone_point=cone_point)
 
 
 def _clarabel(prob, settings, what):
@@ -142,11 +188,12 @@ def _clarabel(prob, settings, what):
         cones.append(clarabel.ZeroConeT(prob.zero))
     if prob.nonneg:
         cones.append(clarabel.NonnegativeConeT(prob.nonneg))
+    cones += [clarabel.SecondOrderConeT(int(m)) for m in prob.soc]
     cones += [clarabel.PSDTriangleConeT(int(m)) for m in prob.psd]
     nx = prob.A.shape[1]
+    P = sp.csc_matrix((nx, nx)) if prob.P is None else sp.csc_matrix(prob.P)
     try:
-        solver = clarabel.DefaultSolver(sp.csc_matrix((nx, nx)), prob.q, prob.A,
-                                        prob.b, cones, st)
+        solver = clarabel.DefaultSolver(P, prob.q, prob.A, prob.b, cones, st)
         sol = solver.solve()
     except BaseException as exc:
         # Clarabel (Rust) reports internal failures such as "Eigval error"
@@ -157,14 +204,15 @@ def _clarabel(prob, settings, what):
                           f"({' '.join(str(exc).split())[:200]})") from None
     status = str(sol.status)
     if status not in ("Solved", "AlmostSolved"):
-        raise SolverError(f"{what}: CLARABEL returned status '{status}'")
+        raise SolverError(f"{what}: CLARABEL returned status '{status}'",
+                          status=_STATUS.get(status))
     x, slack = np.asarray(sol.x, float), np.asarray(sol.s, float)
     if not (np.all(np.isfinite(x)) and np.all(np.isfinite(slack))):
         raise SolverError(f"{what}: CLARABEL returned non-finite values")
-    return x, slack
+    return ConicSolution(x, slack, _STATUS[status])
 
 
-def _via_cvxpy(prob, settings, what):
+def _via_cvxpy(prob, settings, what, cone_point=True):
     import cvxpy as cp
 
     from .sdp import solve
@@ -177,9 +225,18 @@ def _via_cvxpy(prob, settings, what):
     if prob.nonneg:
         cons.append(prob.A[r:r + prob.nonneg] @ x <= prob.b[r:r + prob.nonneg])
         r += prob.nonneg
+    for m in prob.soc:
+        s_ = prob.b[r:r + m] - prob.A[r:r + m] @ x
+        cons.append(cp.SOC(s_[0], s_[1:]))
+        r += m
     cones = []
     for m in prob.psd:
         k = triu_count(m)
+        if not cone_point:
+            v = cp.multiply(1 / psd_scaling(m), prob.b[r:r + k] - prob.A[r:r + k] @ x)
+            cons.append(cp.reshape(_dup(m) @ v, (m, m), order="F") >> 0)
+            r += k
+            continue
         Y = cp.Variable((m, m), PSD=True)
         # b - A x is the scaled triangle of Y (triu_index order)
         rows, cols = np.triu_indices(m)
@@ -188,15 +245,21 @@ def _via_cvxpy(prob, settings, what):
                     == cp.multiply(psd_scaling(m), Y[rows[order], cols[order]]))
         cones.append(Y)
         r += k
-    problem = cp.Problem(cp.Minimize(prob.q @ x), cons)
-    solve(problem, settings, what)
+    objective = prob.q @ x
+    if prob.P is not None:
+        P = sp.csc_matrix(prob.P)
+        objective = objective + 0.5 * cp.quad_form(x, cp.psd_wrap(P + sp.triu(P, 1).T))
+    problem = cp.Problem(cp.Minimize(objective), cons)
+    status = solve(problem, settings, what)
     if x.value is None or any(Y.value is None for Y in cones):
         raise SolverError(f"{what}: {settings.solver} returned no values")
     xv = np.asarray(x.value, float)
     slack = np.asarray(prob.b - prob.A @ xv, float)
-    r = prob.zero + prob.nonneg
+    if not cone_point:
+        return ConicSolution(xv, slack, status)
+    r = prob.zero + prob.nonneg + sum(prob.soc)
     for m, Y in zip(prob.psd, cones):
         k = triu_count(m)
         slack[r:r + k] = psd_scaling(m) * triu_vector(np.asarray(Y.value, float))
         r += k
-    return xv, slack
+    return ConicSolution(xv, slack, status)
