@@ -45,13 +45,12 @@ LEVEL_RULES = ("all-levels", "rescue")
 SKIP_RULES = ("no-skip", "rescue")
 
 
-def _all_levels(self, rung, st, step, prob, level, candidate, track, tries):
+def _all_levels(self, rung, st, step, build, factor, candidate, track, tries):
     """The feasibility rung before the 1 % probe: every level in order, the
     first that verifies wins."""
     for frac in FEASIBILITY_LEVELS:
-        level(frac)
-        value = self._try(f"{rung} ({frac:.0%} lower)", st, step, prob, candidate,
-                          track, tries)[0]
+        value = self._try(f"{rung} ({frac:.0%} lower)", st, step, build(factor, frac),
+                          candidate, track, tries)[0]
         if value is not None:
             return value
     return None

@@ -75,8 +75,8 @@ def certificate_programs(count=10):
 def _solve(prob, settings, threads):
     st = replace(settings, solver_threads=threads)
     t0 = time.perf_counter()
-    x, s = conic._clarabel(prob, st, "solver_threads benchmark")
-    return time.perf_counter() - t0, x, s
+    sol = conic._clarabel(prob, st, "solver_threads benchmark")
+    return time.perf_counter() - t0, sol.x, sol.s
 
 
 def run_programs(count=10, out=print):

@@ -104,8 +104,10 @@ def fake_clarabel(monkeypatch, status="NumericalError", garbage=False):
 
     def fake(prob, settings, what):
         if not garbage:
-            raise SolverError(f"{what}: CLARABEL returned status '{status}'")
-        return np.zeros(prob.A.shape[1]), -np.ones(prob.A.shape[0])
+            raise SolverError(f"{what}: CLARABEL returned status '{status}'",
+                              status=conic._STATUS.get(status))
+        return conic.ConicSolution(np.zeros(prob.A.shape[1]), -np.ones(prob.A.shape[0]),
+                                   conic._STATUS[status])
 
     monkeypatch.setattr(conic, "_clarabel", fake)
 

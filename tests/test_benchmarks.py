@@ -25,10 +25,10 @@ def test_exact_h2_benchmark_full_size():
 
 
 def test_lmi_time_benchmark_small():
-    rows = lmi_time.run(repeat=1, problems=("paper-homogeneous",),
-                        methods=("lmi-free",), out=lambda *a: None)
-    assert rows[0]["method"] == "lmi-free" and rows[0]["solves"] >= 1
-    assert rows[0]["gamma"] == approx(REFS["hom.lmi_free.gamma"])
+    rows = lmi_time.run(repeat=1, todo=[(("builtin", "paper-homogeneous"), "lmi-free")],
+                        out=lambda *a: None)
+    assert rows[0]["method"] == "lmi-free" and rows[0]["now"]["solves"] >= 1
+    assert rows[0]["now"]["gamma"] == approx(REFS["hom.lmi_free.gamma"])
 
 
 def test_descent_benchmark_small():
@@ -37,8 +37,13 @@ def test_descent_benchmark_small():
     assert row["ratio"] <= 1.0001   # the accuracy target on the paper example
     assert row["probe"]["J"] <= (1 + 1e-4) * row["now"]["J"]
     # the previous version's path repeats its recorded result
-    # (benchmarks/README.md, "Direct descent": J / LB = 1.000044, 1276 iterations)
-    assert row["previous"]["iterations"] == 1276
+    # (benchmarks/README.md, "Direct descent": J = 2.94279633, J / LB =
+    # 1.000044 from are/l=0.6856; 1242 iterations since the lmi and lmi-free
+    # starts are solved as assembled conic programs, 1276 before: their last
+    # digits moved, and with them the paths from those starts, not the best)
+    assert row["previous"]["iterations"] == 1242
+    assert row["previous"]["best_start"] == "are/l=0.6856"
+    assert row["previous"]["J"] == pytest.approx(2.94279633, abs=5e-9)
     assert row["previous"]["ratio"] == pytest.approx(1.000044, abs=1e-6)
     # now it stops within 5e-5 of the lower bound (lb_rtol), which no gains
     # can beat: at most that above the previous path's J

@@ -209,10 +209,12 @@ def test_bad_status_raises(hom, monkeypatch):
 
     def infeasible(self, *a, **k):
         self._status = cp.INFEASIBLE
-    monkeypatch.setattr(cp.Problem, "solve", infeasible)
+    monkeypatch.setattr(cp.Problem, "solve", infeasible)      # the SCS rung
     monkeypatch.setattr(cp.Problem, "status", property(lambda self: self._status))
-    with pytest.raises(SolverError, match="status 'infeasible'"):
+    fake_clarabel(monkeypatch, "PrimalInfeasible")              # the LMI steps
+    with pytest.raises(SolverError, match="status 'PrimalInfeasible'") as info:
         design(hom, "lmi", fallback="raise")
+    assert "status 'infeasible'" in str(info.value)             # SCS's, via cvxpy
 
 
 def test_inaccurate_solution_failing_reverification_is_rejected(hom, monkeypatch):
@@ -384,13 +386,14 @@ class _LadderStub:
         self.outcomes, self.levels, self.current = outcomes, [], None
         self._skip_demanding_levels = Alternation._skip_demanding_levels
 
-    def level(self, frac):
-        self.current = frac
+    @staticmethod
+    def build(factor, frac):
+        return frac         # the "program" is its level
 
-    def _try(self, tag, st, step, prob, candidate, track, tries):
-        self.levels.append(self.current)
+    def _try(self, tag, st, step, program, candidate, track, tries):
+        self.levels.append(program)
         tries.append(tag)
-        return self.outcomes.get(self.current, (None, None))
+        return self.outcomes.get(program, (None, None))
 
 
 @pytest.mark.parametrize("outcomes,levels,value", [
@@ -410,8 +413,8 @@ def test_feasibility_rung_probes_the_least_demanding_level_first(outcomes, level
                                                                  value):
     from h2lmi.methods.alternation import Alternation
     stub, tries = _LadderStub(outcomes), []
-    got = Alternation._feasibility_rung(stub, "feasibility", None, "P step", None,
-                                        stub.level, None, None, tries)
+    got = Alternation._feasibility_rung(stub, "feasibility", None, "P step",
+                                        stub.build, 10.0, None, None, tries)
     assert got == value and stub.levels == levels
     assert ("skipped" in tries[-1]) == (levels == [0.01])
 
@@ -431,7 +434,8 @@ class _RungStub:
         tries.append(f"{tag}: tried")
         return None, (self.first if len(self.solved) == 1 else None)
 
-    def _feasibility_rung(self, rung, st, step, prob, level, candidate, track, tries):
+    def _feasibility_rung(self, rung, st, step, build, factor, candidate, track,
+                          tries):
         self.solved.append(rung)
         return None
 
@@ -445,8 +449,7 @@ def test_ladder_skips_the_retry_rungs_after_a_solver_failure(first):
     from types import SimpleNamespace
     stub = _RungStub(first)
     track = SimpleNamespace(steps=[None], log=[])
-    margins = SimpleNamespace(scale=lambda factor: None)
-    got = stub._ladder("P 1", "P step", (None, None), None, None, margins, track)
+    got = stub._ladder("P 1", "P step", lambda factor, frac: None, None, track)
     labels = [r[0] for r in SolverSettings().ladder()]
     assert got is None
     if first == "failed":
@@ -457,3 +460,4 @@ def test_ladder_skips_the_retry_rungs_after_a_solver_failure(first):
             == 2
     else:
         assert stub.solved == labels and "skipped" not in track.log[0]
+

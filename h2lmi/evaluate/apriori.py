@@ -49,6 +49,7 @@ import scipy.sparse as sp
 
 from .._validation import frozen, gains, positive_int
 from ..errors import CertificateError, NumericalError, ParameterError, SolverError
+from ..linalg.affine import Program, trace
 from ..linalg.checks import (
     STABILITY_RTOL,
     Certificate,
@@ -60,6 +61,7 @@ from ..linalg.checks import (
 )
 from ..linalg.conic import (
     ConicProblem,
+    conic_solution,
     lyapunov_map,
     psd_scaling,
     solve_conic,
@@ -437,35 +439,37 @@ def _filter_part(agent, G, Qt_candidate, settings):
         chk = checks_for(sym(np.asarray(Qt_candidate, float)))
         if all(c.passed for c in chk):
             return sym(np.asarray(Qt_candidate, float)), chk
-    import cvxpy as cp
-
     K1 = np.linalg.pinv(C1)                      # C1 K1 = I for full row rank
     CHs = sym(CH)
     Q0 = sym(H @ K1.T + K1 @ H.T - K1 @ CHs @ K1.T)
     W = sla.null_space(C1)
+    if not W.shape[1]:
+        # C1 invertible: Qt = Q0 is the only candidate
+        chk = checks_for(Q0)
+        if all(c.passed for c in chk):
+            return Q0, chk
+        raise CertificateError(f"no verified Qt for the filter part "
+                               f"({', '.join(c.name for c in chk if not c.passed)})")
     Xs = sla.solve_continuous_lyapunov(Acl, -base)      # the Gramian of e
     scale = max(np.linalg.norm(base, 2), 2 * np.linalg.norm(Acl, 2)
                 * np.linalg.norm(Xs, 2), 1e-300)
     last = None
     for factor in (1.0, 10.0, 100.0):
         eps = settings.rel_margin * factor * scale
-        if W.shape[1]:
-            Nv = cp.Variable((W.shape[1], W.shape[1]), symmetric=True)
-            Qt = Q0 + W @ Nv @ W.T
-        else:
-            Qt = cp.Constant(Q0)
+        prog = Program()
+        Qt = Q0 + W @ prog.variable((W.shape[1], W.shape[1]), symmetric=True) @ W.T
+        Qt = (Qt + Qt.T) / 2
         L = Acl @ Qt + Qt @ Acl.T + base
-        cons = [(L + L.T) / 2 << -eps * np.eye(agent.n),
-                (Qt + Qt.T) / 2 >> eps / max(np.linalg.norm(Acl, 2), 1e-300)
-                * np.eye(agent.n)]
-        prob = cp.Problem(cp.Minimize(cp.trace(C2 @ Qt @ C2.T)), cons)
+        prog.psd(-(L + L.T) / 2 - eps * np.eye(agent.n))
+        prog.psd(Qt - eps / max(np.linalg.norm(Acl, 2), 1e-300) * np.eye(agent.n))
+        prog.minimise(trace(C2 @ Qt @ C2.T))
         try:
-            from ..linalg.sdp import solve
-            solve(prob, settings, "a-priori certificate, filter part")
+            sol = conic_solution(prog.conic(), settings,
+                                 "a-priori certificate, filter part", cone_point=False)
         except SolverError as exc:
             last = str(exc)
             continue
-        Qv = sym(Q0 + (W @ Nv.value @ W.T if W.shape[1] else 0))
+        Qv = sym(prog.value(Qt, sol.x))
         chk = checks_for(Qv)
         if all(c.passed for c in chk):
             return Qv, chk

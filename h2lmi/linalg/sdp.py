@@ -187,16 +187,21 @@ def _installed_solvers():
 
 
 def _has_scs():
-    return "SCS" in _installed_solvers()
+    """Whether SCS is there for the ladder's rescue rung."""
+    return _is_installed("SCS")
+
+
+#: Solvers found by their Python module, without importing cvxpy (0.5-1 s:
+#: the LMI steps and certificates go to Clarabel directly, and cvxpy is
+#: imported only when another solver is used).
+_MODULES = {"CLARABEL": "clarabel", "SCS": "scs"}
 
 
 def _is_installed(name):
-    """Whether the solver ``name`` is available; Clarabel (a dependency) is
-    checked without importing cvxpy (0.5-1 s), which the certificate
-    programs do not need."""
-    if name == "CLARABEL":
+    """Whether the solver ``name`` is available."""
+    if name in _MODULES:
         import importlib.util
-        if importlib.util.find_spec("clarabel") is not None:
+        if importlib.util.find_spec(_MODULES[name]) is not None:
             return True
     return name in _installed_solvers()
 

@@ -1,4 +1,4 @@
-"""The LMI alternation engine (cvxpy + Clarabel): minimise a trace bound over
+"""The LMI alternation engine (Clarabel): minimise a trace bound over
 P, Q (and c_p); the formulations are in :mod:`h2lmi.methods.lmi_designs`.
 
 All bounds of the paper have the shape ``wP tr(C1 Q P Q C1^T R1^{-1}) +
@@ -11,6 +11,10 @@ an LMI after linearising ``-Q C1^T R1^{-1} C1 Q`` around the current
 ``Q_k`` (the linearisation bounds the true left side from above, so every
 iterate stays feasible). :class:`Alternation` alternates the two convex
 steps from a verified starting point until the bound stops decreasing.
+Each step is written with :mod:`h2lmi.linalg.affine` and handed to Clarabel
+as assembled conic data (:mod:`h2lmi.linalg.conic`; another solver of the
+settings gets the same data through cvxpy): no modelling layer compiles
+anything.
 
 Nothing a solver returns is trusted: every iterate is re-verified in
 floating point with :mod:`h2lmi.evaluate.inequalities` (original, non-Schur
@@ -30,9 +34,11 @@ import numpy as np
 
 from ..errors import NumericalError, SolverError
 from ..evaluate.inequalities import trace_bound
+from ..linalg.affine import Program, bmat, trace
 from ..linalg.are import observer_gain
 from ..linalg.checks import Certificate, sym
-from ..linalg.sdp import SolverSettings, solve
+from ..linalg.conic import conic_solution
+from ..linalg.sdp import SolverSettings
 
 #: The feasibility rung's levels: the bound forced this far below its
 #: current value, the most demanding first (a coarse bisection on the bound).
@@ -145,8 +151,7 @@ class AlternationResult:
     seconds : float
         Wall time of the whole alternation (problem construction included).
     solve_seconds : tuple of float
-        Wall time of each conic solve (the first one includes cvxpy's
-        compilation of the parametrised problem).
+        Wall time of each conic solve.
     log : tuple of str
         Per step, what the retry ladder tried and what was verified.
     """
@@ -216,14 +221,16 @@ class Formulation:
     E_scale: float = 1.0
     what: str = "LMI"
 
-    def p_step(self, cp, ag, X, x, extra0):
-        """``(extra_exprs, lmis, constraints)``: the P-step LMIs (symmetric
-        cvxpy expressions required to be negative definite, in the order of
-        :meth:`start_lmis`), further constraints, and a dict of extra cvxpy
-        expressions. ``ag`` is an :class:`AgentView` (balanced coordinates:
-        build everything from its matrices), ``X`` the (scaled) expression
-        standing for ``P^{-1}``, ``x`` its scale, ``extra0`` the start's
-        extra values (to scale further variables with)."""
+    def p_step(self, prog, ag, X, x, extra0):
+        """``(extra_exprs, lmis)``: the P-step LMIs (symmetric
+        :class:`~h2lmi.linalg.affine.Affine` expressions required to be
+        negative definite, in the order of :meth:`start_lmis`) and a dict of
+        further variables' expressions; other constraints are added to
+        ``prog`` (a :class:`~h2lmi.linalg.affine.Program`, which also
+        declares the variables). ``ag`` is an :class:`AgentView` (balanced
+        coordinates: build everything from its matrices), ``X`` the (scaled)
+        expression standing for ``P^{-1}``, ``x`` its scale, ``extra0`` the
+        start's extra values (to scale further variables with)."""
         raise NotImplementedError
 
     def start_lmis(self, ag, X0, extra0):
@@ -280,8 +287,6 @@ class Alternation:
         SolverError
             No LMI step could be verified and ``settings.fallback == "raise"``.
         """
-        import cvxpy as cp
-
         from ..evaluate.inequalities import require
 
         t0 = time.perf_counter()
@@ -292,15 +297,14 @@ class Alternation:
                        self.formulation.verify(P, Q, F, G, extra))
         view = AgentView.balanced(ag0, np.linalg.inv(P), Q)
         Pt, Qt, Ft = view.to_t(P, Q, F)
-        margins = _Margins()
-        pprog = self._build_p_step(cp, view, (Pt, Qt, Ft, extra), margins)
-        qprog = self._build_q_step(cp, view, (Pt, Qt, Ft, extra), margins)
+        pprog = self._p_data(view, (Pt, Qt, Ft, extra))
+        qprog = self._q_data(view, (Pt, Qt, Ft, extra))
         state = _Iterate(P, Q, F, G, Pt, Qt, dict(extra))
         track = _Track(self._bound(P, Q), state, cert)
         stop, it, prev = "max_alternations", 0, track.best_gamma
         for it in range(1, self.settings.max_alternations + 1):
-            p_ok = self._p_step(it, view, pprog, margins, state, track)
-            q_ok = self._q_step(it, view, qprog, margins, state, track)
+            p_ok = self._p_step(it, view, pprog, state, track)
+            q_ok = self._q_step(it, view, qprog, state, track)
             if not (p_ok or q_ok):
                 stop = f"alternation {it}: neither step could be verified"
                 break
@@ -350,66 +354,81 @@ class Alternation:
                                  f"(relative slack {slack:.3g})")
         return s, min(self.settings.rel_margin, slack / 2)
 
-    def _build_p_step(self, cp, ag, start_t, margins):
-        """The P step ``min tr(Wh)`` s.t. the method's P-LMIs and
-        ``[[Wh, C1 Q R1^{-1/2}], [., Xh]] >= 0``, in balanced coordinates
-        (``ag``) and scaled variables ``X = x Xh``, ``W = w Wh``: every LMI
-        is divided by its norm at the start, so the solver works on O(1)
-        numbers whatever the problem's scale. Margins are cvxpy parameters
-        (the retry ladder changes them without rebuilding)."""
-        n, r = ag.n, ag.r
+    def _p_data(self, ag, start_t):
+        """What the P programs share: the variables' scales and each LMI's
+        norm and margin at the start (:class:`_PData`)."""
         P0, _, _, extra0 = start_t
         X0 = sym(np.linalg.inv(P0))
         x, _, w, _ = self._scales(ag, start_t)
-        Xh = cp.Variable((n, n), symmetric=True)
-        Wh = cp.Variable((r, r), symmetric=True)
-        C1Qs = cp.Parameter((r, n))
-        extra, lmis, cons = self.formulation.p_step(cp, ag, x * Xh, x, extra0)
-        cons = list(cons)
-        rel_margins = []
-        for L, L0 in zip(lmis, self.formulation.start_lmis(ag, X0, extra0)):
-            sL, mL = self._margin(L0, "P inequalities")
-            cons.append(L / sL << -margins.parameter(cp, mL) * np.eye(L.shape[0]))
-            rel_margins.append(mL)
+        lmis = tuple(self._margin(L0, "P inequalities")
+                     for L0 in self.formulation.start_lmis(ag, X0, extra0))
         _, mX = self._margin(-X0, "P > 0 constraint")
-        cons.append(Xh >> margins.parameter(cp, mX) * np.eye(n))
-        cons.append(cp.bmat([[Wh, C1Qs], [C1Qs.T, Xh]]) >> 0)
-        tP = cp.Parameter(nonneg=True)
-        return _PProgram(
-            cp.Problem(cp.Minimize(cp.trace(Wh)), cons),
-            cp.Problem(cp.Minimize(0), cons + [cp.trace(Wh) <= tP]),
-            Xh, x, C1Qs, np.sqrt(w * x), extra, w, tP,
-            np.linalg.inv(sym_psd_sqrt(ag.R1)), float(min(rel_margins)))
+        return _PData(x, w, np.sqrt(w * x), extra0, lmis, mX,
+                      np.linalg.inv(sym_psd_sqrt(ag.R1)),
+                      float(min(m for _, m in lmis)))
 
-    def _build_q_step(self, cp, ag, start_t, margins):
-        """The Q step ``min wP ||R1^{-1/2} C1 Q P^{1/2}||^2 + wQ tr(C2 Q C2^T)``
-        s.t. the filter inequality linearised at the current ``Q_k`` (an
-        upper bound of the true left side: iterates stay feasible), with
-        ``Q = q Qh`` and the objective divided by the start's bound."""
-        n = ag.n
-        A, C1, C2, E = ag.A, ag.C1, ag.C2, ag.E
-        R1h = np.linalg.inv(sym_psd_sqrt(ag.R1))
+    def _p_program(self, ag, d, C1Qs, factor, bound):
+        """The P step ``min tr(Wh)`` (``bound``: ``tr(Wh) <= bound``, a
+        feasibility problem) s.t. the method's P-LMIs and ``[[Wh, C1 Q
+        R1^{-1/2}], [., Xh]] >= 0``, in balanced coordinates (``ag``) and
+        scaled variables ``X = x Xh``, ``W = w Wh``: every LMI is divided by
+        its norm at the start, so the solver works on O(1) numbers whatever
+        the problem's scale; margins are ``factor`` times their base.
+        Returns the program and ``decode(x) -> (Xh, extra values)``."""
+        n, r = ag.n, ag.r
+        prog = Program()
+        Xh = prog.variable((n, n), symmetric=True)
+        Wh = prog.variable((r, r), symmetric=True)
+        extra, lmis = self.formulation.p_step(prog, ag, d.x * Xh, d.x, d.extra0)
+        for L, (sL, mL) in zip(lmis, d.lmis):
+            prog.psd(-(L / sL) - factor * mL * np.eye(L.shape[0]))
+        prog.psd(Xh - factor * d.mX * np.eye(n))
+        prog.psd(bmat([[Wh, C1Qs], [C1Qs.T, Xh]]))
+        if bound is None:
+            prog.minimise(trace(Wh))
+        else:
+            prog.nonneg(bound - trace(Wh))
+
+        def decode(xv):
+            return (sym(prog.value(Xh, xv)),
+                    {k: prog.value(v, xv) for k, v in extra.items()})
+        return prog.conic(), decode
+
+    def _q_data(self, ag, start_t):
+        """What the Q programs share (:class:`_QData`)."""
+        A, C1, E = ag.A, ag.C1, ag.E
         S = C1.T @ np.linalg.solve(ag.R1, C1)
         _, Q0, _, _ = start_t
         _, q, _, g0 = self._scales(ag, start_t)
-        Qh = cp.Variable((n, n), symmetric=True)
-        Qv = q * Qh
-        Ph = cp.Parameter((n, n))
-        QkS = cp.Parameter((n, n))
-        QkSQk = cp.Parameter((n, n), symmetric=True)
-        lin = (A @ Qv + Qv @ A.T - QkS @ Qv - Qv @ QkS.T + QkSQk
-               + self.formulation.E_scale**2 * E @ E.T)
-        lin0 = A @ Q0 + Q0 @ A.T - Q0 @ S @ Q0 + self.formulation.E_scale**2 * E @ E.T
+        EE = self.formulation.E_scale**2 * E @ E.T
+        lin0 = A @ Q0 + Q0 @ A.T - Q0 @ S @ Q0 + EE
         sQ, mQ = self._margin(lin0, "filter inequality")
         _, mQp = self._margin(-Q0, "Q > 0 constraint")
-        obj = (self.formulation.wP * cp.sum_squares(R1h @ C1 @ Qv @ Ph)
-               + self.formulation.wQ * cp.trace(C2 @ Qv @ C2.T)) / g0
-        qcons = [(lin + lin.T) / (2 * sQ) << -margins.parameter(cp, mQ) * np.eye(n),
-                 Qh >> margins.parameter(cp, mQp) * np.eye(n)]
-        tQ = cp.Parameter(nonneg=True)
-        return _QProgram(cp.Problem(cp.Minimize(obj), qcons),
-                         cp.Problem(cp.Minimize(0), qcons + [obj <= tQ]),
-                         Qh, q, Ph, QkS, QkSQk, g0, tQ, S, float(mQ))
+        return _QData(q, g0, S, EE, sQ, mQ, mQp,
+                      np.linalg.inv(sym_psd_sqrt(ag.R1)) @ C1, float(mQ))
+
+    def _q_program(self, ag, d, Qk, Ph, factor, bound):
+        """The Q step ``min wP ||R1^{-1/2} C1 Q P^{1/2}||^2 + wQ tr(C2 Q
+        C2^T)`` (``bound``: that at most ``bound``) s.t. the filter
+        inequality linearised at the current ``Qk`` (an upper bound of the
+        true left side: iterates stay feasible), with ``Q = q Qh`` and the
+        objective divided by the start's bound. Returns the program and
+        ``decode(x) -> Qh``."""
+        n, f = ag.n, self.formulation
+        prog = Program()
+        Qh = prog.variable((n, n), symmetric=True)
+        Qv = d.q * Qh
+        QkS = Qk @ d.S
+        lin = ag.A @ Qv + Qv @ ag.A.T - QkS @ Qv - Qv @ QkS.T + sym(QkS @ Qk) + d.EE
+        prog.psd(-(lin + lin.T) / (2 * d.sQ) - factor * d.mQ * np.eye(n))
+        prog.psd(Qh - factor * d.mQp * np.eye(n))
+        M = d.R1hC1 @ Qv @ Ph
+        linear = f.wQ * trace(ag.C2 @ Qv @ ag.C2.T) / d.g0
+        if bound is None:
+            prog.minimise(linear, (M, f.wP / d.g0))
+        else:
+            prog.quadratic_at_most(M, f.wP / d.g0, linear, bound)
+        return prog.conic(), lambda xv: sym(prog.value(Qh, xv))
 
     def _verdict(self, checks, value):
         """A ladder candidate's result: the value when every check passed."""
@@ -418,83 +437,78 @@ class Alternation:
         failed = ", ".join(c.name for c in checks if not c.passed)
         return False, None, f"fails re-verification ({failed})"
 
-    def _p_step(self, it, view, prog, margins, s, track):
+    def _p_step(self, it, view, d, s, track):
         """One P step with ``Q`` fixed; updates ``s`` when verified (a P step
         that cannot be verified is skipped, not fatal)."""
-        prog.C1Qs.value = prog.R1h @ view.C1 @ s.Qt / prog.c1scale
-        trW = float(np.trace(prog.R1h @ view.C1 @ s.Qt @ s.Pt @ s.Qt @ view.C1.T
-                             @ prog.R1h)) / prog.w
+        C1Qs = d.R1h @ view.C1 @ s.Qt / d.c1scale
+        trW = float(np.trace(d.R1h @ view.C1 @ s.Qt @ s.Pt @ s.Qt @ view.C1.T
+                             @ d.R1h)) / d.w
 
-        def level(frac):
-            prog.tP.value = (1 - frac) * trW
+        def build(factor, frac):
+            bound = None if frac is None else (1 - frac) * trW
+            return self._p_program(view, d, C1Qs, factor, bound)
 
-        def candidate(status):
-            if prog.Xh.value is None or any(v.value is None
-                                            for v in prog.extra.values()):
-                return False, None, "no solution values returned"
-            Pt_n, Ft_n, extra_n = self.formulation.recover(
-                view, prog.x * sym(prog.Xh.value),
-                {k: v.value for k, v in prog.extra.items()}, s.Qt)
+        def candidate(status, values):
+            Xh, extra = values
+            Pt_n, Ft_n, extra_n = self.formulation.recover(view, d.x * Xh, extra, s.Qt)
             Pn, Fn = view.from_t(Pt_n, Ft_n)
             return self._verdict(self.formulation.verify(Pn, s.Q, Fn, s.G, extra_n),
                                  (Pt_n, Pn, Fn, extra_n))
 
-        value = self._ladder(f"P {it}", "P step", (prog.minimise, prog.feasibility),
-                             level, candidate, margins, track)
+        value = self._ladder(f"P {it}", "P step", build, candidate, track)
         if value is None:
             return False
         s.Pt, s.P, s.F, s.extra, cert = value
         track.record(f"P {it}", self._bound(s.P, s.Q), s, cert)
         return True
 
-    def _q_step(self, it, view, prog, margins, s, track):
+    def _q_step(self, it, view, d, s, track):
         """One Q step with ``P`` fixed; updates ``s`` when verified."""
-        prog.Ph.value = sym_psd_sqrt(s.Pt)
-        prog.QkS.value = s.Qt @ prog.S
-        prog.QkSQk.value = sym(s.Qt @ prog.S @ s.Qt)
-        objQ = self._bound(s.P, s.Q) / prog.g0
+        Ph = sym_psd_sqrt(s.Pt)
+        objQ = self._bound(s.P, s.Q) / d.g0
 
-        def level(frac):
-            prog.tQ.value = (1 - frac) * objQ
+        def build(factor, frac):
+            bound = None if frac is None else (1 - frac) * objQ
+            return self._q_program(view, d, s.Qt, Ph, factor, bound)
 
-        def candidate(status):
-            if prog.Qh.value is None:
-                return False, None, "no solution values returned"
-            Qt_n = prog.q * sym(prog.Qh.value)
+        def candidate(status, Qh):
+            Qt_n = d.q * Qh
             Qn = view.Q_from_t(Qt_n)
             Gn = observer_gain(self.agent.C1, self.agent.R1, Qn)
             return self._verdict(self.formulation.verify(s.P, Qn, s.F, Gn, s.extra),
                                  (Qt_n, Qn, Gn))
 
-        value = self._ladder(f"Q {it}", "Q step", (prog.minimise, prog.feasibility),
-                             level, candidate, margins, track)
+        value = self._ladder(f"Q {it}", "Q step", build, candidate, track)
         if value is None:
             return False
         s.Qt, s.Q, s.G, cert = value
         track.record(f"Q {it}", self._bound(s.P, s.Q), s, cert)
         return True
 
-    def _try(self, tag, st, step, prob, candidate, track, tries):
+    def _try(self, tag, st, step, program, candidate, track, tries):
         """One solve of the ladder and its re-verification: ``(value or None,
         None when the solver returned a solution, else its status or
-        "failed")``; logged in ``tries``."""
+        "failed")``; logged in ``tries``. ``program = (conic problem,
+        decode)``."""
+        prob, decode = program
         ts = time.perf_counter()
         try:
-            status = solve(prob, st, f"{self.what}: {step}")
+            sol = conic_solution(prob, st, f"{self.what}: {step}", cone_point=False)
         except SolverError as exc:
             tries.append(f"{tag}: {str(exc).split(': ', 2)[-1]}")
             return None, exc.status or "failed"
         finally:
             track.solve_seconds.append(time.perf_counter() - ts)
-        track.statuses.append(status)
+        track.statuses.append(sol.status)
         try:
-            ok, value, detail = candidate(status)
+            ok, value, detail = candidate(sol.status, decode(sol.x))
         except (np.linalg.LinAlgError, NumericalError) as exc:
             ok, value, detail = False, None, f"unusable solution ({exc})"
-        tries.append(f"{tag}: verified" if ok else f"{tag}: '{status}', {detail}")
+        tries.append(f"{tag}: verified" if ok else f"{tag}: '{sol.status}', {detail}")
         return (value if ok else None), None
 
-    def _feasibility_rung(self, rung, st, step, prob, level, candidate, track, tries):
+    def _feasibility_rung(self, rung, st, step, build, factor, candidate, track,
+                          tries):
         """The feasibility rung: the bound forced :data:`FEASIBILITY_LEVELS`
         below its current value, the most demanding level that verifies
         wins. The least demanding level is solved first, and the others
@@ -507,16 +521,14 @@ class Alternation:
         benchmarks/lmi_ladder.py ``--outcomes``). Otherwise the others follow in
         order, and the first level's result is kept for last."""
         *demanding, least = FEASIBILITY_LEVELS
-        level(least)
-        kept, outcome = self._try(f"{rung} ({least:.0%} lower)", st, step, prob,
-                                  candidate, track, tries)
+        kept, outcome = self._try(f"{rung} ({least:.0%} lower)", st, step,
+                                  build(factor, least), candidate, track, tries)
         if self._skip_demanding_levels(kept, outcome):
             tries.append(f"{rung}: the more demanding levels skipped")
             return None
         for frac in demanding:
-            level(frac)
-            value = self._try(f"{rung} ({frac:.0%} lower)", st, step, prob,
-                              candidate, track, tries)[0]
+            value = self._try(f"{rung} ({frac:.0%} lower)", st, step,
+                              build(factor, frac), candidate, track, tries)[0]
             if value is not None:
                 return value
         return kept
@@ -528,15 +540,16 @@ class Alternation:
         demanding levels unless the probe verified."""
         return kept is None
 
-    def _ladder(self, label, step, problems, level, candidate, margins, track):
+    def _ladder(self, label, step, build, candidate, track):
         """Solve one step down the retry ladder; returns the verified value
         or ``None``, and logs what was tried in ``track``.
 
-        ``problems = (minimisation, feasibility)``, ``level(frac)`` sets the
-        feasibility problem's objective bound to ``(1 - frac)`` times the
-        current value, ``candidate(status)`` maps the solution to the
-        original coordinates and re-verifies it, returning ``(ok, value,
-        detail)``.
+        ``build(factor, frac)`` assembles the step's program with the
+        margins ``factor`` times their base: the minimisation for ``frac is
+        None``, else the feasibility problem with the objective bounded
+        ``(1 - frac)`` times its current value; ``candidate(status,
+        values)`` maps the decoded solution to the original coordinates and
+        re-verifies it, returning ``(ok, value, detail)``.
         """
         tries, failed = [], False
         try:
@@ -547,66 +560,52 @@ class Alternation:
                     tries.append(f"{rung}: skipped (the solver failed on the "
                                  f"first rung)")
                     continue
-                margins.scale(factor)
                 if mode == "feasibility":
-                    value = self._feasibility_rung(rung, st, step, problems[1], level,
+                    value = self._feasibility_rung(rung, st, step, build, factor,
                                                    candidate, track, tries)
                 else:
-                    value, outcome = self._try(rung, st, step, problems[0], candidate,
-                                               track, tries)
+                    value, outcome = self._try(rung, st, step, build(factor, None),
+                                               candidate, track, tries)
                     failed = failed or (k == 0 and outcome == "failed")
                 if value is not None:
                     return value
             return None
         finally:
-            margins.scale(1.0)
             track.log.append(f"{label}: " + "; ".join(tries))
 
 
-class _Margins:
-    """The strictness margins of both steps: cvxpy parameters with their
-    base values, scaled together by the retry ladder."""
-
-    def __init__(self):
-        self._params = []
-
-    def parameter(self, cp, value):
-        par = cp.Parameter(nonneg=True, value=value)
-        self._params.append((par, value))
-        return par
-
-    def scale(self, factor):
-        for par, base in self._params:
-            par.value = base * factor
-
-
 @dataclass(frozen=True, eq=False)
-class _PProgram:
-    minimise: object
-    feasibility: object
-    Xh: object
+class _PData:
+    """The P programs' fixed data: scales of ``X`` and ``W``, the ``C1 Q``
+    block's scale, the start's extra values, ``(norm, margin)`` of each
+    P-LMI at the start, the ``P > 0`` margin, ``R1^{-1/2}`` and the
+    smallest relative margin."""
+
     x: float
-    C1Qs: object
-    c1scale: float
-    extra: dict
     w: float
-    tP: object
+    c1scale: float
+    extra0: dict
+    lmis: tuple
+    mX: float
     R1h: np.ndarray
     rel_margin: float
 
 
 @dataclass(frozen=True, eq=False)
-class _QProgram:
-    minimise: object
-    feasibility: object
-    Qh: object
+class _QData:
+    """The Q programs' fixed data: the scale of ``Q``, the start's bound,
+    ``S = C1^T R1^{-1} C1``, the filter's noise term, the filter
+    inequality's norm and margin at the start, the ``Q > 0`` margin,
+    ``R1^{-1/2} C1`` and the relative margin."""
+
     q: float
-    Ph: object
-    QkS: object
-    QkSQk: object
     g0: float
-    tQ: object
     S: np.ndarray
+    EE: np.ndarray
+    sQ: float
+    mQ: float
+    mQp: float
+    R1hC1: np.ndarray
     rel_margin: float
 
 

@@ -49,6 +49,7 @@ from ..evaluate.inequalities import (
     theorem8_checks,
     valid_weights,
 )
+from ..linalg.affine import bmat
 from ..linalg.are import control_are, control_gain, filter_are, observer_gain
 from ..linalg.checks import Certificate, sym
 from ..linalg.sdp import SolverSettings
@@ -94,19 +95,24 @@ class CouplingFormulation(Formulation):
         return bmat([[v.A @ X + X @ v.A.T - r * BRB, lM**2 * X @ v.C2.T],
                      [lM**2 * v.C2 @ X, -np.eye(v.p)]])
 
-    def p_step(self, cp, v, X, x, e0):
+    def p_step(self, prog, v, X, x, e0):
         gr = self.problem.graph
         l1, lM = gr.lambda_min, gr.lambda_max
-        c = e0["c_p"] * cp.Variable()
-        r = e0["r_p"] * cp.Variable()
-        # r <= 2 c l - c^2 l^4 at both endpoints (a second-order cone),
-        # divided by r0 so that the solver's tolerance on it is relative to r
-        # (P is re-verified with c alone, i.e. with min_l 2 c l - c^2 l^4)
-        cons = [(ell**4 * cp.square(c) + r - 2 * ell * c) / e0["r_p"] <= 0
-                for ell in (l1, lM)]
-        cons += [c >= 0, c <= 2 / lM**3]
-        L = self._lmi(cp.bmat, v, X, r)
-        return {"c": c, "r": r}, [(L + L.T) / 2], cons
+        r0 = e0["r_p"]
+        c = e0["c_p"] * prog.variable()
+        r = r0 * prog.variable()
+        # r <= 2 c l - c^2 l^4 at both endpoints, divided by r0 so that the
+        # solver's tolerance on it is relative to r, as the 2 x 2 LMI
+        # [[(2 c l - r) / r0, l^2 c / sqrt(r0)], [., 1]] >= 0 (its Schur
+        # complement; P is re-verified with c alone, i.e. with
+        # min_l 2 c l - c^2 l^4)
+        for ell in (l1, lM):
+            off = ell**2 * c / np.sqrt(r0)
+            prog.psd(bmat([[(2 * ell * c - r) / r0, off], [off, np.eye(1)]]))
+        prog.nonneg(c)
+        prog.nonneg(2 / lM**3 - c)
+        L = self._lmi(bmat, v, X, r)
+        return {"c": c, "r": r}, [(L + L.T) / 2]
 
     def start_lmis(self, v, X0, e0):
         return [self._lmi(np.block, v, X0, e0["r_p"])]
@@ -114,7 +120,7 @@ class CouplingFormulation(Formulation):
     def recover(self, v, Xv, ev, Q):
         gr = self.problem.graph
         P = _inv_sym(Xv)
-        c = float(ev["c"])
+        c = float(np.ravel(ev["c"])[0])
         # report the r that c guarantees (what the certificate checks)
         r_p = min(2 * c * ell - c**2 * ell**4 for ell in (gr.lambda_min,
                                                           gr.lambda_max))
@@ -148,10 +154,10 @@ class FreeGainFormulation(Formulation):
         gr = self.problem.graph
         return sorted({gr.lambda_min, gr.lambda_max})
 
-    def p_step(self, cp, v, X, x, e0):
-        Z = x * cp.Variable((v.m, v.n))
-        lmis = [self._mode_lmi(cp.bmat, v, X, Z, ell) for ell in self._ells()]
-        return {"Z": Z}, [(L + L.T) / 2 for L in lmis], []
+    def p_step(self, prog, v, X, x, e0):
+        Z = x * prog.variable((v.m, v.n))
+        lmis = [self._mode_lmi(bmat, v, X, Z, ell) for ell in self._ells()]
+        return {"Z": Z}, [(L + L.T) / 2 for L in lmis]
 
     def start_lmis(self, v, X0, e0):
         # the start's gain in balanced coordinates is recovered from X0 and
@@ -191,10 +197,10 @@ class Lemma1Formulation(Formulation):
         return bmat([[v.A @ X + X @ v.A.T - BRB, X @ v.C2.T],
                      [v.C2 @ X, -np.eye(v.p)]])
 
-    def p_step(self, cp, v, X, x, e0):
-        Z = x * cp.Variable((v.m, v.n)) if self.gain == "free" else None
-        L = self._lmi(cp.bmat, v, X, Z)
-        return ({"Z": Z} if Z is not None else {}), [(L + L.T) / 2], []
+    def p_step(self, prog, v, X, x, e0):
+        Z = x * prog.variable((v.m, v.n)) if self.gain == "free" else None
+        L = self._lmi(bmat, v, X, Z)
+        return ({"Z": Z} if Z is not None else {}), [(L + L.T) / 2]
 
     def start_lmis(self, v, X0, e0):
         return [self._lmi(np.block, v, X0, (self.start[2] @ v.T) @ X0)]
