@@ -461,3 +461,24 @@ def test_ladder_skips_the_retry_rungs_after_a_solver_failure(first):
     else:
         assert stub.solved == labels and "skipped" not in track.log[0]
 
+
+def test_q_step_margin_is_one_reverification_can_confirm(monkeypatch):
+    """Instance 65 of the robustness suite (J about 9e10): the terms of its
+    filter inequality nearly cancel, so a Q step on the boundary of the
+    margin ``rel_margin * ||inequality||`` fails re-verification (100 n eps
+    times the terms' norms) on every rung and no LMI step verifies; with the
+    margin at least VERIFIABLE_MARGIN times what re-verification demands,
+    the first Q step verifies and lowers the bound. Both designs are
+    certified by the same floating-point checks."""
+    from benchmarks.lmi_robustness import instance
+    from h2lmi.methods import alternation
+
+    p = instance(65)
+    floor = design(p, "lmi")
+    assert floor.design.data["lmi_steps"] >= 1
+    assert floor.design.data["ladder_log"][1].startswith("Q 1: clarabel: verified")
+    monkeypatch.setattr(alternation, "VERIFIABLE_MARGIN", 0.0)
+    plain = design(p, "lmi")
+    assert plain.design.data["lmi_steps"] == 0
+    assert floor.gamma < plain.gamma and floor.J <= floor.gamma
+    assert floor.status == plain.status == "claimed"

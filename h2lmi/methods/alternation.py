@@ -33,7 +33,7 @@ from dataclasses import dataclass, field, replace
 import numpy as np
 
 from ..errors import NumericalError, SolverError
-from ..evaluate.inequalities import trace_bound
+from ..evaluate.inequalities import strictness_margin, trace_bound
 from ..linalg.affine import Program, bmat, trace
 from ..linalg.are import observer_gain
 from ..linalg.checks import Certificate, sym
@@ -43,6 +43,19 @@ from ..linalg.sdp import SolverSettings
 #: The feasibility rung's levels: the bound forced this far below its
 #: current value, the most demanding first (a coarse bisection on the bound).
 FEASIBILITY_LEVELS = (0.5, 0.2, 0.05, 0.01)
+
+#: The filter inequality's margin in the Q step is at least this many times
+#: the margin its re-verification demands (100 n eps times the sum of its
+#: terms' norms), not only ``rel_margin`` times its norm: when the terms
+#: nearly cancel (``J`` of 1e8 and more), a Q step on the boundary of the
+#: smaller margin cannot pass re-verification. On the 500 robustness-suite
+#: instances the designs with no verified LMI step went from 16 (``lmi``)
+#: and 6 (``lmi-free``) with the previous code (cvxpy models, no floor; 23
+#: and 9 as assembled programs without it) to 1 and 0, and ``lmi``'s bound
+#: was lower on 38 (by up to 1.0e-4) and higher on 5 (by at most 6.8e-6)
+#: than the previous code's; factors 3 and 10 gave the same counts
+#: (benchmarks/README.md, "LMI design time").
+VERIFIABLE_MARGIN = 10.0
 
 __all__ = ["Formulation", "Alternation", "AlternationResult", "Step", "AgentView",
            "sym_psd_sqrt"]
@@ -343,16 +356,23 @@ class Alternation:
                 max(trace_bound(ag, P0, Q0, self.formulation.wP,
                                 self.formulation.wQ), tiny))
 
-    def _margin(self, M0, what):
+    def _margin(self, M0, what, terms=None):
         """``(scale, margin)`` of a start LMI ``M0 < 0``: its norm and the
-        relative margin, at most half the start's own relative slack."""
+        relative margin, at most half the start's own relative slack. With
+        ``terms`` (the inequality's terms at the start, whose sum is ``M0``)
+        the margin is at least :data:`VERIFIABLE_MARGIN` times the one
+        re-verification demands of them
+        (:func:`~h2lmi.evaluate.inequalities.strictness_margin`)."""
         s = max(np.linalg.norm(M0, 2), np.finfo(float).tiny)
         slack = -np.linalg.eigvalsh(sym(M0))[-1] / s
         if not slack > 0:
             raise NumericalError(f"{self.what}: the starting point is not "
                                  f"strictly feasible for the {what} "
                                  f"(relative slack {slack:.3g})")
-        return s, min(self.settings.rel_margin, slack / 2)
+        base = self.settings.rel_margin
+        if terms is not None:
+            base = max(base, VERIFIABLE_MARGIN * strictness_margin(terms) / s)
+        return s, min(base, slack / 2)
 
     def _p_data(self, ag, start_t):
         """What the P programs share: the variables' scales and each LMI's
@@ -402,7 +422,8 @@ class Alternation:
         _, q, _, g0 = self._scales(ag, start_t)
         EE = self.formulation.E_scale**2 * E @ E.T
         lin0 = A @ Q0 + Q0 @ A.T - Q0 @ S @ Q0 + EE
-        sQ, mQ = self._margin(lin0, "filter inequality")
+        sQ, mQ = self._margin(lin0, "filter inequality",
+                              [A @ Q0, Q0 @ A.T, -Q0 @ S @ Q0, EE])
         _, mQp = self._margin(-Q0, "Q > 0 constraint")
         return _QData(q, g0, S, EE, sQ, mQ, mQp,
                       np.linalg.inv(sym_psd_sqrt(ag.R1)) @ C1, float(mQ))
