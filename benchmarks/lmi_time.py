@@ -4,7 +4,9 @@ Run ``python -m benchmarks.lmi_time [--repeat 5] [--dims 6 8 10 12]
 [--against REV] [--save STEM]``.
 
 Each (instance, method) is designed ``repeat`` times in one warm process
-(a warm-up design first, so imports are not counted); reported are the
+(a warm-up design and cvxpy's import first, so imports are not counted:
+the designs themselves no longer import cvxpy, but the retry ladder's SCS
+rung does); reported are the
 median wall time of a whole design, the number of conic solves in it and
 the median time of one solve. Instances: the paper's two examples and, for
 each ``n`` of ``--dims``, the first random instance of
@@ -56,6 +58,9 @@ def problem(spec):
 
 cases, repeat = json.loads(sys.stdin.read())
 design(builtin_problem("paper-homogeneous"), "lmi-free", max_alternations=1)
+# the SCS rung goes through cvxpy: its import (0.5-1 s, once per process)
+# is not a design's time, in either revision
+import cvxpy  # noqa: E402,F401
 for spec, method in cases:
     p = problem(spec)
     walls, solves, per = [], [], []
@@ -86,12 +91,16 @@ for spec, method in cases:
 """
 
 
-def cases(dims=(), seed=0, robustness=0):
+def cases(dims=(), seed=0, robustness=0, only=None):
     """``(instance spec, method)`` pairs: the paper's examples, then one
     random instance per ``n`` in ``dims`` (the first seed of
     benchmarks/lmi_scaling.py's table whose Riccati design exists), then the
     first ``robustness`` instances of benchmarks/lmi_robustness.py (``lmi``,
-    ``lmi-free`` and the common-``P`` design, ``certified``'s fallback)."""
+    ``lmi-free`` and the common-``P`` design, ``certified``'s fallback).
+    ``only``: instead, these registered methods on the paper's homogeneous
+    example (e.g. ``descent``, whose starts include ``lmi-free``)."""
+    if only:
+        return [(("builtin", "paper-homogeneous"), m) for m in only]
     from h2lmi import design
     from h2lmi.errors import H2LMIError
     from h2lmi.model.generate import random_homogeneous
@@ -139,12 +148,13 @@ def _label(spec):
     return f"n={spec[1]} seed={spec[2]}"
 
 
-def run(repeat=5, dims=(), against=None, out=print, todo=None, robustness=0):
+def run(repeat=5, dims=(), against=None, out=print, todo=None, robustness=0,
+        only=None):
     """Returns one dict per (instance, method): ``now`` (and ``before`` with
     ``against``) each with the median ``wall``, ``solves``, ``solve``,
     ``gamma``, ``lmi_steps``."""
     root = Path(__file__).resolve().parents[1]
-    todo = cases(dims, robustness=robustness) if todo is None else todo
+    todo = cases(dims, robustness=robustness, only=only) if todo is None else todo
     now = [[] for _ in todo]
     before = [[] for _ in todo]
     tree = None
@@ -201,19 +211,24 @@ def _f(v, width, fmt=".4f"):
 def main(argv=None):
     ap = argparse.ArgumentParser(
         description=__doc__.splitlines()[0],
-        epilog="example: python -m benchmarks.lmi_time --repeat 5 --dims 6 8 10 12 "
-               "--against HEAD~3 --save benchmarks/results/lmi_time")
+        epilog="examples: python -m benchmarks.lmi_time --repeat 5 --dims 6 8 10 12 "
+               "--against HEAD~3 --save benchmarks/results/lmi_time; "
+               "python -m benchmarks.lmi_time --methods descent,certified --repeat 7 "
+               "--against HEAD~3")
     ap.add_argument("--repeat", type=int, default=5)
     ap.add_argument("--dims", type=int, nargs="*", default=[])
     ap.add_argument("--robustness", type=int, default=0, metavar="N",
                     help="also the first N instances of the robustness suite")
+    ap.add_argument("--methods", metavar="M1,M2",
+                    help="instead: these methods on the paper's homogeneous example")
     ap.add_argument("--against", metavar="REV",
                     help="also time git revision REV, alternating with this code")
     ap.add_argument("--save", metavar="STEM", help="write STEM.txt and STEM.json")
     args = ap.parse_args(argv)
     rec = Recorder(args.save)
     rows = run(args.repeat, args.dims, args.against, out=rec,
-               robustness=args.robustness)
+               robustness=args.robustness,
+               only=args.methods.split(",") if args.methods else None)
     rec.save(rows=rows)
 
 
