@@ -270,15 +270,20 @@ def test_certified_at_the_highest_degree(hom):
 def test_descent_route_on_an_instance_far_from_the_lower_bound():
     """Families instance 24 (n = 4, a 13-follower star): the recipe's gains
     certify 20.5 x the lower bound and no refinement certifies; descent's
-    own schedule, certified in the full form, 1.86 x (its J 1.43 x). The
-    certified gamma is above J, and J agrees with python-control's full
-    error system."""
+    own schedule, certified in the full form, 1.57 x (its J 1.43 x; 1.86 x
+    when descent's lmi-free start came from the cvxpy models). The
+    certified gamma is above J, and J agrees with 40-digit arithmetic
+    (5e-14 relative) and with python-control's full error system to its
+    accuracy on this J of 2.2e10 (2.5e-8)."""
+    from h2lmi.evaluate.reference import mp_cost
+
     p = families_instance(24)
     d = design(p, "certified")
     lb = lower_bound(p)
     full = h2_cost(p, d.F, d.G, method="full")
     assert d.design.data.source == "descent"
-    assert abs(full.J - d.J) <= 1e-8 * d.J
+    assert abs(float(mp_cost(p, d.F, d.G)) - d.J) <= 1e-12 * d.J
+    assert abs(full.J - d.J) <= 1e-7 * d.J
     assert lb <= d.J <= d.gamma <= 2 * lb
     assert d.design.bounds["a_priori_riccati"] > 10 * lb
 

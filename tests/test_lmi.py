@@ -230,6 +230,10 @@ def test_inaccurate_solution_failing_reverification_is_rejected(hom, monkeypatch
                 # garbage, not positive definite (save_value skips the
                 # check cvxpy makes for variables declared PSD)
                 v.save_value(-np.eye(v.shape[0]))
+            elif v.value is not None:
+                # the LMI steps' data through cvxpy (the SCS rung): one
+                # vector, zero (P = X^-1 with X = 0 does not exist)
+                v.save_value(np.zeros(v.shape))
         self._status = cp.OPTIMAL_INACCURATE
     monkeypatch.setattr(cp.Problem, "solve", inaccurate)
     monkeypatch.setattr(cp.Problem, "status", property(lambda self: self._status))
