@@ -19,6 +19,7 @@ from h2lmi.linalg.conic import (
     solve_conic,
     sym_from_triu,
     triu_count,
+    triu_entries,
     triu_vector,
 )
 from h2lmi.linalg.sdp import SolverSettings
@@ -37,6 +38,8 @@ def test_triangle_round_trip_and_lyapunov_map(n, seed):
     v = triu_vector(P)
     assert v.shape == (triu_count(n),)
     assert np.array_equal(sym_from_triu(v, n), P)
+    rows, cols = triu_entries(n)          # the same order, entry by entry
+    assert np.array_equal(P[rows, cols], v) and np.all(rows <= cols)
     # the map against the matrix product it stands for
     assert np.allclose(lyapunov_map(X) @ v, triu_vector(X.T @ P + P @ X),
                        rtol=1e-12, atol=1e-12)

@@ -22,7 +22,7 @@ from dataclasses import dataclass
 import numpy as np
 import scipy.sparse as sp
 
-from .conic import ConicProblem, psd_scaling, triu_count, triu_index
+from .conic import ConicProblem, psd_scaling, triu_count, triu_entries, triu_index
 
 __all__ = ["Affine", "Program", "bmat", "trace"]
 
@@ -190,7 +190,7 @@ class Program:
         self._blocks.append(_Block(self.size, k, shape, symmetric))
         return Affine(np.zeros(shape), {bid: coef})
 
-    def _rows(self, expr, what):
+    def _rows(self, expr):
         """``(A, b)`` with ``b - A x = vec(expr)`` (row-major entries)."""
         expr = Affine.of(expr)
         A = np.zeros((expr.const.size, self.size))
@@ -231,13 +231,13 @@ class Program:
         n = self.size
         As, bs = [], []
         for e in self._nonneg:
-            A, b = self._rows(e, "nonneg")
+            A, b = self._rows(e)
             As.append(A)
             bs.append(b)
         socs = []
         for M, w, lin, bound in self._soc:
-            Am, bm = self._rows(M, "soc")
-            Al, bl = self._rows(lin, "soc")
+            Am, bm = self._rows(M)
+            Al, bl = self._rows(lin)
             h = 2 * np.sqrt(w)
             # s = (tau + 1, tau - 1, 2 sqrt(w) vec M), tau = bound - lin
             As.append(np.vstack([-Al, -Al, h * Am]))
@@ -245,21 +245,20 @@ class Program:
             socs.append(2 + bm.size)
         for e in self._psd:
             m = e.shape[0]
-            A, b = self._rows(e, "psd")
-            r, c = np.triu_indices(m)
-            order = np.argsort(triu_index(m)[r, c])
-            sel = (r[order] * m + c[order])
+            A, b = self._rows(e)
+            r, c = triu_entries(m)
+            sel = r * m + c
             sc = psd_scaling(m)
             As.append(sc[:, None] * A[sel])
             bs.append(sc * b[sel])
         q = np.zeros(n)
         P = None
         if self._q is not None:
-            A, b = self._rows(self._q, "objective")
+            A, b = self._rows(self._q)
             q = -A[0]
         if self._quad is not None:
             M, w = self._quad
-            Am, bm = self._rows(M, "objective")
+            Am, bm = self._rows(M)
             # w ||bm - Am x||^2 = x^T (w Am^T Am) x - 2 w bm^T Am x + const
             P = sp.triu(sp.csc_matrix(2 * w * (Am.T @ Am))).tocsc()
             q = q - 2 * w * (Am.T @ bm)

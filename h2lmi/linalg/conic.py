@@ -27,7 +27,7 @@ import scipy.sparse as sp
 from ..errors import SolverError
 
 __all__ = ["ConicProblem", "ConicSolution", "conic_solution", "triu_count",
-           "triu_index", "sym_from_triu", "triu_vector", "psd_scaling",
+           "triu_index", "triu_entries", "sym_from_triu", "triu_vector", "psd_scaling",
            "lyapunov_map", "solve_conic"]
 
 
@@ -47,6 +47,13 @@ def triu_index(n):
 def sym_from_triu(v, n):
     """The symmetric matrix of the upper-triangle vector ``v``."""
     return np.asarray(v, float)[triu_index(n)]
+
+
+def triu_entries(n):
+    """``(rows, cols)`` of the upper triangle of an ``n x n`` matrix in
+    :func:`triu_index` order (column by column)."""
+    cols, rows = np.tril_indices(n)
+    return rows, cols
 
 
 def triu_vector(X):
@@ -239,10 +246,9 @@ def _via_cvxpy(prob, settings, what, cone_point=True):
             continue
         Y = cp.Variable((m, m), PSD=True)
         # b - A x is the scaled triangle of Y (triu_index order)
-        rows, cols = np.triu_indices(m)
-        order = np.argsort(triu_index(m)[rows, cols])
+        rows, cols = triu_entries(m)
         cons.append(prob.b[r:r + k] - prob.A[r:r + k] @ x
-                    == cp.multiply(psd_scaling(m), Y[rows[order], cols[order]]))
+                    == cp.multiply(psd_scaling(m), Y[rows, cols]))
         cones.append(Y)
         r += k
     objective = prob.q @ x

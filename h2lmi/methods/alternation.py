@@ -337,7 +337,8 @@ class Alternation:
         return AlternationResult(
             b.P, b.Q, b.F, b.G, track.best_gamma, dict(b.extra), track.best_cert,
             tuple(track.steps), it, stop, tuple(track.statuses),
-            {"P_step_relative": pprog.rel_margin, "Q_step_relative": qprog.rel_margin},
+            {"P_step_relative": float(min(m for _, m in pprog.lmis)),
+             "Q_step_relative": float(qprog.mQ)},
             time.perf_counter() - t0, tuple(track.solve_seconds), tuple(track.log))
 
     def _bound(self, P, Q):
@@ -384,8 +385,7 @@ class Alternation:
                      for L0 in self.formulation.start_lmis(ag, X0, extra0))
         _, mX = self._margin(-X0, "P > 0 constraint")
         return _PData(x, w, np.sqrt(w * x), extra0, lmis, mX,
-                      np.linalg.inv(sym_psd_sqrt(ag.R1)),
-                      float(min(m for _, m in lmis)))
+                      np.linalg.inv(sym_psd_sqrt(ag.R1)))
 
     def _p_program(self, ag, d, C1Qs, factor, bound):
         """The P step ``min tr(Wh)`` (``bound``: ``tr(Wh) <= bound``, a
@@ -426,7 +426,7 @@ class Alternation:
                               [A @ Q0, Q0 @ A.T, -Q0 @ S @ Q0, EE])
         _, mQp = self._margin(-Q0, "Q > 0 constraint")
         return _QData(q, g0, S, EE, sQ, mQ, mQp,
-                      np.linalg.inv(sym_psd_sqrt(ag.R1)) @ C1, float(mQ))
+                      np.linalg.inv(sym_psd_sqrt(ag.R1)) @ C1)
 
     def _q_program(self, ag, d, Qk, Ph, factor, bound):
         """The Q step ``min wP ||R1^{-1/2} C1 Q P^{1/2}||^2 + wQ tr(C2 Q
@@ -599,8 +599,7 @@ class Alternation:
 class _PData:
     """The P programs' fixed data: scales of ``X`` and ``W``, the ``C1 Q``
     block's scale, the start's extra values, ``(norm, margin)`` of each
-    P-LMI at the start, the ``P > 0`` margin, ``R1^{-1/2}`` and the
-    smallest relative margin."""
+    P-LMI at the start, the ``P > 0`` margin and ``R1^{-1/2}``."""
 
     x: float
     w: float
@@ -609,15 +608,14 @@ class _PData:
     lmis: tuple
     mX: float
     R1h: np.ndarray
-    rel_margin: float
 
 
 @dataclass(frozen=True, eq=False)
 class _QData:
     """The Q programs' fixed data: the scale of ``Q``, the start's bound,
     ``S = C1^T R1^{-1} C1``, the filter's noise term, the filter
-    inequality's norm and margin at the start, the ``Q > 0`` margin,
-    ``R1^{-1/2} C1`` and the relative margin."""
+    inequality's norm and margin at the start, the ``Q > 0`` margin and
+    ``R1^{-1/2} C1``."""
 
     q: float
     g0: float
@@ -627,7 +625,6 @@ class _QData:
     mQ: float
     mQp: float
     R1hC1: np.ndarray
-    rel_margin: float
 
 
 @dataclass(eq=False)
