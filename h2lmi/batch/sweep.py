@@ -37,6 +37,7 @@ import time
 from dataclasses import dataclass
 from pathlib import Path
 
+from .._processes import single_threaded_children
 from .._validation import positive_int
 from .._version import __version__
 from ..errors import ExecutorError, H2LMIError, ParameterError, ProblemFileError
@@ -229,7 +230,10 @@ def _local_results(tasks, workers):
                                        mp_context=mp.get_context("spawn"),
                                        initializer=_worker_init)
             try:
-                futures = {pool.submit(run_instance, *t): t for t in batch}
+                # the pool spawns its workers at the first submit: one BLAS
+                # thread each when they share the cores (_processes)
+                with single_threaded_children(workers > 1):
+                    futures = {pool.submit(run_instance, *t): t for t in batch}
                 for fut in as_completed(futures):
                     try:
                         result = fut.result(), None
@@ -273,9 +277,10 @@ def _dask_results(tasks, workers, scheduler):
                                      f"{scheduler}: {exc}") from None
         else:
             try:
-                cluster = LocalCluster(n_workers=workers, threads_per_worker=1,
-                                       processes=True, host="127.0.0.1",
-                                       dashboard_address=None)
+                with single_threaded_children(workers > 1):
+                    cluster = LocalCluster(n_workers=workers, threads_per_worker=1,
+                                           processes=True, host="127.0.0.1",
+                                           dashboard_address=None)
             except (KeyboardInterrupt, SystemExit):
                 raise
             except Exception as exc:   # e.g. "Nanny failed to start."

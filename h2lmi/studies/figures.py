@@ -11,12 +11,12 @@ from __future__ import annotations
 
 import contextlib
 import multiprocessing
-import os
 from dataclasses import dataclass
 from pathlib import Path
 
 import numpy as np
 
+from .._processes import single_threaded_children
 from .._validation import positive_int, random_generator
 from .style import (
     TIME_LABEL,
@@ -133,28 +133,6 @@ def _random_E(problem, rng, amplitude=0.5):
                  for _ in problem.followers)
 
 
-#: Thread counts of the BLAS / OpenMP runtimes in worker processes: one per
-#: process when the processes share the cores (two two-threaded OpenBLAS
-#: processes on two cores are slower than one).
-_THREAD_VARIABLES = ("OPENBLAS_NUM_THREADS", "OMP_NUM_THREADS", "MKL_NUM_THREADS")
-
-
-@contextlib.contextmanager
-def _single_threaded_children():
-    """Spawned children start with one BLAS thread; the parent's environment
-    is restored afterwards (its own BLAS is already loaded: unaffected)."""
-    saved = {k: os.environ.get(k) for k in _THREAD_VARIABLES}
-    os.environ.update(dict.fromkeys(_THREAD_VARIABLES, "1"))
-    try:
-        yield
-    finally:
-        for k, v in saved.items():
-            if v is None:
-                os.environ.pop(k, None)
-            else:
-                os.environ[k] = v
-
-
 def _mc_sample(task):
     """One Monte Carlo sample: ``(sqrt(lower bound), {method: ||T||})``,
     ``nan`` where something failed (a top-level function: it runs in worker
@@ -240,7 +218,7 @@ def monte_carlo(problem, *, samples=100, seed=0, methods=None, amplitude=0.5,
     else:
         results = []
         try:
-            with _single_threaded_children(), ProcessPoolExecutor(
+            with single_threaded_children(), ProcessPoolExecutor(
                     max_workers=min(workers, samples),
                     mp_context=multiprocessing.get_context("spawn")) as pool:
                 for s, r in enumerate(pool.map(_mc_sample, tasks)):
