@@ -427,3 +427,36 @@ def test_interval_keeps_the_closed_loops_stable_between_the_eigenvalues():
         descent_homogeneous(problem, starts, interval=(2.0, 1.0))
     with pytest.raises(ParameterError, match="interval"):
         descent_homogeneous(problem, starts, interval="wide")
+
+
+def test_descent_reuses_the_kalman_gains_a_certified_design_records(hom):
+    """A certified design records its Kalman-route gains; descent handed
+    that design (as compare and sweeps do) starts from them instead of
+    computing them again, and ends where it ends when it computes them
+    (the same numbers, to the bit)."""
+    from h2lmi.methods.certified import kalman_gains
+    from h2lmi.methods.registry import METHODS
+
+    cert = design(hom, "certified")
+    F, G = cert.design.data["kalman_gains"]
+    Fk, Gk = kalman_gains(hom)
+    assert np.array_equal(F, Fk) and np.array_equal(G, Gk)
+    initial = METHODS["descent"].starts_from([cert])
+    assert [name for name, _, _ in initial] == ["certified", "kalman"]
+    def computed_again(problem):
+        raise AssertionError("the Kalman-route gains computed again")
+
+    boom = dataclasses.replace(METHODS["certified"], start=computed_again)
+    with patch.dict(METHODS, {"certified": boom}):
+        reused = design(hom, "descent", initial=initial)
+        with pytest.raises(AssertionError, match="computed again"):
+            design(hom, "descent", initial=[("certified", cert.F, cert.G)])
+    again = design(hom, "descent", initial=[("certified", cert.F, cert.G)])
+    assert np.array_equal(reused.F, again.F) and np.array_equal(reused.G, again.G)
+    assert reused.gamma == again.gamma
+
+
+@pytest.mark.parametrize("initial", [5, [5], [("a", 1)], "abc"])
+def test_descent_refuses_malformed_starting_gains(hom, initial):
+    with pytest.raises(ParameterError, match="initial"):
+        design(hom, "descent", initial=initial)

@@ -529,15 +529,16 @@ def certified_homogeneous_design(problem, *, degree=DEFAULT_DEGREE, graphs=None,
                                      np.asarray(common.G), opts)
             if ref is not None:
                 cands.append(ref)
+    kalman = None if graphs is not None else opts.gains.get("kalman")
     if cands:
-        return _best_design(cands, info, spectra, tried, t0)
+        return _best_design(cands, info, spectra, tried, t0, kalman)
     if graphs is not None:
         raise CertificateError("certified: no verified certificate for the graph "
                                "family; tried " + "; ".join(tried))
     data = replace(common.data, extra={
         **common.data.extra, "source": "common-P", "tried": tuple(tried),
         "fallback": "no mode-dependent certificate verified; common-P LMI "
-                    "alternation used"})
+                    "alternation used", "kalman_gains": kalman})
     return Design(common.method, common.kind, common.F, common.G, common.gamma,
                   common.bound, common.certificate, common.bounds, data)
 
@@ -652,8 +653,9 @@ def _descent_route(problem, opts):
     return [] if found is None else [("descent",) + found[1:]]
 
 
-def _best_design(cands, info, spectra, tried, t0):
-    """The Design of the candidate with the smallest certified bound."""
+def _best_design(cands, info, spectra, tried, t0, kalman=None):
+    """The Design of the candidate with the smallest certified bound
+    (``kalman``: the Kalman route's gains, for the record)."""
     source, cert, F, G = min(cands, key=lambda c: c[1].gamma)
     return Design(
         "certified", "homogeneous", F, G, cert.gamma, "certified",
@@ -664,4 +666,4 @@ def _best_design(cands, info, spectra, tried, t0):
                          str(cert.terms.get("form") or ""), cert.P, cert.Qt, info,
                          spectra[0].lambda_min, spectra[0].lambda_max,
                          tuple(spectra[0].moments), len(spectra), tuple(tried),
-                         time.perf_counter() - t0))
+                         time.perf_counter() - t0, kalman))

@@ -216,6 +216,10 @@ class CertifiedDetails(Details):
     graphs: int
     tried: tuple
     design_seconds: float
+    #: The Kalman route's gains ``(F, G)`` before certification or
+    #: refinement (:func:`h2lmi.methods.certified.kalman_gains`; ``None`` for
+    #: graph families or when none exist): ``descent`` starts from them.
+    kalman_gains: tuple | None = None
 
 
 @dataclass(frozen=True, eq=False)

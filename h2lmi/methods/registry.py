@@ -64,9 +64,18 @@ class Method:
 
     def starts_from(self, results):
         """``initial=`` starting gains from earlier results (those of this
-        method's protocol; ``None`` entries skipped)."""
-        return [(r.method, r.F, r.G) for r in results
-                if r is not None and r.design.protocol == self.protocol]
+        method's protocol; ``None`` entries skipped), and the Kalman-route
+        gains a ``certified`` design records (``"kalman"``: ``descent``
+        then does not compute them again)."""
+        out = []
+        for r in results:
+            if r is None or r.design.protocol != self.protocol:
+                continue
+            out.append((r.method, r.F, r.G))
+            kalman = r.design.data.get("kalman_gains")
+            if kalman is not None:
+                out.append(("kalman", *kalman))
+        return out
 
     def with_starts(self, kind, options, results):
         """``options`` plus ``initial=`` from ``results`` when this method
@@ -124,6 +133,21 @@ def _descent_starts(problem, methods, settings):
     return out
 
 
+def _checked_starts(initial):
+    """``initial`` as a list of ``(name, F, G)`` triples, or a
+    ParameterError saying what is wrong with it."""
+    try:
+        starts = list(initial)
+    except TypeError:
+        raise ParameterError(f"descent: initial must be a sequence of (name, F, G) "
+                             f"triples, got {type(initial).__name__}") from None
+    for k, start in enumerate(starts):
+        if not isinstance(start, (tuple, list)) or len(start) != 3:
+            raise ParameterError(f"descent: initial[{k}] must be a (name, F, G) "
+                                 f"triple, got {start!r:.80}")
+    return starts
+
+
 def descent_method(problem, *, starts=DEFAULT_STARTS, initial=None,
                    max_starts=None, gain_cap=1e4, maxiter=1000, rel_gap=1e-7,
                    probe=descent.PROBE, keep=descent.KEEP, lb_rtol=descent.LB_RTOL,
@@ -148,9 +172,11 @@ def descent_method(problem, *, starts=DEFAULT_STARTS, initial=None,
                              f"{', '.join(START_METHODS)})")
     if initial is None:
         initial = _descent_starts(problem, starts, settings)
-    else:
+    elif not any(name == "kalman" for name, _, _ in _checked_starts(initial)):
         # given designs (a comparison's, a sweep's): certified's is refined
         # and so a local minimum; its Kalman-route gains often lead lower
+        # (a certified design's own record of them, from starts_from, when
+        # there is one: the same numbers, 0.15 s a design not spent again)
         initial = list(initial) + [("kalman", F, G) for _, F, G in
                                    _descent_starts(problem, ("certified",), settings)]
     return descent.descent_homogeneous(
