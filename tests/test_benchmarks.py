@@ -433,3 +433,12 @@ def test_multistart_small():
     r = rows[0]
     assert 1 <= r["best"] <= r["descent"] and r["within_1e-4"] >= 1
     assert r["starts"] >= 2
+
+
+def test_descent_in_sweeps_small():
+    """The sweep's starts with certified's recorded Kalman-route gains end
+    where descent computing them again ends, to the bit (instance 0)."""
+    from benchmarks import descent_in_sweeps
+    rows = descent_in_sweeps.run(count=1, out=lambda *a: None)
+    assert len(rows) == 1 and rows[0]["same"]
+    assert rows[0]["J_ratio"] <= 1 + 1e-4
