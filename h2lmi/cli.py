@@ -766,8 +766,8 @@ def build_parser():
                    "now (resume later)")
     p.add_argument("--retry-errors", dest="retry_errors", action="store_true",
                    help="recompute the error rows of earlier runs")
-    p.add_argument("-q", "--quiet", action="store_true", help="no progress bar "
-                   "and no summary table")
+    p.add_argument("-q", "--quiet", action="store_true", help="no progress (a bar "
+                   "on a terminal, else a line every 30 s) and no summary table")
     p.set_defaults(func=cmd_sweep)
 
     p = _subparser(

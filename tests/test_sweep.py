@@ -399,3 +399,37 @@ def test_directed_families_in_a_sweep(tmp_path):
         spec_from_dict({"sweep": {"name": "x", "seed": 1, "instances": 1,
                                   "kind": "homogeneous", "methods": ["riccati"]},
                         "instance": {"family": "directed-grid"}})
+
+
+def test_progress_lines_for_logs_at_most_every_interval():
+    """Without a terminal a sweep writes progress lines, not a bar: at most
+    one per interval, with the instances done, the time spent and the time
+    left at the rate so far (a fake clock: 2 of 10 done at 31 s leave 8 x
+    15.5 s = 2:04), and none for the last instance."""
+    import io
+
+    from h2lmi.batch.sweep import _clock, _ProgressLines
+    assert (_clock(59.6), _clock(3725)) == ("1:00", "1:02:05")
+    times = iter([0.0, 10.0, 31.0, 40.0, 70.0, 80.0, 0.0, 3700.0])
+    buf = io.StringIO()
+    bar = _ProgressLines(10, "t", buf, every=30.0, clock=lambda: next(times))
+    with bar:
+        for _ in range(5):
+            bar.update(1)
+    assert buf.getvalue().splitlines() == [
+        "t: 2 / 10 instances in 0:31, about 2:04 left",
+        "t: 4 / 10 instances in 1:10, about 1:45 left"]
+    last = _ProgressLines(6, "t", buf, every=30.0, clock=lambda: next(times))
+    last.update(6)                     # at 3700 s, but all done: no line
+    assert len(buf.getvalue().splitlines()) == 2
+
+
+def test_sweep_without_a_terminal_reports_progress_lines(tmp_path, monkeypatch,
+                                                         capsys):
+    from h2lmi.batch import sweep as sweep_module
+    monkeypatch.setattr(sweep_module, "PROGRESS_SECONDS", 0.0)
+    run_sweep(_spec(3, ["riccati"]), tmp_path / "p.csv", workers=1)
+    err = capsys.readouterr().err.splitlines()
+    assert [line.split(" instances")[0] for line in err] == ["t: 1 / 3", "t: 2 / 3"]
+    run_sweep(_spec(3, ["riccati"]), tmp_path / "q.csv", workers=1, progress=False)
+    assert capsys.readouterr().err == ""

@@ -336,6 +336,49 @@ def _journal(path):
     return path.with_name(path.name + ".journal")
 
 
+#: Without a terminal, a sweep reports its progress on stderr in one line
+#: at most this often (a batch job's log gets lines, not a progress bar).
+PROGRESS_SECONDS = 30.0
+
+
+class _ProgressLines:
+    """Progress for a log file: ``update(1)`` per finished instance, and at
+    most every ``every`` seconds one line ``"NAME: k / n instances in m:ss,
+    about m:ss left"`` on ``file`` (the same interface as a tqdm bar)."""
+
+    def __init__(self, total, desc, file, every=None, clock=time.monotonic):
+        self.total, self.desc, self.file = total, desc, file
+        self.every = PROGRESS_SECONDS if every is None else every
+        self.clock = clock
+        self.done = 0
+        self.t0 = self.last = clock()
+
+    def __enter__(self):
+        return self
+
+    def __exit__(self, *exc):
+        return False
+
+    def update(self, n=1):
+        self.done += n
+        now = self.clock()
+        if now - self.last < self.every or self.done >= self.total:
+            return
+        self.last = now
+        spent = now - self.t0
+        left = spent * (self.total - self.done) / self.done
+        print(f"{self.desc}: {self.done} / {self.total} instances in "
+              f"{_clock(spent)}, about {_clock(left)} left",
+              file=self.file, flush=True)
+
+
+def _clock(seconds):
+    """``m:ss`` (``h:mm:ss`` from an hour)."""
+    s = int(round(seconds))
+    h, rest = divmod(s, 3600)
+    return f"{h}:{rest // 60:02d}:{rest % 60:02d}" if h else f"{s // 60}:{s % 60:02d}"
+
+
 class _OutputLock:
     """An exclusive OS lock (``flock``) on ``OUT.lock`` for the whole run: a
     second sweep writing the same table is refused instead of overwriting
@@ -430,7 +473,10 @@ def run_sweep(spec, out, *, executor="local", workers=None, scheduler=None,
     scheduler : str, optional
         Address of a running Dask scheduler.
     progress : bool, optional
-        A tqdm progress bar on stderr (default: when stderr is a terminal).
+        ``True``: a tqdm progress bar on stderr; ``False``: nothing; default:
+        the bar when stderr is a terminal, otherwise a line on stderr at
+        most every :data:`PROGRESS_SECONDS` (instances done, time spent,
+        an estimate of the time left), for the logs of batch jobs.
     limit : int, optional
         Run at most this many instances now (the rest on a later call).
     retry_errors : bool
@@ -477,17 +523,22 @@ def run_sweep(spec, out, *, executor="local", workers=None, scheduler=None,
             missing = [m for m in spec.methods if (i, m) not in done]
             if missing:
                 tasks.append((spec_dict, i, missing))
+        lines = progress is None and not sys.stderr.isatty()
         if progress is None:
-            progress = sys.stderr.isatty()
+            progress = not lines
         computed = 0
         order = {m: k for k, m in enumerate(spec.methods)}
         try:
             if tasks:
                 results = (_local_results(tasks, workers) if executor == "local" else
                            _dask_results(tasks, workers, scheduler))
-                from tqdm.auto import tqdm
-                bar = tqdm(total=len(tasks), unit="instance", disable=not progress,
-                           file=sys.stderr, desc=spec.name)
+                if lines:
+                    bar = _ProgressLines(len(tasks), spec.name, sys.stderr)
+                else:
+                    from tqdm.auto import tqdm
+                    bar = tqdm(total=len(tasks), unit="instance",
+                               disable=not progress, file=sys.stderr,
+                               desc=spec.name)
                 with bar, open(_journal(out), "a") as journal:
                     for (_, i, methods), (rows, exc) in results:
                         if rows is None:
