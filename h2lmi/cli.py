@@ -117,7 +117,8 @@ def cmd_paper(args, out):
         from .studies.figures import paper_figures
         try:
             paths = paper_figures(
-                args.figures, samples=args.samples, bar=True,
+                # the bar on a terminal; a log gets the progress lines only
+                args.figures, samples=args.samples, bar=sys.stderr.isatty(),
                 progress=lambda line: print(f"  {line}", file=sys.stderr),
                 workers=args.workers or os.cpu_count() or 1)
         except OSError as exc:

@@ -316,6 +316,9 @@ def test_paper_figures(tmp_path, capsys):
     assert main(["paper", "--figures", str(tmp_path / "figs"), "--samples", "3"]) == 0
     out, err = capsys.readouterr()
     assert "All printed numbers reproduced." in out and "wrote 20 files" in err
+    # stderr is no terminal here: lines for a log, no progress bar's updates
+    assert "\r" not in err
+    assert "paper-homogeneous: Monte Carlo over 3 random E on" in err
     names = sorted(p.name for p in (tmp_path / "figs").iterdir())
     for kind in ("homogeneous", "heterogeneous"):
         for fig in ("trajectories", "eps", "containment", "monte_carlo",

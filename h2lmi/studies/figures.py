@@ -373,7 +373,9 @@ def paper_figures(outdir, *, samples=100, seed=0, progress=None, workers=1,
         Called with one line per figure written (what it shows, e.g. the
         Monte Carlo outcome).
     bar : bool
-        Show a tqdm progress bar over the Monte Carlo samples (stderr).
+        Show a tqdm progress bar over the Monte Carlo samples (stderr);
+        otherwise ``progress`` gets a line before the samples start (the
+        command line shows the bar only on a terminal).
     """
     from ..methods.registry import design
     from ..model.io import builtin_problem
@@ -408,6 +410,9 @@ def paper_figures(outdir, *, samples=100, seed=0, progress=None, workers=1,
         say(f"{name}: containment without noise, final hull distance "
             f"{quiet[0].final_hull_distance:.3g} (ours) and "
             f"{quiet[1].final_hull_distance:.3g} ({peer}) at t = {quiet[0].t[-1]:g}")
+        if not bar:                 # a log gets a line, not a bar's updates
+            say(f"{name}: Monte Carlo over {samples} random E on {workers} "
+                f"worker(s) ...")
         with _progress_bar(bar, samples, f"{name} Monte Carlo") as tick:
             mc = monte_carlo(p, samples=samples, seed=seed, workers=workers,
                              progress=tick)
