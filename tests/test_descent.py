@@ -454,6 +454,12 @@ def test_descent_reuses_the_kalman_gains_a_certified_design_records(hom):
     again = design(hom, "descent", initial=[("certified", cert.F, cert.G)])
     assert np.array_equal(reused.F, again.F) and np.array_equal(reused.G, again.G)
     assert reused.gamma == again.gamma
+    # a one-pass iterable of starts is read once, not consumed by the check
+    once = design(hom, "descent", initial=iter(initial))
+    names = [run["start"] for run in once.design.data["starts"]]
+    assert {"certified", "kalman"} <= set(names)
+    assert names == [run["start"] for run in reused.design.data["starts"]]
+    assert np.array_equal(once.F, reused.F) and once.gamma == reused.gamma
 
 
 @pytest.mark.parametrize("initial", [5, [5], [("a", 1)], "abc"])

@@ -172,13 +172,16 @@ def descent_method(problem, *, starts=DEFAULT_STARTS, initial=None,
                              f"{', '.join(START_METHODS)})")
     if initial is None:
         initial = _descent_starts(problem, starts, settings)
-    elif not any(name == "kalman" for name, _, _ in _checked_starts(initial)):
-        # given designs (a comparison's, a sweep's): certified's is refined
-        # and so a local minimum; its Kalman-route gains often lead lower
-        # (a certified design's own record of them, from starts_from, when
-        # there is one: the same numbers, 0.15 s a design not spent again)
-        initial = list(initial) + [("kalman", F, G) for _, F, G in
-                                   _descent_starts(problem, ("certified",), settings)]
+    else:
+        initial = _checked_starts(initial)
+        if not any(name == "kalman" for name, _, _ in initial):
+            # given designs (a comparison's, a sweep's): certified's is
+            # refined and so a local minimum; its Kalman-route gains often
+            # lead lower (a certified design's own record of them, from
+            # starts_from, when there is one: the same numbers, 0.15 s a
+            # design not spent again)
+            initial += [("kalman", F, G) for _, F, G in
+                        _descent_starts(problem, ("certified",), settings)]
     return descent.descent_homogeneous(
         problem, list(initial) + descent.riccati_starts(problem),
         max_starts=max_starts, gain_cap=gain_cap, maxiter=maxiter, rel_gap=rel_gap,
