@@ -143,10 +143,10 @@ def bmat(rows):
 
 @dataclass(frozen=True)
 class _Block:
+    """A variable's scalars: ``x[start:start + size]``."""
+
     start: int
     size: int
-    shape: tuple
-    symmetric: bool
 
 
 class Program:
@@ -187,7 +187,7 @@ class Program:
             k = r * c
             coef = np.eye(k).reshape(k, r, c)
         bid = len(self._blocks)
-        self._blocks.append(_Block(self.size, k, shape, symmetric))
+        self._blocks.append(_Block(self.size, k))
         return Affine(np.zeros(shape), {bid: coef})
 
     def _rows(self, expr):

@@ -469,7 +469,7 @@ class Alternation:
             bound = None if frac is None else (1 - frac) * trW
             return self._p_program(view, d, C1Qs, factor, bound)
 
-        def candidate(status, values):
+        def candidate(values):
             Xh, extra = values
             Pt_n, Ft_n, extra_n = self.formulation.recover(view, d.x * Xh, extra, s.Qt)
             Pn, Fn = view.from_t(Pt_n, Ft_n)
@@ -492,7 +492,7 @@ class Alternation:
             bound = None if frac is None else (1 - frac) * objQ
             return self._q_program(view, d, s.Qt, Ph, factor, bound)
 
-        def candidate(status, Qh):
+        def candidate(Qh):
             Qt_n = d.q * Qh
             Qn = view.Q_from_t(Qt_n)
             Gn = observer_gain(self.agent.C1, self.agent.R1, Qn)
@@ -522,7 +522,7 @@ class Alternation:
             track.solve_seconds.append(time.perf_counter() - ts)
         track.statuses.append(sol.status)
         try:
-            ok, value, detail = candidate(sol.status, decode(sol.x))
+            ok, value, detail = candidate(decode(sol.x))
         except (np.linalg.LinAlgError, NumericalError) as exc:
             ok, value, detail = False, None, f"unusable solution ({exc})"
         tries.append(f"{tag}: verified" if ok else f"{tag}: '{sol.status}', {detail}")
@@ -568,9 +568,9 @@ class Alternation:
         ``build(factor, frac)`` assembles the step's program with the
         margins ``factor`` times their base: the minimisation for ``frac is
         None``, else the feasibility problem with the objective bounded
-        ``(1 - frac)`` times its current value; ``candidate(status,
-        values)`` maps the decoded solution to the original coordinates and
-        re-verifies it, returning ``(ok, value, detail)``.
+        ``(1 - frac)`` times its current value; ``candidate(values)`` maps
+        the decoded solution to the original coordinates and re-verifies it,
+        returning ``(ok, value, detail)``.
         """
         tries, failed = [], False
         try:
