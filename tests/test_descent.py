@@ -21,7 +21,9 @@ from h2lmi.methods.descent import (
     cost_and_gradient,
     cost_and_gradient_many,
 )
-from h2lmi.protocols.paper import mode_systems
+from h2lmi.linalg.checks import hurwitz
+from h2lmi.protocols import paper
+from h2lmi.protocols.paper import mode_systems, modes_hurwitz
 
 from .reference_values import REFS, approx
 from .strategies import (
@@ -99,6 +101,29 @@ def test_batched_kronecker_evaluation_repeats_single_calls(problem):
             assert np.array_equal(one[2], many[k][2])
         for a, b in zip(mode_systems(problem, Fk, Gk), batched):
             assert np.array_equal(a, b[k])
+
+
+@settings(max_examples=25)
+@given(homogeneous_problems(max_followers=6))
+def test_mode_stability_from_the_triangular_blocks(problem):
+    """modes_hurwitz (eigenvalues of A + G C1 and A + l_i B F) decides as
+    the 2n x 2n test of the mode matrices does, on gains scaled across the
+    stability boundary (stable and unstable modes in every batch), with
+    the full test's fallback band and without it (the blocks alone)."""
+    r = moderate_design(problem)
+    F, G = np.array(r.F), np.array(r.G)
+    rng = np.random.default_rng(1)
+    scales = np.geomspace(0.01, 100, 9)
+    Fs = np.stack([t * F + rng.standard_normal(F.shape) for t in scales] + [F])
+    Gs = np.stack([G + rng.standard_normal(G.shape) / t for t in scales] + [G])
+    A = mode_systems(problem, Fs, Gs)[0]
+    full = hurwitz(A)
+    assert full[-1].all()                       # the design's own modes
+    assert np.array_equal(modes_hurwitz(problem, Fs, Gs, A), full)
+    with patch.object(paper, "BLOCK_DECISION_BAND", 0.0):
+        assert np.array_equal(modes_hurwitz(problem, Fs, Gs, A), full)
+    # one pair (no batch axis) as well
+    assert np.array_equal(modes_hurwitz(problem, F, G, A[-1]), full[-1])
 
 
 @settings(max_examples=15)

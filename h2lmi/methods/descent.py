@@ -40,9 +40,8 @@ from ..evaluate.apriori import stable_on_interval
 from ..evaluate.cascade import CascadeModes
 from ..evaluate.optimal import agent_optimum, lower_bound
 from ..evaluate.posteriori import a_posteriori_certificate
-from ..linalg.checks import hurwitz
 from ..linalg.lyap import solve_lyapunov_batched
-from ..protocols.paper import mode_systems
+from ..protocols.paper import mode_systems, modes_hurwitz
 from .details import DescentDetails, OptimalFollowersDetails
 from .result import Design
 
@@ -97,8 +96,9 @@ class KronModes:
     """The mode systems of several gain pairs by ``2n x 2n`` Kronecker
     solves: ``J`` of every pair at once, gradients on request.
 
-    The stability test and the controllability Gramians are batched LAPACK
-    calls over the modes of all pairs; the observability Gramians (the
+    The stability test (from the triangular blocks,
+    :func:`h2lmi.protocols.paper.modes_hurwitz`) and the controllability
+    Gramians are batched LAPACK calls over the modes of all pairs; the observability Gramians (the
     adjoint solves, half of the Kronecker work) are solved only for the
     pairs whose gradient is asked for, so a rejected line-search trial
     costs one solve per mode, not two (benchmarks/certified_time.py
@@ -123,7 +123,7 @@ class KronModes:
         self._problem = problem
         A, E, C = mode_systems(problem, Fs, Gs)          # (S, M, ..), C (S, p, 2n)
         S, M = A.shape[:2]
-        idx = np.flatnonzero(np.all(hurwitz(A), axis=1))
+        idx = np.flatnonzero(np.all(modes_hurwitz(problem, Fs, Gs, A), axis=1))
         self.costs = np.full(S, np.inf)
         self._row = {int(s): j for j, s in enumerate(idx)}
         self._A, self._E, self._C = A[idx], E[idx], C[idx]

@@ -20,9 +20,10 @@ import numpy as np
 import scipy.linalg as sla
 
 from .._validation import as_matrix
+from ..linalg.checks import STABILITY_RTOL, hurwitz, spectral_abscissa
 from .base import ClosedLoop, LocalController, Protocol, observer_loop, require_leaders
 
-__all__ = ["PAPER", "mode_systems", "follower_systems", "error_system",
+__all__ = ["PAPER", "mode_systems", "modes_hurwitz", "follower_systems", "error_system",
            "homogeneous_error_system", "heterogeneous_error_system", "closed_loop",
            "controllers"]
 
@@ -58,6 +59,45 @@ def mode_systems(problem, F, G):
                          -lam**2 * (G @ D1)[..., None, :, :]], axis=-2)
     Cm = np.concatenate([np.broadcast_to(C2, batch + C2.shape), D2 @ F], axis=-1)
     return Am, Em, Cm
+
+
+#: :func:`modes_hurwitz` decides from the triangular blocks unless the
+#: spectral abscissa is within this times ``1 + ||A_i||_F`` of the Hurwitz
+#: threshold; there it asks the ``2n x 2n`` matrix itself.
+BLOCK_DECISION_BAND = 1e-8
+
+
+def modes_hurwitz(problem, F, G, A_modes):
+    """Which mode matrices ``A_modes`` (of :func:`mode_systems` for the
+    gains ``F``, ``G``, batched alike) are Hurwitz, by the rule of
+    :func:`h2lmi.linalg.checks.hurwitz`, from ``n x n`` eigenvalue problems.
+
+    In the coordinates ``(l x, l x - w)`` each mode system is block
+    triangular (docs/theory.md section 1), so its eigenvalues are those of
+    ``A + G C1`` (once per gain pair) and of ``A + l_i B F``: three times faster than the ``2n x 2n`` eigenvalues at n = 3..6
+    (benchmarks/README.md, "Certified"). Where the abscissa so found is within
+    :data:`BLOCK_DECISION_BAND` (relative) of the threshold
+    ``-STABILITY_RTOL (1 + ||A_i||_F)``, the ``2n x 2n`` matrix decides, as
+    :func:`~h2lmi.linalg.checks.hurwitz` of ``A_modes`` would: the two can
+    differ only by the rounding of the eigenvalues, and this keeps every
+    decision the full test's but where that rounding exceeds the band.
+
+    Returns
+    -------
+    (..., M) bool ndarray
+    """
+    ag = problem.agent
+    lam = np.asarray(problem.graph.eigenvalues, dtype=float)[:, None, None]
+    F, G = np.asarray(F, float), np.asarray(G, float)
+    Ae = ag.A + G @ ag.C1                                  # (..., n, n)
+    Ac = ag.A + lam * (ag.B @ F)[..., None, :, :]          # (..., M, n, n)
+    alpha = np.maximum(spectral_abscissa(Ac), spectral_abscissa(Ae)[..., None])
+    scale = 1.0 + np.linalg.norm(A_modes, axis=(-2, -1))
+    stable = alpha < -STABILITY_RTOL * scale
+    unsure = np.abs(alpha + STABILITY_RTOL * scale) <= BLOCK_DECISION_BAND * scale
+    if unsure.any():
+        stable[unsure] = hurwitz(A_modes[unsure])
+    return stable
 
 
 def follower_systems(problem, F, G):
