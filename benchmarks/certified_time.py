@@ -25,8 +25,11 @@ pairs a lockstep round evaluates; a test double) against the code.
 ``--variants eager,kron``: every evaluated pair's gradient solved with its
 ``J`` (the code before the adjoint solves were made lazy; a test double)
 against the code, which solves them only for the pairs whose gradient the
-line search asks for. Both doubles give the same numbers to the bit, so
-gamma must not move.
+line search asks for. ``--variants full-eig,kron``: the stability of every
+mode decided from the eigenvalues of its ``2n x 2n`` matrix (the code
+before :func:`h2lmi.protocols.paper.modes_hurwitz` used the triangular
+blocks; a test double) against the code. These doubles give the same
+numbers to the bit, so gamma must not move.
 """
 
 from __future__ import annotations
@@ -47,7 +50,7 @@ from h2lmi.methods import descent
 from .record import Recorder
 
 SPEC = Path(__file__).parent / "specs" / "families.toml"
-VARIANTS = ("kron", "cascade", "one-by-one", "eager")
+VARIANTS = ("kron", "cascade", "one-by-one", "eager", "full-eig")
 
 
 def _variant(name):
@@ -61,6 +64,8 @@ def _variant(name):
         return patch.object(descent, "KronModes", _OneByOne)
     if name == "eager":
         return patch.object(descent, "KronModes", _Eager)
+    if name == "full-eig":
+        return patch.object(descent, "modes_hurwitz", _full_eig)
     current = descent.descent_homogeneous
 
     def cascade(problem, initial, **options):
@@ -97,6 +102,12 @@ class _Eager(_KRON_MODES):
 
     def gradients(self, index):
         return [self._done[int(k)] for k in index]
+
+
+def _full_eig(problem, F, G, A_modes):
+    """Mode stability from the ``2n x 2n`` eigenvalues (the previous code)."""
+    from h2lmi.linalg.checks import hurwitz
+    return hurwitz(A_modes)
 
 
 def run(first=0, count=30, out=print, variants=("kron", "cascade")):

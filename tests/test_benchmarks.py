@@ -251,8 +251,9 @@ def test_certified_time_small():
     refinement really evaluates by the Kronecker solve, the cascade's does
     not, one pair per call evaluates the same pairs, and the eager double
     solves more adjoint equations than the code; on one families instance
-    the cascade certifies above the lower bound and both other doubles
-    repeat the code's gamma to the bit."""
+    the cascade certifies above the lower bound and the other doubles
+    repeat the code's gamma to the bit (the full-eig double's stability test
+    really runs: it is spied on)."""
     import h2lmi
     from benchmarks import certified_time
     paper = h2lmi.builtin_problem("paper-homogeneous")
@@ -280,10 +281,16 @@ def test_certified_time_small():
     assert pairs["one-by-one"] == calls["one-by-one"] == pairs["kron"] > calls["kron"]
     # the code solves fewer adjoints than the eager double: one per wanted gradient
     assert pairs["eager"] == pairs["kron"] and grads["kron"] < grads["eager"]
+    assert pairs["full-eig"] == pairs["kron"]
+    with patch.object(certified_time, "_full_eig",
+                      wraps=certified_time._full_eig) as full:
+        with certified_time._variant("full-eig"):
+            design(paper, "certified")
+    assert full.call_count == calls["kron"]
     row = certified_time.run(first=0, count=1, out=lambda *a: None)[0]
     assert row["kron_gamma"] >= row["lower_bound"]
     assert row["cascade_gamma"] >= row["lower_bound"]
-    for double in ("one-by-one", "eager"):
+    for double in ("one-by-one", "eager", "full-eig"):
         row = certified_time.run(first=0, count=1, out=lambda *a: None,
                                  variants=(double, "kron"))[0]
         assert row["ratio"] == 1
