@@ -14,6 +14,7 @@ from h2lmi.errors import CertificateError, NumericalError, ParameterError
 from h2lmi.evaluate.cascade import CascadeModes
 from h2lmi.evaluate.posteriori import a_posteriori_certificate
 from h2lmi.linalg import lyap
+from h2lmi.linalg.checks import hurwitz
 from h2lmi.methods.descent import (
     KronModes,
     bfgs,
@@ -21,7 +22,6 @@ from h2lmi.methods.descent import (
     cost_and_gradient,
     cost_and_gradient_many,
 )
-from h2lmi.linalg.checks import hurwitz
 from h2lmi.protocols import paper
 from h2lmi.protocols.paper import mode_systems, modes_hurwitz
 

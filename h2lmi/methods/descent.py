@@ -98,13 +98,14 @@ class KronModes:
 
     The stability test (from the triangular blocks,
     :func:`h2lmi.protocols.paper.modes_hurwitz`) and the controllability
-    Gramians are batched LAPACK calls over the modes of all pairs; the observability Gramians (the
-    adjoint solves, half of the Kronecker work) are solved only for the
-    pairs whose gradient is asked for, so a rejected line-search trial
-    costs one solve per mode, not two (benchmarks/certified_time.py
-    ``--variants eager,kron``). Each matrix of a stack is factored on its
-    own, so every number is the same, to the bit, as one pair at a time
-    and as computing every gradient (tests/test_descent.py).
+    Gramians are batched LAPACK calls over the modes of all pairs; the
+    observability Gramians (the adjoint solves, half of the Kronecker work)
+    are solved only for the pairs whose gradient is asked for, so a rejected
+    line-search trial costs one solve per mode, not two
+    (benchmarks/certified_time.py ``--variants eager,kron``). Each matrix of
+    a stack is factored on its own, so every number is the same, to the bit,
+    as one pair at a time and as computing every gradient
+    (tests/test_descent.py).
 
     Parameters
     ----------
