@@ -1,17 +1,26 @@
 """Is the families sweep's J near the best common gains can do? Many starts.
 
-Run ``python -m benchmarks.multistart [--threshold 1.5] [--perturbed 20]``.
+Run ``python -m benchmarks.multistart [--threshold 1.5] [--perturbed 20]
+[--random 0] [--table apriori|sweep] [--save STEM]``.
 
 On the instances of ``benchmarks/specs/families.toml`` whose certified
 gamma is above ``threshold`` times the lower bound in
-``results/apriori_families.json``, ``descent`` is run again from many more
+``results/apriori_families.json`` (``--table sweep``: in the checked-in
+``results/sweep_families.parquet``), ``descent`` is run again from many more
 starts than it uses: its own design, ``perturbed`` random multiplicative
 perturbations of it (each entry times ``1 + 0.5 N(0, 1)``, seeded by the
-instance), and 10 Riccati scalings ``F0 / l`` with ``l`` from ``0.3 l_1`` to
-``3 l_M`` (:func:`h2lmi.methods.descent.riccati_starts`). Reported per
-instance: descent's J / lower bound, the best J / lower bound of any start,
-the best of the checked-in sweep (``results/sweep_families.parquet``, every
-method), and how many starts ended within 1e-4 of the best. When many
+instance), 10 Riccati scalings ``F0 / l`` with ``l`` from ``0.3 l_1`` to
+``3 l_M`` (:func:`h2lmi.methods.descent.riccati_starts`) and ``random``
+starts independent of every design: LQG gains of random weights (``F`` of
+the control Riccati equation with ``C2^T C2 + s W W^T`` and ``R2`` times a
+random factor, divided by a log-uniform ``l`` in ``[l_1, l_M]``; ``G`` of
+the filter Riccati equation likewise; the scales ``s`` log-uniform over
+four decades). Reported per instance: descent's J / lower bound, the best
+J / lower bound of any start, the best of the checked-in sweep
+(``results/sweep_families.parquet``, every method), how many starts ended
+within 1e-4 of the best, and (with ``random``) how many of the random
+starts descent could run (stable at the start; each run to the end, no
+probe stage) and how many of those ended within 1e-4 of the best. When many
 different starts end at the same J, that J is likely the best common
 ``(F, G)`` can do, and the gap to the lower bound (the best mode-by-mode
 gains, docs/theory.md section 2) is the lower bound's, not the design's.
@@ -29,7 +38,9 @@ import numpy as np
 from h2lmi import design
 from h2lmi.batch.results import read_rows
 from h2lmi.batch.spec import load_spec
+from h2lmi.errors import H2LMIError
 from h2lmi.evaluate.optimal import lower_bound
+from h2lmi.linalg.are import control_gain, observer_gain, solve_care, solve_fare
 from h2lmi.methods.descent import descent_homogeneous, riccati_starts
 
 from .record import Recorder
@@ -47,20 +58,57 @@ def _starts(problem, F, G, perturbed, seed):
     return out + riccati_starts(problem, count=10, span=(0.3, 3.0))
 
 
-def run(threshold=1.5, perturbed=20, instances=None, out=print):
+def _random_starts(problem, count, seed):
+    """``count`` LQG gain pairs of random weights (module docstring), as
+    ``(name, F, G)``; draws whose Riccati equations fail are skipped."""
+    ag = problem.agent
+    rng = np.random.default_rng([13, seed])
+    lam = np.asarray(problem.graph.eigenvalues)
+    out = []
+    for k in range(count):
+        W = rng.standard_normal((ag.n, ag.n))
+        V = rng.standard_normal((ag.n, ag.n))
+        sw, sv, sr, sq = 10.0 ** rng.uniform(-2, 2, 4)
+        ell = float(np.exp(rng.uniform(np.log(lam.min()), np.log(lam.max()))))
+        try:
+            P = solve_care(ag.A, ag.B, ag.C2.T @ ag.C2 + sw * W @ W.T, sr * ag.R2).X
+            Q = solve_fare(ag.A, ag.C1, ag.E @ ag.E.T + sv * V @ V.T, sq * ag.R1).X
+        except H2LMIError:
+            continue
+        out.append((f"random {k}", control_gain(ag.B, sr * ag.R2, P) / ell,
+                    observer_gain(ag.C1, sq * ag.R1, Q)))
+    return out
+
+
+def _hard_instances(threshold, table):
+    """The instances whose certified gamma is above ``threshold`` times the
+    lower bound in ``table`` ("apriori": results/apriori_families.json;
+    "sweep": the checked-in families sweep)."""
+    if table == "apriori":
+        doc = json.loads((HERE / "results" / "apriori_families.json").read_text())
+        return [r["instance"] for r in doc["rows"]
+                if r.get("gamma") and r["gamma"] > threshold * r["lower_bound"]]
+    return sorted(r["instance"] for r in read_rows(HERE / "results" /
+                                                     "sweep_families.parquet")
+                  if r["method"] == "certified" and np.isfinite(r["gamma"])
+                  and r["gamma"] > threshold * r["lower_bound"])
+
+
+def run(threshold=1.5, perturbed=20, instances=None, out=print, random=0,
+        table="apriori"):
     """Rows ``{instance, descent, best, sweep_best, within_1e-4, starts}``
-    (J / lower bound)."""
+    (J / lower bound), ``random_run``, ``random_within_1e-4`` and
+    ``random_best`` (J / lower bound; inf without random starts)."""
     spec = load_spec(SPEC)
     if instances is None:
-        doc = json.loads((HERE / "results" / "apriori_families.json").read_text())
-        instances = [r["instance"] for r in doc["rows"]
-                     if r.get("gamma") and r["gamma"] > threshold * r["lower_bound"]]
+        instances = _hard_instances(threshold, table)
     sweep = {}
     for r in read_rows(HERE / "results" / "sweep_families.parquet"):
         if np.isfinite(r["J"]):
             sweep[r["instance"]] = min(sweep.get(r["instance"], np.inf), r["J"])
     out(f"{'inst':>4} {'descent':>9} {'best':>9} {'sweep':>9} {'near best':>9} "
-        f"{'starts':>6} {'s':>6}")
+        f"{'starts':>6}" + (f" {'random near/run':>15}" if random else "")
+        + f" {'s':>6}")
     rows = []
     for i in instances:
         p = spec.instance_at(i).problem
@@ -70,15 +118,23 @@ def run(threshold=1.5, perturbed=20, instances=None, out=print):
         F, G = np.asarray(d.F), np.asarray(d.G)
         r = descent_homogeneous(p, _starts(p, F, G, perturbed, i))
         Js = np.array([s["J"] for s in r.data["starts"]])
-        best = min(Js.min(), d.J)
+        # the random starts each run to the end (no probe stage)
+        rand = _random_starts(p, random, i)
+        Jr = np.array([s["J"] for s in descent_homogeneous(
+            p, rand, probe=None).data["starts"]]) if rand else np.zeros(0)
+        best = min(Js.min(), d.J, Jr.min(initial=np.inf))
         row = {"instance": i, "descent": d.J / lb, "best": best / lb,
                "sweep_best": sweep.get(i, np.nan) / lb,
                "within_1e-4": int(np.sum(Js <= best * (1 + 1e-4))),
-               "starts": len(Js), "seconds": time.perf_counter() - t0}
+               "starts": len(Js), "random_run": len(Jr),
+               "random_within_1e-4": int(np.sum(Jr <= best * (1 + 1e-4))),
+               "random_best": Jr.min(initial=np.inf) / lb,
+               "seconds": time.perf_counter() - t0}
         rows.append(row)
         out(f"{i:>4} {row['descent']:>9.4f} {row['best']:>9.4f} "
-            f"{row['sweep_best']:>9.4f} {row['within_1e-4']:>9d} {row['starts']:>6d} "
-            f"{row['seconds']:>6.1f}")
+            f"{row['sweep_best']:>9.4f} {row['within_1e-4']:>9d} {row['starts']:>6d}"
+            + (f" {row['random_within_1e-4']:>7d} / {row['random_run']:>5d}"
+               if random else "") + f" {row['seconds']:>6.1f}")
     below = sum(1 for r in rows if r["best"] <= threshold)
     out(f"{len(rows)} instances above {threshold} x the lower bound in certified "
         f"gamma: the best J of all starts is below {threshold} x the lower bound "
@@ -91,9 +147,16 @@ def main(argv=None):
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     ap.add_argument("--threshold", type=float, default=1.5)
     ap.add_argument("--perturbed", type=int, default=20)
+    ap.add_argument("--random", type=int, default=0, metavar="N",
+                    help="N more starts from LQG gains of random weights")
+    ap.add_argument("--table", choices=("apriori", "sweep"), default="apriori",
+                    help="which table picks the instances (default apriori)")
+    ap.add_argument("--save", metavar="STEM", default=str(HERE / "results" /
+                                                         "multistart"))
     args = ap.parse_args(argv)
-    rec = Recorder(HERE / "results" / "multistart")
-    rec.save(rows=run(args.threshold, args.perturbed, out=rec))
+    rec = Recorder(Path(args.save))
+    rec.save(rows=run(args.threshold, args.perturbed, out=rec, random=args.random,
+                      table=args.table))
 
 
 if __name__ == "__main__":

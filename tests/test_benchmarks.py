@@ -439,7 +439,17 @@ def test_multistart_small():
     rows = multistart.run(instances=[72], perturbed=2, out=lambda *a: None)
     r = rows[0]
     assert 1 <= r["best"] <= r["descent"] and r["within_1e-4"] >= 1
-    assert r["starts"] >= 2
+    assert r["starts"] >= 2 and r["random_run"] == 0
+    # random LQG starts, each run to the end: stabilising draws run, none
+    # ends below the best or the lower bound, and the hard instances'
+    # table (the checked-in sweep) has 72 among them
+    rows = multistart.run(instances=[72], perturbed=0, random=12,
+                          out=lambda *a: None)
+    r = rows[0]
+    assert 1 <= r["random_run"] <= 12
+    assert 1 <= r["best"] <= r["random_best"]
+    assert 72 in multistart._hard_instances(1.5, "sweep")
+    assert 72 not in multistart._hard_instances(1.7, "sweep")
 
 
 def test_descent_in_sweeps_small():
