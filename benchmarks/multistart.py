@@ -3,27 +3,26 @@
 Run ``python -m benchmarks.multistart [--threshold 1.5] [--perturbed 20]
 [--random 0] [--table apriori|sweep] [--save STEM]``.
 
-On the instances of ``benchmarks/specs/families.toml`` whose certified
-gamma is above ``threshold`` times the lower bound in
+On the instances of ``benchmarks/specs/families.toml`` whose certified gamma
+is above ``threshold`` times the lower bound in
 ``results/apriori_families.json`` (``--table sweep``: in the checked-in
 ``results/sweep_families.parquet``), ``descent`` is run again from many more
 starts than it uses: its own design, ``perturbed`` random multiplicative
 perturbations of it (each entry times ``1 + 0.5 N(0, 1)``, seeded by the
 instance), 10 Riccati scalings ``F0 / l`` with ``l`` from ``0.3 l_1`` to
-``3 l_M`` (:func:`h2lmi.methods.descent.riccati_starts`) and ``random``
-starts independent of every design: LQG gains of random weights (``F`` of
-the control Riccati equation with ``C2^T C2 + s W W^T`` and ``R2`` times a
-random factor, divided by a log-uniform ``l`` in ``[l_1, l_M]``; ``G`` of
-the filter Riccati equation likewise; the scales ``s`` log-uniform over
-four decades). Reported per instance: descent's J / lower bound, the best
-J / lower bound of any start, the best of the checked-in sweep
-(``results/sweep_families.parquet``, every method), how many starts ended
-within 1e-4 of the best, and (with ``random``) how many of the random
-starts descent could run (stable at the start; each run to the end, no
-probe stage) and how many of those ended within 1e-4 of the best. When many
-different starts end at the same J, that J is likely the best common
-``(F, G)`` can do, and the gap to the lower bound (the best mode-by-mode
-gains, docs/theory.md section 2) is the lower bound's, not the design's.
+``3 l_M`` (:func:`h2lmi.methods.descent.riccati_starts`) and ``random`` starts
+independent of every design: LQG gains of random weights
+(:func:`h2lmi.methods.descent.random_lqg_starts`, seeded by the instance;
+what ``descent``'s ``random_starts`` option adds). Reported per instance:
+descent's J / lower bound, the best J / lower bound of any start, the best
+of the checked-in sweep (``results/sweep_families.parquet``, every method),
+how many starts ended within 1e-4 of the best, and (with ``random``) how
+many of the random starts descent could run (stable at the start; each run
+to the end, no probe stage) and how many of those ended within 1e-4 of the
+best. When many different starts end at the same J, that J is likely the
+best common ``(F, G)`` can do, and the gap to the lower bound (the best
+mode-by-mode gains, docs/theory.md section 2) is the lower bound's, not the
+design's.
 """
 
 from __future__ import annotations
@@ -38,10 +37,12 @@ import numpy as np
 from h2lmi import design
 from h2lmi.batch.results import read_rows
 from h2lmi.batch.spec import load_spec
-from h2lmi.errors import H2LMIError
 from h2lmi.evaluate.optimal import lower_bound
-from h2lmi.linalg.are import control_gain, observer_gain, solve_care, solve_fare
-from h2lmi.methods.descent import descent_homogeneous, riccati_starts
+from h2lmi.methods.descent import (
+    descent_homogeneous,
+    random_lqg_starts,
+    riccati_starts,
+)
 
 from .record import Recorder
 
@@ -56,28 +57,6 @@ def _starts(problem, F, G, perturbed, seed):
         out.append((f"perturbed {k}", F * (1 + 0.5 * rng.standard_normal(F.shape)),
                     G * (1 + 0.5 * rng.standard_normal(G.shape))))
     return out + riccati_starts(problem, count=10, span=(0.3, 3.0))
-
-
-def _random_starts(problem, count, seed):
-    """``count`` LQG gain pairs of random weights (module docstring), as
-    ``(name, F, G)``; draws whose Riccati equations fail are skipped."""
-    ag = problem.agent
-    rng = np.random.default_rng([13, seed])
-    lam = np.asarray(problem.graph.eigenvalues)
-    out = []
-    for k in range(count):
-        W = rng.standard_normal((ag.n, ag.n))
-        V = rng.standard_normal((ag.n, ag.n))
-        sw, sv, sr, sq = 10.0 ** rng.uniform(-2, 2, 4)
-        ell = float(np.exp(rng.uniform(np.log(lam.min()), np.log(lam.max()))))
-        try:
-            P = solve_care(ag.A, ag.B, ag.C2.T @ ag.C2 + sw * W @ W.T, sr * ag.R2).X
-            Q = solve_fare(ag.A, ag.C1, ag.E @ ag.E.T + sv * V @ V.T, sq * ag.R1).X
-        except H2LMIError:
-            continue
-        out.append((f"random {k}", control_gain(ag.B, sr * ag.R2, P) / ell,
-                    observer_gain(ag.C1, sq * ag.R1, Q)))
-    return out
 
 
 def _hard_instances(threshold, table):
@@ -119,7 +98,7 @@ def run(threshold=1.5, perturbed=20, instances=None, out=print, random=0,
         r = descent_homogeneous(p, _starts(p, F, G, perturbed, i))
         Js = np.array([s["J"] for s in r.data["starts"]])
         # the random starts each run to the end (no probe stage)
-        rand = _random_starts(p, random, i)
+        rand = random_lqg_starts(p, random, seed=i)
         Jr = np.array([s["J"] for s in descent_homogeneous(
             p, rand, probe=None).data["starts"]]) if rand else np.zeros(0)
         best = min(Js.min(), d.J, Jr.min(initial=np.inf))

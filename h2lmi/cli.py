@@ -149,7 +149,8 @@ def _check_output(path, suffixes):
 
 def _descent_options(args):
     return {"maxiter": args.maxiter, "gain_cap": args.gain_cap,
-            "lb_rtol": args.lb_rtol}
+            "lb_rtol": args.lb_rtol, "random_starts": args.random_starts,
+            "seed": args.seed}
 
 
 def _solver_options(args):
@@ -523,6 +524,10 @@ def _add_descent_arguments(p):
     g.add_argument("--lb-rtol", dest="lb_rtol", type=float, help="stop every "
                    "start once one is within this of the lower bound, which no "
                    "gains beat (default: 5e-5; 0: run every start to the end)")
+    g.add_argument("--random-starts", dest="random_starts", type=int, metavar="N",
+                   help="N more starts from LQG gains of random weights, for a "
+                   "wider (slower) search (default: 0)")
+    g.add_argument("--seed", type=int, help="seed of --random-starts (default: 0)")
 
 
 def _subparser(sub, name, summary, description, examples, exit_codes=EXIT_CODES):
@@ -626,7 +631,8 @@ def build_parser():
         ["h2lmi tune", "h2lmi tune my.toml --method certified -o gains.mat",
          "h2lmi tune paper-heterogeneous --method lmi --json",
          "h2lmi tune --method descent --maxiter 200 --gain-cap 1e3",
-         "h2lmi tune --method descent --lb-rtol 0 --json --details"])
+         "h2lmi tune --method descent --lb-rtol 0 --json --details",
+         "h2lmi tune my.toml --method descent --random-starts 50 --seed 1"])
     _problem_argument(p)
     p.add_argument("--method", default="riccati", choices=list(METHODS),
                    help="design method (default: riccati)")

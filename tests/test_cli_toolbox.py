@@ -202,3 +202,22 @@ def test_default_horizon_lets_a_fast_design_converge(capsys, tmp_path, hom):
     rc, out, _ = run(["simulate", str(path), "--no-noise", "--json"], capsys)
     doc = json.loads(out)
     assert rc == 0 and doc["t_final"] == 50.0 and doc["containment"]["converged"]
+
+
+def test_descent_random_starts_from_the_cli(capsys):
+    """--random-starts N --seed S add N random LQG starts (recorded under
+    "random k" names in the details); the same seed, the same design; a
+    negative count is a one-line error, exit 2."""
+    args = ["tune", "--method", "descent", "--random-starts", "3", "--seed", "1",
+            "--json", "--details"]
+    rc, out, err = run(args, capsys)
+    assert rc == 0 and err == ""
+    doc = json.loads(out)
+    names = [s["start"] for s in doc["details"]["starts"]]
+    assert any(n.startswith("random ") for n in names) and "riccati" in names
+    assert json.loads(run(args, capsys)[1])["F"] == doc["F"]
+    rc, _, err = run(["tune", "--method", "descent", "--random-starts", "-1"],
+                     capsys)
+    assert rc == 2 and "random_starts" in err and len(err.strip().splitlines()) == 1
+    rc, _, err = run(["tune", "--random-starts", "2"], capsys)
+    assert rc == 2 and "random_starts" in err

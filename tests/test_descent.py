@@ -15,6 +15,7 @@ from h2lmi.evaluate.cascade import CascadeModes
 from h2lmi.evaluate.posteriori import a_posteriori_certificate
 from h2lmi.linalg import lyap
 from h2lmi.linalg.checks import hurwitz
+from h2lmi.methods import descent
 from h2lmi.methods.descent import (
     KronModes,
     bfgs,
@@ -491,3 +492,54 @@ def test_descent_reuses_the_kalman_gains_a_certified_design_records(hom):
 def test_descent_refuses_malformed_starting_gains(hom, initial):
     with pytest.raises(ParameterError, match="initial"):
         design(hom, "descent", initial=initial)
+
+
+@settings(max_examples=15)
+@given(homogeneous_problems(max_followers=5))
+def test_random_lqg_starts_are_lqg_gains(problem):
+    """Every random start is a pair of LQG gains: A + G C1 is Hurwitz (a
+    stabilizing filter Riccati solution), and so is A + l B F for every l
+    at least half the draw's own l (F = F_lqr / l and the LQR loop's gain
+    margin [1/2, inf) for a positive definite state weight), in particular
+    at l_M. The same seed gives the same starts to the bit, another seed
+    others."""
+    starts = descent.random_lqg_starts(problem, 6, seed=3)
+    again = descent.random_lqg_starts(problem, 6, seed=3)
+    assert len(starts) == len(again) <= 6
+    for (na, Fa, Ga), (nb, Fb, Gb) in zip(starts, again):
+        assert na == nb and np.array_equal(Fa, Fb) and np.array_equal(Ga, Gb)
+    ag = problem.agent
+    l_M = float(np.max(problem.graph.eigenvalues))
+    for _, F, G in starts:
+        assert hurwitz(ag.A + G @ ag.C1).all()
+        assert hurwitz(ag.A + l_M * ag.B @ F).all()
+    other = descent.random_lqg_starts(problem, 6, seed=4)
+    if starts and other:
+        assert not np.array_equal(starts[0][1], other[0][1])
+    assert descent.random_lqg_starts(problem, 0) == []
+
+
+@pytest.mark.parametrize("option", [{"random_starts": -1}, {"random_starts": 2.5},
+                                    {"random_starts": True}, {"seed": -3},
+                                    {"seed": "a"}])
+def test_descent_refuses_bad_random_start_options(hom, option):
+    with pytest.raises(ParameterError, match="random_starts|seed"):
+        design(hom, "descent", **option)
+
+
+def test_random_starts_find_lower_minima():
+    """benchmarks/multistart.py: on families instances 60 and 108 random LQG
+    starts found minima the designs' starts miss (1.356 -> 1.195 and 1.624
+    -> 1.390 x the lower bound). descent with 20 of them finds them too, and
+    the runs from the designs' starts are still there (the random ones are
+    added, not substituted)."""
+    for index, before, after in ((60, 1.3562, 1.1955), (108, 1.6240, 1.3911)):
+        problem = families_instance(index)
+        plain = design(problem, "descent")
+        wide = design(problem, "descent", random_starts=20)
+        assert plain.J / plain.lower_bound == pytest.approx(before, abs=1e-3)
+        assert wide.J / wide.lower_bound == pytest.approx(after, abs=1e-3)
+        assert wide.J >= wide.lower_bound
+        names = {run["start"] for run in wide.design.data["starts"]}
+        assert {run["start"] for run in plain.design.data["starts"]} <= names
+        assert any(name.startswith("random ") for name in names)

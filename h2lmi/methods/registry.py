@@ -151,7 +151,7 @@ def _checked_starts(initial):
 def descent_method(problem, *, starts=DEFAULT_STARTS, initial=None,
                    max_starts=None, gain_cap=1e4, maxiter=1000, rel_gap=1e-7,
                    probe=descent.PROBE, keep=descent.KEEP, lb_rtol=descent.LB_RTOL,
-                   settings=None):
+                   random_starts=0, seed=0, settings=None):
     """Method ``descent`` for homogeneous problems: BFGS on the exact cost
     (:func:`h2lmi.methods.descent.descent_homogeneous`) from the designs of the
     ``starts`` methods, or from ``initial`` gains ``[(name, F, G), ...]``
@@ -161,7 +161,10 @@ def descent_method(problem, *, starts=DEFAULT_STARTS, initial=None,
     ``settings`` (a :class:`~h2lmi.linalg.sdp.SolverSettings`) goes to the LMI
     starting designs; the other options to the descent itself (``lb_rtol``:
     stop once a run is within this of the lower bound, 0 to run every
-    start to the end).
+    start to the end). ``random_starts``: this many more starts that depend
+    on no design, LQG gains of random weights drawn with ``seed``
+    (:func:`h2lmi.methods.descent.random_lqg_starts`): a wider, slower
+    search for instances whose designs all end far from the lower bound.
     """
     if isinstance(starts, str):
         starts = (starts,)
@@ -182,8 +185,9 @@ def descent_method(problem, *, starts=DEFAULT_STARTS, initial=None,
             # design not spent again)
             initial += [("kalman", F, G) for _, F, G in
                         _descent_starts(problem, ("certified",), settings)]
+    extra = descent.random_lqg_starts(problem, random_starts, seed)
     return descent.descent_homogeneous(
-        problem, list(initial) + descent.riccati_starts(problem),
+        problem, list(initial) + descent.riccati_starts(problem) + extra,
         max_starts=max_starts, gain_cap=gain_cap, maxiter=maxiter, rel_gap=rel_gap,
         probe=probe, keep=keep, lb_rtol=lb_rtol)
 
