@@ -173,6 +173,8 @@ def descent_method(problem, *, starts=DEFAULT_STARTS, initial=None,
         raise ParameterError(f"descent: unknown start method(s) "
                              f"{', '.join(sorted(unknown))} (choose from "
                              f"{', '.join(START_METHODS)})")
+    # validated (and drawn) before any starting design is computed
+    extra = descent.random_lqg_starts(problem, random_starts, seed)
     if initial is None:
         initial = _descent_starts(problem, starts, settings)
     else:
@@ -185,7 +187,6 @@ def descent_method(problem, *, starts=DEFAULT_STARTS, initial=None,
             # design not spent again)
             initial += [("kalman", F, G) for _, F, G in
                         _descent_starts(problem, ("certified",), settings)]
-    extra = descent.random_lqg_starts(problem, random_starts, seed)
     return descent.descent_homogeneous(
         problem, list(initial) + descent.riccati_starts(problem) + extra,
         max_starts=max_starts, gain_cap=gain_cap, maxiter=maxiter, rel_gap=rel_gap,

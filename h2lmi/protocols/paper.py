@@ -74,7 +74,7 @@ def modes_hurwitz(problem, F, G, A_modes):
 
     In the coordinates ``(l x, l x - w)`` each mode system is block
     triangular (docs/theory.md section 1), so its eigenvalues are those of
-    ``A + G C1`` (once per gain pair) and of ``A + l_i B F``, 2.7-4x faster
+    ``A + G C1`` (once per gain pair) and of ``A + l_i B F``, 2.6-4x faster
     than the ``2n x 2n`` eigenvalues at n = 2..6 (benchmarks/README.md,
     ``certified_time``). Where the abscissa so found is within
     :data:`BLOCK_DECISION_BAND` (relative) of the threshold
