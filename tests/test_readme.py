@@ -71,13 +71,14 @@ def test_homogeneous_table_matches_the_readme(table):
         assert status == r.status, row.method
         cert = row.certificates or {}
         # Riccati-only numbers to the printed digit; results of iterative
-        # solvers (LMI, BFGS) to 1e-4; the a-priori certificate of gains it
-        # does not fit tightly (descent's) to 1 % (the margin ladder's rung)
+        # solvers (LMI, BFGS) to 1e-4; the a-priori certificates to 1e-3 (of
+        # gains they do not fit tightly, descent's, the margin ladder's rung
+        # can move; 1e-2 let a README cell stay 0.07 % off, 2.945 for 2.94281)
         it = 0.0 if row.method in ("riccati", "li2017") else 1e-4
         for cell, value, what, rel in (
                 (gamma, r.gamma, "gamma", it), (J, r.J, "J", it),
                 (ratio, r.J / lb, "J / LB", it),
-                (apri, cert.get("a_priori_gamma"), "a priori", 1e-2),
+                (apri, cert.get("a_priori_gamma"), "a priori", 1e-3),
                 (apost, cert.get("a_posteriori_gamma"), "a posteriori", it)):
             assert _agrees(cell, value, rel), (row.method, what, cell, value)
 
