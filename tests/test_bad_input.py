@@ -172,6 +172,11 @@ def test_cli_bad_values_exit_2(argv, text, tmp_path, capsys):
     ("[instance]\nfollowers = 1000000000000\n", "followers"),
     ("[instance]\nn = {min = 0, max = 3}\n", "n"),
     ('[options.descent]\nmaxiter = "x"\n', "maxiter"),
+    # negative counts, seeds and tolerances: refused once, not per instance
+    ("[options.descent]\nmaxiter = -5\n", "maxiter"),
+    ("[options.descent]\nrandom_starts = -4\n", "random_starts"),
+    ("[options.descent]\nlb_rtol = -1e-3\n", "lb_rtol"),
+    ("[options.riccati]\ndelta = -0.1\n", "delta"),
 ])
 def test_bad_spec_values_are_refused_up_front(body, text, tmp_path, capsys):
     spec = tmp_path / "s.toml"

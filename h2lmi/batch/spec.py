@@ -240,7 +240,9 @@ def _check_value(key, value, default):
 def _check_option_types(where, method, function, options):
     """A method option must have the type of its default (an integer where
     the default is an integer, a finite number where it is a float, ...),
-    so a bad value is refused before any instance runs."""
+    and not be negative where the default is a number >= 0 (counts, seeds,
+    tolerances, caps, regularisations: no method takes a negative one), so a
+    bad value is refused before any instance runs, not once per instance."""
     import inspect
     defaults = {k: p.default for k, p in inspect.signature(function).parameters.items()
                 if p.default is not inspect.Parameter.empty}
@@ -265,6 +267,10 @@ def _check_option_types(where, method, function, options):
                     if isinstance(d, float) else "a string")
             raise ParameterError(f"{where}: [options.{method}] {k} must be "
                                  f"{want} like its default {d!r}, got {v!r}")
+        if isinstance(d, int | float) and not isinstance(d, bool) and d >= 0 \
+                and v < 0:
+            raise ParameterError(f"{where}: [options.{method}] {k} must be >= 0 "
+                                 f"like its default {d!r}, got {v!r}")
 
 
 def spec_from_dict(data, *, where="spec"):
