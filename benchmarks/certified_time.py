@@ -29,7 +29,10 @@ line search asks for. ``--variants full-eig,kron``: the stability of every
 mode decided from the eigenvalues of its ``2n x 2n`` matrix (the code
 before :func:`h2lmi.protocols.paper.modes_hurwitz` used the triangular
 blocks; a test double) against the code. These doubles give the same
-numbers to the bit, so gamma must not move.
+numbers to the bit, so gamma must not move. ``--variants kron,refine-1.05``:
+the code against ``certified(refine_above=1.05)`` (descent's schedule as a
+candidate whenever the best bound is above 1.05 times the lower bound,
+instead of 2): more search, lower bounds, more time.
 """
 
 from __future__ import annotations
@@ -50,7 +53,9 @@ from h2lmi.methods import descent
 from .record import Recorder
 
 SPEC = Path(__file__).parent / "specs" / "families.toml"
-VARIANTS = ("kron", "cascade", "one-by-one", "eager", "full-eig")
+VARIANTS = ("kron", "cascade", "one-by-one", "eager", "full-eig", "refine-1.05")
+#: Variants that are the code with other options of ``certified``.
+OPTIONS = {"refine-1.05": {"refine_above": 1.05}}
 
 
 def _variant(name):
@@ -58,7 +63,7 @@ def _variant(name):
     refinement's descent on the cascade evaluation; "one-by-one": the
     Kronecker evaluation one gain pair per call; "eager": every pair's
     gradient solved with its J), as a context manager."""
-    if name == "kron":
+    if name == "kron" or name in OPTIONS:
         return nullcontext()
     if name == "one-by-one":
         return patch.object(descent, "KronModes", _OneByOne)
@@ -131,7 +136,7 @@ def run(first=0, count=30, out=print, variants=("kron", "cascade")):
         for v in variants:
             with _variant(v):
                 t0 = time.perf_counter()
-                r = design(problem, "certified")
+                r = design(problem, "certified", **OPTIONS.get(v, {}))
                 row[f"{v}_s"] = time.perf_counter() - t0
             row[f"{v}_gamma"] = r.gamma
         row["ratio"] = row[f"{b}_gamma"] / row[f"{a}_gamma"]
@@ -166,7 +171,8 @@ def main(argv=None):
     if len(variants) != 2 or not set(variants) <= set(VARIANTS):
         ap.error(f"--variants: two of {', '.join(VARIANTS)}")
     name = "certified_time" + ("" if variants == ("kron", "cascade")
-                               else "_" + "_".join(variants).replace("-", ""))
+                               else "_" + "_".join(variants).replace("-", "")
+                               .replace(".", ""))
     rec = Recorder(Path(__file__).parent / "results" / name)
     rec.save(rows=run(args.first, args.count, out=rec, variants=variants))
 

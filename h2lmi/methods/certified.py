@@ -25,11 +25,12 @@ spectra they can be far better than the Kalman structure) unless their
 exact ``J`` is already above the best certified bound (no certificate of
 them can be lower), and the best certified candidate is reported. When the
 recipe's gains are the best so far, nothing verified, or the best bound is
-more than :data:`RICCATI_REFINE` times the lower bound or the recipe gains'
-``J``, descent from them is tried too; when nothing verified at all, the
-common-``P`` LMI alternation of :mod:`h2lmi.methods.lmi_designs`
-(``data["fallback"]`` says why). When the best bound is still more than
-:data:`RICCATI_REFINE` times the lower bound (or nothing verified), method
+more than ``refine_above`` (default :data:`RICCATI_REFINE`) times the lower
+bound or :data:`RICCATI_REFINE` times the recipe gains' ``J``, descent from
+them is tried too; when nothing verified at all, the common-``P`` LMI
+alternation of :mod:`h2lmi.methods.lmi_designs` (``data["fallback"]`` says
+why). When the best bound is still more than ``refine_above`` times the
+lower bound (or nothing verified), method
 ``descent``'s own schedule from the Kalman-route, recipe and ``lmi-free``
 gains is certified as one more candidate (``source = "descent"``).
 """
@@ -275,6 +276,8 @@ class _Options:
     tried: list
     lower_bound: float | None = None
     interval: tuple | None = None
+    #: "far from optimal": the best bound above this times the lower bound
+    refine_above: float = 2.0
     #: refinement results by refined gains: descents from different
     #: starts share the Riccati-scaled starts and can end at the same gains
     #: (families instance 23: twice, 12 s of certificates each time)
@@ -461,7 +464,8 @@ def _near_optimal(opts, cert):
 
 def certified_homogeneous_design(problem, *, degree=DEFAULT_DEGREE, graphs=None,
                                  refine=True, gain_cap=1e3, maxiter=200,
-                                 settings=None, **solver):
+                                 refine_above=RICCATI_REFINE, settings=None,
+                                 **solver):
     """Method ``certified`` (homogeneous): see the module docstring.
 
     Parameters
@@ -483,6 +487,15 @@ def certified_homogeneous_design(problem, *, degree=DEFAULT_DEGREE, graphs=None,
         common ``F`` with the Kalman ``G`` is several times the lower bound
         on some of the families instances, descent's free ``G`` 1.0x-1.1x).
         Not used for graph families.
+    refine_above : float
+        When the best certified bound so far is above this times the lower
+        bound, the recipe's gains are refined as well and method
+        ``descent``'s own schedule is certified as one more candidate
+        (module docstring). Lower values search more: 1.05 instead of the
+        default 2 gave lower bounds on 10 of the first 60 families
+        instances (20: 1.21 -> 1.01 x the lower bound, 23: 1.33 -> 1.14,
+        48: 1.13 -> 1.01), none higher, in 1.96x the time
+        (benchmarks/README.md, "certified's refine_above").
     settings : SolverSettings, optional
         Conic solver settings (also as keyword options, e.g. ``solver``).
 
@@ -502,6 +515,7 @@ def certified_homogeneous_design(problem, *, degree=DEFAULT_DEGREE, graphs=None,
     degree = _check_degree(degree)
     gain_cap = positive_scalar("gain_cap", gain_cap)
     maxiter = positive_int("maxiter", maxiter, minimum=0)
+    refine_above = positive_scalar("refine_above", refine_above)
     if not isinstance(refine, bool):
         raise ParameterError(f"refine must be True or False, got {refine!r}")
     st = SolverSettings.from_options(settings, **solver)
@@ -511,7 +525,7 @@ def certified_homogeneous_design(problem, *, degree=DEFAULT_DEGREE, graphs=None,
     opts = _Options(degree, gain_cap, maxiter, st, tried,
                     None if graphs is not None else _lower_bound_or_none(problem),
                     (min(s.lambda_min for s in spectra),
-                     max(s.lambda_max for s in spectra)))
+                     max(s.lambda_max for s in spectra)), refine_above)
     cands, info = _kalman_route(problem, spectra, graphs, refine, opts)
     if graphs is None and not _near_optimal(
             opts, min((c[1] for c in cands), key=lambda c: c.gamma,
@@ -614,10 +628,11 @@ def _riccati_route(problem, cands, refine, opts):
 
 def _far(cands, opts):
     """Nothing certified yet, or the best bound is more than
-    :data:`RICCATI_REFINE` times the lower bound."""
+    ``opts.refine_above`` (default :data:`RICCATI_REFINE`) times the lower
+    bound."""
     best = min((c[1].gamma for c in cands), default=None)
     return best is None or (opts.lower_bound is not None
-                            and best > RICCATI_REFINE * opts.lower_bound)
+                            and best > opts.refine_above * opts.lower_bound)
 
 
 def _descent_route(problem, opts):
