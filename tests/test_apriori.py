@@ -288,6 +288,32 @@ def test_descent_route_on_an_instance_far_from_the_lower_bound():
     assert d.design.bounds["a_priori_riccati"] > 10 * lb
 
 
+def test_refine_above_searches_more():
+    """Families instance 20: the best bound of the default routes is 1.21 x
+    the lower bound, below refine_above = 2, so descent's schedule is not
+    tried; with refine_above = 1.05 it is, and its gains certify 1.0101 x
+    (benchmarks/certified_time.py --variants kron,refine-1.05). Both bounds
+    are certified and at least J, and J agrees with python-control's full
+    error system."""
+    p = families_instance(20)
+    lb = lower_bound(p)
+    default = design(p, "certified")
+    wide = design(p, "certified", refine_above=1.05)
+    assert default.design.data.source != "descent"
+    assert wide.design.data.source == "descent"
+    assert default.gamma / lb == pytest.approx(1.2085, abs=1e-3)
+    assert wide.gamma / lb == pytest.approx(1.0101, abs=1e-3)
+    for d in (default, wide):
+        assert d.status == "certified" and lb <= d.J <= d.gamma
+        assert abs(h2_cost(p, d.F, d.G, method="full").J - d.J) <= 1e-8 * d.J
+
+
+@pytest.mark.parametrize("value", [0, -1.0, "x", True, float("nan")])
+def test_refine_above_must_be_positive(hom, value):
+    with pytest.raises(ParameterError, match="refine_above"):
+        design(hom, "certified", refine_above=value)
+
+
 def test_interval_margin_when_the_interval_stable_gains_do_not_certify():
     """Families instance 33 (n = 4, a 12-follower grid): the refinement's
     gains leave A + l B F unstable between the eigenvalues, the

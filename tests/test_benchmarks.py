@@ -290,6 +290,10 @@ def test_certified_time_small():
     row = certified_time.run(first=0, count=1, out=lambda *a: None)[0]
     assert row["kron_gamma"] >= row["lower_bound"]
     assert row["cascade_gamma"] >= row["lower_bound"]
+    # refine_above = 1.05 only adds candidates: never a higher bound
+    row = certified_time.run(first=20, count=1, out=lambda *a: None,
+                             variants=("kron", "refine-1.05"))[0]
+    assert row["ratio"] <= 1 and row["refine-1.05_gamma"] >= row["lower_bound"]
     for double in ("one-by-one", "eager", "full-eig"):
         row = certified_time.run(first=0, count=1, out=lambda *a: None,
                                  variants=(double, "kron"))[0]

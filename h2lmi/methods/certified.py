@@ -492,10 +492,10 @@ def certified_homogeneous_design(problem, *, degree=DEFAULT_DEGREE, graphs=None,
         bound, the recipe's gains are refined as well and method
         ``descent``'s own schedule is certified as one more candidate
         (module docstring). Lower values search more: 1.05 instead of the
-        default 2 gave lower bounds on 10 of the first 60 families
-        instances (20: 1.21 -> 1.01 x the lower bound, 23: 1.33 -> 1.14,
-        48: 1.13 -> 1.01), none higher, in 1.96x the time
-        (benchmarks/README.md, "certified's refine_above").
+        default 2 gave bounds lower by more than 1e-4 on 9 of the first 60
+        families instances (20: 1.21 -> 1.01 x the lower bound, 23: 1.33 ->
+        1.14, 48: 1.13 -> 1.01), none higher, in 1.98x the time
+        (benchmarks/README.md, "More search in certified").
     settings : SolverSettings, optional
         Conic solver settings (also as keyword options, e.g. ``solver``).
 
