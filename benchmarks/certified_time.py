@@ -28,11 +28,15 @@ against the code, which solves them only for the pairs whose gradient the
 line search asks for. ``--variants full-eig,kron``: the stability of every
 mode decided from the eigenvalues of its ``2n x 2n`` matrix (the code
 before :func:`h2lmi.protocols.paper.modes_hurwitz` used the triangular
-blocks; a test double) against the code. These doubles give the same
-numbers to the bit, so gamma must not move. ``--variants kron,refine-1.05``:
-the code against ``certified(refine_above=1.05)`` (descent's schedule as a
-candidate whenever the best bound is above 1.05 times the lower bound,
-instead of 2): more search, lower bounds, more time.
+blocks; a test double) against the code. ``--variants full-grid,kron``: the
+interval grid of :func:`h2lmi.evaluate.apriori.stable_on_interval` tested
+whole (the code before :func:`h2lmi.linalg.checks.all_hurwitz` stopped at
+the first unstable chunk; a test double) against the code. These doubles
+give the same numbers to the bit, so gamma must not move.
+``--variants kron,refine-1.05``: the code against
+``certified(refine_above=1.05)`` (descent's schedule as a candidate
+whenever the best bound is above 1.05 times the lower bound, instead of
+2): more search, lower bounds, more time.
 """
 
 from __future__ import annotations
@@ -53,7 +57,8 @@ from h2lmi.methods import descent
 from .record import Recorder
 
 SPEC = Path(__file__).parent / "specs" / "families.toml"
-VARIANTS = ("kron", "cascade", "one-by-one", "eager", "full-eig", "refine-1.05")
+VARIANTS = ("kron", "cascade", "one-by-one", "eager", "full-eig", "full-grid",
+            "refine-1.05")
 #: Variants that are the code with other options of ``certified``.
 OPTIONS = {"refine-1.05": {"refine_above": 1.05}}
 
@@ -71,6 +76,9 @@ def _variant(name):
         return patch.object(descent, "KronModes", _Eager)
     if name == "full-eig":
         return patch.object(descent, "modes_hurwitz", _full_eig)
+    if name == "full-grid":
+        from h2lmi.evaluate import apriori
+        return patch.object(apriori, "all_hurwitz", _whole_grid)
     current = descent.descent_homogeneous
 
     def cascade(problem, initial, **options):
@@ -113,6 +121,12 @@ def _full_eig(problem, F, G, A_modes):
     """Mode stability from the ``2n x 2n`` eigenvalues (the previous code)."""
     from h2lmi.linalg.checks import hurwitz
     return hurwitz(A_modes)
+
+
+def _whole_grid(A, *, rtol):
+    """The interval grid tested whole (the previous code)."""
+    from h2lmi.linalg.checks import hurwitz
+    return bool(hurwitz(A, rtol=rtol).all())
 
 
 def run(first=0, count=30, out=print, variants=("kron", "cascade")):

@@ -334,6 +334,29 @@ def test_interval_margin_when_the_interval_stable_gains_do_not_certify():
     assert abs(h2_cost(p, d.F, d.G, method="full").J - d.J) <= 1e-8 * d.J
 
 
+@settings(max_examples=40)
+@given(st.integers(0, 2**32 - 1), st.integers(1, 300), st.integers(1, 5),
+       st.sampled_from([1, 7, 64, 1000]))
+def test_all_hurwitz_is_hurwitz_all(seed, K, n, chunk):
+    """The chunked, early-stopping test answers as the whole stack's
+    hurwitz(...).all(), with stable, unstable and near-boundary matrices (a
+    shift puts one matrix's abscissa within 1e-13 of the threshold) at random
+    places, for any chunk size."""
+    from h2lmi.linalg.checks import STABILITY_RTOL, all_hurwitz, hurwitz
+    from h2lmi.linalg.checks import spectral_abscissa as sa
+    rng = np.random.default_rng(seed)
+    A = rng.standard_normal((K, n, n)) - 3.0 * np.eye(n)
+    kind = rng.integers(0, 3)
+    if kind == 1:                                   # one unstable matrix
+        A[rng.integers(K)] += 10 * np.eye(n)
+    elif kind == 2:                                 # one at the threshold
+        k = rng.integers(K)
+        A[k] -= (sa(A[k]) + STABILITY_RTOL * (1 + np.linalg.norm(A[k]))
+                 + rng.choice([-1e-13, 1e-13])) * np.eye(n)
+    assert all_hurwitz(A, chunk=chunk) == bool(hurwitz(A).all())
+    assert all_hurwitz(A, rtol=1e-3, chunk=chunk) == bool(hurwitz(A, rtol=1e-3).all())
+
+
 def test_stable_on_interval_margin():
     """A scalar agent x' = x + l u with F = -1/l0: A + l B F = 1 - l / l0 is
     stable exactly for l > l0; a margin asks 1 - l / l0 < -margin (1 + |1 -

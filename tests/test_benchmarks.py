@@ -287,6 +287,11 @@ def test_certified_time_small():
         with certified_time._variant("full-eig"):
             design(paper, "certified")
     assert full.call_count == calls["kron"]
+    with patch.object(certified_time, "_whole_grid",
+                      wraps=certified_time._whole_grid) as whole:
+        with certified_time._variant("full-grid"):
+            design(paper, "certified")
+    assert whole.call_count > 0
     row = certified_time.run(first=0, count=1, out=lambda *a: None)[0]
     assert row["kron_gamma"] >= row["lower_bound"]
     assert row["cascade_gamma"] >= row["lower_bound"]
@@ -294,7 +299,7 @@ def test_certified_time_small():
     row = certified_time.run(first=20, count=1, out=lambda *a: None,
                              variants=("kron", "refine-1.05"))[0]
     assert row["ratio"] <= 1 and row["refine-1.05_gamma"] >= row["lower_bound"]
-    for double in ("one-by-one", "eager", "full-eig"):
+    for double in ("one-by-one", "eager", "full-eig", "full-grid"):
         row = certified_time.run(first=0, count=1, out=lambda *a: None,
                                  variants=(double, "kron"))[0]
         assert row["ratio"] == 1

@@ -17,6 +17,7 @@ __all__ = [
     "Check",
     "STABILITY_RTOL",
     "hurwitz",
+    "all_hurwitz",
     "first_unstable",
     "Certificate",
     "check_negative_definite",
@@ -148,6 +149,31 @@ def hurwitz(A, *, rtol=STABILITY_RTOL):
     (at least 1-d)."""
     alpha, margin = _abscissa_and_margin(A, rtol)
     return alpha < -margin
+
+
+#: :func:`all_hurwitz` tests this many matrices per LAPACK batch.
+HURWITZ_CHUNK = 64
+
+
+def all_hurwitz(A, *, rtol=STABILITY_RTOL, chunk=HURWITZ_CHUNK):
+    """Whether every matrix of the stack ``A`` (shape ``(K, n, n)``) is
+    Hurwitz by the rule of :func:`hurwitz`, stopping at the first chunk
+    with one that is not.
+
+    The chunks are taken coarse to fine (every ``K // chunk``-th matrix
+    first), so a stack that samples a parameter interval in order, with an
+    unstable band anywhere in it, is usually refused after one chunk. The
+    answer is ``hurwitz(A).all()``: each matrix's eigenvalues are computed on
+    their own, whatever else is in its batch (tests/test_apriori.py).
+    """
+    A = np.asarray(A, dtype=float)
+    K = A.shape[0]
+    stride = max(1, K // max(1, chunk))
+    order = np.concatenate([np.arange(s, K, stride) for s in range(stride)])
+    for start in range(0, K, chunk):
+        if not hurwitz(A[order[start:start + chunk]], rtol=rtol).all():
+            return False
+    return True
 
 
 def first_unstable(A):
