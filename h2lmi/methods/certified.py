@@ -277,7 +277,7 @@ class _Options:
     lower_bound: float | None = None
     interval: tuple | None = None
     #: "far from optimal": the best bound above this times the lower bound
-    refine_above: float = 2.0
+    refine_above: float = RICCATI_REFINE
     #: refinement results by refined gains: descents from different
     #: starts share the Riccati-scaled starts and can end at the same gains
     #: (families instance 23: twice, 12 s of certificates each time)
