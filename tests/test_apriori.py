@@ -289,10 +289,12 @@ def test_descent_route_on_an_instance_far_from_the_lower_bound():
 
 
 def test_refine_above_searches_more():
-    """Families instance 20: the best bound of the default routes is 1.21 x
-    the lower bound, below refine_above = 2, so descent's schedule is not
-    tried; with refine_above = 1.05 it is, and its gains certify 1.0101 x
-    (benchmarks/certified_time.py --variants kron,refine-1.05). Both bounds
+    """Families instance 20: the best bound of the default routes is 1.2085
+    x the lower bound (certified's row of the checked-in families table),
+    below refine_above = 2, so descent's schedule is not tried; with
+    refine_above = 1.05 it is, and its gains certify 1.0101 x (the
+    a-priori certificate of the table's descent row is 1.0101 x too;
+    benchmarks/certified_time.py --variants kron,refine-1.05). Both bounds
     are certified and at least J, and J agrees with python-control's full
     error system."""
     p = families_instance(20)

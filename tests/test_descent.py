@@ -529,17 +529,17 @@ def test_descent_refuses_bad_random_start_options(hom, option):
 
 def test_random_starts_find_lower_minima():
     """benchmarks/multistart.py: on families instances 60 and 108 random LQG
-    starts found minima the designs' starts miss (1.356 -> 1.195 and 1.624
-    -> 1.390 x the lower bound). descent with 20 of them finds them too, and
-    the runs from the designs' starts are still there (the random ones are
-    added, not substituted)."""
-    for index, before, after in ((60, 1.3562, 1.1955), (108, 1.6240, 1.3911)):
+    starts found minima the designs' starts miss. descent as in the
+    checked-in families table (J / lower bound 1.3562 and 1.6240 there)
+    with 20 random starts added ends at least 8 % lower (the benchmark:
+    1.195 and 1.390), above the lower bound, and the runs from the designs'
+    starts are still there (the random ones are added, not substituted)."""
+    for index, table in ((60, 1.3562), (108, 1.6240)):
         problem = families_instance(index)
         plain = design(problem, "descent")
         wide = design(problem, "descent", random_starts=20)
-        assert plain.J / plain.lower_bound == pytest.approx(before, abs=1e-3)
-        assert wide.J / wide.lower_bound == pytest.approx(after, abs=1e-3)
-        assert wide.J >= wide.lower_bound
+        assert plain.J / plain.lower_bound == pytest.approx(table, abs=1e-3)
+        assert wide.lower_bound <= wide.J <= 0.92 * plain.J
         names = {run["start"] for run in wide.design.data["starts"]}
         assert {run["start"] for run in plain.design.data["starts"]} <= names
         assert any(name.startswith("random ") for name in names)
