@@ -123,6 +123,9 @@ def test_mode_stability_from_the_triangular_blocks(problem):
     assert np.array_equal(modes_hurwitz(problem, Fs, Gs, A), full)
     with patch.object(paper, "BLOCK_DECISION_BAND", 0.0):
         assert np.array_equal(modes_hurwitz(problem, Fs, Gs, A), full)
+    # every decision by the 2n x 2n fallback (the band's own code path)
+    with patch.object(paper, "BLOCK_DECISION_BAND", np.inf):
+        assert np.array_equal(modes_hurwitz(problem, Fs, Gs, A), full)
     # one pair (no batch axis) as well
     assert np.array_equal(modes_hurwitz(problem, F, G, A[-1]), full[-1])
 

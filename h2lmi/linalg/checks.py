@@ -17,6 +17,7 @@ __all__ = [
     "Check",
     "STABILITY_RTOL",
     "hurwitz",
+    "hurwitz_margin",
     "all_hurwitz",
     "first_unstable",
     "Certificate",
@@ -135,12 +136,20 @@ def spectral_abscissa(A):
 STABILITY_RTOL = 1e-12
 
 
+def hurwitz_margin(A, rtol=STABILITY_RTOL):
+    """The Hurwitz margins ``rtol (1 + ||A||_F)`` of the stack ``A`` (shape
+    ``A.shape[:-2]``): a matrix is Hurwitz when its spectral abscissa is
+    below minus its margin."""
+    A = np.asarray(A, dtype=float)
+    return rtol * (1.0 + np.linalg.norm(A, axis=(-2, -1)))
+
+
 def _abscissa_and_margin(A, rtol):
-    """Spectral abscissae and Hurwitz margins ``rtol (1 + ||A||_F)`` of the
-    stack ``A`` (at least 1-d, the stack's leading shape)."""
+    """Spectral abscissae and Hurwitz margins (:func:`hurwitz_margin`) of
+    the stack ``A`` (at least 1-d, the stack's leading shape)."""
     A = np.asarray(A, dtype=float)
     return (np.atleast_1d(spectral_abscissa(A)),
-            rtol * (1.0 + np.atleast_1d(np.linalg.norm(A, axis=(-2, -1)))))
+            np.atleast_1d(hurwitz_margin(A, rtol)))
 
 
 def hurwitz(A, *, rtol=STABILITY_RTOL):

@@ -20,7 +20,7 @@ import numpy as np
 import scipy.linalg as sla
 
 from .._validation import as_matrix
-from ..linalg.checks import STABILITY_RTOL, hurwitz, spectral_abscissa
+from ..linalg.checks import STABILITY_RTOL, hurwitz, hurwitz_margin, spectral_abscissa
 from .base import ClosedLoop, LocalController, Protocol, observer_loop, require_leaders
 
 __all__ = ["PAPER", "mode_systems", "modes_hurwitz", "follower_systems", "error_system",
@@ -93,9 +93,9 @@ def modes_hurwitz(problem, F, G, A_modes):
     Ae = ag.A + G @ ag.C1                                  # (..., n, n)
     Ac = ag.A + lam * (ag.B @ F)[..., None, :, :]          # (..., M, n, n)
     alpha = np.maximum(spectral_abscissa(Ac), spectral_abscissa(Ae)[..., None])
-    scale = 1.0 + np.linalg.norm(A_modes, axis=(-2, -1))
-    stable = alpha < -STABILITY_RTOL * scale
-    unsure = np.abs(alpha + STABILITY_RTOL * scale) <= BLOCK_DECISION_BAND * scale
+    margin = hurwitz_margin(A_modes)
+    stable = alpha < -margin
+    unsure = np.abs(alpha + margin) <= BLOCK_DECISION_BAND / STABILITY_RTOL * margin
     if unsure.any():
         stable[unsure] = hurwitz(A_modes[unsure])
     return stable
