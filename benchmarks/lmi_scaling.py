@@ -2,7 +2,9 @@
 and Clarabel against SCS on the same instances.
 
 Run ``python -m benchmarks.lmi_scaling [--dims 2 4 6 8 10 12]
-[--sizes 10 100 1000 10000] [--instances 3]``. Random homogeneous
+[--sizes 10 100 1000 10000] [--instances 3]``, or ``--dims 6 8 10 12
+--methods lmi lmi-free --dims-only`` for the n table alone (the speed
+target's median per design at n >= 6). Random homogeneous
 instances (m = r = 1, M = 8 followers for the n table; n = 3 for the M
 table). The design time excludes the exact evaluation of J (which needs all
 eigenvalues of L1); the LMIs themselves see the graph only through l_1,
@@ -54,9 +56,17 @@ def _instances(n, M, count, seed):
     return out
 
 
+#: The state dimensions of the LMI speed target (median per design).
+LARGE_N = 6
+
+
 def run_dims(dims=(2, 3, 4, 6, 8, 10, 12), instances=3, repeat=3, seed=0,
              methods=METHODS, out=print):
-    """Median design seconds per (n, method) over instances x repeats."""
+    """Median design seconds per (n, method) over instances x repeats
+    (each design's median over the repeats in ``row[method + "_designs"]``,
+    its LMI steps in ``row[method + "_steps"]``), and a last line with the
+    median per design over every ``n >= LARGE_N`` and the designs that are
+    their verified start only (no LMI step verified)."""
     rows = []
     out(f"# LMI design time vs n (M = 8); {platform.machine()}, numpy "
         f"{np.__version__}")
@@ -68,16 +78,27 @@ def run_dims(dims=(2, 3, 4, 6, 8, 10, 12), instances=3, repeat=3, seed=0,
         row = {"n": n}
         solves = []
         for m in methods:
-            ts = []
+            ts, steps = [], []
             for p in probs:
                 t, r = _designs(p, m, repeat)
                 ts.append(t)
+                steps.append(r.design.data.get("lmi_steps"))
                 solves.append(len(r.design.data.get("solve_seconds", [])))
             row[m] = statistics.median(ts)
+            row[m + "_designs"], row[m + "_steps"] = ts, steps
         row["solves"] = statistics.median(solves)
         rows.append(row)
         out(f"{n:>3} " + " ".join(f"{row[m]:>12.4f}" for m in methods)
             + f" {row['solves']:>14.0f}")
+    large = [r for r in rows if r["n"] >= LARGE_N]
+    if large:
+        cells = []
+        for m in methods:
+            ts = [t for r in large for t in r[m + "_designs"]]
+            start = sum(s == 0 for r in large for s in r[m + "_steps"])
+            cells.append(f"{m} {statistics.median(ts):.3f} s ({len(ts)} designs, "
+                         f"{start} start-only)")
+        out(f"n >= {LARGE_N}, median per design: " + "; ".join(cells))
     return rows
 
 
@@ -133,9 +154,18 @@ def main(argv=None):
     ap.add_argument("--instances", type=int, default=3)
     ap.add_argument("--repeat", type=int, default=3)
     ap.add_argument("--save", metavar="STEM", help="write STEM.txt and STEM.json")
+    ap.add_argument("--dims-only", action="store_true",
+                    help="only the n table (e.g. --dims 6 8 10 12 --methods "
+                         "lmi lmi-free for the speed target)")
+    ap.add_argument("--methods", nargs="+", default=list(METHODS),
+                    choices=METHODS, help="methods of the n table")
     args = ap.parse_args(argv)
     rec = Recorder(args.save)
-    dims = run_dims(args.dims, args.instances, args.repeat, out=rec)
+    dims = run_dims(args.dims, args.instances, args.repeat, methods=args.methods,
+                    out=rec)
+    if args.dims_only:
+        rec.save(dims=dims)
+        return
     sizes = run_sizes(args.sizes, args.repeat, out=rec)
     solvers = run_solvers(out=rec)
     rec.save(dims=dims, sizes=sizes, solvers=solvers)

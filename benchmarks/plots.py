@@ -66,7 +66,8 @@ def lmi_scaling(doc, path):
     fig = Figure(figsize=(10, 4), layout="constrained")
     a1, a2 = fig.subplots(1, 2)
     dims = doc["dims"]
-    methods = [k for k in dims[0] if k not in ("n", "solves")]
+    methods = [k for k in dims[0] if k not in ("n", "solves")
+               and not k.endswith(("_designs", "_steps"))]
     for m in methods:
         a1.semilogy([r["n"] for r in dims], [r[m] for r in dims], marker="o", label=m)
     a1.axhline(0.1, color="k", ls="--", lw=0.8, label="target 0.1 s")
