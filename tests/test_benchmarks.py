@@ -128,6 +128,13 @@ def test_lmi_scaling_small():
     v = lmi_scaling.run_solvers(dims=(2,), instances=1, **quiet)
     assert d[0]["certified"] > 0 and [r["M"] for r in s] == [5, 40]
     assert v[0]["rel_diff"] < 0.5  # both solvers certify comparable bounds
+    # the speed target's line: the median per design over n >= 6
+    lines = []
+    d = lmi_scaling.run_dims(dims=(6,), instances=1, repeat=1, methods=("lmi",),
+                             out=lines.append)
+    assert d[0]["lmi_designs"] == [d[0]["lmi"]] and len(d[0]["lmi_steps"]) == 1
+    assert lines[-1] == (f"n >= 6, median per design: lmi {d[0]['lmi']:.3f} s "
+                         f"(1 designs, {int(d[0]['lmi_steps'][0] == 0)} start-only)")
 
 
 def test_sweep_throughput_small():
@@ -370,6 +377,28 @@ def test_lmi_ladder_skip_small():
     assert got["rescue"][0] == got["no-skip"][0]
     first_step = got["rescue"][3][0]
     assert "scs: verified" in first_step and "skipped" in first_step
+
+
+def test_lmi_ladder_scs_size_small():
+    """The SCS rescue rung at every n and only for n <= 3: on the n = 10
+    instance (where it never verified) the same design to the bit with one
+    solve fewer and the skip logged; on families instance 142 (n = 2, SCS
+    verifies lmi-free's first step) both rules are the same run; the tally
+    counts the SCS attempts of one robustness instance."""
+    from benchmarks import lmi_ladder
+    from benchmarks.lmi_scaling import _instances
+
+    from .strategies import families_instance
+    got = _under_rules(lmi_ladder.SIZE_RULES, _instances(10, 8, 1, 0)[0], "lmi")
+    before, now = got["scs-any-n"], got["rescue"]
+    assert now[:2] == before[:2] and now[2] == before[2] - 1
+    assert "scs: skipped (n = 10 > 3" in now[3][0] and "scs: '" in before[3][0]
+    got = _under_rules(lmi_ladder.SIZE_RULES, families_instance(142), "lmi-free")
+    assert got["rescue"] == got["scs-any-n"]
+    assert "scs: verified" in got["rescue"][3][0]
+    tally = lmi_ladder.run_scs_outcomes(count=1, families=0, dims=(6,),
+                                        out=lambda *a: None)
+    assert all(0 <= ok <= tried for tried, ok in tally.values())
 
 
 def test_lmi_ladder_outcomes_small():
