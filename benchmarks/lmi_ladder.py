@@ -9,7 +9,10 @@ before; both with the "rescue" SCS rule). With ``--skip``: the
 current ladder, which skips the retry rungs (tighter tolerances, margins
 x10) when the solver failed outright on the first rung, and the
 feasibility rung's demanding levels unless its 1 % probe verified, against
-trying them ("no-skip", the code before).
+trying them ("no-skip", the code before). With ``--scs-size``: the SCS
+rescue rung only for agents with at most ``SCS_RESCUE_MAX_N`` states (the
+current rule) against trying it at every ``n`` ("scs-any-n", the code
+before), and how the SCS rung fared by ``n`` under the previous rule.
 
 Run ``python -m benchmarks.lmi_ladder [--count 120] [--seed 0]``: ``lmi`` and
 ``lmi-free`` on instances of the robustness suite
@@ -34,6 +37,7 @@ from unittest.mock import patch
 from h2lmi import design
 from h2lmi.errors import H2LMIError
 from h2lmi.linalg import sdp
+from h2lmi.methods import alternation
 from h2lmi.methods.alternation import FEASIBILITY_LEVELS, Alternation
 
 from .lmi_robustness import instance
@@ -43,6 +47,7 @@ METHODS = ("lmi", "lmi-free")
 RULES = ("before", "rescue-20000", "rescue", "never")
 LEVEL_RULES = ("all-levels", "rescue")
 SKIP_RULES = ("no-skip", "rescue")
+SIZE_RULES = ("scs-any-n", "rescue")
 
 
 def _all_levels(self, rung, st, step, build, factor, candidate, track, tries):
@@ -69,7 +74,11 @@ def _rule(rule):
     "rescue" rule with the previous feasibility rung; ``"no-skip"``: the
     "rescue" rule without the skip rules (the retry rungs plain
     minimisations, never skipped; the demanding levels skipped only after an
-    infeasible probe)."""
+    infeasible probe); ``"scs-any-n"``: the "rescue" rule at every ``n``."""
+    if rule == "scs-any-n":
+        with patch.object(alternation, "SCS_RESCUE_MAX_N", 10**9):
+            yield
+        return
     if rule == "all-levels":
         with patch.object(Alternation, "_feasibility_rung", _all_levels):
             yield
@@ -254,6 +263,45 @@ def run_outcomes(count=120, seed=0, dims=(6, 8, 10, 12), methods=METHODS, out=pr
             "after_probe": [[a, b, v] for (a, b), v in sorted(after_probe.items())]}
 
 
+def run_scs_outcomes(count=120, families=200, dims=(6, 8, 10, 12), methods=METHODS,
+                     out=print):
+    """How the SCS rescue rung fared by ``n`` when tried at every ``n``
+    (the previous rule): on the first ``families`` instances of
+    benchmarks/specs/families.toml, ``count`` robustness-suite instances
+    and 6 instances per ``n`` in ``dims`` (lmi_scaling's instances from
+    seeds 0 and 1000 n). Returns ``{n: [tried, verified]}``."""
+    from h2lmi.batch.spec import load_spec
+
+    from .lmi_scaling import _instances
+
+    spec = load_spec(Path(__file__).parent / "specs" / "families.toml")
+    probs = [spec.instance_at(i).problem for i in range(families)]
+    probs += [instance(k) for k in range(count)]
+    probs += [p for n in dims for s in (0, 1000 * n) for p in _instances(n, 8, 3, s)]
+    tally = collections.defaultdict(lambda: [0, 0])
+    with _rule("scs-any-n"):
+        for p in probs:
+            if p is None:
+                continue
+            for m in methods:
+                try:
+                    r = design(p, m)
+                except H2LMIError:
+                    continue
+                for entry in r.design.data["ladder_log"]:
+                    for t in entry.split(": ", 1)[1].split("; "):
+                        if t.startswith("scs: "):
+                            tally[p.agent.n][0] += 1
+                            tally[p.agent.n][1] += t.endswith(": verified")
+    out(f"the SCS rung tried at every n, on {families} families, {count} "
+        f"robustness-suite and {6 * len(dims)} n = {dims[0]}..{dims[-1]} instances "
+        f"({', '.join(methods)}):")
+    for n in sorted(tally):
+        tried, ok = tally[n]
+        out(f"  n = {n:>2}: tried {tried:>4}, verified {ok:>3}")
+    return {int(n): v for n, v in sorted(tally.items())}
+
+
 def _timed(problem, method):
     t0 = time.perf_counter()
     r = design(problem, method)
@@ -277,7 +325,18 @@ def main(argv=None):
     ap.add_argument("--outcomes", action="store_true", help="instead: tally "
                     "the previous ladder's logs (the evidence for the skip "
                     "rules) on --count robustness and the n = 6..12 instances")
+    ap.add_argument("--scs-size", action="store_true", help="compare the SCS "
+                    "rescue rung only at small n (the current rule) with trying "
+                    "it at every n, on --count robustness and the n = 6..12 "
+                    "instances, and tally its outcomes by n")
     args = ap.parse_args(argv)
+    if args.scs_size:
+        rec = Recorder(Path(__file__).parent / "results" / "lmi_ladder_scs_size")
+        summary = run(args.count, args.seed, rules=SIZE_RULES, out=rec)
+        rows = run_dims(rules=SIZE_RULES, out=rec)
+        rec.save(summary=summary, dims=rows,
+                 outcomes=run_scs_outcomes(args.count, out=rec))
+        return
     if args.outcomes:
         rec = Recorder(Path(__file__).parent / "results" / "lmi_ladder_outcomes")
         rec.save(summary=run_outcomes(args.count, args.seed, out=rec))

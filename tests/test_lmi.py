@@ -426,11 +426,15 @@ def test_feasibility_rung_probes_the_least_demanding_level_first(outcomes, level
 class _RungStub:
     """Stands in for an Alternation in its ladder: the first rung's solve
     ends as ``first`` (``"failed"``: the solver failed outright; ``None``:
-    a solution that does not verify), every other one unverified."""
+    a solution that does not verify), every other one unverified; the
+    agent has ``n`` states."""
 
-    def __init__(self, first):
+    def __init__(self, first, n=2):
+        from types import SimpleNamespace
+
         from h2lmi.methods.alternation import Alternation
         self.settings, self.first, self.solved = SolverSettings(), first, []
+        self.agent = SimpleNamespace(n=n)
         self._ladder = Alternation._ladder.__get__(self)
 
     def _try(self, tag, st, step, prob, candidate, track, tries):
@@ -464,6 +468,28 @@ def test_ladder_skips_the_retry_rungs_after_a_solver_failure(first):
             == 2
     else:
         assert stub.solved == labels and "skipped" not in track.log[0]
+
+
+@pytest.mark.parametrize("n", [3, 4])
+def test_ladder_tries_scs_only_for_small_agents(n):
+    """The SCS rescue rung runs for agents with at most SCS_RESCUE_MAX_N = 3
+    states (it verified 7 of 46 steps there and none of 178 at n = 4..12:
+    benchmarks/lmi_ladder.py --scs-size); above, it is skipped and logged,
+    and every other rung runs."""
+    from types import SimpleNamespace
+
+    from h2lmi.methods.alternation import SCS_RESCUE_MAX_N
+    assert SCS_RESCUE_MAX_N == 3
+    stub = _RungStub(None, n=n)
+    track = SimpleNamespace(steps=[None], log=[])
+    stub._ladder("P 1", "P step", lambda factor, frac: None, None, track)
+    labels = [r[0] for r in SolverSettings().ladder()]
+    assert "scs" in labels
+    if n <= SCS_RESCUE_MAX_N:
+        assert stub.solved == labels
+    else:
+        assert stub.solved == [x for x in labels if x != "scs"]
+        assert f"scs: skipped (n = {n} > 3" in track.log[0]
 
 
 def test_q_step_margin_is_one_reverification_can_confirm(monkeypatch):

@@ -61,7 +61,9 @@ class SolverSettings:
         When a step's solution fails (solver error, bad status, or a
         solution that fails re-verification), retry it down a ladder:
         tighter tolerances, margins x10 and x100, SCS (only while no step of
-        the design has verified: it is slow and rarely helps otherwise), then
+        the design has verified, and only for agents with at most
+        :data:`~h2lmi.methods.alternation.SCS_RESCUE_MAX_N` states: it is
+        slow and rarely helps otherwise), then
         feasibility problems with the objective bounded 50, 20, 5 and 1 %
         below its current value (a coarse bisection on the bound: interior
         solutions verify where boundary optima do not; the most demanding

@@ -57,6 +57,14 @@ FEASIBILITY_LEVELS = (0.5, 0.2, 0.05, 0.01)
 #: (benchmarks/README.md, "LMI design time").
 VERIFIABLE_MARGIN = 10.0
 
+#: The ladder's SCS rescue rung is tried only for agents with at most this
+#: many states: on the 200 families, 120 robustness-suite and 24 n = 6..12
+#: instances (``lmi`` and ``lmi-free``) it verified 7 of the 46 steps it
+#: was tried on at n <= 3 and none of 178 at n = 4..12, where each attempt
+#: took 0.05-0.3 s (at n = 6..12 about 45 % of all LMI time); skipping it
+#: there changes no design (benchmarks/lmi_ladder.py ``--scs-size``).
+SCS_RESCUE_MAX_N = 3
+
 __all__ = ["Formulation", "Alternation", "AlternationResult", "Step", "AgentView",
            "sym_psd_sqrt"]
 
@@ -577,6 +585,10 @@ class Alternation:
             for k, (rung, st, factor, mode) in enumerate(self.settings.ladder()):
                 if mode == "rescue" and len(track.steps) > 1:
                     continue        # the design already has a verified step
+                if mode == "rescue" and self.agent.n > SCS_RESCUE_MAX_N:
+                    tries.append(f"{rung}: skipped (n = {self.agent.n} > "
+                                 f"{SCS_RESCUE_MAX_N}, where it never verified)")
+                    continue
                 if failed and mode == "retry":
                     tries.append(f"{rung}: skipped (the solver failed on the "
                                  f"first rung)")
