@@ -1,7 +1,8 @@
 """Runtime of ``descent``: the previous code path and the current one, side by side.
 
 Run ``python -m benchmarks.descent_time [--repeat 3] [--families 60]``
-or ``python -m benchmarks.descent_time --gradients 20`` or ``--target 40``.
+or ``python -m benchmarks.descent_time --gradients 20``, ``--target 40`` or
+``--limits 60``.
 
 - Paper example: the median wall time of a whole ``design(problem,
   "descent")`` (its starting designs, the BFGS runs, the a-posteriori
@@ -30,6 +31,18 @@ or ``python -m benchmarks.descent_time --gradients 20`` or ``--target 40``.
   point (before; a test double), from the same starts, on the paper's
   example and the first ``N`` families instances; the designs must be the
   same to the bit.
+- ``--limits N`` (instead): what bounds descent's speed and its
+  reproducibility, on the paper's example and the first ``N`` families
+  instances. (1) Sensitivity: the same descent from starts moved by a
+  relative ``1e-12`` (a random direction, fixed seed), and with ``J`` and
+  its gradient from the Kronecker solve instead of the cascade (two
+  evaluations of the same function that differ by rounding and the
+  eigenvectors' conditioning): how often J ends more than ``1e-4`` away.
+  (2) Oracle: the time of descent's starting designs, of its BFGS stage
+  from every start, and of the winning start's run alone (which start wins
+  is known only afterwards; alone, its run can end elsewhere: a gain pair
+  evaluated in a batch with others can differ in the last bit from its
+  evaluation alone, and that rounding is enough to move some runs).
 """
 
 from __future__ import annotations
@@ -152,17 +165,24 @@ def run_families(count=60, out=print):
     return rows
 
 
+def _problems(instances):
+    """``(name, problem)`` of the paper's example and the families
+    ``instances`` (those that exist)."""
+    from h2lmi.batch.spec import load_spec
+    spec = load_spec(SPEC)
+    yield "paper", builtin_problem("paper-homogeneous")
+    for i in instances:
+        p = spec.instance_at(i).problem
+        if p is not None:
+            yield i, p
+
+
 def _with_starts(instances):
     """``(name, problem, starts)`` of the paper's example and the families
     ``instances`` (those that exist), with descent's default starts."""
-    from h2lmi.batch.spec import load_spec
-    spec = load_spec(SPEC)
-    problems = [("paper", builtin_problem("paper-homogeneous"))] + [
-        (i, spec.instance_at(i).problem) for i in instances]
-    for name, p in problems:
-        if p is not None:
-            yield name, p, (_descent_starts(p, ("certified", "lmi-free", "riccati"),
-                                            None) + riccati_starts(p))
+    for name, p in _problems(instances):
+        yield name, p, (_descent_starts(p, ("certified", "lmi-free", "riccati"),
+                                        None) + riccati_starts(p))
 
 
 def _counting(counts):
@@ -271,6 +291,103 @@ def run_target(count=20, repeat=3, out=print, first=0):
     return rows
 
 
+#: Relative size of the start perturbation of :func:`run_limits`.
+NUDGE = 1e-12
+
+
+def _nudged(starts, seed=0):
+    """``starts`` with every gain matrix moved by a relative :data:`NUDGE`
+    in a random direction (seeded)."""
+    rng = np.random.default_rng(seed)
+    out = []
+    for name, F, G in starts:
+        F, G = np.asarray(F, float), np.asarray(G, float)
+        dF, dG = rng.standard_normal(F.shape), rng.standard_normal(G.shape)
+        out.append((name, F + NUDGE * np.linalg.norm(F) * dF / np.linalg.norm(dF),
+                    G + NUDGE * np.linalg.norm(G) * dG / np.linalg.norm(dG)))
+    return out
+
+
+def _batch_bits(problem, starts):
+    """``(differ, compared)``: of the starting pairs the cascade evaluates
+    (well-conditioned), how many get another ``J``, in any bit, in one batch
+    of all starts (as descent's first round evaluates them) than alone."""
+    Fs = np.stack([np.asarray(F, float) for _, F, _ in starts])
+    Gs = np.stack([np.asarray(G, float) for _, _, G in starts])
+    good = np.flatnonzero(CascadeModes(problem, Fs, Gs).ok)
+    if good.size == 0:
+        return 0, 0
+    batch = CascadeModes(problem, Fs, Gs).take(good).cost()
+    alone = [CascadeModes(problem, Fs[k:k + 1], Gs[k:k + 1]) for k in good]
+    pairs = [(b, a.cost()[0]) for b, a in zip(batch, alone) if a.ok[0]]
+    return sum(b != a for b, a in pairs), len(pairs)
+
+
+def run_limits(count=60, out=print, first=0):
+    """Descent's sensitivity to rounding and its oracle time (module
+    docstring, ``--limits``) on the paper's example and ``count`` families
+    instances from ``first``: one row per instance with the times of the
+    starting designs, of the BFGS stage and of the winning start alone, and
+    the J ratios nudged / code and Kronecker / code."""
+    design(builtin_problem("paper-homogeneous"), "lmi-free")   # warm-up
+    rows = []
+    for name, p in _problems(range(first, first + count)):
+        t0 = time.perf_counter()
+        starts = _descent_starts(p, ("certified", "lmi-free", "riccati"), None)
+        t1 = time.perf_counter()
+        starts += riccati_starts(p)
+        t2 = time.perf_counter()
+        d = descent_homogeneous(p, starts, lb_rtol=descent.LB_RTOL)
+        t3 = time.perf_counter()
+        differ, compared = _batch_bits(p, starts)
+        win = [s for s in starts if s[0] == d.data["best_start"]]
+        alone = descent_homogeneous(p, win, lb_rtol=descent.LB_RTOL)
+        t4 = time.perf_counter()
+        J = h2_cost(p, d.F, d.G).J
+        nudged = descent_homogeneous(p, _nudged(starts), lb_rtol=descent.LB_RTOL)
+        kron = descent_homogeneous(p, starts, lb_rtol=descent.LB_RTOL,
+                                   evaluation="kron")
+        row = {"instance": name, "designs_s": t1 - t0, "bfgs_s": t3 - t2,
+               "alone_s": t4 - t3,
+               "alone_same": bool(np.array_equal(alone.F, d.F)
+                                  and np.array_equal(alone.G, d.G)),
+               "alone_J_ratio": h2_cost(p, alone.F, alone.G).J / J,
+               "iterations": sum(s["iterations"] for s in d.data["starts"]),
+               "stop_reason": d.data["stop_reason"],
+               "batch_bits_differ": differ, "batch_bits_compared": compared,
+               "nudged_J_ratio": h2_cost(p, nudged.F, nudged.G).J / J,
+               "kron_J_ratio": h2_cost(p, kron.F, kron.G).J / J}
+        rows.append(row)
+        out(f"{name!s:>5}  designs {row['designs_s']:6.3f} s  BFGS {row['bfgs_s']:6.3f} s"
+            f"  winner alone {row['alone_s']:6.3f} s (same: {row['alone_same']})"
+            f"  J nudged / code {row['nudged_J_ratio']:.7f}  Kronecker / code "
+            f"{row['kron_J_ratio']:.7f}  ({row['iterations']} iterations, best: "
+            f"{row['stop_reason']})")
+    fam = [r for r in rows if r["instance"] != "paper"]
+    for key, label in (("nudged_J_ratio", f"starts moved by {NUDGE:g}"),
+                       ("kron_J_ratio", "the Kronecker evaluation")):
+        v = [r[key] for r in fam]
+        out(f"{len(fam)} families instances, {label}: J more than 1e-4 higher on "
+            f"{sum(x > 1 + 1e-4 for x in v)}, lower on {sum(x < 1 - 1e-4 for x in v)}, "
+            f"within 1e-8 on {sum(abs(x - 1) <= 1e-8 for x in v)}")
+    out(f"starting pairs whose J in one batch of all starts differs from their J "
+        f"alone: {sum(r['batch_bits_differ'] for r in rows)} of "
+        f"{sum(r['batch_bits_compared'] for r in rows)}")
+    if fam:
+        med = {k: statistics.median(r[k] for r in fam)
+               for k in ("designs_s", "bfgs_s", "alone_s")}
+        out(f"medians: starting designs {med['designs_s']:.3f} s, BFGS from every start "
+            f"{med['bfgs_s']:.3f} s, the winning start alone {med['alone_s']:.3f} s; "
+            f"designs + BFGS {statistics.median(r['designs_s'] + r['bfgs_s'] for r in fam):.3f} s, "
+            f"designs + the winner alone "
+            f"{statistics.median(r['designs_s'] + r['alone_s'] for r in fam):.3f} s "
+            f"(the winner alone repeats the design to the bit on "
+            f"{sum(r['alone_same'] for r in fam)} of {len(fam)}, its J within 1e-8 "
+            f"on {sum(abs(r['alone_J_ratio'] - 1) <= 1e-8 for r in fam)}, more than "
+            f"1e-4 higher on {sum(r['alone_J_ratio'] > 1 + 1e-4 for r in fam)})")
+    return rows
+
+
 def main(argv=None):
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     ap.add_argument("--repeat", type=int, default=3)
@@ -284,7 +401,15 @@ def main(argv=None):
                     help="instead: stopping at the lower bound's tolerance "
                          "against running to the end, on the paper's example "
                          "and the first N families instances")
+    ap.add_argument("--limits", type=int, default=None, metavar="N",
+                    help="instead: the rounding sensitivity of descent's "
+                         "result and the winning start's time alone, on the "
+                         "paper's example and the first N families instances")
     args = ap.parse_args(argv)
+    if args.limits is not None:
+        rec = Recorder(Path(__file__).parent / "results" / "descent_limits")
+        rec.save(rows=run_limits(args.limits, out=rec))
+        return
     if args.target is not None:
         rec = Recorder(Path(__file__).parent / "results" / "descent_target")
         rec.save(rows=run_target(args.target, args.repeat, out=rec))

@@ -2,6 +2,7 @@
 
 from unittest.mock import patch
 
+import numpy as np
 import pytest
 
 from benchmarks import exact_h2, lmi_time
@@ -63,6 +64,26 @@ def test_descent_target_benchmark_small():
     assert "target" in paper["stop_reason"] and paper["now_J_over_LB"] <= 1.00005
     assert 1 <= paper["J_ratio"] <= 1.00005
     assert fam["J_ratio"] == 1 and fam["before_J_over_LB"] > 1.00005
+
+
+def test_descent_limits_small():
+    """The limits benchmark on the paper's example and families instance 2:
+    on the paper's example the winning start alone repeats the design to
+    the bit (benchmarks/results/descent_limits.txt); on instance 2 (a
+    proper local minimum, where the runs converge) neither the winner
+    alone, nor the nudge, nor the Kronecker evaluation moves J by more than
+    1e-8; the nudged starts are within NUDGE of the starts."""
+    from benchmarks import descent_time
+    rows = descent_time.run_limits(count=1, first=2, out=lambda *a: None)
+    paper, fam = rows
+    assert paper["alone_same"] and paper["alone_J_ratio"] == 1
+    for key in ("alone_J_ratio", "nudged_J_ratio", "kron_J_ratio"):
+        assert abs(fam[key] - 1) <= 1e-8
+    assert 0 <= paper["batch_bits_differ"] <= paper["batch_bits_compared"] >= 1
+    starts = [("s", np.array([[1.0, -2.0]]), np.array([[3.0], [4.0]]))]
+    (_, F, G), = descent_time._nudged(starts)
+    assert 0 < np.linalg.norm(F - starts[0][1]) <= 1.01 * descent_time.NUDGE * np.sqrt(5)
+    assert 0 < np.linalg.norm(G - starts[0][2]) <= 1.01 * descent_time.NUDGE * 5
 
 
 def test_apriori_programs_benchmark_small():
