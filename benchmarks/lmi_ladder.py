@@ -224,6 +224,22 @@ def _step_outcomes(entry):
     return failed, won, probe, beaten
 
 
+def _ladder_entries(problems, methods, rule):
+    """``(problem, ladder log entry)`` of every design of ``methods`` on
+    ``problems`` (None ones and failing designs skipped) under ``rule``."""
+    with _rule(rule):
+        for p in problems:
+            if p is None:
+                continue
+            for m in methods:
+                try:
+                    r = design(p, m)
+                except H2LMIError:
+                    continue
+                for entry in r.design.data["ladder_log"]:
+                    yield p, entry
+
+
 def run_outcomes(count=120, seed=0, dims=(6, 8, 10, 12), methods=METHODS, out=print):
     """The ladder before the skip rules ("no-skip") on the robustness and
     n = 6..12 instances, and what its logs say about the skipped rungs:
@@ -236,20 +252,13 @@ def run_outcomes(count=120, seed=0, dims=(6, 8, 10, 12), methods=METHODS, out=pr
     probs += [p for n in dims for p in _instances(n, 8, 3, 0)]
     after_failure, after_probe = collections.Counter(), collections.Counter()
     steps = 0
-    with _rule("no-skip"):
-        for p in probs:
-            for m in methods:
-                try:
-                    r = design(p, m)
-                except H2LMIError:
-                    continue
-                for entry in r.design.data["ladder_log"]:
-                    steps += 1
-                    failed, won, probe, beaten = _step_outcomes(entry)
-                    if failed:
-                        after_failure[won or "none"] += 1
-                    if probe is not None:
-                        after_probe[(probe, beaten or "none")] += 1
+    for _, entry in _ladder_entries(probs, methods, "no-skip"):
+        steps += 1
+        failed, won, probe, beaten = _step_outcomes(entry)
+        if failed:
+            after_failure[won or "none"] += 1
+        if probe is not None:
+            after_probe[(probe, beaten or "none")] += 1
     out(f"{steps} ladder steps of {len(probs)} instances x {len(methods)} methods "
         f"(the ladder before the skip rules)")
     won = ", ".join(f"{k} {v}" for k, v in after_failure.most_common())
@@ -279,20 +288,11 @@ def run_scs_outcomes(count=120, families=200, dims=(6, 8, 10, 12), methods=METHO
     probs += [instance(k) for k in range(count)]
     probs += [p for n in dims for s in (0, 1000 * n) for p in _instances(n, 8, 3, s)]
     tally = collections.defaultdict(lambda: [0, 0])
-    with _rule("scs-any-n"):
-        for p in probs:
-            if p is None:
-                continue
-            for m in methods:
-                try:
-                    r = design(p, m)
-                except H2LMIError:
-                    continue
-                for entry in r.design.data["ladder_log"]:
-                    for t in entry.split(": ", 1)[1].split("; "):
-                        if t.startswith("scs: "):
-                            tally[p.agent.n][0] += 1
-                            tally[p.agent.n][1] += t.endswith(": verified")
+    for p, entry in _ladder_entries(probs, methods, "scs-any-n"):
+        for t in entry.split(": ", 1)[1].split("; "):
+            if t.startswith("scs: "):
+                tally[p.agent.n][0] += 1
+                tally[p.agent.n][1] += t.endswith(": verified")
     out(f"the SCS rung tried at every n, on {families} families, {count} "
         f"robustness-suite and {6 * len(dims)} n = {dims[0]}..{dims[-1]} instances "
         f"({', '.join(methods)}):")
