@@ -358,8 +358,9 @@ def run_limits(count=60, out=print, first=0):
                "nudged_J_ratio": h2_cost(p, nudged.F, nudged.G).J / J,
                "kron_J_ratio": h2_cost(p, kron.F, kron.G).J / J}
         rows.append(row)
-        out(f"{name!s:>5}  designs {row['designs_s']:6.3f} s  BFGS {row['bfgs_s']:6.3f} s"
-            f"  winner alone {row['alone_s']:6.3f} s (same: {row['alone_same']})"
+        out(f"{name!s:>5}  designs {row['designs_s']:6.3f} s  BFGS "
+            f"{row['bfgs_s']:6.3f} s  winner alone {row['alone_s']:6.3f} s "
+            f"(same: {row['alone_same']})"
             f"  J nudged / code {row['nudged_J_ratio']:.7f}  Kronecker / code "
             f"{row['kron_J_ratio']:.7f}  ({row['iterations']} iterations, best: "
             f"{row['stop_reason']})")
@@ -376,11 +377,12 @@ def run_limits(count=60, out=print, first=0):
     if fam:
         med = {k: statistics.median(r[k] for r in fam)
                for k in ("designs_s", "bfgs_s", "alone_s")}
-        out(f"medians: starting designs {med['designs_s']:.3f} s, BFGS from every start "
-            f"{med['bfgs_s']:.3f} s, the winning start alone {med['alone_s']:.3f} s; "
-            f"designs + BFGS {statistics.median(r['designs_s'] + r['bfgs_s'] for r in fam):.3f} s, "
-            f"designs + the winner alone "
-            f"{statistics.median(r['designs_s'] + r['alone_s'] for r in fam):.3f} s "
+        both = statistics.median(r["designs_s"] + r["bfgs_s"] for r in fam)
+        oracle = statistics.median(r["designs_s"] + r["alone_s"] for r in fam)
+        out(f"medians: starting designs {med['designs_s']:.3f} s, BFGS from every "
+            f"start {med['bfgs_s']:.3f} s, the winning start alone "
+            f"{med['alone_s']:.3f} s; designs + BFGS {both:.3f} s, "
+            f"designs + the winner alone {oracle:.3f} s "
             f"(the winner alone repeats the design to the bit on "
             f"{sum(r['alone_same'] for r in fam)} of {len(fam)}, its J within 1e-8 "
             f"on {sum(abs(r['alone_J_ratio'] - 1) <= 1e-8 for r in fam)}, more than "

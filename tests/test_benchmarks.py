@@ -82,8 +82,9 @@ def test_descent_limits_small():
     assert 0 <= paper["batch_bits_differ"] <= paper["batch_bits_compared"] >= 1
     starts = [("s", np.array([[1.0, -2.0]]), np.array([[3.0], [4.0]]))]
     (_, F, G), = descent_time._nudged(starts)
-    assert 0 < np.linalg.norm(F - starts[0][1]) <= 1.01 * descent_time.NUDGE * np.sqrt(5)
-    assert 0 < np.linalg.norm(G - starts[0][2]) <= 1.01 * descent_time.NUDGE * 5
+    nudge = 1.01 * descent_time.NUDGE
+    assert 0 < np.linalg.norm(F - starts[0][1]) <= nudge * np.sqrt(5)
+    assert 0 < np.linalg.norm(G - starts[0][2]) <= nudge * 5
 
 
 def test_apriori_programs_benchmark_small():
