@@ -61,8 +61,9 @@ VERIFIABLE_MARGIN = 10.0
 #: many states: on the 200 families, 120 robustness-suite and 24 n = 6..12
 #: instances (``lmi`` and ``lmi-free``) it verified 7 of the 46 steps it
 #: was tried on at n <= 3 and none of 178 at n = 4..12, where each attempt
-#: took 0.05-0.3 s (at n = 6..12 about 45 % of all LMI time); skipping it
-#: there changes no design (benchmarks/lmi_ladder.py ``--scs-size``).
+#: took 0.05-0.3 s; skipping it there changes no design, and the 24 n = 6..12
+#: designs took 6.1 s instead of 10.7 s (benchmarks/lmi_ladder.py
+#: ``--scs-size``).
 SCS_RESCUE_MAX_N = 3
 
 __all__ = ["Formulation", "Alternation", "AlternationResult", "Step", "AgentView",
