@@ -17,8 +17,8 @@ at once (a leading batch axis: the starts of ``descent`` advance in
 lockstep), because for the small loops of this field the cost of numpy
 calls, not of arithmetic, dominates. A pair's numbers in a batch can differ
 in the last bit from the same pair alone (the batched LAPACK calls, e.g.
-the inverse of the eigenvector matrices: 1 of 10 pairs tried,
-benchmarks/descent_time.py ``--limits``).
+the inverse of the eigenvector matrices: 22 of 282 starting pairs on the
+families spec, benchmarks/descent_time.py ``--limits``).
 
 This is what ``descent`` optimises on. It is not a certified evaluation:
 its accuracy is that of the eigenvectors (``cond(V) * eps``), so gains whose
