@@ -68,15 +68,17 @@ def test_descent_target_benchmark_small():
 
 def test_descent_limits_small():
     """The limits benchmark on the paper's example and families instance 2:
-    on the paper's example the winning start alone repeats the design to
-    the bit (benchmarks/results/descent_limits.txt); on instance 2 (a
-    proper local minimum, where the runs converge) neither the winner
-    alone, nor the nudge, nor the Kronecker evaluation moves J by more than
-    1e-8; the nudged starts are within NUDGE of the starts."""
+    on the paper's example the winning start alone ends where the lockstep
+    run of all starts ends (to the bit in benchmarks/results/descent_limits.txt;
+    held to 1e-8 here, since a batch's last bits depend on the LAPACK
+    build); on instance 2 (a proper local minimum, where the runs converge)
+    neither the winner alone, nor the nudge, nor the Kronecker evaluation
+    moves J by more than 1e-8; the nudged starts are within NUDGE of the
+    starts."""
     from benchmarks import descent_time
     rows = descent_time.run_limits(count=1, first=2, out=lambda *a: None)
     paper, fam = rows
-    assert paper["alone_same"] and paper["alone_J_ratio"] == 1
+    assert abs(paper["alone_J_ratio"] - 1) <= 1e-8
     for key in ("alone_J_ratio", "nudged_J_ratio", "kron_J_ratio"):
         assert abs(fam[key] - 1) <= 1e-8
     assert 0 <= paper["batch_bits_differ"] <= paper["batch_bits_compared"] >= 1
