@@ -339,10 +339,10 @@ def run_limits(count=60, out=print, first=0):
         t2 = time.perf_counter()
         d = descent_homogeneous(p, starts, lb_rtol=descent.LB_RTOL)
         t3 = time.perf_counter()
-        differ, compared = _batch_bits(p, starts)
         win = [s for s in starts if s[0] == d.data["best_start"]]
         alone = descent_homogeneous(p, win, lb_rtol=descent.LB_RTOL)
         t4 = time.perf_counter()
+        differ, compared = _batch_bits(p, starts)
         J = h2_cost(p, d.F, d.G).J
         nudged = descent_homogeneous(p, _nudged(starts), lb_rtol=descent.LB_RTOL)
         kron = descent_homogeneous(p, starts, lb_rtol=descent.LB_RTOL,
