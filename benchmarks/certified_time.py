@@ -52,6 +52,7 @@ import numpy as np
 
 from h2lmi import design
 from h2lmi.evaluate.optimal import lower_bound
+from h2lmi.linalg.checks import hurwitz
 from h2lmi.methods import descent
 
 from .record import Recorder
@@ -119,13 +120,11 @@ class _Eager(_KRON_MODES):
 
 def _full_eig(problem, F, G, A_modes):
     """Mode stability from the ``2n x 2n`` eigenvalues (the previous code)."""
-    from h2lmi.linalg.checks import hurwitz
     return hurwitz(A_modes)
 
 
 def _whole_grid(A, *, rtol):
     """The interval grid tested whole (the previous code)."""
-    from h2lmi.linalg.checks import hurwitz
     return bool(hurwitz(A, rtol=rtol).all())
 
 

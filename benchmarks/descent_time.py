@@ -314,10 +314,11 @@ def _batch_bits(problem, starts):
     of all starts (as descent's first round evaluates them) than alone."""
     Fs = np.stack([np.asarray(F, float) for _, F, _ in starts])
     Gs = np.stack([np.asarray(G, float) for _, _, G in starts])
-    good = np.flatnonzero(CascadeModes(problem, Fs, Gs).ok)
+    modes = CascadeModes(problem, Fs, Gs)
+    good = np.flatnonzero(modes.ok)
     if good.size == 0:
         return 0, 0
-    batch = CascadeModes(problem, Fs, Gs).take(good).cost()
+    batch = modes.take(good).cost()
     alone = [CascadeModes(problem, Fs[k:k + 1], Gs[k:k + 1]) for k in good]
     pairs = [(b, a.cost()[0]) for b, a in zip(batch, alone) if a.ok[0]]
     return sum(b != a for b, a in pairs), len(pairs)
