@@ -13,6 +13,8 @@ from dataclasses import dataclass
 import numpy as np
 import scipy.linalg as sla
 
+from ..errors import NumericalError
+
 __all__ = [
     "Check",
     "STABILITY_RTOL",
@@ -20,6 +22,7 @@ __all__ = [
     "hurwitz_margin",
     "all_hurwitz",
     "first_unstable",
+    "decided_unstable",
     "Certificate",
     "check_negative_definite",
     "check_positive_definite",
@@ -123,8 +126,10 @@ def check_negative_definite(name, X, *, margin):
 
 
 def spectral_abscissa(A):
-    """Largest real part of the eigenvalues of ``A`` (batched over leading axes)."""
-    A = np.asarray(A, dtype=float)
+    """Largest real part of the eigenvalues of ``A`` (batched over leading
+    axes; real or complex)."""
+    A = np.asarray(A)
+    A = A.astype(np.result_type(A.dtype, float), copy=False)
     if A.shape[-1] == 0:
         return np.full(A.shape[:-2], -np.inf)
     return np.linalg.eigvals(A).real.max(axis=-1)
@@ -140,14 +145,17 @@ def hurwitz_margin(A, rtol=STABILITY_RTOL):
     """The Hurwitz margins ``rtol (1 + ||A||_F)`` of the stack ``A`` (shape
     ``A.shape[:-2]``): a matrix is Hurwitz when its spectral abscissa is
     below minus its margin."""
-    A = np.asarray(A, dtype=float)
+    A = np.asarray(A)
+    A = A.astype(np.result_type(A.dtype, float), copy=False)
     return rtol * (1.0 + np.linalg.norm(A, axis=(-2, -1)))
 
 
 def _abscissa_and_margin(A, rtol):
     """Spectral abscissae and Hurwitz margins (:func:`hurwitz_margin`) of
-    the stack ``A`` (at least 1-d, the stack's leading shape)."""
-    A = np.asarray(A, dtype=float)
+    the stack ``A`` (at least 1-d, the stack's leading shape; real or
+    complex)."""
+    A = np.asarray(A)
+    A = A.astype(np.result_type(A.dtype, float), copy=False)
     return (np.atleast_1d(spectral_abscissa(A)),
             np.atleast_1d(hurwitz_margin(A, rtol)))
 
@@ -192,6 +200,35 @@ def first_unstable(A):
     alpha, margin = (x.ravel() for x in _abscissa_and_margin(A, STABILITY_RTOL))
     bad = np.flatnonzero(~(alpha < -margin))
     return None if bad.size == 0 else (int(bad[0]), float(alpha[bad[0]]))
+
+
+def decided_unstable(A, what):
+    """Internal stability of the stack ``A`` as an exact cost needs it:
+    ``None`` when every matrix is Hurwitz by the :data:`STABILITY_RTOL`
+    rule, ``(index, spectral abscissa)`` of the first whose computed
+    abscissa is at least zero (not stable: the cost is infinite).
+
+    Raises
+    ------
+    NumericalError
+        The first matrix that fails the rule has a negative abscissa inside
+        its rounding margin ``STABILITY_RTOL (1 + ||A||_F)``: double
+        precision cannot tell whether it is stable (high-gain loops, ``||A||
+        ~ 1e11``, whose slow eigenvalues are well inside the left half
+        plane), so neither a finite nor an infinite cost is reported.
+    """
+    alpha, margin = (x.ravel() for x in _abscissa_and_margin(A, STABILITY_RTOL))
+    bad = np.flatnonzero(~(alpha < -margin))
+    if bad.size == 0:
+        return None
+    k = int(bad[0])
+    if alpha[k] >= 0 or not np.isfinite(alpha[k]):
+        return k, float(alpha[k])
+    raise NumericalError(
+        f"{what}: stability cannot be decided in double precision (spectral "
+        f"abscissa {alpha[k]:.3g} is within the rounding margin {margin[k]:.2g} "
+        f"of the axis for a matrix of norm {margin[k] / STABILITY_RTOL - 1:.2g}); "
+        f"the gains are too high")
 
 
 def check_hurwitz(name, A, *, rtol=STABILITY_RTOL):
