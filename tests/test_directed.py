@@ -266,9 +266,10 @@ def test_directed_descent_on_the_builtin_example():
 def test_cancelling_high_gain_cost_is_refined_or_refused(hom):
     """At high gains the three structured parts of the directed J are huge
     and cancel (paper-directed, ||F|| ~ 1e4: 4e8 - 9e8 + 4e8): the cost is
-    then recomputed on the full system in mixed precision (against 40
+    then recomputed on the full system in double-double (against 40
     digits), and a system too large for that raises instead of printing
-    digits it cannot guarantee."""
+    digits it cannot guarantee: already at 100 x the recipe's gains on a
+    201-follower graph, whose parts' rounding could reach 7e-9."""
     from h2lmi.evaluate.reference import mp_full_cost
     from h2lmi.methods.riccati import directed_riccati_gains
     from h2lmi.model.generate import random_directed_graph
@@ -280,10 +281,11 @@ def test_cancelling_high_gain_cost_is_refined_or_refused(hom):
     big = dataclasses.replace(hom, graph=random_directed_graph(5, followers=201,
                                                                leaders=3))
     F, G = directed_riccati_gains(big)[:2]
-    assert directed_cost(big, F, G).detail == ""
-    assert "estimated relative error" in directed_cost(big, 100 * F, G).detail
-    with pytest.raises(NumericalError, match="too large to refine"):
-        directed_cost(big, 1e4 * F, G)
+    plain = directed_cost(big, F, G)
+    assert plain.detail == "" and plain.rel_error <= 1e-9
+    for scale in (100, 1e4):
+        with pytest.raises(NumericalError, match="too large to refine"):
+            directed_cost(big, scale * F, G)
 
 
 @settings(max_examples=10, deadline=None)

@@ -31,7 +31,10 @@ import scipy.linalg as sla
 
 from ..errors import NumericalError
 from ..linalg.blocktri import solve_kron_sylvester
+from ..linalg.checks import decided_unstable
+from ..protocols.paper import homogeneous_error_system
 from .h2cost import H2Cost
+from .loops import EXACT_RTOL, stack_costs
 
 __all__ = ["directed_cost", "directed_cost_and_gradient", "directed_schur"]
 
@@ -42,10 +45,6 @@ def directed_schur(graph):
     return T, U
 
 
-def _spectral_abscissa(mats):
-    return np.linalg.eigvals(mats).real.max(axis=-1)
-
-
 def _block_traces(X, K, n):
     """``Y[k, l] = tr(K^T X_kl)``, i.e. ``tr(L X_kl R^T)`` for ``K = L^T R``,
     over the ``n x n`` blocks of ``X``."""
@@ -54,14 +53,14 @@ def _block_traces(X, K, n):
 
 
 def _unstable(ag, lam, BF, Ae):
-    """Why the loops are not Hurwitz (``None`` when they are)."""
-    if (a := _spectral_abscissa(Ae)) >= 0:
-        return f"A + G C1 is not Hurwitz (spectral abscissa {a:.3g})"
-    ab = _spectral_abscissa(ag.A[None] + lam[:, None, None] * BF[None])
-    if np.max(ab) >= 0:
-        k = int(np.argmax(ab))
+    """Why the loops are not Hurwitz (``None`` when they are; raises where
+    double precision cannot decide: :func:`h2lmi.linalg.checks.decided_unstable`)."""
+    if (bad := decided_unstable(Ae[None], "h2_cost: A + G C1")) is not None:
+        return f"A + G C1 is not Hurwitz (spectral abscissa {bad[1]:.3g})"
+    modes = ag.A[None] + lam[:, None, None] * BF[None]
+    if (bad := decided_unstable(modes, "h2_cost: A + lambda B F")) is not None:
         return (f"A + lambda B F is not Hurwitz for the eigenvalue lambda = "
-                f"{lam[k]:.6g} of L1 (spectral abscissa {ab[k]:.3g})")
+                f"{lam[bad[0]]:.6g} of L1 (spectral abscissa {bad[1]:.3g})")
     return None
 
 
@@ -122,9 +121,10 @@ def _checked_cost(problem, F, G, parts):
     # paper-directed: 4e8 - 9e8 + 4e8 = 1.39, 6e-7 relative error); the
     # rounding of the parts bounds the error of their sum
     error = CANCELLATION_EPS * np.abs(parts).sum() / max(J, 1e-300)
-    if error > REFINE_ABOVE:
-        return _refined(problem, F, G, error, parts, J)
-    return H2Cost(max(J, 0.0), True, "directed", contributions=parts)
+    if error > EXACT_RTOL:
+        return _refined(problem, F, G, error, parts)
+    return H2Cost(max(J, 0.0), True, "directed", contributions=parts,
+                  rel_error=max(error, np.finfo(float).eps))
 
 
 def directed_cost(problem, F, G, *, schur=None):
@@ -158,43 +158,39 @@ def directed_cost(problem, F, G, *, schur=None):
 #: Relative rounding of each part of the directed J (a generous multiple of
 #: the double epsilon: the parts come from solves of size ``M n``).
 CANCELLATION_EPS = 1e3 * np.finfo(float).eps
-#: Estimated relative error above which J is recomputed on the full system
-#: in mixed precision (up to ``DIRECTED_REFINE_STATES`` states); larger
-#: systems return the structured J with the estimate in ``detail`` up to
-#: ``REFUSE_ABOVE``, and raise beyond it.
-REFINE_ABOVE = 1e-9
-REFUSE_ABOVE = 1e-7
-DIRECTED_REFINE_STATES = 1200
+#: Where the parts' rounding could exceed ``EXACT_RTOL``, J is recomputed
+#: from the full error system formed and refined in double-double, up to
+#: this many states (its double-double products cost ``O(N^3)`` element-wise
+#: operations: benchmarks/exact_accuracy.py times them); beyond it the
+#: evaluation raises.
+DIRECTED_REFINE_STATES = 240
 
 
-def _refined(problem, F, G, error, parts, J_structured):
-    """J from the full error system's Gramian with one step of
-    mixed-precision refinement (the residual and the trace in
-    ``numpy.longdouble``), when the structured parts cancel."""
-    from ..linalg.lyap import solve_lyapunov_batched
-    from ..protocols.paper import homogeneous_error_system
-
+def _refined(problem, F, G, error, parts):
+    """J from the full error system's Gramian, formed and refined in
+    double-double (:func:`h2lmi.evaluate.loops.stack_costs`), when the
+    structured parts cancel."""
     states = 2 * problem.graph.n_followers * problem.agent.n
     if states > DIRECTED_REFINE_STATES:
-        if error <= REFUSE_ABOVE:
-            return H2Cost(float(max(J_structured, 0.0)), True, "directed",
-                          detail=f"estimated relative error {error:.1e} (the "
-                                 f"structured parts cancel; {states} states are "
-                                 f"too many to refine)", contributions=parts)
         raise NumericalError(
             f"the directed H2 evaluation cancels: its parts are "
             f"{np.abs(parts).max():.3g} for J = {parts.sum():.6g} (estimated "
-            f"relative error {error:.1e}), and the full system ({states} "
-            f"states) is too large to refine; lower the gains")
-    Ao, Eo, Co = homogeneous_error_system(problem, F, G)
-    ld = np.longdouble
-    X = solve_lyapunov_batched(Ao[None], (Eo @ Eo.T)[None].astype(ld), refine=1)[0]
-    Cl = Co.astype(ld)
-    J = float(np.trace(Cl @ X @ Cl.T))
-    return H2Cost(max(J, 0.0), True, "directed",
-                  detail=f"refined on the full system: the structured parts "
-                         f"cancel (estimated error {error:.1e})",
-                  contributions=parts)
+            f"relative error {error:.1e}, above {EXACT_RTOL:.0e}), and the full "
+            f"system ({states} states) is too large to refine (limit "
+            f"{DIRECTED_REFINE_STATES}); lower the gains")
+    Ao, Eo, Co = homogeneous_error_system(problem, F, G, double_double=True)
+    J, err = stack_costs(Ao[None], Eo[None], Co[None])
+    rel = float(err[0]) / max(float(J[0]), np.finfo(float).tiny)
+    if rel > EXACT_RTOL:
+        raise NumericalError(
+            f"the directed H2 cost is known only to about {rel:.0e} relative "
+            f"(J = {float(J[0]):.6g}) even after double-double refinement of "
+            f"the full system; lower the gains")
+    return H2Cost(float(J[0]), True, "directed",
+                  detail=f"refined on the full system in double-double: the "
+                         f"structured parts cancel (their estimated error "
+                         f"{error:.1e})",
+                  contributions=parts, rel_error=max(rel, np.finfo(float).eps))
 
 
 def _reverse_blocks(X, n, axes=(0, 1)):

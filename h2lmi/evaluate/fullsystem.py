@@ -15,7 +15,7 @@ import warnings
 import numpy as np
 
 from ..errors import NumericalError
-from ..linalg.checks import first_unstable
+from ..linalg.checks import decided_unstable
 from ..protocols import get_protocol
 from .h2cost import H2Cost
 
@@ -69,7 +69,7 @@ def system_h2(Ao, Eo, Co, *, keep=None):
     import control
 
     keep = Ao.shape[0] if keep is None else keep
-    if (bad := first_unstable(Ao)) is not None:
+    if (bad := decided_unstable(Ao, "the full error system")) is not None:
         return H2Cost(np.inf, False, "full",
                       detail=f"error system not Hurwitz (spectral abscissa "
                              f"{bad[1]:.3g})")

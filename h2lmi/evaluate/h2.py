@@ -3,15 +3,19 @@
 Homogeneous problems (docs/theory.md section 1): with ``L1 = U diag(l_i) U^T`` the
 error system (compact_containment_dynamic) is orthogonally equivalent to
 ``M`` decoupled mode systems, and each mode is a Lemma-1 observer loop with
-scaled data (docs/theory.md section 2). In the coordinates ``(l x, e = l x - w)``
-every mode loop is block triangular,
+scaled data (docs/theory.md section 2). In the coordinates of the controller
+state ``v = w`` and the observer error ``e = l x - w``, divided by ``l^2``
+(the inputs' common factor: ``J_i = l^4 ||z||^2``), every mode loop is
+block triangular,
 
-    x' = (A + l B F) x - l B F e + l^2 E d
-    e' = (A + G C1) e + l^2 (E + G D1) d
-    z  = (C2 / l + D2 F) x - D2 F e,
+    v' = (A + l B F) v - G C1 e - G D1 d
+    e' = (A + G C1) e + (E + G D1) d,
+    z  = (C2 / l + D2 F) v + (C2 / l) e,
 
 so the observer-error Gramian is shared by all modes and each mode costs one
-``n x n`` Sylvester and one ``n x n`` Lyapunov solve (batched over modes).
+``n x n`` Sylvester and one ``n x n`` Lyapunov solve (batched over modes),
+refined in extended arithmetic until ``J`` is known to ``EXACT_RTOL``
+(:mod:`h2lmi.evaluate.loops`).
 
 Heterogeneous problems (docs/theory.md section 4): ``J = sum_i (L1^2)_ii J_i`` with
 ``J_i`` the cost of follower i's own observer loop.
@@ -28,64 +32,38 @@ import numpy as np
 
 from .._validation import gains, problem_kind
 from ..errors import NumericalError, ParameterError, ShapeError
-from ..linalg.checks import first_unstable as _first_unstable
-from ..linalg.lyap import solve_lyapunov_batched, solve_sylvester_batched
+from ..linalg.checks import decided_unstable
 from ..model.problem import Gains, Problem
 from ..protocols import get_protocol
 from .directed import directed_cost
 from .fullsystem import full_cost
 from .h2cost import H2Cost
+from .loops import EXACT_RTOL, observer_loop_costs, stack_costs
 
 __all__ = ["H2Cost", "h2_cost", "homogeneous_cost", "heterogeneous_cost",
-           "observer_loop_costs", "stack_cost"]
+           "stack_cost", "EIGEN_SENSITIVITY"]
 
 
-def observer_loop_costs(Ac, K, Ae, E1, E2, Cx, Ce, *, method="auto", refine=1):
-    """H2 costs of a stack of block-triangular observer loops.
+#: The eigenvalues of ``L1`` from a backward stable eigensolver are within
+#: about ``eps * l_M`` of the exact ones; each mode's ``J_i`` moves by at
+#: most ``EIGEN_SENSITIVITY * J_i * dl / l_i`` (measured: the largest
+#: ``|d log J_i / d log l|`` over high-gain and random loops,
+#: benchmarks/exact_accuracy.py).
+EIGEN_SENSITIVITY = 64.0
 
-    Each loop is ``x' = Ac x + K e + E1 d``, ``e' = Ae e + E2 d``,
-    ``z = Cx x + Ce e`` (all arrays batched over a leading axis; ``Ae``,
-    ``E2`` and ``Ce`` may have a leading axis of length one and are then
-    shared, so the observer-error Gramian is solved once).
 
-    ``refine`` steps of mixed-precision refinement are applied to every
-    solve, with the right-hand sides and traces formed in
-    ``numpy.longdouble`` (:func:`h2lmi.linalg.lyap.solve_sylvester_batched`):
-    high-gain loops lose digits otherwise (2e-7 relative at ``||F|| = 4e3``
-    on the paper's example, 1e-11 with one step).
-
-    Returns
-    -------
-    J : (k,) ndarray
-        ``tr(C X C^T)`` with ``X`` the controllability Gramian. The loops
-        must be stable (not checked here).
-    """
-    ld = np.longdouble if refine else float
-    Ac, K, Ae, E1, E2, Cx, Ce = (np.asarray(x, dtype=ld)
-                                 for x in (Ac, K, Ae, E1, E2, Cx, Ce))
-    T = lambda X: np.swapaxes(X, -1, -2)  # noqa: E731
-    Xee = solve_lyapunov_batched(Ae, E2 @ T(E2), method=method, refine=refine)
-    Xxe = solve_sylvester_batched(Ac, T(Ae), K @ Xee + E1 @ T(E2),
-                                  method=method, refine=refine)
-    KXt = K @ T(Xxe)
-    W = KXt + T(KXt) + E1 @ T(E1)
-    Xxx = solve_lyapunov_batched(Ac, W, method=method, refine=refine)
-    tr = lambda X: np.einsum("...ii->...", X)  # noqa: E731
-    J = (tr(Cx @ Xxx @ T(Cx)) + 2 * tr(Cx @ Xxe @ T(Ce)) + tr(Ce @ Xee @ T(Ce)))
-    J = np.broadcast_to(J, (np.broadcast_shapes(Ac.shape[:-2], Ae.shape[:-2])))
-    # residual check of the x-block Lyapunov equation (the largest solve)
-    Acf, Xf, Wf = Ac.astype(float), Xxx.astype(float), W.astype(float)
-    res = Acf @ Xf + Xf @ T(Acf) + Wf
-    scale = (2 * np.linalg.norm(Acf, axis=(-2, -1)) * np.linalg.norm(Xf, axis=(-2, -1))
-             + np.linalg.norm(Wf, axis=(-2, -1)) + np.finfo(float).tiny)
-    rel = np.linalg.norm(res, axis=(-2, -1)) / scale
-    J = np.array(J, dtype=float)
-    if np.any(rel > 1e-8) or np.any(J < -1e-12 * np.abs(J).max(initial=1.0)):
-        raise NumericalError(f"the Lyapunov equations of the H2 evaluation are "
-                             f"too ill-conditioned (relative residual "
-                             f"{rel.max():.1e}); the closed loop is close to "
-                             f"instability")
-    return np.maximum(J, 0.0)
+def _exact(J, error, method, **fields):
+    """The :class:`H2Cost` of a total ``J`` with estimated absolute
+    ``error``; raises when that error exceeds :data:`EXACT_RTOL`."""
+    rel = float(error) / max(abs(J), np.finfo(float).tiny)
+    if rel > EXACT_RTOL:
+        raise NumericalError(
+            f"the exact H2 cost is known only to about {rel:.0e} relative "
+            f"(J = {J:.6g}; h2lmi reports J only to {EXACT_RTOL:.0e}): the "
+            f"gains are too high or a loop too close to instability for "
+            f"double-double refinement")
+    return H2Cost(float(J), True, method, rel_error=max(rel, np.finfo(float).eps),
+                  **fields)
 
 
 def stack_cost(A, E, C, *, label="modes", lyapunov="auto"):
@@ -93,14 +71,29 @@ def stack_cost(A, E, C, *, label="modes", lyapunov="auto"):
 
     ``C`` may be one matrix for all loops. Unstable loops give ``inf``.
     """
-    if (bad := _first_unstable(A)) is not None:
+    if (bad := decided_unstable(A, "h2_cost")) is not None:
         return H2Cost(np.inf, False, label,
                       detail=f"loop {bad[0] + 1} is not Hurwitz (spectral "
                              f"abscissa {bad[1]:.3g})")
-    X = solve_lyapunov_batched(A, E @ np.swapaxes(E, -1, -2), method=lyapunov)
-    C = np.broadcast_to(C, A.shape[:-2] + np.shape(C)[-2:])
-    J = np.einsum("kii->k", C @ X @ np.swapaxes(C, -1, -2))
-    return H2Cost(float(J.sum()), True, label, contributions=J)
+    J, error = stack_costs(A, E, C, method=lyapunov)
+    return _exact(J.sum(), error.sum(), label, contributions=J)
+
+
+def _mode_loops(problem, F, G, lam):
+    """The mode loops of docs/theory.md section 1 in the coordinates of
+    :mod:`h2lmi.evaluate.loops` (scaled by ``1 / l``: the mode's cost is
+    ``l^4`` times the loop's)."""
+    ag = problem.agent
+
+    def build(conv, index):
+        l = conv((lam if index is None else lam[index])[:, None, None])
+        A, B, E, C1, D1, C2, D2, Fx, Gx = (conv(x) for x in (
+            ag.A, ag.B, ag.E, ag.C1, ag.D1, ag.C2, ag.D2, F, G))
+        GC, GD = Gx @ C1, Gx @ D1
+        C2l = C2 / l
+        return (A + l * (B @ Fx), (-GC)[None], (A + GC)[None], (-GD)[None],
+                (E + GD)[None], C2l + D2 @ Fx, C2l)
+    return build
 
 
 def homogeneous_cost(problem, F, G, *, lyapunov="auto"):
@@ -119,29 +112,56 @@ def homogeneous_cost(problem, F, G, *, lyapunov="auto"):
     -------
     H2Cost
         ``contributions[i]`` is the cost of mode ``i`` (eigenvalue
-        ``problem.graph.eigenvalues[i]``).
+        ``problem.graph.eigenvalues[i]``); ``rel_error`` the estimated
+        relative error (:mod:`h2lmi.evaluate.loops`).
+
+    Raises
+    ------
+    NumericalError
+        When ``J`` cannot be computed to :data:`EXACT_RTOL`.
     """
     ag = problem.agent
     F, G = gains(problem, F, G)
     lam = np.asarray(problem.graph.eigenvalues)
-    A, B, E, C1, D1, C2, D2 = ag.A, ag.B, ag.E, ag.C1, ag.D1, ag.C2, ag.D2
-    Ae = A + G @ C1
-    BF = B @ F
-    Ac = A[None] + lam[:, None, None] * BF[None]
-    if (bad := _first_unstable(Ae)) is not None:
+    Ae = ag.A + G @ ag.C1
+    if (bad := decided_unstable(Ae, "h2_cost: A + G C1")) is not None:
         return H2Cost(np.inf, False, "modes",
                       detail=f"A + G C1 is not Hurwitz (spectral abscissa "
                              f"{bad[1]:.3g})")
-    if (bad := _first_unstable(Ac)) is not None:
+    Ac = ag.A[None] + lam[:, None, None] * (ag.B @ F)[None]
+    if (bad := decided_unstable(Ac, "h2_cost: A + l_i B F")) is not None:
         return H2Cost(np.inf, False, "modes",
                       detail=f"A + l_i B F is not Hurwitz for l_i = "
                              f"{lam[bad[0]]:.6g} (spectral abscissa {bad[1]:.3g})")
-    J = observer_loop_costs(Ac, -lam[:, None, None] * BF[None], Ae[None],
-                            E[None], (E + G @ D1)[None],
-                            C2[None] / lam[:, None, None] + (D2 @ F)[None],
-                            -(D2 @ F)[None], method=lyapunov)
-    J = lam**4 * J
-    return H2Cost(float(J.sum()), True, "modes", contributions=J)
+    dl = np.finfo(float).eps * lam[-1]
+
+    def eigen_error(Jw):
+        return EIGEN_SENSITIVITY * dl * float(np.sum(Jw / lam))
+
+    w = lam**4
+    costs = observer_loop_costs(_mode_loops(problem, F, G, lam), w,
+                                method=lyapunov, extra_error=eigen_error)
+    J = w * costs.J
+    return _exact(J.sum(), w @ costs.error + eigen_error(J), "modes",
+                  contributions=J)
+
+
+def _follower_loops(fol, F, G, idx):
+    """Followers ``idx`` (of equal dimensions) as loops of
+    :mod:`h2lmi.evaluate.loops`."""
+
+    def build(conv, index):
+        pick = idx if index is None else [idx[k] for k in index]
+
+        def st(f):
+            return np.stack([f(fol[i], F[i], G[i]) for i in pick])
+        A, B, E, C1, D1, C2, D2, Fx, Gx = (conv(st(f)) for f in (
+            lambda a, f, g: a.A, lambda a, f, g: a.B, lambda a, f, g: a.E,
+            lambda a, f, g: a.C1, lambda a, f, g: a.D1, lambda a, f, g: a.C2,
+            lambda a, f, g: a.D2, lambda a, f, g: f, lambda a, f, g: g))
+        GC, GD = Gx @ C1, Gx @ D1
+        return A + B @ Fx, -GC, A + GC, -GD, E + GD, C2 + D2 @ Fx, C2
+    return build
 
 
 def heterogeneous_cost(problem, F, G, *, lyapunov="auto"):
@@ -156,7 +176,13 @@ def heterogeneous_cost(problem, F, G, *, lyapunov="auto"):
     Returns
     -------
     H2Cost
-        ``contributions[i] = (L1^2)_ii J_i(F_i, G_i)``.
+        ``contributions[i] = (L1^2)_ii J_i(F_i, G_i)``; ``rel_error`` the
+        estimated relative error.
+
+    Raises
+    ------
+    NumericalError
+        When ``J`` cannot be computed to :data:`EXACT_RTOL`.
     """
     fol = problem.followers
     M = len(fol)
@@ -170,31 +196,27 @@ def heterogeneous_cost(problem, F, G, *, lyapunov="auto"):
     first, rep = {}, np.empty(M, dtype=int)
     for i, a in enumerate(fol):
         rep[i] = first.setdefault((id(a), id(F[i]), id(G[i])), i)
-    distinct = np.zeros(M)
     groups = {}
     for i in first.values():
         a = fol[i]
         groups.setdefault((a.n, a.m, a.q, a.r, a.p), []).append(i)
+    weight = np.bincount(rep, weights=w, minlength=M)   # summed over copies
+    unit, error = np.zeros(M), 0.0
     for idx in groups.values():
-        ags = [fol[i] for i in idx]
-        def st(f, ags=ags, idx=idx):
-            return np.stack([f(a, F[i], G[i]) for a, i in zip(ags, idx)])
-        Ac = st(lambda a, f, g: a.A + a.B @ f)
-        Ae = st(lambda a, f, g: a.A + g @ a.C1)
-        for name, mats in (("A_i + B_i F_i", Ac), ("A_i + G_i C1_i", Ae)):
-            if (bad := _first_unstable(mats)) is not None:
+        for name, f in (("A_i + B_i F_i", lambda a, i: a.A + a.B @ F[i]),
+                        ("A_i + G_i C1_i", lambda a, i: a.A + G[i] @ a.C1)):
+            mats = np.stack([f(fol[i], i) for i in idx])
+            if (bad := decided_unstable(mats, f"h2_cost: {name}")) is not None:
                 return H2Cost(np.inf, False, "followers",
                               detail=f"{name} is not Hurwitz for follower "
                                      f"{idx[bad[0]] + 1} (spectral abscissa "
                                      f"{bad[1]:.3g})")
-        J = observer_loop_costs(
-            Ac, st(lambda a, f, g: -a.B @ f), Ae,
-            st(lambda a, f, g: a.E), st(lambda a, f, g: a.E + g @ a.D1),
-            st(lambda a, f, g: a.C2 + a.D2 @ f), st(lambda a, f, g: -a.D2 @ f),
-            method=lyapunov)
-        distinct[idx] = J
-    out = w * distinct[rep]
-    return H2Cost(float(out.sum()), True, "followers", contributions=out)
+        costs = observer_loop_costs(_follower_loops(fol, F, G, idx), weight[idx],
+                                    method=lyapunov)
+        unit[idx] = costs.J
+        error += float(weight[idx] @ costs.error)
+    out = w * unit[rep]
+    return _exact(out.sum(), error, "followers", contributions=out)
 
 
 def h2_cost(problem: Problem, F: Gains, G: Gains, *, method: str = "structured",

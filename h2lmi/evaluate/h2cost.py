@@ -6,6 +6,8 @@ from dataclasses import dataclass
 
 import numpy as np
 
+from .loops import EXACT_RTOL
+
 __all__ = ["H2Cost"]
 
 
@@ -28,6 +30,13 @@ class H2Cost:
         (heterogeneous); ``None`` for ``"full"``.
     detail : str
         Where instability was found, or solver notes.
+    rel_error : float
+        The estimated relative error of ``J`` (at least the double
+        precision ``eps``); ``nan`` where it is not estimated (the
+        python-control reference, ``method="full"``). A finite ``J`` of
+        the structured evaluation always has ``rel_error <= 1e-9``
+        (:data:`h2lmi.evaluate.loops.EXACT_RTOL`): beyond that h2lmi
+        raises instead of returning it.
     """
 
     J: float
@@ -35,6 +44,15 @@ class H2Cost:
     method: str
     contributions: np.ndarray | None = None
     detail: str = ""
+    rel_error: float = float("nan")
+
+    @property
+    def exact(self):
+        """True when ``J`` is known to ``1e-9`` relative (or is ``inf`` for
+        an unstable loop); False for an unestimated ``J``."""
+        if not self.stable:
+            return True
+        return bool(self.rel_error <= EXACT_RTOL)
 
     @property
     def h2_norm(self):

@@ -116,7 +116,14 @@ def _certify_stack(A, E, C, weights, rel_gap, what):
         if worst[0] < worst[1]:
             break
         eps *= 10
-    gamma = float(w @ np.einsum("kii->k", Cl @ Xe @ Ctl))
+    # the bound is tr(C X C^T) of the exact longdouble X: add a bound on the
+    # rounding of its computation (each diagonal entry of C X C^T is a sum of
+    # 2 n products: at most 2 n eps_ld times the same sum in absolute values;
+    # with high gains C is large where X is small, and the sum cancels)
+    trace_abs = np.einsum("kii->k", np.abs(Cl) @ np.abs(Xe) @ np.abs(Ctl))
+    gamma = float(w @ np.einsum("kii->k", Cl @ Xe @ Ctl)
+                  + 4 * n * ld(eps_ld) * (w @ trace_abs))
+    gamma = float(gamma * (1 + 2 * np.finfo(float).eps))   # its rounding to double
     lyap_ok = worst[0] < worst[1]
     Xd = [((x + x.T) / 2).astype(float) for x in Xe]
     lam_min = float(min(np.linalg.eigvalsh(x)[0] for x in Xd))

@@ -21,6 +21,8 @@ import scipy.linalg as sla
 
 from .._validation import as_matrix
 from ..linalg.checks import STABILITY_RTOL, hurwitz, hurwitz_margin, spectral_abscissa
+from ..linalg.doubledouble import DD
+from ..linalg.doubledouble import kron as dd_kron
 from .base import ClosedLoop, LocalController, Protocol, observer_loop, require_leaders
 
 __all__ = ["PAPER", "mode_systems", "modes_hurwitz", "follower_systems", "error_system",
@@ -116,22 +118,26 @@ def follower_systems(problem, F, G):
     return out
 
 
-def homogeneous_error_system(problem, F, G):
+def homogeneous_error_system(problem, F, G, *, double_double=False):
     """Matrices ``(A_o, E_o, C_o)`` of (compact_containment_dynamic).
 
     States ``(xi_x, xi_w)`` of size ``2 M n``, input ``d`` of size ``M q``,
-    output ``eps`` of size ``M p``.
+    output ``eps`` of size ``M p``. With ``double_double`` every product is
+    formed in double-double from the exact double data
+    (:class:`h2lmi.linalg.doubledouble.DD` matrices, for refinement).
     """
     ag = problem.agent
-    F, G = np.asarray(F, float), np.asarray(G, float)
-    L1 = problem.graph.L1_dense()
+    conv, kron, block = ((DD.of, dd_kron, DD.block) if double_double
+                         else (lambda x: np.asarray(x, float), np.kron, np.block))
+    L1 = conv(problem.graph.L1_dense())
     I = np.eye(L1.shape[0])
-    A, B, E, C1, D1, C2, D2 = ag.A, ag.B, ag.E, ag.C1, ag.D1, ag.C2, ag.D2
-    Ao = np.block([[np.kron(I, A), np.kron(I, B @ F)],
-                   [-np.kron(L1, G @ C1),
-                    np.kron(I, A + G @ C1) + np.kron(L1, B @ F)]])
-    Eo = np.vstack([np.kron(L1, E), -np.kron(L1 @ L1, G @ D1)])
-    Co = np.hstack([np.kron(I, C2), np.kron(I, D2 @ F)])
+    A, B, E, C1, D1, C2, D2, F, G = (conv(x) for x in (
+        ag.A, ag.B, ag.E, ag.C1, ag.D1, ag.C2, ag.D2, F, G))
+    BF, GC = B @ F, G @ C1
+    Ao = block([[kron(I, A), kron(I, BF)],
+                [-kron(L1, GC), kron(I, A + GC) + kron(L1, BF)]])
+    Eo = block([[kron(L1, E)], [-kron(L1 @ L1, G @ D1)]])
+    Co = block([[kron(I, C2), kron(I, D2 @ F)]])
     return Ao, Eo, Co
 
 
