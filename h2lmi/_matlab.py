@@ -9,8 +9,11 @@ other characters replaced by ``_``.
 
 Reading returns the inverse tree: structs as dicts (struct arrays as lists
 of dicts), cell arrays as lists, char arrays as strings, numeric arrays as
-2-D float arrays (sparse matrices stay sparse). A schema that needs scalars
-or vectors coerces them itself.
+2-D float arrays (sparse matrices stay sparse), logicals as booleans (a
+1 x 1 logical as ``True`` / ``False``, a larger one as a boolean array,
+which no numeric field accepts). A schema that needs scalars or vectors
+coerces them itself. Complex data is refused, naming the file and the
+variable.
 """
 
 from __future__ import annotations
@@ -22,7 +25,7 @@ from pathlib import Path
 
 import numpy as np
 
-from .errors import ProblemFileError
+from .errors import ProblemFileError, os_error_text
 
 __all__ = ["to_matlab", "save_mat", "load_mat", "matlab_name"]
 
@@ -99,31 +102,43 @@ def save_mat(path, variables):
     import scipy.io
 
     tree = to_matlab(variables)
-    try:
-        scipy.io.savemat(Path(path), tree, do_compression=True, oned_as="row")
+    try:     # opened here: scipy's own open hides the reason ("Reader needs ...")
+        with open(Path(path), "wb") as f:
+            scipy.io.savemat(f, tree, do_compression=True, oned_as="row")
     except OSError as exc:
-        raise ProblemFileError(f"cannot write {path}: {exc.strerror or exc}") from None
+        raise ProblemFileError(f"cannot write {path}: {os_error_text(exc)}") from None
 
 
-def _from_matlab(x):
+def _from_matlab(x, logical, where):
+    """The tree of one MATLAB value. ``logical`` is the same value as read
+    with ``mat_dtype=True``, where MATLAB logicals are boolean arrays (that
+    reader is not used for the values: it casts complex data to real);
+    ``where`` names the value in messages (``file: variable.field``)."""
     import scipy.io.matlab as smat
     import scipy.sparse as sp
 
     if isinstance(x, smat.mat_struct):
-        return {k: _from_matlab(getattr(x, k)) for k in x._fieldnames}
+        return {k: _from_matlab(getattr(x, k), getattr(logical, k), f"{where}.{k}")
+                for k in x._fieldnames}
     if sp.issparse(x):
-        return sp.csr_array(x)
+        if x.dtype.kind not in "iuf" or logical.dtype == bool:
+            raise ProblemFileError(f"{where}: a sparse matrix of type {x.dtype}; "
+                                   f"expected real numbers")
+        return sp.csr_array(x, dtype=float)
     if isinstance(x, np.ndarray):
         if x.dtype.kind == "U":
             return "".join(x.ravel().tolist())
         if x.dtype == object:
-            items = [_from_matlab(v) for v in x.ravel(order="F")]
             if x.size == 1 and isinstance(x.ravel()[0], smat.mat_struct):
-                return items[0]
-            return items
-        if x.dtype.kind in "biuf":
+                return _from_matlab(x.ravel()[0], logical.ravel()[0], where)
+            return [_from_matlab(v, b, f"{where}{{{i + 1}}}") for i, (v, b) in
+                    enumerate(zip(x.ravel(order="F"), logical.ravel(order="F")))]
+        if logical.dtype == bool:   # MATLAB logical: true / false, never numbers
+            return bool(logical.ravel()[0]) if x.size == 1 else np.array(logical)
+        if x.dtype.kind in "iuf":
             return np.asarray(x, dtype=float)
-        raise ProblemFileError(f"unsupported MATLAB value of type {x.dtype}")
+        kind = "complex numbers" if x.dtype.kind == "c" else f"values of type {x.dtype}"
+        raise ProblemFileError(f"{where}: {kind}; expected real numbers")
     return x
 
 
@@ -143,13 +158,18 @@ def load_mat(path, data=None):
         Not a MATLAB v4-v7.2 file (v7.3 files are HDF5: save with ``-v7``).
     """
     import io
+    import warnings
 
     import scipy.io
 
-    src = io.BytesIO(data) if data is not None else path
+    def read(mat_dtype):
+        src = io.BytesIO(data) if data is not None else path
+        with warnings.catch_warnings():    # mat_dtype's cast of complex data
+            warnings.simplefilter("ignore")
+            return scipy.io.loadmat(src, squeeze_me=False, struct_as_record=False,
+                                    chars_as_strings=True, mat_dtype=mat_dtype)
     try:
-        raw = scipy.io.loadmat(src, squeeze_me=False, struct_as_record=False,
-                               chars_as_strings=True)
+        raw, logical = read(False), read(True)
     except NotImplementedError:
         raise ProblemFileError(f"{path}: MATLAB v7.3 (HDF5) files are not "
                                f"supported; save with save(..., '-v7')") from None
@@ -158,4 +178,5 @@ def load_mat(path, data=None):
     except Exception as exc:   # scipy's reader of untrusted bytes: MatReadError,
         # zlib.error, ValueError, struct errors... all mean "unreadable"
         raise ProblemFileError(f"{path}: not a readable .mat file ({exc})") from None
-    return {k: _from_matlab(v) for k, v in raw.items() if not k.startswith("__")}
+    return {k: _from_matlab(v, logical[k], f"{path}: {k}") for k, v in raw.items()
+            if not k.startswith("__")}

@@ -19,7 +19,7 @@ import numpy as np
 
 from . import __version__
 from ._json import dumps, jsonable
-from .errors import H2LMIError, ParameterError, ProblemFileError
+from .errors import H2LMIError, ParameterError, ProblemFileError, os_error_text
 from .methods.registry import METHODS, design
 from .model.io import BUILTIN_PROBLEMS, load_problem
 
@@ -71,6 +71,13 @@ _STATUS_TEXT = {
 }
 
 
+def _exactness(cost):
+    """How exact a J is, in words (:attr:`h2lmi.H2Cost.rel_error`)."""
+    if cost.exact:
+        return f"exact: estimated relative error {cost.rel_error:.0e}"
+    return "python-control's full-system value; its accuracy is not estimated"
+
+
 def _print_result(res, label, out, lower_bound_note=""):
     p = lambda k, v: print(f"{k:<10}{v}", file=out)  # noqa: E731
     p("problem", label)
@@ -80,7 +87,8 @@ def _print_result(res, label, out, lower_bound_note=""):
         if val != res.gamma:
             p("", f"{name} bound: {val:.6g}")
     if res.stable:
-        p("J", f"{res.J:.6g}   (exact; ||T||_H2 = {res.h2_norm:.6g})")
+        p("J", f"{res.J:.6g}   ({_exactness(res.cost)}; ||T||_H2 = "
+               f"{res.h2_norm:.6g})")
     else:
         p("J", f"inf   (closed loop not internally stable: {res.cost.detail})")
     if res.kind == "homogeneous":
@@ -123,7 +131,7 @@ def cmd_paper(args, out):
                 workers=args.workers or os.cpu_count() or 1)
         except OSError as exc:
             raise ProblemFileError(f"cannot write figures to {args.figures}: "
-                                   f"{exc.strerror}") from None
+                                   f"{os_error_text(exc)}") from None
         print(f"wrote {len(paths)} files to {args.figures}", file=sys.stderr)
     rep = reproduce()
     if args.json:
@@ -230,8 +238,9 @@ def cmd_simulate(args, out):
     noisy = None if args.no_noise else simulate(problem, F, G, **kw)
     d0 = float(quiet.hull_distance[0].max())
     doc = {"kind": problem.kind, "method": method, "gains": args.gains,
-           "protocol": protocol, "J": cost.J, "h2_norm": cost.h2_norm,
-           "t_final": float(quiet.t[-1]), "sample_time": float(quiet.t[1] - quiet.t[0]),
+           "protocol": protocol, "J": cost.J, "J_rel_error": cost.rel_error,
+           "h2_norm": cost.h2_norm, "t_final": float(quiet.t[-1]),
+           "sample_time": float(quiet.t[1] - quiet.t[0]),
            "containment": {"initial_hull_distance": d0,
                            "final_hull_distance": quiet.final_hull_distance,
                            "tolerance": CONTAINMENT_TOLERANCE,
@@ -261,7 +270,7 @@ def cmd_simulate(args, out):
                      f"{stem}_{tag}_eps")
         except OSError as exc:
             raise ProblemFileError(f"cannot write figures to {args.figures}: "
-                                   f"{exc.strerror}") from None
+                                   f"{os_error_text(exc)}") from None
         doc["figures"] = str(args.figures)
     if args.json:
         print(dumps(jsonable(doc)), file=out)
@@ -342,7 +351,8 @@ def cmd_certify(args, out):
                                  f"has {problem.n_followers} > {DENSE_EIG_LIMIT} "
                                  f"followers")
         from .evaluate.h2 import h2_cost
-        doc["J"] = h2_cost(problem, F, G).J
+        cost = h2_cost(problem, F, G)
+        doc["J"], doc["J_rel_error"] = cost.J, cost.rel_error
     if args.json:
         print(dumps(jsonable(doc)), file=out)
     else:
@@ -355,7 +365,7 @@ def cmd_certify(args, out):
         else:
             p("a-priori gamma", f"none ({cert.status}: {cert.reason})")
         if "J" in doc:
-            p("J", f"{doc['J']:.6g}   (exact)"
+            p("J", f"{doc['J']:.6g}   ({_exactness(cost)})"
                    + (f"; gamma / J = {cert.gamma / doc['J']:.6g}"
                       if cert.certified and doc["J"] > 0 else ""))
         for s in cert.spectra:
@@ -427,7 +437,8 @@ def cmd_generate(args, out):
     try:
         outdir.mkdir(parents=True, exist_ok=True)
     except OSError as exc:
-        raise ProblemFileError(f"cannot create {outdir}: {exc.strerror}") from None
+        raise ProblemFileError(f"cannot create {outdir}: "
+                               f"{os_error_text(exc)}") from None
     written, failed = 0, 0
     for i in range(spec.instances):
         inst = spec.instance_at(i)
@@ -485,7 +496,7 @@ def cmd_report(args, out):
             paths = report_figures(rows, args.figures)
         except OSError as exc:
             raise ProblemFileError(f"cannot write figures to {args.figures}: "
-                                   f"{exc.strerror}") from None
+                                   f"{os_error_text(exc)}") from None
         print(f"wrote {len(paths)} files to {args.figures}", file=sys.stderr)
     return 0
 

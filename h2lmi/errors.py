@@ -34,6 +34,8 @@ __all__ = [
     "RiccatiError",
     "SolverError",
     "CertificateError",
+    "MethodFailedError",
+    "os_error_text",
     "ExecutorError",
 ]
 
@@ -156,9 +158,29 @@ class CertificateError(NumericalError):
     """A claimed certificate failed floating-point re-verification."""
 
 
+class MethodFailedError(NumericalError):
+    """The result of a method that failed was asked for (a
+    :class:`~h2lmi.studies.compare.Comparison` row); the message is the
+    method's own error."""
+
+
 # ------------------------------------------------------------------ executor
 class ExecutorError(H2LMIError):
     """The machinery a sweep runs on failed (a Dask cluster that cannot
     start, no workers left): CLI exit code 3."""
 
     exit_code = 3
+
+
+def os_error_text(exc):
+    """The reason of an ``OSError`` for a message: its ``strerror`` (``No
+    such file or directory``), or its text when it has none (pyarrow's and
+    scipy's file errors)."""
+    if getattr(exc, "strerror", None):
+        return exc.strerror
+    for kind, text in ((FileNotFoundError, "No such file or directory"),
+                       (IsADirectoryError, "Is a directory"),
+                       (PermissionError, "Permission denied")):
+        if isinstance(exc, kind):
+            return text
+    return str(exc) or type(exc).__name__

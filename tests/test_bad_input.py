@@ -350,3 +350,145 @@ def test_a_graph_of_10_to_the_12_followers_is_refused_without_allocating():
         h2lmi.Graph.from_edges([[1, 2]], 10**12, 1)
     with pytest.raises(h2lmi.errors.GraphError, match="at least"):
         h2lmi.Graph.from_edges([[1, 2]], 2 * 10**6, 1)
+
+
+# ------------------------------------------- the "Exact means exact" review
+def test_simulate_refuses_unstable_gains_in_one_line(hom, ric, tmp_path, capsys):
+    """F replaced by -10 F: before, seven RuntimeWarnings, a LAPACK line and
+    "internal error: LinAlgError", exit 1; now exit 3, one line."""
+    from h2lmi.methods.result import SavedGains  # noqa: F401  (the file format)
+    gains = tmp_path / "g.json"
+    doc = json.loads(json.dumps(ric.to_dict(), default=str))
+    doc["F"] = (-10 * np.asarray(ric.F)).tolist()
+    gains.write_text(json.dumps(doc))
+    err = _one_line_exit(capsys, ["simulate", "paper-homogeneous", "--gains",
+                                  str(gains), "--no-noise"], code=3)
+    assert "do not stabilize" in err
+
+
+def test_simulate_api_validates_gains(hom, ric):
+    from h2lmi.errors import NumericalError
+    from h2lmi.studies.simulate import simulate
+    with pytest.raises(ShapeError, match="F must have 1 rows"):
+        simulate(hom, np.ones((2, 2)), ric.G, t_final=1)
+    with pytest.raises(NumericalError, match="do not stabilize"):
+        simulate(hom, -10 * ric.F, ric.G, t_final=1)
+
+
+def test_directed_problem_round_trips_through_mat(tmp_path, capsys):
+    """Before: "graph: 'directed' must be true or false, got array([[1.]])"."""
+    p = h2lmi.builtin_problem("paper-directed")
+    path = tmp_path / "d.mat"
+    h2lmi.save_problem(p, path)
+    q = h2lmi.load_problem(path)
+    assert q.graph.directed is True
+    assert np.array_equal(q.graph.L1_dense(), p.graph.L1_dense())
+    assert main(["check", str(path)]) == 0
+    capsys.readouterr()
+
+
+def test_mat_logicals_are_booleans_not_numbers(tmp_path, capsys):
+    """A MATLAB logical is true / false: accepted where the schema wants a
+    boolean (graph.directed), refused where it wants numbers (a logical
+    matrix for agent.B, a logical count); so is text for a count."""
+    import scipy.io
+    base = h2lmi.builtin_problem("paper-homogeneous").to_dict()
+    from h2lmi._matlab import to_matlab
+    tree = to_matlab(base)
+    for field, value, text in ((("agent", "B"), np.array([[True], [False], [True]]),
+                                "boolean"),
+                               (("graph", "followers"), True, "integer"),
+                               (("graph", "followers"), "6", "integer")):
+        t = {k: (dict(v) if isinstance(v, dict) else v) for k, v in tree.items()}
+        t[field[0]][field[1]] = value
+        path = tmp_path / "p.mat"
+        scipy.io.savemat(path, t)
+        assert text in _one_line_exit(capsys, ["check", str(path)])
+
+
+def test_complex_mat_data_names_file_and_variable(tmp_path, capsys):
+    import scipy.io
+
+    from h2lmi._matlab import to_matlab
+    tree = to_matlab(h2lmi.builtin_problem("paper-homogeneous").to_dict())
+    tree["agent"]["A"] = tree["agent"]["A"] + 1j
+    path = tmp_path / "c.mat"
+    scipy.io.savemat(path, tree)
+    err = _one_line_exit(capsys, ["check", str(path)])
+    assert "c.mat" in err and "agent.A" in err and "complex" in err
+
+
+def test_directed_family_with_heterogeneous_kind_is_refused(tmp_path, capsys):
+    """Before: a sweep ran with an error row per instance; generate exited 3
+    with two lines."""
+    spec = tmp_path / "s.toml"
+    spec.write_text('[sweep]\ninstances = 2\nkind = "heterogeneous"\n'
+                    'methods = ["riccati"]\n[instance]\nfamily = "directed-tree"\n')
+    out = tmp_path / "o.csv"
+    assert "directed" in _one_line_exit(capsys, ["sweep", str(spec), "--out",
+                                                 str(out)])
+    assert not out.exists()
+    assert "directed" in _one_line_exit(capsys, [
+        "generate", "--kind", "heterogeneous", "--family", "directed-tree",
+        "--out", str(tmp_path / "g")])
+
+
+def test_compare_failed_and_unknown_rows_are_h2lmi_errors(hom, monkeypatch):
+    """Before: compare(...)[method] was None for a failed method (then an
+    AttributeError on .closed_loop()) and a raw KeyError for an unknown
+    one."""
+    import h2lmi.studies.compare as cmp
+    from h2lmi.errors import MethodFailedError, NumericalError
+
+    real = cmp.design
+
+    def failing(problem, method, **kw):
+        if method == "lmi":
+            raise NumericalError("the solver gave up")
+        return real(problem, method, **kw)
+    monkeypatch.setattr(cmp, "design", failing)
+    c = compare(hom, methods=["riccati", "lmi"], certificates=False)
+    assert c["riccati"].J > 0
+    with pytest.raises(MethodFailedError, match="lmi failed.*the solver gave up"):
+        c["lmi"]
+    with pytest.raises(ParameterError, match="no row for method 'nosuch'"):
+        c["nosuch"]
+
+
+def test_gain_files_with_true_false_entries_are_refused(hom, ric, tmp_path, capsys):
+    doc = json.loads(json.dumps(ric.to_dict(), default=str))
+    doc["F"] = [[True, False, 1.0]]
+    path = tmp_path / "g.json"
+    path.write_text(json.dumps(doc))
+    with pytest.raises(InputError, match="true/false"):
+        h2lmi.load_gains(path, hom)
+    assert "true/false" in _one_line_exit(capsys, ["certify", "--gains", str(path)])
+
+
+@pytest.mark.parametrize("weight", ["2.5", True])
+def test_networkx_weights_must_be_numbers(weight):
+    nx = pytest.importorskip("networkx")
+    G = nx.Graph()
+    G.add_edge("a", "leader", weight=weight)
+    G.add_edge("a", "b")
+    G.add_edge("b", "leader")
+    with pytest.raises(InputError, match="not a number"):
+        h2lmi.Graph.from_networkx(G, leaders=["leader"])
+
+
+@pytest.mark.parametrize("target, text", [("/nonexistent/x.mat", "No such file"),
+                                          ("DIR", "Is a directory")])
+def test_unwritable_output_names_the_reason(target, text, tmp_path, capsys):
+    """Before: "Reader needs file name or open file-like object"."""
+    if target == "DIR":
+        target = tmp_path / "x.mat"
+        target.mkdir()
+    err = _one_line_exit(capsys, ["tune", "paper-homogeneous", "-o", str(target)])
+    assert text in err
+
+
+def test_missing_table_names_the_reason(tmp_path, capsys):
+    """Before: "cannot read nosuch.parquet: None"."""
+    pytest.importorskip("pyarrow")
+    err = _one_line_exit(capsys, ["report", str(tmp_path / "nosuch.parquet")])
+    assert "No such file or directory" in err

@@ -10,7 +10,7 @@ from hypothesis import strategies as st
 
 import h2lmi
 from h2lmi import design
-from h2lmi.errors import GraphError, ParameterError, ProblemFileError
+from h2lmi.errors import GraphError, NumericalError, ParameterError, ProblemFileError
 from h2lmi.model.scenario import Scenario
 from h2lmi.studies.simulate import closed_loop, hull_distance, simulate
 
@@ -116,8 +116,14 @@ def test_unstable_design_diverges_and_noise_is_seeded(hom):
     c = simulate(hom, r.F, r.G, seed=2, t_final=1)
     np.testing.assert_array_equal(a.state, b.state)
     assert np.abs(a.state - c.state).max() > 0
-    bad = simulate(hom, -np.array(r.F), r.G, noise=False, t_final=10)
+    bad = simulate(hom, -np.array(r.F), r.G, noise=False, t_final=10,
+                   allow_unstable=True)
     assert bad.final_hull_distance > 1e3
+    with pytest.raises(NumericalError, match="do not stabilize"):
+        simulate(hom, -np.array(r.F), r.G, noise=False, t_final=10)
+    with pytest.raises(NumericalError, match="overflows"):
+        simulate(hom, -10 * np.array(r.F), r.G, noise=False, t_final=1e4,
+                 allow_unstable=True)
 
 
 def test_simulation_errors(hom):

@@ -13,7 +13,7 @@ import math
 import os
 from pathlib import Path
 
-from ..errors import ParameterError, ProblemFileError
+from ..errors import ParameterError, ProblemFileError, os_error_text
 
 __all__ = ["COLUMNS", "OPTIONAL_COLUMNS", "TIMING_COLUMNS", "STATUSES", "read_rows",
            "write_rows", "table_format", "row_key", "normalise", "read_frame"]
@@ -22,14 +22,16 @@ __all__ = ["COLUMNS", "OPTIONAL_COLUMNS", "TIMING_COLUMNS", "STATUSES", "read_ro
 COLUMNS = {
     "spec": str, "instance": int, "method": str, "kind": str, "family": str,
     "followers": int, "leaders": int, "n": int, "params": str,
-    "status": str, "gamma": float, "J": float, "h2_norm": float,
+    "status": str, "gamma": float, "J": float, "J_rel_error": float,
+    "h2_norm": float,
     "lower_bound": float, "J_over_lower_bound": float, "gamma_over_J": float,
     "stable": bool, "seconds": float, "eval_seconds": float,
     "solver_status": str, "stop_reason": str, "error": str,
     "a_priori_gamma": float, "a_posteriori_gamma": float, "h2lmi_version": str,
 }
 #: Columns a table written before they existed may lack (read as NaN / "").
-OPTIONAL_COLUMNS = ("a_priori_gamma", "a_posteriori_gamma", "h2lmi_version")
+OPTIONAL_COLUMNS = ("a_priori_gamma", "a_posteriori_gamma", "h2lmi_version",
+                    "J_rel_error")
 #: The values of ``status``.
 STATUSES = ("certified", "claimed", "violated", "error")
 #: Columns that depend on the machine and the load (left out when rows from
@@ -121,7 +123,7 @@ def write_rows(path, rows):
             pq.write_table(table, tmp)
         os.replace(tmp, path)
     except OSError as exc:
-        raise ProblemFileError(f"cannot write {path}: {exc.strerror}") from None
+        raise ProblemFileError(f"cannot write {path}: {os_error_text(exc)}") from None
 
 
 def read_rows(path, *, incomplete="error"):
@@ -166,7 +168,7 @@ def read_rows(path, *, incomplete="error"):
             header = table.column_names
             rows = table.to_pylist()
     except OSError as exc:
-        raise ProblemFileError(f"cannot read {path}: {exc.strerror}") from None
+        raise ProblemFileError(f"cannot read {path}: {os_error_text(exc)}") from None
     except ProblemFileError:
         raise
     except Exception as exc:  # pyarrow's ArrowInvalid, csv.Error

@@ -237,6 +237,19 @@ def _check_value(key, value, default):
                                  f"(choose from {', '.join(SWEEP_FAMILIES)})")
 
 
+def _check_family_kind(where, kind, family):
+    """Directed graph families make homogeneous problems only (the
+    heterogeneous theory needs an undirected follower graph)."""
+    from ..model.generate import GRAPH_FAMILIES
+    choices = family if isinstance(family, list) else [family]
+    directed = [f for f in choices if f is not None and f not in GRAPH_FAMILIES]
+    if kind == "heterogeneous" and directed:
+        raise ParameterError(f"{where}: [instance] family {directed[0]!r} is a "
+                             f"directed graph family, which only homogeneous "
+                             f"sweeps take (heterogeneous problems need an "
+                             f"undirected graph: {', '.join(GRAPH_FAMILIES)})")
+
+
 def _check_option_types(where, method, function, options):
     """A method option must have the type of its default (an integer where
     the default is an integer, a finite number where it is a float, ...),
@@ -326,6 +339,7 @@ def spec_from_dict(data, *, where="spec"):
                              f"{', '.join(defaults)})")
     for key, value in inst.items():
         _check_value(key, value, defaults[key])
+    _check_family_kind(where, kind, inst.get("family"))
     instance = {**defaults, **inst}
     opts = data.get("options", {})
     if not isinstance(opts, dict):

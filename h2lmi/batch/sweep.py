@@ -40,7 +40,13 @@ from pathlib import Path
 from .._processes import single_threaded_children
 from .._validation import positive_int
 from .._version import __version__
-from ..errors import ExecutorError, H2LMIError, ParameterError, ProblemFileError
+from ..errors import (
+    ExecutorError,
+    H2LMIError,
+    ParameterError,
+    ProblemFileError,
+    os_error_text,
+)
 from ..methods.details import summarise_reasons
 from .results import normalise, read_rows, row_key, table_format, write_rows
 from .spec import SweepSpec, spec_from_dict
@@ -161,7 +167,8 @@ def run_instance(spec_data, index, methods):
         data = res.design.data
         J = res.J
         row.update(status=res.status, gamma=res.gamma, J=J, h2_norm=res.h2_norm,
-                   stable=res.stable, seconds=res.seconds,
+                   J_rel_error=res.cost.rel_error, stable=res.stable,
+                   seconds=res.seconds,
                    eval_seconds=res.eval_seconds,
                    J_over_lower_bound=_nan_if_none(ratio_to_lower_bound(J, lb)),
                    gamma_over_J=(res.gamma / J if 0 < J < math.inf else math.nan),
@@ -398,7 +405,7 @@ class _OutputLock:
             self.fh = open(self.path, "a+")
         except OSError as exc:
             raise ProblemFileError(f"cannot create {self.path}: "
-                                   f"{exc.strerror}") from None
+                                   f"{os_error_text(exc)}") from None
         try:
             fcntl.flock(self.fh, fcntl.LOCK_EX | fcntl.LOCK_NB)
         except OSError:
@@ -439,7 +446,8 @@ def _load_done(path, spec):
                     except (ValueError, TypeError, RecursionError):
                         continue  # a line cut short by a crash, or garbage
         except OSError as exc:
-            raise ProblemFileError(f"cannot read {jpath}: {exc.strerror}") from None
+            raise ProblemFileError(f"cannot read {jpath}: "
+                                   f"{os_error_text(exc)}") from None
         sources.append((jpath, rows))
     for where, rows in sources:
         for r in rows:

@@ -26,8 +26,14 @@ import numpy as np
 
 from .._json import dumps, jsonable
 from .._matlab import load_mat, save_mat
-from .._validation import frozen_tree
-from ..errors import CertificateError, ParameterError, ProblemFileError
+from .._validation import as_matrix, frozen_tree
+from ..errors import (
+    CertificateError,
+    InputError,
+    ParameterError,
+    ProblemFileError,
+    os_error_text,
+)
 from ..evaluate.h2cost import H2Cost
 from ..linalg.checks import Certificate
 from ..protocols import PROTOCOLS, get_protocol
@@ -282,8 +288,8 @@ class Result:
         """
         d = {"kind": self.kind, "method": self.method,
              "protocol": self.design.protocol, "gamma": self.gamma,
-             "status": self.status, "J": self.J, "h2_norm": self.h2_norm,
-             "stable": self.stable}
+             "status": self.status, "J": self.J, "J_rel_error": self.cost.rel_error,
+             "h2_norm": self.h2_norm, "stable": self.stable}
         if self.lower_bound is not None:
             d["lower_bound"] = self.lower_bound
             d["J_over_lower_bound"] = self.ratio_to_lower_bound
@@ -324,7 +330,8 @@ class Result:
         try:
             path.write_text(dumps(doc) + "\n")
         except OSError as exc:
-            raise ProblemFileError(f"cannot write {path}: {exc.strerror}") from None
+            raise ProblemFileError(f"cannot write {path}: "
+                                   f"{os_error_text(exc)}") from None
 
     def __repr__(self):
         return (f"Result(method={self.method!r}, gamma={self.gamma:.6g}, "
@@ -352,19 +359,27 @@ class SavedGains:
     kind: str | None = None
 
 
-def _gain_value(path, name, value, kind):
+def _gain_matrix(path, name, value):
+    """One gain matrix of a gains file, validated as the schema says (real
+    numbers: no text, no true / false)."""
+    if isinstance(value, np.ndarray):       # from a .mat file: already 2-D
+        value = np.atleast_2d(value)
     try:
-        if kind == "heterogeneous" or (isinstance(value, list) and value
-                                       and not np.isscalar(value[0])
-                                       and np.ndim(value[0]) == 2):
-            if not isinstance(value, (list, tuple)):
-                raise TypeError
-            return tuple(np.atleast_2d(np.asarray(v, float)) for v in value)
-        return np.atleast_2d(np.asarray(value, float))
-    except (TypeError, ValueError):
-        each = " per follower" if kind == "heterogeneous" else ""
-        raise ProblemFileError(f"gains file {path}: {name} is not a numeric "
-                               f"matrix{each}") from None
+        return np.array(as_matrix(name, value))
+    except InputError as exc:
+        raise ProblemFileError(f"gains file {path}: {exc}") from None
+
+
+def _gain_value(path, name, value, kind):
+    if kind == "heterogeneous" or (isinstance(value, list) and value
+                                   and not np.isscalar(value[0])
+                                   and np.ndim(value[0]) == 2):
+        if not isinstance(value, (list, tuple)):
+            raise ProblemFileError(f"gains file {path}: {name} must be a list of "
+                                   f"matrices, one per follower")
+        return tuple(_gain_matrix(path, f"{name}[{i + 1}]", v)
+                     for i, v in enumerate(value))
+    return _gain_matrix(path, name, value)
 
 
 def load_gains(path, problem=None):

@@ -13,6 +13,7 @@ dense copies are made only where an algorithm needs them (all eigenvalues).
 
 from __future__ import annotations
 
+import numbers
 from dataclasses import dataclass
 from functools import cached_property
 
@@ -352,11 +353,10 @@ class Graph:
                 raise GraphError(f"edge ({u!r}, {v!r}) joins two leaders (leaders "
                                  f"receive no information)")
             w = 1.0 if weight is None else data.get(weight, 1.0)
-            try:
-                w = float(w)
-            except (TypeError, ValueError):
+            if isinstance(w, (bool, np.bool_)) or not isinstance(w, numbers.Real):
                 raise GraphError(f"edge ({u!r}, {v!r}): weight {w!r} is not a "
-                                 f"number") from None
+                                 f"number")
+            w = float(w)
             rows.append((index[u], index[v], w))
         edges = np.array(rows, dtype=float).reshape(-1, 3)
         return cls.from_edges(edges, len(followers), len(leaders), base=0)

@@ -357,12 +357,20 @@ _MAT_COUNTS = ("followers", "leaders")
 _MAT_SCALARS = ("noise_amplitude", "t_final", "sample_time")
 
 
+def _not_numbers(value):
+    """A MATLAB value that is not numeric: text, a logical, a struct or cell
+    of them (the schema never turns those into numbers)."""
+    if isinstance(value, list):
+        return any(_not_numbers(v) for v in value)
+    return (isinstance(value, (str, bool, dict))
+            or (isinstance(value, np.ndarray) and value.dtype.kind not in "iuf"))
+
+
 def _mat_number(where, value, integer):
-    try:
+    x = None
+    if not _not_numbers(value) and not isinstance(value, list):
         arr = np.asarray(value, dtype=float)
         x = float(arr.ravel()[0]) if arr.size == 1 else None
-    except (TypeError, ValueError):
-        x = None
     if x is None or not np.isfinite(x) or (integer and x != round(x)):
         raise ProblemFileError(f"{where} must be one "
                                f"{'integer' if integer else 'number'}")
@@ -374,6 +382,9 @@ def _mat_numeric(where, value, *, cell_vectors):
     cell array as a list of matrices (``cell_vectors=False``: per-follower
     ``E``) or of vectors (``True``: initial states, one per agent)."""
     as_2d = lambda v: np.atleast_2d(np.asarray(v, dtype=float))  # noqa: E731
+    if _not_numbers(value):
+        raise ProblemFileError(f"{where} must be numeric (not text or a MATLAB "
+                               f"logical)")
     try:
         if isinstance(value, list):
             return [np.ravel(as_2d(v)).tolist() if cell_vectors else as_2d(v).tolist()

@@ -18,9 +18,11 @@ from .._validation import problem_kind
 from ..errors import (
     H2LMIError,
     InputError,
+    MethodFailedError,
     NumericalError,
     ParameterError,
     ProblemFileError,
+    os_error_text,
 )
 from ..evaluate.apriori import side_certificates
 from ..evaluate.optimal import lower_bound
@@ -46,12 +48,14 @@ class Row:
         r = self.result
         c = self.certificates or {}
         d = {"method": self.method, "gamma": None, "status": "failed", "J": None,
-             "h2_norm": None, "J_over_lower_bound": None, "stable": None,
+             "J_rel_error": None, "h2_norm": None, "J_over_lower_bound": None,
+             "stable": None,
              "a_priori_gamma": c.get("a_priori_gamma"),
              "a_posteriori_gamma": c.get("a_posteriori_gamma"),
              "seconds": self.seconds, "error": self.error or None}
         if r is not None:
-            d.update(gamma=r.gamma, status=r.status, J=r.J, h2_norm=r.h2_norm,
+            d.update(gamma=r.gamma, status=r.status, J=r.J,
+                     J_rel_error=r.cost.rel_error, h2_norm=r.h2_norm,
                      stable=r.stable,
                      J_over_lower_bound=ratio_to_lower_bound(r.J, lower))
             if matrices:
@@ -81,10 +85,23 @@ class Comparison:
     lower_bound_error: str = ""
 
     def __getitem__(self, method):
+        """The :class:`~h2lmi.methods.result.Result` of ``method``.
+
+        Raises
+        ------
+        ParameterError
+            No row for ``method``.
+        MethodFailedError
+            ``method`` failed on this problem (the message is its error).
+        """
         for row in self.rows:
             if row.method == method:
+                if row.result is None:
+                    raise MethodFailedError(f"{method} failed on this problem: "
+                                            f"{row.error}")
                 return row.result
-        raise KeyError(method)
+        raise ParameterError(f"no row for method {method!r} in this comparison "
+                             f"(rows: {', '.join(r.method for r in self.rows)})")
 
     def records(self, *, matrices=False):
         """One flat dict per method."""
@@ -103,7 +120,8 @@ class Comparison:
         """The table as a :class:`pandas.DataFrame` indexed by method (needs
         pandas).
 
-        Columns: ``gamma``, ``status``, ``J``, ``h2_norm``, ``lower_bound``,
+        Columns: ``gamma``, ``status``, ``J``, ``J_rel_error`` (its estimated
+        relative error), ``h2_norm``, ``lower_bound``,
         ``J_over_lower_bound``, ``stable``, ``a_priori_gamma``,
         ``a_posteriori_gamma``, ``seconds``, ``error`` (float columns are
         ``float64`` with NaN for a missing value, ``stable`` the nullable
@@ -127,12 +145,13 @@ class Comparison:
             r.setdefault("F", None)
             r.setdefault("G", None)
         df = pd.DataFrame(recs).set_index("method")
-        floats = ["gamma", "J", "h2_norm", "lower_bound", "J_over_lower_bound",
-                  "a_priori_gamma", "a_posteriori_gamma", "seconds"]
+        floats = ["gamma", "J", "J_rel_error", "h2_norm", "lower_bound",
+                  "J_over_lower_bound", "a_priori_gamma", "a_posteriori_gamma",
+                  "seconds"]
         df[floats] = df[floats].astype("float64")
         df["stable"] = df["stable"].astype("boolean")
         df[["status", "error"]] = df[["status", "error"]].astype("string")
-        order = ["gamma", "status", "J", "h2_norm", "lower_bound",
+        order = ["gamma", "status", "J", "J_rel_error", "h2_norm", "lower_bound",
                  "J_over_lower_bound", "stable", "a_priori_gamma",
                  "a_posteriori_gamma", "seconds", "error", "F", "G"]
         return df[order]
@@ -171,7 +190,8 @@ class Comparison:
                 raise ProblemFileError(f"{path}: a comparison is written as "
                                        f".json, .csv or .mat")
         except OSError as exc:
-            raise ProblemFileError(f"cannot write {path}: {exc.strerror}") from None
+            raise ProblemFileError(f"cannot write {path}: "
+                                   f"{os_error_text(exc)}") from None
 
     _COLS = (("method", "method", "{}"), ("gamma", "gamma", "{:.6g}"),
              ("status", "status", "{}"), ("J", "exact J", "{:.6g}"),

@@ -19,8 +19,9 @@ from itertools import combinations
 import numpy as np
 import scipy.linalg as sla
 
-from .._validation import positive_scalar, problem_kind, random_generator
-from ..errors import ParameterError, ShapeError
+from .._validation import gains, positive_scalar, problem_kind, random_generator
+from ..errors import NumericalError, ParameterError, ShapeError
+from ..linalg.checks import decided_unstable
 from ..model.scenario import Scenario
 from ..protocols import get_protocol
 
@@ -197,7 +198,7 @@ def _initial_state(problem, loop, scenario, rng):
 
 def simulate(problem, F, G, *, protocol="paper", scenario=None, noise=True,
              t_final=None, sample_time=None, noise_amplitude=None, seed=0,
-             hull_samples=201):
+             hull_samples=201, allow_unstable=False):
     """Simulate the closed loop exactly for piecewise-constant noise.
 
     Parameters
@@ -218,11 +219,31 @@ def simulate(problem, F, G, *, protocol="paper", scenario=None, noise=True,
         Seed of the initial states (when not given) and of the noise.
     hull_samples : int
         Number of time samples at which the hull distance is computed.
+    allow_unstable : bool
+        Simulate gains that do not stabilize the error system too (to show
+        the divergence; give a ``t_final``). By default they are refused.
 
     Returns
     -------
     Trajectory
+
+    Raises
+    ------
+    ShapeError, NonFiniteError
+        Gains of the wrong number, shape or type.
+    NumericalError
+        The gains do not stabilize the error system (its trajectories would
+        diverge; unless ``allow_unstable``), its stability cannot be decided
+        in double precision, or the trajectory overflows.
     """
+    problem_kind(problem, "simulate")
+    F, G = gains(problem, F, G)
+    Ao = get_protocol(protocol, problem.kind).error_system(problem, F, G)[0]
+    if (bad := decided_unstable(Ao, "simulate")) is not None and not allow_unstable:
+        raise NumericalError(f"simulate: the gains do not stabilize the error "
+                             f"system (spectral abscissa {bad[1]:.3g}): its "
+                             f"trajectories diverge; simulate needs stabilizing "
+                             f"gains")
     scenario = scenario or getattr(problem, "scenario", None) or Scenario()
     def pick(value, default):
         return default if value is None else value
@@ -244,9 +265,14 @@ def simulate(problem, F, G, *, protocol="paper", scenario=None, noise=True,
          else np.zeros((steps, q)))
     traj = np.empty((steps + 1, s.size))
     traj[0] = s
-    for k in range(steps):
-        s = Phi @ s + Gam @ d[k]
-        traj[k + 1] = s
+    with np.errstate(over="ignore", invalid="ignore"):
+        for k in range(steps):
+            s = Phi @ s + Gam @ d[k]
+            traj[k + 1] = s
+    if not np.all(np.isfinite(traj)):
+        raise NumericalError(f"simulate: the trajectory overflows before "
+                             f"t = {T:.3g} (the closed loop diverges); give a "
+                             f"shorter t_final")
     t = np.arange(steps + 1) * h
     M, K = loop.n_followers, loop.n_leaders
     outs = {}
