@@ -289,22 +289,21 @@ def test_descent_route_on_an_instance_far_from_the_lower_bound():
 
 
 def test_refine_above_searches_more():
-    """Families instance 20: the best bound of the default routes is 1.2085
-    x the lower bound (certified's row of the checked-in families table),
-    below refine_above = 2, so descent's schedule is not tried; with
-    refine_above = 1.05 it is, and its gains certify 1.0101 x (the
-    a-priori certificate of the table's descent row is 1.0101 x too;
-    benchmarks/certified_time.py --variants kron,refine-1.05). Both bounds
+    """Families instance 20: refine_above = 1.05 makes certified try more
+    candidates than the default 2 (descent's schedule among them), so its
+    bound is never higher, and here lower than the default's. Both bounds
     are certified and at least J, and J agrees with python-control's full
-    error system."""
+    error system. Which candidate wins, and by how much, depends on the
+    machine (default 1.2085 / 1.0920 / 1.0874 x the lower bound, with 1.05
+    1.0101 / 1.0480 / 1.0098: the benchmark's machine, an AMD EPYC with
+    OpenBLAS's Haswell and with its Prescott kernels), so only the order
+    and a bound of 1.1 x are asserted."""
     p = families_instance(20)
     lb = lower_bound(p)
     default = design(p, "certified")
     wide = design(p, "certified", refine_above=1.05)
-    assert default.design.data.source != "descent"
-    assert wide.design.data.source == "descent"
-    assert default.gamma / lb == pytest.approx(1.2085, abs=1e-3)
-    assert wide.gamma / lb == pytest.approx(1.0101, abs=1e-3)
+    assert set(default.design.bounds) < set(wide.design.bounds)
+    assert wide.gamma <= default.gamma and wide.gamma <= 1.1 * lb
     for d in (default, wide):
         assert d.status == "certified" and lb <= d.J <= d.gamma
         assert abs(h2_cost(p, d.F, d.G, method="full").J - d.J) <= 1e-8 * d.J

@@ -193,20 +193,25 @@ def test_paper_example_within_one_percent_of_the_lower_bound(hom_descent):
 def test_descent_reaches_the_lower_bound_on_paper_example(hom_descent, hom):
     """Against references outside the code: the exact J of descent's gains
     on the full error system in 40 digits, and the lower bound
-    tr(L1^2) J0* from 60-digit Riccati solutions, are within 5e-5 (the
-    README's J / LB = 1.000048: descent stops within lb_rtol = 5e-5 of the
-    bound); run to the end (lb_rtol=0) within 4e-5 (the README's "within
-    0.004 %")."""
+    tr(L1^2) J0* from 60-digit Riccati solutions. The stopping rule's
+    promise: where it fires, J is within lb_rtol = 5e-5 of the bound. Where
+    descent stops along the paper's valley otherwise depends on the last
+    bits of the arithmetic (J / LB - 1 = 4.8e-5 on the machine the README
+    was written on, 5.3e-5 on an AMD EPYC with OpenBLAS's Haswell kernels,
+    5.0e-5 with its Prescott kernels: benchmarks/README.md), so both runs
+    are held to 1e-4; run to the end (lb_rtol=0), descent follows the same
+    path and goes on, so it is never above the run that stopped."""
     from h2lmi.evaluate.reference import mp_agent_optimum, mp_full_cost
     lb = float(hom.graph.trace_L1_squared * mp_agent_optimum(hom.agent))
     full = design(hom, "descent", lb_rtol=0)
-    for r, tol in ((hom_descent, 5e-5), (full, 4e-5)):
+    for r in (hom_descent, full):
         J = mp_full_cost(hom, r.F, r.G)
         assert J == pytest.approx(r.J, rel=1e-10)
-        assert lb <= J <= (1 + tol) * lb and r.J <= r.gamma
-    assert "target" in hom_descent.design.data["stop_reason"]
+        assert lb <= J <= (1 + 1e-4) * lb and r.J <= r.gamma
+    if "target" in hom_descent.design.data["stop_reason"]:
+        assert hom_descent.J <= (1 + 5e-5) * lb
     assert "target" not in full.design.data["stop_reason"]
-    assert full.J < hom_descent.J
+    assert full.J <= hom_descent.J
 
 
 def test_bfgs_target_stops_every_run():
@@ -532,17 +537,22 @@ def test_descent_refuses_bad_random_start_options(hom, option):
 
 def test_random_starts_find_lower_minima():
     """benchmarks/multistart.py: on families instances 60 and 108 random LQG
-    starts found minima the designs' starts miss. descent as in the
-    checked-in families table (J / lower bound 1.3562 and 1.6240 there)
-    with 20 random starts added ends at least 8 % lower (the benchmark:
-    1.195 and 1.390), above the lower bound, and the runs from the designs'
-    starts are still there (the random ones are added, not substituted)."""
-    for index, table in ((60, 1.3562), (108, 1.6240)):
+    starts find minima at 1.195 and 1.390 x the lower bound. With 20 random
+    starts descent ends there on every machine measured (60: 1.1989 /
+    1.1959, 108: 1.3905 / 1.3903 with OpenBLAS's Haswell / Prescott kernels
+    on an AMD EPYC), above the lower bound, and the runs from the designs'
+    starts are still there (the random ones are added, not substituted).
+    On 60 the designs' starts alone miss that minimum on every machine
+    (1.3562 x); on 108 whether they find it depends on the machine (1.624 x
+    on the one the benchmark was recorded on, 1.3905 x on the AMD), so that
+    is not asserted."""
+    for index, found in ((60, 1.20), (108, 1.40)):
         problem = families_instance(index)
         plain = design(problem, "descent")
         wide = design(problem, "descent", random_starts=20)
-        assert plain.J / plain.lower_bound == pytest.approx(table, abs=1e-3)
-        assert wide.lower_bound <= wide.J <= 0.92 * plain.J
+        assert wide.lower_bound <= wide.J <= found * wide.lower_bound
+        if index == 60:
+            assert wide.J <= 0.92 * plain.J
         names = {run["start"] for run in wide.design.data["starts"]}
         assert {run["start"] for run in plain.design.data["starts"]} <= names
         assert any(name.startswith("random ") for name in names)

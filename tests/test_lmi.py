@@ -62,7 +62,13 @@ def test_common_P_certified_on_paper_example(hom):
     assert b["first_step"] == approx(REFS["hom.common_P.first_step"])
     first = r.design.data["steps"][1]
     assert first.label == "P 1"
-    assert h2_cost(hom, first.F, first.G).J == approx(REFS["hom.common_P.J"])
+    # the first step's bound is a convex optimum (34.4662 on three machines,
+    # to 7e-7); the J of its gains is not determined by it (the optimiser's
+    # point is one of many: 4.5700, 4.5771, 4.5725 on the benchmark's
+    # machine and with OpenBLAS's Haswell and Prescott kernels on an AMD)
+    J_first = h2_cost(hom, first.F, first.G).J
+    assert J_first == pytest.approx(REFS["hom.common_P.J"].value, rel=5e-3)
+    assert J_first < b["first_step"]
     # the alternation then improves both the bound and the design
     assert r.gamma < b["first_step"] and r.J < REFS["hom.common_P.J"].value
 
@@ -282,7 +288,7 @@ def test_comparison_views(hom_cmp, monkeypatch):
     assert [r["method"] for r in recs] == ["riccati", "lmi", "lmi-free", "certified",
                                            "li2017", "descent"]
     assert all(r["J_over_lower_bound"] >= 1 - 1e-9 for r in recs)
-    with pytest.raises(KeyError):
+    with pytest.raises(ParameterError, match="no row for method"):
         hom_cmp["no-such-method"]
     import builtins
     real_import = builtins.__import__
