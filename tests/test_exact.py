@@ -131,11 +131,20 @@ def test_random_high_gain_costs_are_exact_or_refused(problem, seed, f, g, w):
 
 
 @pytest.mark.parametrize("k", [8, 12])
-def test_undecidable_stability_raises(paper_descent, k):
+def test_undecidable_stability_raises_or_is_exact(paper_descent, k):
     """At F x 1e8 the loops are stable (J = 2468.249 in 60 digits) but the
     slow eigenvalues of A + l B F (norm 1e11) are within double rounding of
     the axis: before, h2_cost reported J = inf ("not Hurwitz"), a wrong
-    answer; now NumericalError says that stability cannot be decided."""
+    answer. Now NumericalError says that stability cannot be decided, or,
+    where this machine's eigensolver rounds the abscissa clear of the band
+    (OpenBLAS's Prescott kernels at F x 1e8), J is within its own estimate
+    of 60-digit arithmetic; never inf."""
     p, r = paper_descent
-    with pytest.raises(NumericalError, match="cannot be decided"):
-        h2_cost(p, 10.0**k * r.F, r.G)
+    F = 10.0**k * r.F
+    try:
+        c = h2_cost(p, F, r.G)
+    except NumericalError as exc:
+        assert "cannot be decided" in str(exc) or "known only to" in str(exc)
+        return
+    ref = mp_cost(p, F, r.G, dps=60)
+    assert c.stable and abs(c.J - ref) <= c.rel_error * ref

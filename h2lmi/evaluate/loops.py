@@ -174,8 +174,8 @@ def _rounding_samples(dbl, X, W, eps):
     unit roundoff ``eps``: ``eps`` times the residual's terms in absolute
     value, with random signs (symmetric where the block is; a fixed seed,
     so the estimate is the same on every run). Rounding errors behave like
-    such perturbations; a worst-case (Gershgorin) bound of them is 1e3-1e5
-    times the error measured at high gains (benchmarks/exact_accuracy.py)."""
+    such perturbations; a worst-case bound, which adds up every term's
+    magnitude, would send every high-gain loop to double-double."""
     Ac, K, Ae = (np.abs(x) for x in dbl)
     Xee, Xve, Xvv = (np.abs(x) for x in X)
     Wvv, Wve, Wee = (np.abs(w) for w in W)
