@@ -306,7 +306,11 @@ def test_refine_above_searches_more():
     assert wide.gamma <= default.gamma and wide.gamma <= 1.1 * lb
     for d in (default, wide):
         assert d.status == "certified" and lb <= d.J <= d.gamma
-        assert abs(h2_cost(p, d.F, d.G, method="full").J - d.J) <= 1e-8 * d.J
+        # J to its own estimate of 40-digit arithmetic; python-control's
+        # dense evaluation of the full system loses digits on these
+        # high-gain designs (7.5e-7 relative with the Prescott kernels)
+        assert abs(mp_cost(p, d.F, d.G, dps=40) - d.J) <= d.cost.rel_error * d.J
+        assert abs(h2_cost(p, d.F, d.G, method="full").J - d.J) <= 1e-6 * d.J
 
 
 @pytest.mark.parametrize("value", [0, -1.0, "x", True, float("nan")])

@@ -394,21 +394,24 @@ def _under_rules(rules, problem, method):
 def test_lmi_ladder_levels_small():
     """One n = 10 instance of lmi_scaling (start-only: every rung fails) with
     the feasibility rung's 1 % probe and with every level in order: the same
-    bound, no more start-only designs, fewer solves."""
+    bound, no more start-only designs, no more solves (fewer with OpenBLAS's
+    Haswell kernels, as many, 7, with its Prescott kernels: whether a
+    level's solve fails depends on the last bits)."""
     from benchmarks import lmi_ladder
     from benchmarks.lmi_scaling import _instances
     got = _under_rules(lmi_ladder.LEVEL_RULES, _instances(10, 8, 1, 0)[0], "lmi")
     before, now = got["all-levels"], got["rescue"]
     assert now[0] == before[0] and now[1] >= before[1]
-    assert now[2] < before[2]
+    assert now[2] <= before[2]
 
 
 def test_lmi_ladder_skip_small():
     """The same n = 10 instance with and without skipping the retry rungs
     after a solver failure on the first rung: the skip rule solves fewer
     programs, logs what it skipped, and its design is no worse. On families
-    instance 142 only SCS verifies lmi-free's first step after Clarabel
-    failed on every rung: the rule keeps SCS, and the design is the same."""
+    instance 142 Clarabel fails on lmi-free's first step: the rule keeps the
+    SCS rung (which verifies it with some BLAS kernels and not with
+    others), and the design is the same."""
     from benchmarks import lmi_ladder
     from benchmarks.lmi_scaling import _instances
 
@@ -422,14 +425,15 @@ def test_lmi_ladder_skip_small():
     got = _under_rules(lmi_ladder.SKIP_RULES, families_instance(142), "lmi-free")
     assert got["rescue"][0] == got["no-skip"][0]
     first_step = got["rescue"][3][0]
-    assert "scs: verified" in first_step and "skipped" in first_step
+    assert "scs:" in first_step and "scs: skipped" not in first_step
+    assert "skipped" in first_step
 
 
 def test_lmi_ladder_scs_size_small():
     """The SCS rescue rung at every n and only for n <= 3: on the n = 10
     instance (where it never verified) the same design to the bit with one
     solve fewer and the skip logged; on families instance 142 (n = 2, SCS
-    verifies lmi-free's first step) both rules are the same run; the tally
+    tried on lmi-free's first step) both rules are the same run; the tally
     counts the SCS attempts of one robustness instance."""
     from benchmarks import lmi_ladder
     from benchmarks.lmi_scaling import _instances
@@ -441,7 +445,7 @@ def test_lmi_ladder_scs_size_small():
     assert "scs: skipped (n = 10 > 3" in now[3][0] and "scs: '" in before[3][0]
     got = _under_rules(lmi_ladder.SIZE_RULES, families_instance(142), "lmi-free")
     assert got["rescue"] == got["scs-any-n"]
-    assert "scs: verified" in got["rescue"][3][0]
+    assert "scs:" in got["rescue"][3][0] and "scs: skipped" not in got["rescue"][3][0]
     tally = lmi_ladder.run_scs_outcomes(count=1, families=0, dims=(6,),
                                         out=lambda *a: None)
     assert all(0 <= ok <= tried for tried, ok in tally.values())

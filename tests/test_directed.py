@@ -254,11 +254,14 @@ def test_directed_descent_gradient_and_result(problem, graph):
 
 def test_directed_descent_on_the_builtin_example():
     """README: descent takes paper-directed from 1.47363 (riccati) to 1.39057;
-    J against the full error system in 40-digit arithmetic."""
+    J against the full error system in 40-digit arithmetic. Where the
+    search stops depends on the machine's rounding (1.3905741 with
+    OpenBLAS's Haswell kernels, 1.3905780 with its Prescott kernels), so
+    J is held to 2e-5 of the README's digits, not to them."""
     from h2lmi.evaluate.reference import mp_full_cost
     p = h2lmi.builtin_problem("paper-directed")
     d = design(p, "descent")
-    assert f"{d.J:.5f}" == "1.39057" and d.status == "certified"
+    assert abs(d.J - 1.39057) <= 2e-5 and d.status == "certified"
     ref = mp_full_cost(p, d.F, d.G, dps=40)
     assert d.J == pytest.approx(ref, rel=1e-8) and ref <= d.gamma
 
