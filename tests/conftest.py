@@ -17,6 +17,23 @@ settings.register_profile(
     suppress_health_check=[HealthCheck.too_slow, HealthCheck.filter_too_much])
 settings.load_profile(os.environ.get("HYPOTHESIS_PROFILE", "default"))
 
+#: Test modules whose numbers depend on floating-point rounding (designs,
+#: certificates, exact costs, solver paths): marked ``numerical``, the set
+#: benchmarks/kernel_check.py runs once per OpenBLAS kernel.
+NUMERICAL_MODULES = frozenset({
+    "test_affine", "test_apriori", "test_benchmarks", "test_conic",
+    "test_descent", "test_directed", "test_exact", "test_h2", "test_lmi",
+    "test_mathnotes", "test_methods", "test_paper", "test_peers",
+    "test_riccati", "test_spectrum", "test_wrong_numbers"})
+
+
+def pytest_collection_modifyitems(config, items):
+    for item in items:
+        module = getattr(item, "module", None)
+        name = module.__name__.rsplit(".", 1)[-1] if module is not None else ""
+        if name in NUMERICAL_MODULES:
+            item.add_marker(pytest.mark.numerical)
+
 
 @pytest.fixture(scope="session")
 def hom():

@@ -547,3 +547,28 @@ def test_descent_in_sweeps_small():
     rows = descent_in_sweeps.run(count=1, out=lambda *a: None)
     assert len(rows) == 1 and rows[0]["same"]
     assert rows[0]["J_ratio"] <= 1 + 1e-4
+
+
+def test_kernel_check_lists_and_runs_one_kernel():
+    """benchmarks/kernel_check.py in a small form: the kernels follow the
+    CPU flags (Prescott on every x86-64, SkylakeX only with AVX-512); a
+    kernel is set in the child's environment alone; one child run of a
+    single numerical test with the native kernel (the suite itself never
+    starts a process with another kernel)."""
+    import os
+
+    from benchmarks import kernel_check
+
+    assert kernel_check.runnable_kernels("x86_64", {"sse3"}) == ["Prescott"]
+    assert kernel_check.runnable_kernels(
+        "x86_64", {"sse3", "avx", "avx2", "fma"}) == ["Prescott", "Sandybridge",
+                                                      "Haswell", "Zen"]
+    assert "SkylakeX" in kernel_check.runnable_kernels("x86_64", {"avx512f"})
+    assert kernel_check.runnable_kernels("riscv64", set()) == []
+    assert kernel_check._child_env("Prescott")["OPENBLAS_CORETYPE"] == "Prescott"
+    assert kernel_check._child_env(None) == dict(os.environ)
+    rows = kernel_check.run([None], args=(
+        "-n", "0", "tests/test_h2.py::test_paper_examples_structured_equals_full"),
+        out=lambda *a: None)
+    assert rows[0]["kernel"] == "native" and rows[0]["returncode"] == 0
+    assert rows[0]["passed"] == 1 and rows[0]["failed"] == 0

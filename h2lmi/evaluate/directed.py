@@ -160,9 +160,8 @@ def directed_cost(problem, F, G, *, schur=None):
 CANCELLATION_EPS = 1e3 * np.finfo(float).eps
 #: Where the parts' rounding could exceed ``EXACT_RTOL``, J is recomputed
 #: from the full error system formed and refined in double-double, up to
-#: this many states (its double-double products cost ``O(N^3)`` element-wise
-#: operations: benchmarks/exact_accuracy.py times them); beyond it the
-#: evaluation raises.
+#: this many states (its double-double products cost ``O(N^3)`` numpy
+#: element-wise operations); beyond it the evaluation raises.
 DIRECTED_REFINE_STATES = 240
 
 
