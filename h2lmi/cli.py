@@ -18,6 +18,7 @@ from pathlib import Path
 import numpy as np
 
 from . import __version__
+from ._environment import environment, environment_text
 from ._json import dumps, jsonable
 from .errors import H2LMIError, ParameterError, ProblemFileError, os_error_text
 from .methods.registry import METHODS, design
@@ -135,7 +136,7 @@ def cmd_paper(args, out):
         print(f"wrote {len(paths)} files to {args.figures}", file=sys.stderr)
     rep = reproduce()
     if args.json:
-        print(dumps(rep.to_dict()), file=out)
+        print(dumps({**rep.to_dict(), "environment": environment()}), file=out)
     else:
         print("Section 5 of Gao, Jiao, Li, Hirche, 'H2 suboptimal containment "
               "control', recomputed (delta = eta = 1e-3)\n", file=out)
@@ -194,7 +195,7 @@ def cmd_tune(args, out):
     if args.output:
         res.save(args.output)
     if args.json:
-        print(dumps(doc), file=out)
+        print(dumps({**doc, "environment": environment()}), file=out)
     else:
         _print_result(res, _describe(problem, _label(source)), out, note)
     return 0
@@ -217,7 +218,7 @@ def cmd_compare(args, out):
     if args.output:
         comp.save(args.output)
     if args.json:
-        print(dumps(comp.to_dict()), file=out)
+        print(dumps({**comp.to_dict(), "environment": environment()}), file=out)
     else:
         print(_describe(problem, _label(source)) + "\n", file=out)
         print(comp.table(), file=out)
@@ -273,7 +274,7 @@ def cmd_simulate(args, out):
                                    f"{os_error_text(exc)}") from None
         doc["figures"] = str(args.figures)
     if args.json:
-        print(dumps(jsonable(doc)), file=out)
+        print(dumps(jsonable({**doc, "environment": environment()})), file=out)
         return 0
     c_ = doc["containment"]
     print(f"{_describe(problem, _label(source))}", file=out)
@@ -354,7 +355,7 @@ def cmd_certify(args, out):
         cost = h2_cost(problem, F, G)
         doc["J"], doc["J_rel_error"] = cost.J, cost.rel_error
     if args.json:
-        print(dumps(jsonable(doc)), file=out)
+        print(dumps(jsonable({**doc, "environment": environment()})), file=out)
     else:
         p = lambda k, v: print(f"{k:<16}{v}", file=out)  # noqa: E731
         p("problem", _describe(problem, _label(source)))
@@ -558,12 +559,28 @@ def _problem_argument(p, nargs="?"):
                    + (f"default: {DEFAULT_PROBLEM}" if nargs == "?" else "required"))
 
 
+class _EnvironmentAction(argparse.Action):
+    """``h2lmi --environment``: what results record of where they were
+    computed, then exit."""
+
+    def __init__(self, option_strings, dest, **kwargs):
+        kwargs.update(nargs=0, default=argparse.SUPPRESS)
+        super().__init__(option_strings, dest, **kwargs)
+
+    def __call__(self, parser, namespace, values, option_string=None):
+        print(environment_text())
+        parser.exit(0)
+
+
 def build_parser():
     """The argument parser (exposed for documentation and tests)."""
     parser = _Parser(prog="h2lmi", description="H2-suboptimal containment "
                      "protocols: design, certified bounds, exact H2 costs.",
                      epilog=EXIT_CODES)
     parser.add_argument("--version", action="version", version=__version__)
+    parser.add_argument("--environment", action=_EnvironmentAction,
+                        help="print the numerical environment (package versions, "
+                             "BLAS library and core type) and exit")
     sub = parser.add_subparsers(dest="command", required=True,
                                 parser_class=_Parser)
     methods = "; ".join(f"{k}: {m.summary}" for k, m in METHODS.items())

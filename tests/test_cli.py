@@ -326,3 +326,22 @@ def test_paper_figures(tmp_path, capsys):
             assert f"{kind}_{fig}.png" in names and f"{kind}_{fig}.pdf" in names
     for p in (tmp_path / "figs").iterdir():
         assert p.stat().st_size > 5000
+
+
+def test_environment_is_printed_and_recorded(capsys, tmp_path):
+    """h2lmi --environment prints the numerical environment; tune --json and
+    the gains file of tune -o record it (issue "The same numbers on every
+    machine": results say where they were computed)."""
+    import numpy
+
+    with pytest.raises(SystemExit) as exc:
+        main(["--environment"])
+    assert exc.value.code == 0
+    text = capsys.readouterr().out
+    assert f"numpy {numpy.__version__}" in text and "BLAS" in text
+    out = tmp_path / "g.json"
+    assert main(["tune", "paper-homogeneous", "--method", "riccati", "--json",
+                 "-o", str(out)]) == 0
+    doc = json.loads(capsys.readouterr().out)
+    assert doc["environment"]["numpy"] == numpy.__version__
+    assert json.loads(out.read_text())["environment"]["numpy"] == numpy.__version__

@@ -204,6 +204,34 @@ def test_resume_reads_a_journal_cut_by_a_crash(tmp_path, local_run):
     assert not journal.exists()
 
 
+def test_rows_record_their_environment_and_resume_says_when_it_differs(
+        tmp_path, local_run, capsys):
+    """Every row records the numerical environment it was computed in (the
+    packages and the BLAS core type: issue "The same numbers on every
+    machine"); resuming rows of another environment says so in one line on
+    stderr, keeps them as they are and goes on."""
+    from h2lmi._environment import environment_key
+
+    here = environment_key()
+    assert {r["environment"] for r in local_run.rows} == {here}
+    assert "numpy" in here and ("BLAS unknown" in here or "openblas" in here.lower()
+                                or "mkl" in here.lower())
+    out = tmp_path / "env.csv"
+    elsewhere = [dict(r, environment="numpy 0.0, BLAS unknown")
+                 for r in local_run.rows[:4]]
+    (tmp_path / "env.csv.journal").write_text(
+        "\n".join(json.dumps(r) for r in elsewhere) + "\n")
+    capsys.readouterr()
+    run = run_sweep(_spec(5), out, workers=1, progress=False, limit=1)
+    err = capsys.readouterr().err.strip().splitlines()
+    notes = [line for line in err if "another numerical environment" in line]
+    assert len(notes) == 1 and "numpy 0.0" in notes[0] and here in notes[0]
+    assert run.reused == 4 and run.computed == len(METHODS)
+    kept = [r for r in run.rows if r["instance"] == 0]
+    assert {r["environment"] for r in kept} == {"numpy 0.0, BLAS unknown"}
+    assert {r["environment"] for r in run.rows if r["instance"] == 1} == {here}
+
+
 def test_refuses_a_table_of_another_spec(tmp_path, local_run):
     out = tmp_path / "x.csv"
     write_rows(out, local_run.rows)

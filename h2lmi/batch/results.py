@@ -28,15 +28,16 @@ COLUMNS = {
     "stable": bool, "seconds": float, "eval_seconds": float,
     "solver_status": str, "stop_reason": str, "error": str,
     "a_priori_gamma": float, "a_posteriori_gamma": float, "h2lmi_version": str,
+    "environment": str,
 }
 #: Columns a table written before they existed may lack (read as NaN / "").
 OPTIONAL_COLUMNS = ("a_priori_gamma", "a_posteriori_gamma", "h2lmi_version",
-                    "J_rel_error")
+                    "J_rel_error", "environment")
 #: The values of ``status``.
 STATUSES = ("certified", "claimed", "violated", "error")
 #: Columns that depend on the machine and the load (left out when rows from
 #: two runs are compared).
-TIMING_COLUMNS = ("seconds", "eval_seconds")
+TIMING_COLUMNS = ("seconds", "eval_seconds", "environment")
 
 
 def row_key(row):

@@ -37,6 +37,7 @@ import time
 from dataclasses import dataclass
 from pathlib import Path
 
+from .._environment import environment_key
 from .._processes import single_threaded_children
 from .._validation import positive_int
 from .._version import __version__
@@ -104,7 +105,7 @@ def _base_row(spec, inst):
     else:
         n = max((d[0] for d in p.get("dims", [])), default=-1)
     return {"spec": spec.fingerprint, "h2lmi_version": __version__,
-            "instance": inst.index, "kind": spec.kind,
+            "environment": environment_key(), "instance": inst.index, "kind": spec.kind,
             "family": p.get("family", ""), "followers": p.get("followers", -1),
             "leaders": p.get("leaders", -1), "n": n,
             "params": json.dumps(p, sort_keys=True)}
@@ -465,6 +466,18 @@ def _load_done(path, spec):
     return done
 
 
+def _note_environments(out, rows):
+    """One line on stderr when rows being resumed were computed under another
+    numerical environment (another BLAS core type or package version): they
+    are kept, each with its own ``environment``; the sweep goes on."""
+    here = environment_key()
+    other = sorted({r.get("environment") for r in rows} - {here, "", None})
+    if other:
+        print(f"h2lmi sweep: {out} holds rows computed under another numerical "
+              f"environment ({other[0]}; here: {here}); each row keeps its own",
+              file=sys.stderr)
+
+
 def run_sweep(spec, out, *, executor="local", workers=None, scheduler=None,
               progress=None, limit=None, retry_errors=False):
     """Run (or resume) a sweep and write its table.
@@ -520,6 +533,7 @@ def run_sweep(spec, out, *, executor="local", workers=None, scheduler=None,
     table_format(out)
     with _OutputLock(out):
         done = _load_done(out, spec)
+        _note_environments(out, done.values())
         if retry_errors:
             done = {k: r for k, r in done.items() if r["status"] != "error"}
         reused = len(done)

@@ -24,6 +24,7 @@ from types import MappingProxyType
 
 import numpy as np
 
+from .._environment import environment
 from .._json import dumps, jsonable
 from .._matlab import load_mat, save_mat
 from .._validation import as_matrix, frozen_tree
@@ -318,7 +319,8 @@ class Result:
             Unknown extension, or the file cannot be written.
         """
         path = Path(path)
-        doc = self.to_dict(checks=True, details=True)
+        doc = {**self.to_dict(checks=True, details=True),
+               "environment": environment()}
         suffix = path.suffix.lower()
         if suffix == ".mat":
             top = {k: doc["details"][k] for k in _MAT_TOP
