@@ -184,7 +184,13 @@ def test_paper_example_within_one_percent_of_the_lower_bound(hom_descent):
     assert r.J <= 1.01 * d["lower_bound"] and r.J <= 2.972
     assert r.J >= d["lower_bound"]
     assert r.status == "certified" and r.J <= r.gamma <= r.J * (1 + 1e-6)
-    assert d["iterations"] > 0 and d["cap_active"] is False
+    # whether the search reaches the gain cap on the paper's valley (its
+    # infimum is at infinity) depends on the kernels: with OpenBLAS's
+    # Sandybridge kernels it does, with others not; J above holds either
+    # way, and the gains never exceed the cap
+    assert d["iterations"] > 0 and isinstance(d["cap_active"], bool)
+    norms = [np.linalg.norm(r.F), np.linalg.norm(r.G)]
+    assert max(norms) <= d["gain_cap"] * (1 + 1e-9)
     assert d["history"][0] > d["history"][-1]
     assert all(b <= a for a, b in zip(d["history"], d["history"][1:]))
     assert len(d["starts"]) >= 5
