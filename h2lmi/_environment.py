@@ -27,8 +27,9 @@ def _version(name):
 
 
 def _blas():
-    """Per BLAS library loaded by numpy and scipy (each wheel bundles its
-    own), sorted by owner: ``{"owner", "library", "version", "core",
+    """Per BLAS library of numpy and of scipy (their wheels bundle one each;
+    a system build's shared BLAS is listed under its library's name), sorted
+    by owner: ``{"owner", "library", "version", "core",
     "threads"}``; ``None`` without threadpoolctl."""
     try:
         import numpy  # noqa: F401  (load both BLAS libraries: threadpoolctl
@@ -42,10 +43,18 @@ def _blas():
             continue
         path = str(info.get("filepath", ""))
         owner = next((p for p in ("numpy", "scipy") if f"{p}.libs" in path
-                      or f"{p}/.dylibs" in path), info.get("internal_api"))
-        out.append({"owner": owner, "library": info.get("internal_api"),
+                      or f"{p}/.dylibs" in path), None)
+        out.append({"owner": owner or info.get("internal_api"),
+                    "library": info.get("internal_api"),
                     "version": info.get("version"), "core": info.get("architecture"),
-                    "threads": info.get("num_threads")})
+                    "threads": info.get("num_threads"), "bundled": owner is not None})
+    # where numpy and scipy bundle their own BLAS, another package's (SCS
+    # bundles one too) is loaded or not depending on what ran before: it
+    # would make one environment look like two
+    if any(d["bundled"] for d in out):
+        out = [d for d in out if d["bundled"]]
+    for d in out:
+        del d["bundled"]
     return sorted(out, key=lambda d: (str(d["owner"]), str(d["version"])))
 
 

@@ -12,6 +12,7 @@ from pathlib import Path
 
 import numpy as np
 
+from .._environment import environment
 from .._json import dumps, jsonable
 from .._matlab import save_mat
 from .._validation import problem_kind
@@ -157,7 +158,8 @@ class Comparison:
         return df[order]
 
     def save(self, path):
-        """Write the comparison to ``path``: ``.json`` (:meth:`to_dict`),
+        """Write the comparison to ``path`` (.json and .mat with the numerical
+        ``environment`` it was computed in): ``.json`` (:meth:`to_dict`),
         ``.csv`` (one row per method, no gains) or ``.mat`` (``kind``,
         ``name``, ``lower_bound``, ``methods``: a cell array of one struct per
         method with its gains, and ``table``: a struct of columns for
@@ -172,7 +174,8 @@ class Comparison:
         suffix = path.suffix.lower()
         try:
             if suffix == ".json":
-                path.write_text(dumps(self.to_dict()) + "\n")
+                path.write_text(dumps({**self.to_dict(),
+                                       "environment": environment()}) + "\n")
             elif suffix == ".csv":
                 recs = jsonable(self.records())
                 with open(path, "w", newline="") as fh:
@@ -185,7 +188,7 @@ class Comparison:
                 table = {k: [np.nan if r[k] is None else r[k] for r in recs]
                          if k not in ("method", "status", "error")
                          else [r[k] or "" for r in recs] for k in recs[0]}
-                save_mat(path, {**doc, "table": table})
+                save_mat(path, {**doc, "table": table, "environment": environment()})
             else:
                 raise ProblemFileError(f"{path}: a comparison is written as "
                                        f".json, .csv or .mat")
