@@ -558,10 +558,11 @@ def test_descent_in_sweeps_small():
 
 def test_kernel_check_lists_and_runs_one_kernel():
     """benchmarks/kernel_check.py in a small form: the kernels follow the
-    CPU flags (Prescott on every x86-64, SkylakeX only with AVX-512); a
-    kernel is set in the child's environment alone; one child run of a
+    CPU flags (Prescott on every x86-64, SkylakeX only with AVX-512); the
+    native child's environment is this one, unchanged; one child run of a
     single numerical test with the native kernel (the suite itself never
-    starts a process with another kernel)."""
+    starts a process with another kernel: other kernels are emulated only
+    by the benchmark command)."""
     import os
 
     from benchmarks import kernel_check
@@ -572,7 +573,6 @@ def test_kernel_check_lists_and_runs_one_kernel():
                                                       "Haswell", "Zen"]
     assert "SkylakeX" in kernel_check.runnable_kernels("x86_64", {"avx512f"})
     assert kernel_check.runnable_kernels("riscv64", set()) == []
-    assert kernel_check._child_env("Prescott")["OPENBLAS_CORETYPE"] == "Prescott"
     assert kernel_check._child_env(None) == dict(os.environ)
     rows = kernel_check.run([None], args=(
         "-n", "0", "tests/test_h2.py::test_paper_examples_structured_equals_full"),
