@@ -351,8 +351,8 @@ def run_time(repeat=20, families=30, sizes=(1000, 10_000), against=None,
     cases = _time_cases(families, sizes, repeat)
     if against is None:
         now, before = [], []
-        for label, _, F, G, rep in cases:
-            q = _rebuild(label, cases)
+        for _, desc, F, G, rep in cases:
+            q = _rebuild(desc)
             now.append(_best(lambda q=q, F=F, G=G: h2_cost(q, F, G), rep))
             before.append(_best(lambda q=q, F=F, G=G:
                                 previous_homogeneous_cost(q, F, G), rep))
@@ -390,10 +390,11 @@ def run_time(repeat=20, families=30, sizes=(1000, 10_000), against=None,
     return rows
 
 
-def _rebuild(label, cases):
-    """The problem of a case, rebuilt from its descriptor."""
+def _rebuild(desc):
+    """The problem of a case, rebuilt from its descriptor (as the child
+    process of :data:`_CHILD` does with either code version)."""
     from h2lmi.batch.spec import load_spec
-    (what, *args), = [c[1] for c in cases if c[0] == label][:1]
+    what, *args = desc
     if what == "builtin":
         return builtin_problem(args[0])
     if what == "families":

@@ -142,11 +142,10 @@ def _effect(Cv, Ce, Dee, Dve, Dvv):
 def _solvers(Ac, K, Ae, method):
     """The double-precision data of a loop and its three Sylvester solvers
     (observer error, cross term, controller), factorised once."""
-    T = lambda X: np.swapaxes(X, -1, -2)  # noqa: E731
     Ac, K, Ae = (as_double(x) for x in (Ac, K, Ae))
-    return (Ac, K, Ae, sylvester_solver(Ae, T(Ae), method=method),
-            sylvester_solver(Ac, T(Ae), method=method),
-            sylvester_solver(Ac, T(Ac), method=method))
+    return (Ac, K, Ae, sylvester_solver(Ae, _t(Ae), method=method),
+            sylvester_solver(Ac, _t(Ae), method=method),
+            sylvester_solver(Ac, _t(Ac), method=method))
 
 
 def _chain(solvers, Ws):
@@ -155,13 +154,11 @@ def _chain(solvers, Ws):
     ``W = (Wvv, Wve, Wee)`` of ``Ws``: block back-substitution, observer
     error first (``solvers`` from :func:`_solvers`)."""
     _, K, _, see, sve, svv = solvers
-    T = lambda X: np.swapaxes(X, -1, -2)  # noqa: E731
-    sym = lambda X: (X + T(X)) / 2  # noqa: E731
-    Xee = [sym(X) for X in see(*(W[2] for W in Ws))]
+    Xee = [_sym(X) for X in see(*(W[2] for W in Ws))]
     Xve = sve(*(K @ Xe + W[1] for Xe, W in zip(Xee, Ws)))
-    KX = [K @ T(X) for X in Xve]
-    Xvv = svv(*(P + T(P) + W[0] for P, W in zip(KX, Ws)))
-    return [(e, v, sym(w)) for e, v, w in zip(Xee, Xve, Xvv)]
+    KX = [K @ _t(X) for X in Xve]
+    Xvv = svv(*(P + _t(P) + W[0] for P, W in zip(KX, Ws)))
+    return [(e, v, _sym(w)) for e, v, w in zip(Xee, Xve, Xvv)]
 
 
 #: Random-sign perturbations per rounding estimate (:func:`_rounding_samples`).
@@ -179,7 +176,7 @@ def _rounding_samples(dbl, X, W, eps):
     Ac, K, Ae = (np.abs(x) for x in dbl)
     Xee, Xve, Xvv = (np.abs(x) for x in X)
     Wvv, Wve, Wee = (np.abs(w) for w in W)
-    T = lambda X: np.swapaxes(X, -1, -2)  # noqa: E731
+    T = _t
     # |Xvv|, |Xee| are symmetric: |X| |A|^T is the transpose of |A| |X|
     Pvv, Pee = Ac @ Xvv + K @ T(Xve), Ae @ Xee
     B = (Pvv + T(Pvv) + Wvv, Ac @ Xve + Xve @ T(Ae) + K @ Xee + Wve,

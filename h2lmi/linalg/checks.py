@@ -217,17 +217,17 @@ def decided_unstable(A, what):
         ~ 1e11``, whose slow eigenvalues are well inside the left half
         plane), so neither a finite nor an infinite cost is reported.
     """
-    alpha, margin = (x.ravel() for x in _abscissa_and_margin(A, STABILITY_RTOL))
-    bad = np.flatnonzero(~(alpha < -margin))
-    if bad.size == 0:
+    if (bad := first_unstable(A)) is None:
         return None
-    k = int(bad[0])
-    if alpha[k] >= 0 or not np.isfinite(alpha[k]):
-        return k, float(alpha[k])
+    k, alpha = bad
+    if alpha >= 0 or not np.isfinite(alpha):
+        return bad
+    A = np.asarray(A)
+    margin = float(hurwitz_margin(A.reshape((-1,) + A.shape[-2:])[k]))
     raise NumericalError(
         f"{what}: stability cannot be decided in double precision (spectral "
-        f"abscissa {alpha[k]:.3g} is within the rounding margin {margin[k]:.2g} "
-        f"of the axis for a matrix of norm {margin[k] / STABILITY_RTOL - 1:.2g}); "
+        f"abscissa {alpha:.3g} is within the rounding margin {margin:.2g} "
+        f"of the axis for a matrix of norm {margin / STABILITY_RTOL - 1:.2g}); "
         f"the gains are too high")
 
 
