@@ -1,24 +1,36 @@
 """Fast ``J(F, G)`` and its gradient for an optimiser (homogeneous problems).
 
-In the coordinates of docs/theory.md section 1 every mode of the paper's
-protocol is the cascade
+Every mode of the paper's protocol is an observer loop (docs/theory.md
+section 1; cost ``l_i^4`` times that loop's), written here, as in
+:mod:`h2lmi.evaluate.loops`, in the coordinates ``(v, e)`` = (controller
+state, observer error):
 
-    x' = Ac_i x + K_i e + E d,      Ac_i = A + l_i B F,  K_i = -l_i B F
-    e' = Ae e + E2 d,               Ae = A + G C1,       E2 = E + G D1
-    z  = Cx_i x + Ce e,             Cx_i = C2 / l_i + D2 F,  Ce = -D2 F
+    v' = Ac_i v + Kv e + Ev d,    Ac_i = A + l_i B F,  Kv = -G C1,  Ev = -G D1
+    e' = Ae e + E2 d,             Ae = A + G C1,       E2 = E + G D1
+    z  = Cv_i v + Ce_i e,         Cv_i = C2 / l_i + D2 F,  Ce_i = C2 / l_i
 
-(cost ``l_i^4`` times that loop's), so its controllability Gramian ``X`` and
-observability Gramian ``Y`` are three ``n x n`` Sylvester solves each, in
-block order, and every one of them has the coefficients ``Ac_i`` and
-``Ae``. With the eigen-decompositions ``Ac_i = V_i diag(a_i) V_i^{-1}`` and
-``Ae = U diag(s) U^{-1}`` each Sylvester solve is an elementwise division:
-no ``2n x 2n`` Kronecker system is formed. Several gain pairs are evaluated
-at once (a leading batch axis: the starts of ``descent`` advance in
-lockstep), because for the small loops of this field the cost of numpy
-calls, not of arithmetic, dominates. A pair's numbers in a batch can differ
-in the last bit from the same pair alone (the batched LAPACK calls, e.g.
-the inverse of the eigenvector matrices: 22 of 282 starting pairs on the
-families spec, benchmarks/descent_time.py ``--limits``).
+so its controllability Gramian ``X`` and observability Gramian ``Y`` are
+three ``n x n`` Sylvester solves each, in block order, and every one of
+them has the coefficients ``Ac_i`` and ``Ae``. With the eigen-decompositions
+``Ac_i = V_i diag(a_i) V_i^{-1}`` and ``Ae = U diag(s) U^{-1}`` each
+Sylvester solve is an elementwise division: no ``2n x 2n`` Kronecker system
+is formed. Several gain pairs are evaluated at once (a leading batch axis:
+the starts of ``descent`` advance in lockstep), because for the small loops
+of this field the cost of numpy calls, not of arithmetic, dominates. A
+pair's numbers in a batch can differ in the last bit from the same pair
+alone (the batched LAPACK calls, e.g. the inverse of the eigenvector
+matrices: 22 of 282 starting pairs on the families spec,
+benchmarks/descent_time.py ``--limits``).
+
+Why these coordinates: in the coordinates ``(v + e, e)`` (the tracking
+error and the observer error) the output matrices of a high-gain loop
+are both of the size of ``D2 F`` and the cost's three parts cancel, so the
+value descent optimises carried a rounding error of up to ``1e-7`` of
+``J`` at the gains where the families spec's searches end (``1e-12`` in
+these coordinates), larger than the decrease a step is asked for there:
+the searches stalled at points that moved with the last bit
+(benchmarks/kernel_spread.py, benchmarks/README.md "Where the nonconvex
+searches stop").
 
 This is what ``descent`` optimises on. It is not a certified evaluation:
 its accuracy is that of the eigenvectors (``cond(V) * eps``), so gains whose
@@ -30,8 +42,8 @@ and :mod:`h2lmi.evaluate.posteriori` (tests/test_descent.py compares the
 two evaluations; benchmarks/descent_time.py times them).
 
 The gradient is Levine-Athans' ``dJ = <2 Y X, dA> + <2 Y E, dE> + <2 C X,
-dC>`` written out in these blocks: with ``dAc = l B dF``, ``dK = -l B dF``,
-``dAe = dG C1``, ``dE2 = dG D1``, ``dCx = D2 dF`` and ``dCe = -D2 dF``.
+dC>`` written out in these blocks: with ``dAc = l B dF``, ``dKv = -dG C1``,
+``dAe = dG C1``, ``dEv = -dG D1``, ``dE2 = dG D1`` and ``dCv = D2 dF``.
 """
 
 from __future__ import annotations
@@ -146,31 +158,35 @@ class CascadeModes:
             return self._X
         if not np.all(self.ok):
             raise ValueError("CascadeModes: take() the ok gains first")
-        ag, l = self._ag, self._l
         ac, act, ae, aet = self._bases()
-        E = ag.E
-        E2 = E + self._G @ ag.D1                         # (S, n, q)
-        K = -l * self._BF[:, None]                       # (S, M, n, n)
+        Kv, Ev, E2 = self._inputs()
         # Ae Xee + Xee Ae^T + E2 E2^T = 0                  (S, 1, n, n)
-        Xee = _sym(_sylvester(ae, aet, (E2 @ _T(E2))[:, None]))
-        # Ac Xxe + Xxe Ae^T + K Xee + E E2^T = 0
-        Xxe = _sylvester(ac, aet, K @ Xee + (E @ _T(E2))[:, None])
-        KXt = K @ _T(Xxe)
-        Xxx = _sym(_sylvester(ac, act, KXt + _T(KXt) + E @ E.T))
-        self._X = (Xxx, Xxe, Xee)
+        Xee = _sym(_sylvester(ae, aet, E2 @ _T(E2)))
+        # Ac Xve + Xve Ae^T + Kv Xee + Ev E2^T = 0
+        Xve = _sylvester(ac, aet, Kv @ Xee + Ev @ _T(E2))
+        KXt = Kv @ _T(Xve)
+        Xvv = _sym(_sylvester(ac, act, KXt + _T(KXt) + Ev @ _T(Ev)))
+        self._X = (Xvv, Xve, Xee)
         return self._X
+
+    def _inputs(self):
+        """``(Kv, Ev, E2)``, each ``(S, 1, n, .)`` (the same for every mode)."""
+        ag, G = self._ag, self._G
+        GD = G @ ag.D1
+        return (-(G @ ag.C1)[:, None], -GD[:, None], (ag.E + GD)[:, None])
 
     def _outputs(self):
         DF = self._ag.D2 @ self._F                       # (S, p, n)
-        Cx = self._ag.C2 / self._l + DF[:, None]         # (S, M, p, n)
-        return Cx, np.broadcast_to(-DF[:, None], Cx.shape)
+        Ce = self._ag.C2 / self._l                       # (M, p, n)
+        Cv = Ce + DF[:, None]                            # (S, M, p, n)
+        return Cv, np.broadcast_to(Ce, Cv.shape)
 
     def cost(self):
         """``J = sum_i l_i^4 tr(C_i X_i C_i^T)`` (a float, or ``(S,)``)."""
-        Xxx, Xxe, Xee = self._gramian()
-        Cx, Ce = self._outputs()
-        tr = (np.einsum("smij,smij->sm", Cx @ Xxx, Cx)
-              + 2 * np.einsum("smij,smij->sm", Cx @ Xxe, Ce)
+        Xvv, Xve, Xee = self._gramian()
+        Cv, Ce = self._outputs()
+        tr = (np.einsum("smij,smij->sm", Cv @ Xvv, Cv)
+              + 2 * np.einsum("smij,smij->sm", Cv @ Xve, Ce)
               + np.einsum("smij,smij->sm", Ce @ Xee, Ce))
         J = (self._l[:, 0, 0] ** 4 * tr).sum(axis=1)
         return float(J[0]) if self._single else J
@@ -180,25 +196,24 @@ class CascadeModes:
         ag, l = self._ag, self._l
         B, C1, D1, D2 = ag.B, ag.C1, ag.D1, ag.D2
         ac, act, ae, aet = self._bases()
-        Xxx, Xxe, Xee = self._gramian()
-        E2 = ag.E + self._G @ D1
-        Cx, Ce = self._outputs()
-        K = -l * self._BF[:, None]
-        # Ac^T Yxx + Yxx Ac + Cx^T Cx = 0
-        Yxx = _sym(_sylvester(act, ac, _T(Cx) @ Cx))
-        # Ac^T Yxe + Yxe Ae + Yxx K + Cx^T Ce = 0
-        Yxe = _sylvester(act, ae, Yxx @ K + _T(Cx) @ Ce)
-        # Ae^T Yee + Yee Ae + K^T Yxe + Yxe^T K + Ce^T Ce = 0
-        KY = _T(K) @ Yxe
+        Xvv, Xve, Xee = self._gramian()
+        Kv, Ev, E2 = self._inputs()
+        Cv, Ce = self._outputs()
+        # Ac^T Yvv + Yvv Ac + Cv^T Cv = 0
+        Yvv = _sym(_sylvester(act, ac, _T(Cv) @ Cv))
+        # Ac^T Yve + Yve Ae + Yvv Kv + Cv^T Ce = 0
+        Yve = _sylvester(act, ae, Yvv @ Kv + _T(Cv) @ Ce)
+        # Ae^T Yee + Yee Ae + Kv^T Yve + Yve^T Kv + Ce^T Ce = 0
+        KY = _T(Kv) @ Yve
         Yee = _sym(_sylvester(aet, ae, KY + _T(KY) + _T(Ce) @ Ce))
-        Xex = _T(Xxe)
+        Xev = _T(Xve)
         w = l ** 4                                       # the mode weights
-        Gxx = Yxx @ Xxx + Yxe @ Xex                      # (Y X) blocks
-        Gxe = Yxx @ Xxe + Yxe @ Xee
-        Gee = _T(Yxe) @ Xxe + Yee @ Xee
-        CXx = Cx @ Xxx + Ce @ Xex                        # (C X) blocks
-        CXe = Cx @ Xxe + Ce @ Xee
-        YEe = _T(Yxe) @ ag.E + Yee @ E2[:, None]         # (Y E) block
-        dF = 2 * (w * (B.T @ (l * (Gxx - Gxe)) + D2.T @ (CXx - CXe))).sum(axis=1)
-        dG = 2 * (w * (Gee @ C1.T + YEe @ D1.T)).sum(axis=1)
+        Gvv = Yvv @ Xvv + Yve @ Xev                      # (Y X) blocks
+        Gve = Yvv @ Xve + Yve @ Xee
+        Gee = _T(Yve) @ Xve + Yee @ Xee
+        CXv = Cv @ Xvv + Ce @ Xev                        # (C X) block
+        YEv = Yvv @ Ev + Yve @ E2                        # (Y E) blocks
+        YEe = _T(Yve) @ Ev + Yee @ E2
+        dF = 2 * (w * (B.T @ (l * Gvv) + D2.T @ CXv)).sum(axis=1)
+        dG = 2 * (w * ((Gee - Gve) @ C1.T + (YEe - YEv) @ D1.T)).sum(axis=1)
         return (dF[0], dG[0]) if self._single else (dF, dG)

@@ -169,6 +169,11 @@ class KronModes:
         return out
 
 
+#: Progress (relative) a BFGS run must make after a reset at a stall to
+#: earn another reset (:func:`bfgs`, ``ftol``).
+RESTART_PROGRESS = 1e-9
+
+
 def bfgs(fg, x0, *, cap=np.inf, norms=None, maxiter=1000, ftol=1e-12, gtol=1e-9,
          H0=None, line_search="interpolate", max_trials=40, target=None):
     """BFGS with a backtracking line search and step rejection.
@@ -187,8 +192,13 @@ def bfgs(fg, x0, *, cap=np.inf, norms=None, maxiter=1000, ftol=1e-12, gtol=1e-9,
     maxiter : int
         Iterations.
     ftol : float
-        Stop after three consecutive steps that each decreased ``f`` by at
-        most ``ftol * |f|``.
+        Three consecutive steps that each decreased ``f`` by at most ``ftol
+        * |f|`` are a stall: the quasi-Newton matrix is reset to a scaled
+        identity and the run goes on, unless it has gained no more than
+        :data:`RESTART_PROGRESS` (relative) since the last reset; then it
+        stops ("converged (no decrease)"). Without the reset, runs on the
+        families spec stopped in high-gain valleys at points that moved
+        with the last bit (benchmarks/kernel_spread.py).
     gtol : float
         Stop when ``||g|| max(||x||, 1) <= gtol |f|``.
     H0 : ndarray, optional
@@ -364,6 +374,7 @@ def _bfgs_steps(x0, *, cap=np.inf, norms=None, maxiter=1000, ftol=1e-12, gtol=1e
     if not interpolate:
         max_trials = np.inf
     it = 0
+    restart_f = None              # f at the last reset after a stall
     reached = target is not None and f <= target
     if reached:
         stop = "reached the target"
@@ -391,6 +402,11 @@ def _bfgs_steps(x0, *, cap=np.inf, norms=None, maxiter=1000, ftol=1e-12, gtol=1e
             x, f, g = xn, fn, gn
             history.append(f)
             reached = target is not None and f <= target
+            if small >= 3 and not reached and (
+                    restart_f is None or restart_f - f > RESTART_PROGRESS * abs(f)):
+                restart_f, small = f, 0           # a stall: reset, go on
+                H, fresh = identity(), True
+                continue
             if reached or small >= 3:
                 stop = "reached the target" if reached else "converged (no decrease)"
                 break
