@@ -324,7 +324,7 @@ class _OtherReached(Exception):
     one has reached the target."""
 
 
-def _backtrack(x, f, p, slope, cap, norms, interpolate, max_trials):
+def _backtrack(x, f, p, slope, cap, norms, interpolate, max_trials, project=None, g=None):
     """The line search of :func:`_bfgs_steps` (a generator of the same
     protocol): returns ``(x_new, f_new, capped, evaluations)``, ``x_new``
     None when no trial satisfied the Armijo condition."""
@@ -332,13 +332,20 @@ def _backtrack(x, f, p, slope, cap, norms, interpolate, max_trials):
     while t > 1e-14 and trials < max_trials:
         trials += 1
         xn = x + t * p
+        decrease = t * slope
         if norms is not None and max(norms(xn)) > cap:
             capped = True
-            t *= 0.5
-            continue
+            if project is None:
+                t *= 0.5
+                continue
+            xn = project(xn, cap)
+            decrease = g @ (xn - x)
+            if not decrease < 0:
+                t *= 0.5
+                continue
         fn = yield xn
         used += 1
-        if np.isfinite(fn) and fn <= f + 1e-4 * t * slope:
+        if np.isfinite(fn) and fn <= f + 1e-4 * decrease:
             return xn, fn, capped, used
         if interpolate and np.isfinite(fn):  # quadratic interpolant's minimiser
             curv = fn - f - slope * t
@@ -350,7 +357,8 @@ def _backtrack(x, f, p, slope, cap, norms, interpolate, max_trials):
 
 
 def _bfgs_steps(x0, *, cap=np.inf, norms=None, maxiter=1000, ftol=1e-12, gtol=1e-9,
-                H0=None, line_search="interpolate", max_trials=40, target=None):
+                H0=None, line_search="interpolate", max_trials=40, target=None,
+                project=None):
     """The iteration of :func:`bfgs` as a generator: it yields a point to
     be evaluated and receives ``f`` there, or yields ``None`` and receives
     the gradient at the last point it yielded; it returns the result (also
@@ -385,7 +393,8 @@ def _bfgs_steps(x0, *, cap=np.inf, norms=None, maxiter=1000, ftol=1e-12, gtol=1e
                 H, fresh = identity(), True
                 p = -H @ g
             xn, fn, capped, used = yield from _backtrack(x, f, p, g @ p, cap, norms,
-                                                         interpolate, max_trials)
+                                                         interpolate, max_trials,
+                                                         project, g)
             evaluations += used
             if xn is None:
                 if interpolate and not fresh:   # retry once along steepest descent
@@ -585,6 +594,16 @@ class _GainVector:
             return out
         return fs, gradients
 
+    def project(self, x, cap):
+        """``x`` with ``F`` and ``G`` each scaled onto the ball of radius
+        ``cap`` where they are outside it."""
+        x = x.copy()
+        for part in (slice(0, self.split), slice(self.split, None)):
+            r = np.linalg.norm(x[part])
+            if r > cap:
+                x[part] *= cap / r * (1 - 1e-12)
+        return x
+
     def norms(self, x):
         F, G = self.unpack(x)
         return (np.linalg.norm(F), np.linalg.norm(G))
@@ -617,7 +636,7 @@ INTERVAL_MARGIN = 1e-3
 def _run_starts(gv, cands, gain_cap, maxiter, probe, keep, options):
     """``[(name, bfgs result)]``: every start probed, the best continued
     (all runs of a stage in lockstep, :func:`bfgs_many`)."""
-    options = dict(options, cap=gain_cap, norms=gv.norms)
+    options = dict(options, cap=gain_cap, norms=gv.norms, project=gv.project)
     run = lambda starts: bfgs_many(gv.fg_lazy, starts, **options)  # noqa: E731
     names = [name for _, name, _ in cands]
     if probe is None or probe >= maxiter:
