@@ -106,7 +106,8 @@ def spread(rows_a, rows_b, methods):
         keys = sorted(k for k in a.keys() & b.keys() if k[1] == m)
         rel = [_rel(a[k][col], b[k][col]) for k in keys]
         finite = [x for x in rel if math.isfinite(x)]
-        both_nan = sum(1 for k in keys if math.isnan(a[k][col]) and math.isnan(b[k][col]))
+        both_nan = sum(1 for k in keys
+                       if math.isnan(a[k][col]) and math.isnan(b[k][col]))
         row = {"method": m, "column": col, "instances": len(keys),
                "compared": len(finite), "both_missing": both_nan,
                "identical": sum(1 for x in finite if x == 0)}

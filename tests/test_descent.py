@@ -149,6 +149,22 @@ def test_cascade_evaluation_matches_the_kronecker_one(problem):
     assert np.linalg.norm(cG - dG) <= 1e-8 * scale
 
 
+@pytest.mark.parametrize("scale, tol", [(1.0, 1e-8), (10.0, 3e-7)])
+def test_cascade_is_accurate_at_high_gains(hom, hom_descent, scale, tol):
+    """The cascade descent optimises on, against 40-digit arithmetic
+    (mpmath, h2lmi.evaluate.reference.mp_cost) at the paper's descent design
+    and with its F x 10. In the coordinates (v + e, e) the cost's parts
+    cancel and the errors were 1.9e-7 and 1.6e-5; in (v, e) 8.9e-10 and
+    3.6e-8 were measured (one decade of margin for other kernels)."""
+    from h2lmi.evaluate.reference import mp_cost
+
+    F, G = scale * np.array(hom_descent.F), np.array(hom_descent.G)
+    modes = CascadeModes(hom, F, G)
+    assert modes.ok
+    exact = float(mp_cost(hom, F, G, dps=40))
+    assert abs(modes.cost() - exact) <= tol * exact
+
+
 def test_cascade_refuses_unstable_and_defective_loops(hom):
     r = design(hom, "riccati")
     assert not CascadeModes(hom, -np.array(r.F), np.array(r.G)).stable
@@ -349,6 +365,36 @@ def test_bfgs_on_a_quadratic_with_a_forbidden_region():
     assert res["f"] < 1e-12 and res["stop_reason"].startswith("converged")
     with pytest.raises(NumericalError, match="starting point"):
         bfgs(fg, np.array([-1.0, 0.0]))
+
+
+def test_bfgs_resets_a_poor_quasi_newton_matrix_at_a_stall():
+    """A run whose inverse-Hessian guess makes every step tiny stalls; the
+    reset to a scaled identity at the stall lets it converge (without it, it
+    stopped at the start, "converged (no decrease)")."""
+    Q = np.diag([1.0, 10.0])
+    res = bfgs(lambda x: (0.5 * x @ Q @ x, Q @ x), np.array([3.0, 1.0]),
+               H0=1e-20 * np.eye(2))
+    assert res["f"] < 1e-12
+
+
+def test_bfgs_slides_along_the_cap_to_the_constrained_minimum():
+    """The minimiser of ||x - c||^2 / 2 over ||x|| <= 1 with ||c|| > 1 is
+    c / ||c|| (the KKT point); with the projected line search the run ends
+    there, without it wherever it first touched the cap."""
+    c = np.array([3.0, 4.0])
+
+    def fg(x):
+        return 0.5 * (x - c) @ (x - c), x - c
+
+    def project(x, cap):
+        r = np.linalg.norm(x)
+        return x if r <= cap else x * (cap / r)
+    x0 = np.array([-0.5, 0.1])
+    norms = lambda x: (np.linalg.norm(x),)  # noqa: E731
+    res = bfgs(fg, x0, cap=1.0, norms=norms, project=project)
+    assert np.linalg.norm(res["x"] - c / 5) < 1e-6 and res["cap_hit"]
+    halved = bfgs(fg, x0, cap=1.0, norms=norms)
+    assert np.linalg.norm(halved["x"] - c / 5) > 1e-3
 
 
 @pytest.mark.parametrize("line_search", ["interpolate", "halve"])

@@ -175,7 +175,8 @@ RESTART_PROGRESS = 1e-9
 
 
 def bfgs(fg, x0, *, cap=np.inf, norms=None, maxiter=1000, ftol=1e-12, gtol=1e-9,
-         H0=None, line_search="interpolate", max_trials=40, target=None):
+         H0=None, line_search="interpolate", max_trials=40, target=None,
+         project=None):
     """BFGS with a backtracking line search and step rejection.
 
     Parameters
@@ -189,6 +190,14 @@ def bfgs(fg, x0, *, cap=np.inf, norms=None, maxiter=1000, ftol=1e-12, gtol=1e-9,
         Admissible points satisfy ``max(norms(x)) <= cap``.
     norms : callable
         ``norms(x) -> sequence of floats`` (the gain norms).
+    project : callable, optional
+        ``project(x, cap)``: the admissible point nearest ``x`` (descent:
+        each gain scaled onto the cap). A line-search trial beyond the cap
+        is projected, and the Armijo condition is asked of the projected
+        step, so that a run whose infimum lies beyond the cap slides along
+        it to a constrained minimum instead of stopping where it first
+        touched it (benchmarks/kernel_spread.py); without it such trials
+        are halved.
     maxiter : int
         Iterations.
     ftol : float
@@ -232,7 +241,7 @@ def bfgs(fg, x0, *, cap=np.inf, norms=None, maxiter=1000, ftol=1e-12, gtol=1e-9,
     """
     run = _bfgs_steps(x0, cap=cap, norms=norms, maxiter=maxiter, ftol=ftol,
                       gtol=gtol, H0=H0, line_search=line_search,
-                      max_trials=max_trials, target=target)
+                      max_trials=max_trials, target=target, project=project)
     grad = None
     try:
         request = next(run)
@@ -324,7 +333,8 @@ class _OtherReached(Exception):
     one has reached the target."""
 
 
-def _backtrack(x, f, p, slope, cap, norms, interpolate, max_trials, project=None, g=None):
+def _backtrack(x, f, p, slope, cap, norms, interpolate, max_trials, project=None,
+               g=None):
     """The line search of :func:`_bfgs_steps` (a generator of the same
     protocol): returns ``(x_new, f_new, capped, evaluations)``, ``x_new``
     None when no trial satisfied the Armijo condition."""
@@ -411,21 +421,32 @@ def _bfgs_steps(x0, *, cap=np.inf, norms=None, maxiter=1000, ftol=1e-12, gtol=1e
             x, f, g = xn, fn, gn
             history.append(f)
             reached = target is not None and f <= target
-            if small >= 3 and not reached and (
-                    restart_f is None or restart_f - f > RESTART_PROGRESS * abs(f)):
-                restart_f, small = f, 0           # a stall: reset, go on
+            what = _after_step(f, x, g, small, reached, restart_f, gtol)
+            if what == "reset":                   # a stall: reset, go on
+                restart_f, small = f, 0
                 H, fresh = identity(), True
-                continue
-            if reached or small >= 3:
-                stop = "reached the target" if reached else "converged (no decrease)"
-                break
-            if np.linalg.norm(g) * max(np.linalg.norm(x), 1.0) <= gtol * abs(f):
-                stop = "converged (gradient)"
+            elif what is not None:
+                stop = what
                 break
     except _OtherReached:              # the iteration under way is dropped
         it, stop = it - 1, "another start reached the target"
     return {"x": x, "f": f, "g": g, "iterations": it, "evaluations": evaluations,
             "history": history, "stop_reason": stop, "cap_hit": cap_hit, "H": H}
+
+
+def _after_step(f, x, g, small, reached, restart_f, gtol):
+    """What follows an accepted step of :func:`_bfgs_steps`: a stop reason,
+    ``"reset"`` (``small`` steps in a row without decrease, and progress
+    since the last reset at ``restart_f``) or ``None`` (go on)."""
+    if reached:
+        return "reached the target"
+    if small >= 3:
+        if restart_f is None or restart_f - f > RESTART_PROGRESS * abs(f):
+            return "reset"
+        return "converged (no decrease)"
+    if np.linalg.norm(g) * max(np.linalg.norm(x), 1.0) <= gtol * abs(f):
+        return "converged (gradient)"
+    return None
 
 
 def _bfgs_update(H, s, y, first, fresh):
