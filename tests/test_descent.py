@@ -377,6 +377,22 @@ def test_bfgs_resets_a_poor_quasi_newton_matrix_at_a_stall():
     assert res["f"] < 1e-12
 
 
+def test_bfgs_goes_on_with_the_precise_value_when_rounding_stops_it():
+    """Rosenbrock's function (scipy.optimize.rosen, minimum 0 at (1, 1))
+    known only to a grid of 1e-6, as if by an evaluation's rounding: the
+    line search fails once f is below the grid; with ``precise`` (the exact
+    f) the run goes on to the minimum."""
+    from scipy.optimize import rosen, rosen_der
+
+    def fg(x):
+        return np.floor(rosen(x) / 1e-6) * 1e-6, rosen_der(x)
+    x0 = np.array([-1.2, 1.0])
+    coarse = bfgs(fg, x0)
+    assert coarse["stop_reason"] == "line search failed" and rosen(coarse["x"]) > 1e-9
+    fine = bfgs(fg, x0, precise=rosen)
+    assert rosen(fine["x"]) < 1e-14
+
+
 def test_bfgs_slides_along_the_cap_to_the_constrained_minimum():
     """The minimiser of ||x - c||^2 / 2 over ||x|| <= 1 with ||c|| > 1 is
     c / ||c|| (the KKT point); with the projected line search the run ends

@@ -38,6 +38,7 @@ from .._validation import positive_int, positive_scalar
 from ..errors import CertificateError, H2LMIError, NumericalError, ParameterError
 from ..evaluate.apriori import stable_on_interval
 from ..evaluate.cascade import CascadeModes
+from ..evaluate.h2 import h2_cost
 from ..evaluate.optimal import agent_optimum, lower_bound
 from ..evaluate.posteriori import a_posteriori_certificate
 from ..linalg.are import control_gain, observer_gain, solve_care, solve_fare
@@ -176,7 +177,7 @@ RESTART_PROGRESS = 1e-9
 
 def bfgs(fg, x0, *, cap=np.inf, norms=None, maxiter=1000, ftol=1e-12, gtol=1e-9,
          H0=None, line_search="interpolate", max_trials=40, target=None,
-         project=None):
+         project=None, precise=None):
     """BFGS with a backtracking line search and step rejection.
 
     Parameters
@@ -198,6 +199,12 @@ def bfgs(fg, x0, *, cap=np.inf, norms=None, maxiter=1000, ftol=1e-12, gtol=1e-9,
         it to a constrained minimum instead of stopping where it first
         touched it (benchmarks/kernel_spread.py); without it such trials
         are halved.
+    precise : callable, optional
+        ``precise(x) -> f`` with a smaller rounding error than ``fg`` (and
+        more costly). When the line search fails along steepest descent the
+        run re-evaluates ``f`` there with it and goes on using it for every
+        trial: the failure can be ``fg``'s rounding, larger at high gains than
+        the decrease a step is asked for (benchmarks/kernel_spread.py).
     maxiter : int
         Iterations.
     ftol : float
@@ -241,7 +248,8 @@ def bfgs(fg, x0, *, cap=np.inf, norms=None, maxiter=1000, ftol=1e-12, gtol=1e-9,
     """
     run = _bfgs_steps(x0, cap=cap, norms=norms, maxiter=maxiter, ftol=ftol,
                       gtol=gtol, H0=H0, line_search=line_search,
-                      max_trials=max_trials, target=target, project=project)
+                      max_trials=max_trials, target=target, project=project,
+                      precise=precise)
     grad = None
     try:
         request = next(run)
@@ -334,10 +342,11 @@ class _OtherReached(Exception):
 
 
 def _backtrack(x, f, p, slope, cap, norms, interpolate, max_trials, project=None,
-               g=None):
+               g=None, precise=None):
     """The line search of :func:`_bfgs_steps` (a generator of the same
     protocol): returns ``(x_new, f_new, capped, evaluations)``, ``x_new``
-    None when no trial satisfied the Armijo condition."""
+    None when no trial satisfied the Armijo condition; ``precise(x)``, when
+    given, replaces every finite value received."""
     t, capped, trials, used = 1.0, False, 0, 0
     while t > 1e-14 and trials < max_trials:
         trials += 1
@@ -355,6 +364,8 @@ def _backtrack(x, f, p, slope, cap, norms, interpolate, max_trials, project=None
                 continue
         fn = yield xn
         used += 1
+        if precise is not None and np.isfinite(fn):
+            fn = precise(xn)
         if np.isfinite(fn) and fn <= f + 1e-4 * decrease:
             return xn, fn, capped, used
         if interpolate and np.isfinite(fn):  # quadratic interpolant's minimiser
@@ -368,11 +379,13 @@ def _backtrack(x, f, p, slope, cap, norms, interpolate, max_trials, project=None
 
 def _bfgs_steps(x0, *, cap=np.inf, norms=None, maxiter=1000, ftol=1e-12, gtol=1e-9,
                 H0=None, line_search="interpolate", max_trials=40, target=None,
-                project=None):
+                project=None, precise=None):
     """The iteration of :func:`bfgs` as a generator: it yields a point to
     be evaluated and receives ``f`` there, or yields ``None`` and receives
     the gradient at the last point it yielded; it returns the result (also
-    when :class:`_OtherReached` is thrown in: at its last accepted point)."""
+    when :class:`_OtherReached` is thrown in: at its last accepted point).
+    After the line search has failed along steepest descent, the run goes
+    on with ``f`` from ``precise`` (when given) until it fails there too."""
     x = np.asarray(x0, float).copy()
     f = yield x
     if not np.isfinite(f):
@@ -389,25 +402,26 @@ def _bfgs_steps(x0, *, cap=np.inf, norms=None, maxiter=1000, ftol=1e-12, gtol=1e
     history = [f]
     stop, cap_hit, small = "maxiter", False, 0
     interpolate = {"interpolate": True, "halve": False}[line_search]
-    if not interpolate:
-        max_trials = np.inf
-    it = 0
-    restart_f = None              # f at the last reset after a stall
+    max_trials = max_trials if interpolate else np.inf
+    it, refining, restart_f = 0, False, None   # restart_f: f at the last reset
     reached = target is not None and f <= target
-    if reached:
-        stop = "reached the target"
+    stop = "reached the target" if reached else stop
     try:
         for it in range(1, 0 if reached else maxiter + 1):
             p = -H @ g
             if not g @ p < 0:  # lost descent direction: restart from steepest descent
                 H, fresh = identity(), True
                 p = -H @ g
-            xn, fn, capped, used = yield from _backtrack(x, f, p, g @ p, cap, norms,
-                                                         interpolate, max_trials,
-                                                         project, g)
+            xn, fn, capped, used = yield from _backtrack(
+                x, f, p, g @ p, cap, norms, interpolate, max_trials, project, g,
+                precise if refining else None)
             evaluations += used
             if xn is None:
                 if interpolate and not fresh:   # retry once along steepest descent
+                    H, fresh = identity(), True
+                    continue
+                if precise is not None and not refining:
+                    refining, f = True, precise(x)  # rounding, not the function
                     H, fresh = identity(), True
                     continue
                 stop = "gain cap reached" if capped else "line search failed"
@@ -615,6 +629,18 @@ class _GainVector:
             return out
         return fs, gradients
 
+    def precise(self, x):
+        """``J`` at an admissible ``x`` from :func:`h2lmi.evaluate.h2.h2_cost`
+        (refined to its stated accuracy; ``inf`` when not evaluable): what a
+        run uses once the fast evaluation's rounding stops its line search
+        (:func:`bfgs`, ``precise``)."""
+        F, G = self.unpack(x)
+        try:
+            cost = h2_cost(self.problem, F, G)
+        except H2LMIError:
+            return np.inf
+        return float(cost.J) if cost.stable else np.inf
+
     def project(self, x, cap):
         """``x`` with ``F`` and ``G`` each scaled onto the ball of radius
         ``cap`` where they are outside it."""
@@ -657,7 +683,8 @@ INTERVAL_MARGIN = 1e-3
 def _run_starts(gv, cands, gain_cap, maxiter, probe, keep, options):
     """``[(name, bfgs result)]``: every start probed, the best continued
     (all runs of a stage in lockstep, :func:`bfgs_many`)."""
-    options = dict(options, cap=gain_cap, norms=gv.norms, project=gv.project)
+    options = dict(options, cap=gain_cap, norms=gv.norms, project=gv.project,
+                   precise=gv.precise if options.pop("precise", False) else None)
     run = lambda starts: bfgs_many(gv.fg_lazy, starts, **options)  # noqa: E731
     names = [name for _, name, _ in cands]
     if probe is None or probe >= maxiter:
@@ -707,7 +734,8 @@ def _best_certified(problem, gv, results, rel_gap):
 def descent_homogeneous(problem, initial, *, max_starts=None, gain_cap=1e4,
                         maxiter=1000, rel_gap=1e-7, probe=PROBE, keep=KEEP,
                         ftol=FTOL, line_search="interpolate", evaluation="cascade",
-                        interval=None, interval_margin=None, lb_rtol=None):
+                        interval=None, interval_margin=None, lb_rtol=None,
+                        precise=False):
     """Method ``descent`` for homogeneous problems (see module docstring).
 
     Parameters
@@ -756,6 +784,14 @@ def descent_homogeneous(problem, initial, *, max_starts=None, gain_cap=1e4,
         the best gains mode by mode): no gains have a lower J, so the result
         is then within ``lb_rtol`` of the optimum (the registered method
         passes :data:`LB_RTOL`; ``None`` or 0: run to the end).
+    precise : bool
+        When the line search of a run fails along steepest descent, go on
+        with ``J`` from :func:`h2lmi.evaluate.h2.h2_cost` instead of the
+        batched cascade (:func:`bfgs`, ``precise``): at high gains the
+        cascade's rounding, not the function, can stop a run. More of the
+        families spec's designs then agree across BLAS kernels, at several
+        times the cost (benchmarks/README.md, "Where the nonconvex searches
+        stop"); off by default.
 
     Returns
     -------
@@ -782,6 +818,8 @@ def descent_homogeneous(problem, initial, *, max_starts=None, gain_cap=1e4,
         interval = (lo, hi)
     if interval_margin is not None:
         interval_margin = positive_scalar("interval_margin", interval_margin)
+    if not isinstance(precise, bool):
+        raise ParameterError(f"precise must be True or False, got {precise!r}")
     lb = lower_bound(problem)
     target = None
     if lb_rtol is not None:
@@ -798,7 +836,8 @@ def descent_homogeneous(problem, initial, *, max_starts=None, gain_cap=1e4,
                     if np.isfinite(J0)), key=lambda c: c[0])
     cands = cands[:None if max_starts is None else max(1, int(max_starts))]
     results = _run_starts(gv, cands, gain_cap, maxiter, probe, keep,
-                          dict(ftol=ftol, line_search=line_search, target=target))
+                          dict(ftol=ftol, line_search=line_search, target=target,
+                               precise=precise))
     runs = [{"start": name, "J_start": res["history"][0], "J": res["f"],
              "iterations": res["iterations"], "stop_reason": res["stop_reason"]}
             for name, res in results]

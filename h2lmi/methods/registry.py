@@ -151,7 +151,7 @@ def _checked_starts(initial):
 def descent_method(problem, *, starts=DEFAULT_STARTS, initial=None,
                    max_starts=None, gain_cap=1e4, maxiter=1000, rel_gap=1e-7,
                    probe=descent.PROBE, keep=descent.KEEP, lb_rtol=descent.LB_RTOL,
-                   random_starts=0, seed=0, settings=None):
+                   random_starts=0, seed=0, precise=False, settings=None):
     """Method ``descent`` for homogeneous problems: BFGS on the exact cost
     (:func:`h2lmi.methods.descent.descent_homogeneous`) from the designs of the
     ``starts`` methods, or from ``initial`` gains ``[(name, F, G), ...]``
@@ -165,6 +165,9 @@ def descent_method(problem, *, starts=DEFAULT_STARTS, initial=None,
     on no design, LQG gains of random weights drawn with ``seed``
     (:func:`h2lmi.methods.descent.random_lqg_starts`): a wider, slower
     search for instances whose designs all end far from the lower bound.
+    ``precise``: a run whose line search the fast evaluation's rounding
+    stops goes on with the refined ``J`` (slower; see
+    :func:`h2lmi.methods.descent.descent_homogeneous`).
     """
     if isinstance(starts, str):
         starts = (starts,)
@@ -190,7 +193,7 @@ def descent_method(problem, *, starts=DEFAULT_STARTS, initial=None,
     return descent.descent_homogeneous(
         problem, list(initial) + descent.riccati_starts(problem) + extra,
         max_starts=max_starts, gain_cap=gain_cap, maxiter=maxiter, rel_gap=rel_gap,
-        probe=probe, keep=keep, lb_rtol=lb_rtol)
+        probe=probe, keep=keep, lb_rtol=lb_rtol, precise=precise)
 
 
 #: Registry of design methods (name -> :class:`Method`), in display order.
