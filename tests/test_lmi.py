@@ -331,6 +331,26 @@ def test_start_ladder_rescues_an_unverifiable_recipe():
     assert design(p, "certified").status == "certified"
 
 
+def test_tolerances_are_refused_where_they_would_be_dropped():
+    """A solver whose options h2lmi does not translate runs with its own
+    tolerances: a changed tolerance is refused by name instead of dropped
+    without a word (as cvxpy refuses unknown settings), the defaults are
+    accepted and its ladder has no tighter-tolerance rung; SCS gets them
+    translated."""
+    import cvxpy as cp
+
+    from h2lmi.linalg.sdp import TRANSLATED_SOLVERS
+    other = sorted(set(cp.installed_solvers()) - set(TRANSLATED_SOLVERS))
+    if not other:
+        pytest.skip("no installed cvxpy solver without translated options")
+    with pytest.raises(ParameterError, match=f"tol_feas, max_iter: .*{other[0]}"):
+        SolverSettings(solver=other[0], tol_feas=1e-6, max_iter=50)
+    st = SolverSettings(solver=other[0])
+    assert st.solver_options() == {}
+    assert not any("tolerances" in r[0] for r in st.ladder())
+    assert SolverSettings(solver="SCS", tol_feas=1e-6).solver_options()["eps"] == 1e-6
+
+
 def test_solver_settings_validation():
     with pytest.raises(ParameterError, match="fallback"):
         SolverSettings(fallback="ignore")

@@ -11,13 +11,19 @@ from __future__ import annotations
 
 import functools
 import warnings
-from dataclasses import dataclass, replace
+from dataclasses import dataclass, fields, replace
 
 import numpy as np
 
 from ..errors import ParameterError, SolverError
 
-__all__ = ["SolverSettings", "solve"]
+__all__ = ["SolverSettings", "solve", "TRANSLATED_SOLVERS"]
+
+
+#: Solvers whose options :meth:`SolverSettings.solver_options` translates.
+TRANSLATED_SOLVERS = ("CLARABEL", "SCS", "CVXOPT")
+#: The settings that are translated into a solver's own options.
+SOLVER_TOLERANCES = ("tol_gap_abs", "tol_gap_rel", "tol_feas", "max_iter")
 
 
 @dataclass(frozen=True)
@@ -27,11 +33,17 @@ class SolverSettings:
     Attributes
     ----------
     solver : str
-        cvxpy solver name (``"CLARABEL"``; ``"SCS"`` for cross-checks).
+        cvxpy solver name (``"CLARABEL"``; ``"SCS"`` for cross-checks;
+        another conic solver cvxpy has installed runs with its own
+        tolerances: the four below are translated for Clarabel, SCS and
+        CVXOPT only, and other values than their defaults are refused for
+        any other solver rather than dropped).
     tol_gap_abs, tol_gap_rel, tol_feas : float
-        Clarabel's termination tolerances.
+        Clarabel's termination tolerances (SCS: ``eps`` = ``tol_feas``;
+        CVXOPT: ``abstol``, ``reltol``, ``feastol``).
     max_iter : int
-        Clarabel's iteration limit per solve.
+        Clarabel's iteration limit per solve (SCS: 100 times it; CVXOPT
+        ``max_iters``).
     certificate_max_iter : int
         Clarabel's iteration limit on the a-priori certificate programs
         (:mod:`h2lmi.evaluate.apriori`): on the 306 such programs of the
@@ -114,6 +126,14 @@ class SolverSettings:
         if isinstance(v, bool) or not isinstance(v, (int, np.integer)) or v < 0:
             raise ParameterError(f"solver_threads must be a non-negative integer, "
                                  f"got {v!r}")
+        if self.solver not in TRANSLATED_SOLVERS:
+            changed = [f.name for f in fields(self) if f.name in SOLVER_TOLERANCES
+                       and getattr(self, f.name) != f.default]
+            if changed:
+                raise ParameterError(
+                    f"{', '.join(changed)}: h2lmi translates its tolerances for "
+                    f"{', '.join(TRANSLATED_SOLVERS)} only; solver {self.solver} "
+                    f"runs with its own (leave them at their defaults)")
 
     def ladder(self):
         """The retry ladder: ``(label, settings, margin factor, mode)`` rungs,
@@ -135,12 +155,14 @@ class SolverSettings:
         rungs = [(self.solver.lower(), self, 1.0, "min")]
         if not self.retry:
             return rungs
-        tight = replace(self, tol_gap_abs=min(self.tol_gap_abs, 1e-10),
-                        tol_gap_rel=min(self.tol_gap_rel, 1e-10),
-                        tol_feas=min(self.tol_feas, 1e-10),
-                        max_iter=max(self.max_iter, 1000))
-        rungs += [(f"{self.solver.lower()}, tolerances 1e-10", tight, 1.0, "retry"),
-                  ("margins x10", self, 10.0, "retry"),
+        if self.solver in TRANSLATED_SOLVERS:     # others: their own tolerances
+            tight = replace(self, tol_gap_abs=min(self.tol_gap_abs, 1e-10),
+                            tol_gap_rel=min(self.tol_gap_rel, 1e-10),
+                            tol_feas=min(self.tol_feas, 1e-10),
+                            max_iter=max(self.max_iter, 1000))
+            rungs.append((f"{self.solver.lower()}, tolerances 1e-10", tight, 1.0,
+                          "retry"))
+        rungs += [("margins x10", self, 10.0, "retry"),
                   ("margins x100", self, 100.0, "min")]
         if self.solver != "SCS" and _has_scs():
             # SCS_RUNG_ITERATIONS first-order iterations (max_iter counts
@@ -159,7 +181,10 @@ class SolverSettings:
                     "max_threads": int(self.solver_threads)}
         if self.solver == "SCS":
             return {"eps": self.tol_feas, "max_iters": 100 * self.max_iter}
-        return {}
+        if self.solver == "CVXOPT":
+            return {"abstol": self.tol_gap_abs, "reltol": self.tol_gap_rel,
+                    "feastol": self.tol_feas, "max_iters": self.max_iter}
+        return {}                     # its own defaults (refused to change above)
 
     @classmethod
     def from_options(cls, settings=None, **overrides):
