@@ -1,7 +1,9 @@
 """The families spec's designs under two OpenBLAS kernels, side by side.
 
 Run ``python -m benchmarks.kernel_spread [--kernels native Prescott]
-[--methods ...] [--limit N] [--reference TABLE] [--save STEM]``.
+[--methods ...] [--limit N] [--reference TABLE] [--save STEM]``, or, for
+chosen instances and method options, ``--instances 9 10 23 --methods
+descent --options '{"descent": {"precise": true}}'``.
 
 Issue "The same numbers on every machine": a nonconvex search or a route
 chosen by a threshold can end somewhere else when the last bit of one
@@ -15,7 +17,10 @@ that method is about (``J`` for descent, ``gamma`` for the certifying
 methods): how many instances agree within 1e-4 and 1e-3 (relative), the
 largest difference, the median of the ratio, and the medians of J / lower
 bound and gamma / lower bound; and, with ``--reference``, each kernel
-against a checked-in table.
+against a checked-in table. With ``--instances`` each child designs those
+instances alone with each method (``h2lmi.design``, ``--options`` per
+method; descent then starts from its own designs, not from the other
+methods' rows of a sweep).
 """
 
 from __future__ import annotations
@@ -90,6 +95,60 @@ def run_sweeps(kernels, methods, limit=None, directory=None, spec=SPEC,
     return result
 
 
+def design_rows(instances, methods, options, spec=SPEC):
+    """Rows like a sweep's (``instance``, ``method``, ``J``, ``gamma``,
+    ``lower_bound``, ``seconds``, ``error``) of ``methods`` on ``instances``
+    of ``spec``, each designed alone (what a child of :func:`run_designs`
+    computes)."""
+    from h2lmi import design
+    from h2lmi.batch.spec import load_spec
+    from h2lmi.errors import H2LMIError
+
+    sp = load_spec(spec)
+    rows = []
+    for i in instances:
+        p = sp.instance_at(i).problem
+        for m in methods:
+            t0 = time.perf_counter()
+            row = {"instance": i, "method": m, "J": math.nan, "gamma": math.nan,
+                   "lower_bound": math.nan, "error": ""}
+            try:
+                r = design(p, m, **options.get(m, {}))
+                row.update(J=float(r.J), gamma=float(r.gamma),
+                           lower_bound=float(r.lower_bound or math.nan))
+            except H2LMIError as exc:
+                row["error"] = str(exc)
+            row["seconds"] = time.perf_counter() - t0
+            rows.append(row)
+    return rows
+
+
+def run_designs(kernels, methods, instances, options, spec=SPEC, out=print):
+    """One child per kernel, all at once, each running :func:`design_rows`.
+    Returns ``{kernel: (rows, wall seconds)}``."""
+    procs = {}
+    t0 = time.perf_counter()
+    directory = Path(tempfile.mkdtemp(prefix="kernel_spread_"))
+    for k in kernels:
+        path = directory / f"{k}.json"
+        cmd = [sys.executable, "-m", "benchmarks.kernel_spread", "--child", str(path),
+               "--methods", *methods, "--instances", *map(str, instances),
+               "--options", json.dumps(options), "--spec", str(spec)]
+        procs[k] = (subprocess.Popen(cmd, env=_env(k), cwd=ROOT,
+                                     stderr=subprocess.PIPE, text=True), path)
+    result = {}
+    for k, (p, path) in procs.items():
+        _, err = p.communicate()
+        if p.returncode != 0:
+            raise RuntimeError(f"the child with kernel {k} failed "
+                               f"(exit {p.returncode}): {err.strip()}")
+        result[k] = (json.loads(path.read_text()), time.perf_counter() - t0)
+    out(f"# {len(instances)} instances of {Path(spec).name} designed alone "
+        f"({', '.join(methods)}; options {json.dumps(options)}), one child per "
+        f"kernel, at once")
+    return result
+
+
 def _rel(a, b):
     if not (math.isfinite(a) and math.isfinite(b)) or a == 0:
         return math.nan
@@ -154,13 +213,16 @@ def _report(name, s, out):
 
 
 def run(kernels=("native", "Prescott"), methods=None, limit=None, reference=None,
-        directory=None, spec=SPEC, out=print):
+        directory=None, spec=SPEC, out=print, instances=None, options=None):
     """Sweep per kernel, then compare (``methods``: default the spec's own,
     in its order, so that descent starts from the same designs as in the
     checked-in table). Returns the summary document."""
     if methods is None:
         methods = tomllib.loads(Path(spec).read_text())["sweep"]["methods"]
-    tables = run_sweeps(kernels, methods, limit, directory, spec, out)
+    if instances is None:
+        tables = run_sweeps(kernels, methods, limit, directory, spec, out)
+    else:
+        tables = run_designs(kernels, methods, instances, options or {}, spec, out)
     head = "  ".join(f"{'<=' + format(t, 'g'):>{len(str(limit or 200)) * 2 + 1}}"
                      for t in TOLERANCES)
     out(f"{'pair':<34} {'method':<10} {'number':<6} {head}  "
@@ -174,7 +236,7 @@ def run(kernels=("native", "Prescott"), methods=None, limit=None, reference=None
         pairs.append({"a": base, "b": k, "spread": s})
     if reference is not None:
         ref = read_rows(reference)
-        n = {r["instance"] for r in tables[base][0]}
+        n = {r["instance"] for r in tables[kernels[0]][0]}
         ref = [r for r in ref if r["instance"] in n]
         for k in kernels:
             s = spread(ref, tables[k][0], methods)
@@ -202,6 +264,8 @@ def main(argv=None):
     ap = argparse.ArgumentParser(
         description=__doc__.split("\n\n")[0],
         epilog="examples:\n  python -m benchmarks.kernel_spread --limit 30\n"
+               "  python -m benchmarks.kernel_spread --instances 9 10 23 --methods "
+               "descent --options '{\"descent\": {\"precise\": true}}'\n"
                "  python -m benchmarks.kernel_spread --reference "
                "benchmarks/results/sweep_families.parquet "
                "--save benchmarks/results/kernel_spread",
@@ -216,10 +280,23 @@ def main(argv=None):
     ap.add_argument("--reference", help="a checked-in sweep table to compare with")
     ap.add_argument("--keep", metavar="DIR", help="write the sweep tables here")
     ap.add_argument("--spec", default=str(SPEC))
+    ap.add_argument("--instances", nargs="+", type=int,
+                    help="design these instances alone instead of sweeping")
+    ap.add_argument("--options", default="{}",
+                    help="with --instances: JSON {method: {option: value}}")
+    ap.add_argument("--child", metavar="OUT", help=argparse.SUPPRESS)
     ap.add_argument("--save", metavar="STEM")
     a = ap.parse_args(argv)
+    options = json.loads(a.options)
+    if a.child:
+        rows = design_rows(a.instances, a.methods, options, a.spec)
+        Path(a.child).write_text(json.dumps(rows))
+        return 0
+    if a.instances is not None and not a.methods:
+        ap.error("--instances needs --methods")
     rec = Recorder(a.save)
-    doc = run(a.kernels, a.methods, a.limit, a.reference, a.keep, a.spec, out=rec)
+    doc = run(a.kernels, a.methods, a.limit, a.reference, a.keep, a.spec, out=rec,
+              instances=a.instances, options=options)
     rec.save(**doc)
     return 0
 

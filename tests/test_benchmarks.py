@@ -579,3 +579,23 @@ def test_kernel_check_lists_and_runs_one_kernel():
         out=lambda *a: None)
     assert rows[0]["kernel"] == "native" and rows[0]["returncode"] == 0
     assert rows[0]["passed"] == 1 and rows[0]["failed"] == 0
+
+
+def test_kernel_spread_small():
+    """benchmarks/kernel_spread.py in a small form, with the native kernel
+    only (the suite never starts a process with another kernel): the first
+    two families instances swept (descent alone) and designed alone in a
+    child agree to the bit, and the spread of a table against itself
+    counts every row as identical."""
+    from benchmarks import kernel_spread
+
+    def quiet(*a):
+        return None
+    sweep = kernel_spread.run_sweeps(["native"], ["descent"], limit=2,
+                                     out=quiet)["native"][0]
+    alone = kernel_spread.run_designs(["native"], ["descent"], [0, 1], {},
+                                      out=quiet)["native"][0]
+    s = kernel_spread.spread(sweep, alone, ["descent"])["descent"]
+    assert s["instances"] == 2 and s["identical"] == 2 and s["within_0.0001"] == 2
+    med = kernel_spread.medians(alone, ["descent"])["descent"]
+    assert med["J_over_lb"] >= 1 and med["errors"] == 0
