@@ -25,6 +25,7 @@ import numpy as np
 import scipy.sparse as sp
 
 from ..errors import SolverError
+from .sdp import solver_panics
 
 __all__ = ["ConicProblem", "ConicSolution", "conic_solution", "triu_count",
            "triu_index", "triu_entries", "sym_from_triu", "triu_vector", "psd_scaling",
@@ -199,16 +200,8 @@ def _clarabel(prob, settings, what):
     cones += [clarabel.PSDTriangleConeT(int(m)) for m in prob.psd]
     nx = prob.A.shape[1]
     P = sp.csc_matrix((nx, nx)) if prob.P is None else sp.csc_matrix(prob.P)
-    try:
-        solver = clarabel.DefaultSolver(P, prob.q, prob.A, prob.b, cones, st)
-        sol = solver.solve()
-    except BaseException as exc:
-        # Clarabel (Rust) reports internal failures such as "Eigval error"
-        # as pyo3's PanicException, a BaseException
-        if type(exc).__name__ != "PanicException":
-            raise
-        raise SolverError(f"{what}: CLARABEL failed "
-                          f"({' '.join(str(exc).split())[:200]})") from None
+    with solver_panics(what, "CLARABEL"):
+        sol = clarabel.DefaultSolver(P, prob.q, prob.A, prob.b, cones, st).solve()
     status = str(sol.status)
     if status not in ("Solved", "AlmostSolved"):
         raise SolverError(f"{what}: CLARABEL returned status '{status}'",

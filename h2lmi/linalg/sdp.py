@@ -9,6 +9,7 @@ A returned solution is never trusted: callers re-verify it in floating point.
 
 from __future__ import annotations
 
+import contextlib
 import functools
 import warnings
 from dataclasses import dataclass, fields, replace
@@ -17,7 +18,7 @@ import numpy as np
 
 from ..errors import ParameterError, SolverError
 
-__all__ = ["SolverSettings", "solve", "TRANSLATED_SOLVERS"]
+__all__ = ["SolverSettings", "solve", "solver_panics", "TRANSLATED_SOLVERS"]
 
 
 #: Solvers whose options :meth:`SolverSettings.solver_options` translates.
@@ -233,6 +234,23 @@ def _is_installed(name):
     return name in _installed_solvers()
 
 
+@contextlib.contextmanager
+def solver_panics(what, solver):
+    """Turn a solver's panic into :class:`~h2lmi.errors.SolverError`.
+
+    Clarabel (Rust) reports internal failures such as "Eigval error" as
+    pyo3's ``PanicException``, a ``BaseException``: a solver failure like
+    any other, so that the retry ladder goes on (and pickling to a sweep's
+    parent process does not fail). Every other exception passes."""
+    try:
+        yield
+    except BaseException as exc:
+        if type(exc).__name__ != "PanicException":
+            raise
+        raise SolverError(f"{what}: {solver} panicked "
+                          f"({' '.join(str(exc).split())[:200]})") from None
+
+
 def solve(problem, settings, what):
     """Solve a cvxpy problem and return its status.
 
@@ -246,21 +264,12 @@ def solve(problem, settings, what):
     import cvxpy as cp
 
     try:
-        with warnings.catch_warnings():
+        with warnings.catch_warnings(), solver_panics(what, settings.solver):
             # the status is handled (and the solution re-verified) by callers
             warnings.filterwarnings("ignore", message="Solution may be inaccurate")
             problem.solve(solver=settings.solver, **settings.solver_options())
     except cp.error.SolverError as exc:
         raise SolverError(f"{what}: {settings.solver} failed ({exc})") from None
-    except BaseException as exc:
-        # Clarabel (Rust) reports internal failures such as "Eigval error" as
-        # pyo3's PanicException, a BaseException: a solver failure like any
-        # other, so that the retry ladder goes on (and pickling to a sweep's
-        # parent process does not fail)
-        if type(exc).__name__ != "PanicException":
-            raise
-        raise SolverError(f"{what}: {settings.solver} panicked "
-                          f"({' '.join(str(exc).split())[:200]})") from None
     status = problem.status
     if status not in (cp.OPTIMAL, cp.OPTIMAL_INACCURATE):
         raise SolverError(f"{what}: {settings.solver} returned status "
