@@ -287,3 +287,20 @@ def test_hurwitz_rule_is_one_rule():
     assert first_unstable(stack[:2]) is None
     assert check_hurwitz("two", stack[:2]).passed
     assert not check_hurwitz("three", stack[:3]).passed
+
+
+@pytest.mark.parametrize("name", ["paper-homogeneous", "paper-heterogeneous"])
+def test_h2_cost_validates_the_gains_once(name):
+    """h2_cost validates its gains at the boundary and hands the validated
+    arrays on (the per-mode and per-follower evaluations validated them
+    again)."""
+    from unittest.mock import patch
+
+    from h2lmi import builtin_problem, design
+    from h2lmi.evaluate import h2 as h2mod
+
+    p = builtin_problem(name)
+    r = design(p, "riccati")
+    with patch.object(h2mod, "gains", wraps=h2mod.gains) as counted:
+        J = h2mod.h2_cost(p, r.F, r.G).J
+    assert counted.call_count == 1 and J == pytest.approx(r.J, rel=1e-12)

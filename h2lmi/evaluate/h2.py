@@ -120,8 +120,13 @@ def homogeneous_cost(problem, F, G, *, lyapunov="auto"):
     NumericalError
         When ``J`` cannot be computed to :data:`EXACT_RTOL`.
     """
-    ag = problem.agent
     F, G = gains(problem, F, G)
+    return _homogeneous_cost(problem, F, G, lyapunov)
+
+
+def _homogeneous_cost(problem, F, G, lyapunov="auto"):
+    """:func:`homogeneous_cost` of validated gains."""
+    ag = problem.agent
     lam = np.asarray(problem.graph.eigenvalues)
     Ae = ag.A + G @ ag.C1
     if (bad := decided_unstable(Ae, "h2_cost: A + G C1")) is not None:
@@ -184,12 +189,18 @@ def heterogeneous_cost(problem, F, G, *, lyapunov="auto"):
     NumericalError
         When ``J`` cannot be computed to :data:`EXACT_RTOL`.
     """
-    fol = problem.followers
-    M = len(fol)
+    M = len(problem.followers)
     if len(F) != M or len(G) != M:
         raise ShapeError(f"need one F and one G per follower ({M}), got "
                          f"{len(F)} and {len(G)}")
     F, G = gains(problem, F, G)
+    return _heterogeneous_cost(problem, F, G, lyapunov)
+
+
+def _heterogeneous_cost(problem, F, G, lyapunov="auto"):
+    """:func:`heterogeneous_cost` of validated gains."""
+    fol = problem.followers
+    M = len(fol)
     w = np.asarray(problem.graph.diag_L1_squared)
     # J_i depends on (model, F_i, G_i) only: followers sharing all three
     # objects (one model's gains used for all its followers) are solved once
@@ -282,6 +293,6 @@ def h2_cost(problem: Problem, F: Gains, G: Gains, *, method: str = "structured",
         return directed_cost(problem, F, G)
     if not proto.observer_form:
         return stack_cost(*proto.mode_systems(problem, F, G))
-    if problem.kind == "homogeneous":
-        return homogeneous_cost(problem, F, G)
-    return heterogeneous_cost(problem, F, G)
+    if problem.kind == "homogeneous":             # F, G validated above
+        return _homogeneous_cost(problem, F, G)
+    return _heterogeneous_cost(problem, F, G)
