@@ -299,8 +299,14 @@ def test_descent_is_best_and_above_lower_bound(problem):
     assume(c.lower_bound is not None)
     d = c["descent"] if "descent" in [r.method for r in c.rows if r.result] else None
     assume(d is not None)
+    cap = d.design.data["gain_cap"]
     for row in c.rows:
-        if row.result is not None:
+        # descent starts from every design within its gain cap (one above
+        # it, e.g. certified's refinement of Kalman gains near the cap,
+        # is skipped: under the Prescott kernel one such instance ends
+        # 6.6e-7 above it at the cap)
+        if row.result is not None and max(np.linalg.norm(row.result.F),
+                                          np.linalg.norm(row.result.G)) <= cap:
             assert d.J <= row.result.J * (1 + 1e-9)
     assert d.J >= c.lower_bound * (1 - 1e-7)
     assert d.status == "certified" and d.J <= d.gamma
@@ -391,6 +397,31 @@ def test_bfgs_goes_on_with_the_precise_value_when_rounding_stops_it():
     assert coarse["stop_reason"] == "line search failed" and rosen(coarse["x"]) > 1e-9
     fine = bfgs(fg, x0, precise=rosen)
     assert rosen(fine["x"]) < 1e-14
+
+
+def test_a_run_misled_by_rounding_gives_its_start_back():
+    """descent ranks its runs by the exact J of their ends; a run whose end
+    is not below its start's exact J (the fast evaluation's rounding misled
+    it) is replaced by its start, so the design is never worse than any
+    start it ran from."""
+    class Values:
+        exact = {0.0: 5.0, 1.0: 4.0, 2.0: 3.0, 3.0: 6.0}
+
+        def precise(self, x):
+            return self.exact[float(x[0])]
+
+        def fg_lazy(self, xs):
+            return np.array([9.0] * len(xs)), lambda index: [np.zeros(1)
+                                                              for _ in index]
+    cands = [(5.0, "a", np.array([0.0])), (3.0, "b", np.array([2.0]))]
+    results = [("a", {"x": np.array([1.0]), "f": 1.0, "g": np.ones(1),
+                      "stop_reason": "converged"}),     # 5 -> 4: kept
+               ("b", {"x": np.array([3.0]), "f": 0.5, "g": np.ones(1),
+                      "stop_reason": "converged"})]     # 3 -> 6: its start
+    (na, ra, Ja), (nb, rb, Jb) = descent._exact_ends(Values(), cands, results)
+    assert (na, Ja, float(ra["x"][0])) == ("a", 4.0, 1.0)
+    assert (nb, Jb, float(rb["x"][0])) == ("b", 3.0, 2.0)
+    assert "start kept" in rb["stop_reason"]
 
 
 def test_bfgs_slides_along_the_cap_to_the_constrained_minimum():

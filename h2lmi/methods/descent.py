@@ -714,13 +714,36 @@ def _run_starts(gv, cands, gain_cap, maxiter, probe, keep, options):
     return probed
 
 
+def _exact_ends(gv, cands, results):
+    """``[(name, run, exact J)]``: each run ranked by the exact ``J`` of
+    its end (:meth:`_GainVector.precise`), not by the fast evaluation's; a
+    run whose end is not below its start's exact ``J`` (the fast
+    evaluation's rounding misled it: a random instance ended 6.6e-7 above
+    the design it started from) gives its start back, so that the result
+    is never worse than any start."""
+    out = []
+    for (_, _, x0), (name, res) in zip(cands, results):
+        J = gv.precise(res["x"])
+        if np.any(res["x"] != x0):
+            J0 = gv.precise(x0)
+            if J0 <= J:
+                fs, grads = gv.fg_lazy([x0])
+                res = dict(res, x=x0, f=float(fs[0]), g=grads([0])[0],
+                           stop_reason=res["stop_reason"] + "; its start kept "
+                           "(exact J not lower at the end)")
+                J = J0
+        out.append((name, res, J))
+    return out
+
+
 def _best_certified(problem, gv, results, rel_gap):
-    """The best run whose a-posteriori certificate verifies (the very best can
-    end so close to instability that its Gramian inequality fails in floating
-    point; then the next best is reported, and the skip recorded); returns
-    ``(start name, run, certificate, skipped runs)``."""
+    """The best run (by exact ``J``, :func:`_exact_ends`) whose a-posteriori
+    certificate verifies (the very best can end so close to instability
+    that its Gramian inequality fails in floating point; then the next best
+    is reported, and the skip recorded); returns ``(start name, run,
+    certificate, skipped runs)``."""
     skipped, first_error = [], None
-    for name, res in sorted(results, key=lambda nr: nr[1]["f"]):
+    for name, res, _ in sorted(results, key=lambda r: r[2]):
         try:
             post = a_posteriori_certificate(problem, *gv.unpack(res["x"]),
                                             rel_gap=rel_gap)
@@ -844,7 +867,9 @@ def descent_homogeneous(problem, initial, *, max_starts=None, gain_cap=1e4,
     if not results:
         raise NumericalError("descent: no stabilizing starting point (every "
                              "starting design failed or is unstable)")
-    name, res, post, skipped = _best_certified(problem, gv, results, rel_gap)
+    name, res, post, skipped = _best_certified(problem, gv,
+                                               _exact_ends(gv, cands, results),
+                                               rel_gap)
     F, G = gv.unpack(res["x"])
     cap_active = bool(res["cap_hit"] or max(gv.norms(res["x"])) >= 0.999 * gain_cap)
     return Design(
