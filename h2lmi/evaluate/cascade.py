@@ -25,12 +25,12 @@ benchmarks/descent_time.py ``--limits``).
 Why these coordinates: in the coordinates ``(v + e, e)`` (the tracking
 error and the observer error) the output matrices of a high-gain loop
 are both of the size of ``D2 F`` and the cost's three parts cancel, so the
-value descent optimises carried a rounding error of up to ``1e-7`` of
-``J`` at the gains where the families spec's searches end (``1e-12`` in
-these coordinates), larger than the decrease a step is asked for there:
-the searches stalled at points that moved with the last bit
-(benchmarks/kernel_spread.py, benchmarks/README.md "Where the nonconvex
-searches stop").
+value descent optimises was off by ``8.3e-7`` and ``2.1e-7`` of ``J`` at
+the gains where the searches of families instances 23 and 78 ended (in
+these coordinates ``6.1e-8`` and ``2.6e-12``), more than the
+decrease a step is asked for there: the searches stalled at points that
+moved with the last bit (benchmarks/kernel_spread.py, benchmarks/README.md
+"Designs across kernels").
 
 This is what ``descent`` optimises on. It is not a certified evaluation:
 its accuracy is that of the eigenvectors (``cond(V) * eps``), so gains whose

@@ -420,9 +420,9 @@ def _bfgs_steps(x0, *, cap=np.inf, norms=None, maxiter=1000, ftol=1e-12, gtol=1e
                 if interpolate and not fresh:   # retry once along steepest descent
                     H, fresh = identity(), True
                     continue
-                if precise is not None and not refining:
-                    refining, f = True, precise(x)  # rounding, not the function
-                    H, fresh = identity(), True
+                fp = precise(x) if precise is not None and not refining else np.inf
+                if np.isfinite(fp):       # rounding, not the function, stopped it
+                    refining, f, H, fresh = True, fp, identity(), True
                     continue
                 stop = "gain cap reached" if capped else "line search failed"
                 cap_hit = capped
@@ -718,9 +718,10 @@ def _exact_ends(gv, cands, results):
     """``[(name, run, exact J)]``: each run ranked by the exact ``J`` of
     its end (:meth:`_GainVector.precise`), not by the fast evaluation's; a
     run whose end is not below its start's exact ``J`` (the fast
-    evaluation's rounding misled it: a random instance ended 6.6e-7 above
-    the design it started from) gives its start back, so that the result
-    is never worse than any start."""
+    evaluation's rounding misled it: at high gains its value can be off by
+    more than the decrease a step is asked for, benchmarks/README.md
+    "Designs across kernels") gives its start back, so that the result is
+    never worse than any start."""
     out = []
     for (_, _, x0), (name, res) in zip(cands, results):
         J = gv.precise(res["x"])
@@ -813,8 +814,8 @@ def descent_homogeneous(problem, initial, *, max_starts=None, gain_cap=1e4,
         batched cascade (:func:`bfgs`, ``precise``): at high gains the
         cascade's rounding, not the function, can stop a run. More of the
         families spec's designs then agree across BLAS kernels, at several
-        times the cost (benchmarks/README.md, "Where the nonconvex searches
-        stop"); off by default.
+        times the cost (benchmarks/README.md, "Designs across
+        kernels"); off by default.
 
     Returns
     -------
