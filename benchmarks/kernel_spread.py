@@ -123,12 +123,15 @@ def design_rows(instances, methods, options, spec=SPEC):
     return rows
 
 
-def run_designs(kernels, methods, instances, options, spec=SPEC, out=print):
-    """One child per kernel, all at once, each running :func:`design_rows`.
-    Returns ``{kernel: (rows, wall seconds)}``."""
+def run_designs(kernels, methods, instances, options, spec=SPEC, out=print,
+                directory=None):
+    """One child per kernel, all at once, each running :func:`design_rows`
+    (their rows in ``directory``, default a new temporary one). Returns
+    ``{kernel: (rows, wall seconds)}``."""
     procs = {}
     t0 = time.perf_counter()
-    directory = Path(tempfile.mkdtemp(prefix="kernel_spread_"))
+    directory = Path(directory or tempfile.mkdtemp(prefix="kernel_spread_"))
+    directory.mkdir(parents=True, exist_ok=True)
     for k in kernels:
         path = directory / f"{k}.json"
         cmd = [sys.executable, "-m", "benchmarks.kernel_spread", "--child", str(path),
@@ -222,7 +225,8 @@ def run(kernels=("native", "Prescott"), methods=None, limit=None, reference=None
     if instances is None:
         tables = run_sweeps(kernels, methods, limit, directory, spec, out)
     else:
-        tables = run_designs(kernels, methods, instances, options or {}, spec, out)
+        tables = run_designs(kernels, methods, instances, options or {}, spec, out,
+                             directory)
     head = "  ".join(f"{'<=' + format(t, 'g'):>{len(str(limit or 200)) * 2 + 1}}"
                      for t in TOLERANCES)
     out(f"{'pair':<34} {'method':<10} {'number':<6} {head}  "

@@ -581,7 +581,7 @@ def test_kernel_check_lists_and_runs_one_kernel():
     assert rows[0]["passed"] == 1 and rows[0]["failed"] == 0
 
 
-def test_kernel_spread_small():
+def test_kernel_spread_small(tmp_path):
     """benchmarks/kernel_spread.py in a small form, with the native kernel
     only (the suite never starts a process with another kernel): the first
     two families instances swept (descent alone) and designed alone in a
@@ -592,9 +592,11 @@ def test_kernel_spread_small():
     def quiet(*a):
         return None
     sweep = kernel_spread.run_sweeps(["native"], ["descent"], limit=2,
+                                     directory=tmp_path / "sweep",
                                      out=quiet)["native"][0]
     alone = kernel_spread.run_designs(["native"], ["descent"], [0, 1], {},
-                                      out=quiet)["native"][0]
+                                      out=quiet,
+                                      directory=tmp_path / "alone")["native"][0]
     s = kernel_spread.spread(sweep, alone, ["descent"])["descent"]
     assert s["instances"] == 2 and s["identical"] == 2 and s["within_0.0001"] == 2
     med = kernel_spread.medians(alone, ["descent"])["descent"]
