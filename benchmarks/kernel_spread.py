@@ -66,6 +66,24 @@ def _spec(methods, directory, spec=SPEC):
     return path
 
 
+def _children(cmds, read, what):
+    """Start ``cmds[kernel]`` for every kernel at once (each with its
+    ``OPENBLAS_CORETYPE``), wait for all; ``{kernel: (read(kernel), wall
+    seconds since the start)}``."""
+    t0 = time.perf_counter()
+    procs = {k: subprocess.Popen(cmd, env=_env(k), cwd=ROOT,
+                                 stderr=subprocess.PIPE, text=True)
+             for k, cmd in cmds.items()}
+    result = {}
+    for k, p in procs.items():
+        _, err = p.communicate()
+        if p.returncode != 0:
+            raise RuntimeError(f"{what} with kernel {k} failed "
+                               f"(exit {p.returncode}): {err.strip()}")
+        result[k] = (read(k), time.perf_counter() - t0)
+    return result
+
+
 def run_sweeps(kernels, methods, limit=None, directory=None, spec=SPEC,
                out=print):
     """One child ``h2lmi sweep`` per kernel, all at once (one worker each).
@@ -73,23 +91,11 @@ def run_sweeps(kernels, methods, limit=None, directory=None, spec=SPEC,
     directory = Path(directory or tempfile.mkdtemp(prefix="kernel_spread_"))
     directory.mkdir(parents=True, exist_ok=True)
     path = _spec(methods, directory, spec)
-    procs = {}
-    t0 = time.perf_counter()
-    for k in kernels:
-        table = directory / f"{k}.csv"
-        cmd = [sys.executable, "-m", "h2lmi", "sweep", str(path), "--out",
-               str(table), "--workers", "1", "-q"]
-        if limit is not None:
-            cmd += ["--limit", str(limit)]
-        procs[k] = (subprocess.Popen(cmd, env=_env(k), cwd=ROOT,
-                                     stderr=subprocess.PIPE, text=True), table)
-    result = {}
-    for k, (p, table) in procs.items():
-        _, err = p.communicate()
-        if p.returncode != 0:
-            raise RuntimeError(f"the sweep with kernel {k} failed "
-                               f"(exit {p.returncode}): {err.strip()}")
-        result[k] = (read_rows(table), time.perf_counter() - t0)
+    tables = {k: directory / f"{k}.csv" for k in kernels}
+    cmds = {k: [sys.executable, "-m", "h2lmi", "sweep", str(path), "--out",
+                str(tables[k]), "--workers", "1", "-q"]
+            + ([] if limit is None else ["--limit", str(limit)]) for k in kernels}
+    result = _children(cmds, lambda k: read_rows(tables[k]), "the sweep")
     out(f"# {len(kernels)} sweeps of {Path(spec).name} ({', '.join(methods)}), "
         f"one worker each, at once; tables in {directory}")
     return result
@@ -128,24 +134,16 @@ def run_designs(kernels, methods, instances, options, spec=SPEC, out=print,
     """One child per kernel, all at once, each running :func:`design_rows`
     (their rows in ``directory``, default a new temporary one). Returns
     ``{kernel: (rows, wall seconds)}``."""
-    procs = {}
-    t0 = time.perf_counter()
     directory = Path(directory or tempfile.mkdtemp(prefix="kernel_spread_"))
     directory.mkdir(parents=True, exist_ok=True)
-    for k in kernels:
-        path = directory / f"{k}.json"
-        cmd = [sys.executable, "-m", "benchmarks.kernel_spread", "--child", str(path),
-               "--methods", *methods, "--instances", *map(str, instances),
-               "--options", json.dumps(options), "--spec", str(spec)]
-        procs[k] = (subprocess.Popen(cmd, env=_env(k), cwd=ROOT,
-                                     stderr=subprocess.PIPE, text=True), path)
-    result = {}
-    for k, (p, path) in procs.items():
-        _, err = p.communicate()
-        if p.returncode != 0:
-            raise RuntimeError(f"the child with kernel {k} failed "
-                               f"(exit {p.returncode}): {err.strip()}")
-        result[k] = (json.loads(path.read_text()), time.perf_counter() - t0)
+    paths = {k: directory / f"{k}.json" for k in kernels}
+    cmds = {k: [sys.executable, "-m", "benchmarks.kernel_spread", "--child",
+                str(paths[k]), "--methods", *methods,
+                "--instances", *map(str, instances),
+                "--options", json.dumps(options), "--spec", str(spec)]
+            for k in kernels}
+    result = _children(cmds, lambda k: json.loads(paths[k].read_text()),
+                       "the child")
     out(f"# {len(instances)} instances of {Path(spec).name} designed alone "
         f"({', '.join(methods)}; options {json.dumps(options)}), one child per "
         f"kernel, at once")
