@@ -132,13 +132,13 @@ def bfgs_many(fg_many, x0s, **options):
     list of dict
         One :func:`bfgs` result per start, in order: the same iterates as
         :func:`bfgs` from each start alone when ``fg_many`` evaluates a
-        point in a batch as ``fg`` does alone (:class:`~h2lmi.methods.descent.KronModes` does, to
-        the bit; the batched cascade can differ in the last bit, which
-        moves some long runs: benchmarks/README.md, "What bounds
-        descent"), except that once one run has
-        reached ``target`` (an option) the others stop where they stand,
-        at the end of that round (stop reason "another start reached the
-        target"). An inadmissible start raises
+        point in a batch as ``fg`` does alone
+        (:class:`~h2lmi.methods.descent.KronModes` does, to the bit; the
+        batched cascade can differ in the last bit, which moves some long
+        runs: benchmarks/README.md, "What bounds descent"), except that
+        once one run has reached ``target`` (an option) the others stop
+        where they stand, at the end of that round (stop reason "another
+        start reached the target"). An inadmissible start raises
         :class:`~h2lmi.errors.NumericalError` as in :func:`bfgs`.
     """
     results, requests = [None] * len(x0s), {}
