@@ -136,7 +136,7 @@ def cmd_paper(args, out):
         print(f"wrote {len(paths)} files to {args.figures}", file=sys.stderr)
     rep = reproduce()
     if args.json:
-        print(dumps({**rep.to_dict(), "environment": environment()}), file=out)
+        _print_json(rep.to_dict(), out)
     else:
         print("Section 5 of Gao, Jiao, Li, Hirche, 'H2 suboptimal containment "
               "control', recomputed (delta = eta = 1e-3)\n", file=out)
@@ -195,7 +195,7 @@ def cmd_tune(args, out):
     if args.output:
         res.save(args.output)
     if args.json:
-        print(dumps({**doc, "environment": environment()}), file=out)
+        _print_json(doc, out)
     else:
         _print_result(res, _describe(problem, _label(source)), out, note)
     return 0
@@ -218,7 +218,7 @@ def cmd_compare(args, out):
     if args.output:
         comp.save(args.output)
     if args.json:
-        print(dumps({**comp.to_dict(), "environment": environment()}), file=out)
+        _print_json(comp.to_dict(), out)
     else:
         print(_describe(problem, _label(source)) + "\n", file=out)
         print(comp.table(), file=out)
@@ -274,7 +274,7 @@ def cmd_simulate(args, out):
                                    f"{os_error_text(exc)}") from None
         doc["figures"] = str(args.figures)
     if args.json:
-        print(dumps(jsonable({**doc, "environment": environment()})), file=out)
+        _print_json(jsonable(doc), out)
         return 0
     c_ = doc["containment"]
     print(f"{_describe(problem, _label(source))}", file=out)
@@ -355,7 +355,7 @@ def cmd_certify(args, out):
         cost = h2_cost(problem, F, G)
         doc["J"], doc["J_rel_error"] = cost.J, cost.rel_error
     if args.json:
-        print(dumps(jsonable({**doc, "environment": environment()})), file=out)
+        _print_json(jsonable(doc), out)
     else:
         p = lambda k, v: print(f"{k:<16}{v}", file=out)  # noqa: E731
         p("problem", _describe(problem, _label(source)))
@@ -557,6 +557,12 @@ def _problem_argument(p, nargs="?"):
     p.add_argument("file", nargs=nargs, help="problem file (.json, .toml or .mat) "
                    f"or a built-in name ({', '.join(BUILTIN_PROBLEMS)}); "
                    + (f"default: {DEFAULT_PROBLEM}" if nargs == "?" else "required"))
+
+
+def _print_json(doc, out):
+    """A ``--json`` document with the numerical environment it was computed
+    in."""
+    print(dumps({**doc, "environment": environment()}), file=out)
 
 
 class _EnvironmentAction(argparse.Action):
