@@ -142,6 +142,16 @@ def _alive(pid):
         return False
 
 
+def _terminal_signals():
+    """In the child before exec: SIGINT as a terminal delivers it (default
+    disposition, unblocked), whatever the test runner's worker process
+    inherited or set: a child that inherits an ignored or blocked SIGINT
+    never sees the test's Ctrl-C (two fresh-clone CI runs ended the sweep
+    normally, exit 0, after both signals)."""
+    signal.signal(signal.SIGINT, signal.SIG_DFL)
+    signal.pthread_sigmask(signal.SIG_UNBLOCK, {signal.SIGINT})
+
+
 def _cli_sweep(tmp_path):
     import subprocess
     import sys
@@ -151,7 +161,8 @@ def _cli_sweep(tmp_path):
     out = tmp_path / "o.csv"
     proc = subprocess.Popen([sys.executable, "-m", "h2lmi.cli", "sweep", str(spec),
                              "--out", str(out), "--workers", "2", "-q"],
-                            stdout=subprocess.DEVNULL, stderr=subprocess.PIPE)
+                            stdout=subprocess.DEVNULL, stderr=subprocess.PIPE,
+                            preexec_fn=_terminal_signals)
     journal = tmp_path / "o.csv.journal"
     deadline = time.monotonic() + 120
     while time.monotonic() < deadline:
