@@ -318,7 +318,7 @@ def directed_figure(problem, descent=None, *, scales=None, title=None):
 def bound_ladder_figure(comparison, *, title=None):
     """Lower bound, exact ``J`` and ``gamma`` of every method, statuses marked."""
     rows = [r for r in comparison.rows if r.result is not None]
-    fig, axes = figure(1, 1, height=0.35 * len(rows) + 1.3)
+    fig, axes = figure(1, 1, height=0.35 * len(rows) + 1.8)
     ax = axes[0, 0]
     y = np.arange(len(rows))[::-1]
     seen = set()
@@ -341,7 +341,7 @@ def bound_ladder_figure(comparison, *, title=None):
     ax.set_ylabel("method")
     ax.grid(True, axis="x", which="both", alpha=0.3)
     plain_log_labels(ax, "x")
-    legend_outside(fig)
+    legend_outside(fig, loc="outside lower center", ncols=2)
     ax.set_title(title or f"bound ladder: {comparison.name or comparison.kind}")
     return fig
 

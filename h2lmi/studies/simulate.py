@@ -39,7 +39,7 @@ TIME_CONSTANTS = 10.0
 
 def closed_loop(problem, F, G, *, protocol="paper", E=None):
     """The protocol's closed loop in original coordinates
-    (:attr:`h2lmi.protocols.Protocol.closed_loop`): states
+    (``Protocol.closed_loop``): states
     ``(x_f, w_f, x_l)`` (homogeneous) or ``(x_f, w_f, v_f, x_l)``
     (heterogeneous), outputs ``z_f``, ``z_l`` and ``eps``; ``E`` replaces
     the disturbance matrix."""

@@ -106,7 +106,7 @@ def plain_log_labels(ax, axis="y"):
 def legend_outside(fig, axes=None, **kwargs):
     """One figure legend to the right of the axes (never over the data),
     from the labelled artists of ``axes`` (default: every axes), each label
-    once."""
+    once; ``loc="outside lower center"`` puts it below them."""
     handles, labels = [], []
     for ax in (axes if axes is not None else fig.axes):
         for h, lab in zip(*ax.get_legend_handles_labels()):
@@ -114,7 +114,8 @@ def legend_outside(fig, axes=None, **kwargs):
                 handles.append(h)
                 labels.append(lab)
     if handles:
-        fig.legend(handles, labels, loc="outside right upper", **kwargs)
+        kwargs.setdefault("loc", "outside right upper")
+        fig.legend(handles, labels, **kwargs)
 
 
 def decimate(t, y, max_points=2000):
