@@ -8,6 +8,7 @@ registering them here; the command line and :func:`design` pick them up.
 from __future__ import annotations
 
 import inspect
+import textwrap
 import time
 from dataclasses import dataclass
 
@@ -25,7 +26,7 @@ from .riccati import (
 )
 
 __all__ = ["Method", "METHODS", "available_methods", "directed_methods",
-           "get_method", "design", "evaluate"]
+           "get_method", "design", "evaluate", "methods_table"]
 
 
 @dataclass(frozen=True)
@@ -318,3 +319,36 @@ def design(problem: Problem, method: str = "riccati", **options: object) -> Resu
     t0 = time.perf_counter()
     des = m.function(problem.kind, directed)(problem, **options)
     return evaluate(problem, des, seconds=time.perf_counter() - t0)
+
+
+def _option_list(function):
+    """``name=default`` of a design function's keyword options (the solver
+    settings summarised as one entry)."""
+    out = []
+    for p in list(inspect.signature(function).parameters.values())[1:]:
+        if p.kind is p.VAR_KEYWORD:
+            out.append("the solver settings of :class:`~h2lmi.SolverSettings`")
+        elif p.default is p.empty:
+            out.append(f"``{p.name}``")
+        else:
+            out.append(f"``{p.name}={p.default!r}``")
+    return ", ".join(out) or "none"
+
+
+def methods_table():
+    """The registered methods and their options, as reStructuredText (for
+    :func:`design`'s docstring: ``help(h2lmi.design)`` lists them)."""
+    lines = []
+    for m in METHODS.values():
+        lines.append(f"``{m.name}``: {m.summary}.")
+        for kind in m.kinds:
+            lines.append(f"    *{kind}* options: {_option_list(getattr(m, kind))}.")
+        if m.directed is not None:
+            lines.append(f"    *directed graphs* options: {_option_list(m.directed)}.")
+    return "\n".join(lines)
+
+
+design.__doc__ = design.__doc__.replace(
+    "    Examples\n    --------\n",
+    "    Notes\n    -----\n    The methods and their options (from the registry):\n\n"
+    + textwrap.indent(methods_table(), "    ") + "\n\n    Examples\n    --------\n", 1)
