@@ -94,6 +94,7 @@ def test_no_citation_of_files_outside_the_repository():
     files = [*SOURCES, *(ROOT / "tests").glob("*.py"),
              *(ROOT / "benchmarks").glob("*.py"),
              *(ROOT / "notebooks").glob("*.ipynb"), *(ROOT / "docs").glob("*.md"),
+             *(ROOT / "docs" / "guide").glob("*.md"),
              ROOT / "README.md", ROOT / "benchmarks" / "README.md"]
     me = pathlib.Path(__file__).resolve()
     found = [f"{_rel(f)}:{i}" for f in files if f.resolve() != me
@@ -102,11 +103,9 @@ def test_no_citation_of_files_outside_the_repository():
     assert found == []
 
 
-def test_readme_layout_names_every_module():
-    """The README's Layout section lists every subpackage and module."""
-    text = (ROOT / "README.md").read_text()
-    layout = text[text.index("## Layout"):]
-    layout = layout[:layout.find("\n## ", 5) if "\n## " in layout[5:] else None]
+def test_layout_page_names_every_module():
+    """The site's layout page lists every subpackage and module."""
+    layout = (ROOT / "docs" / "layout.md").read_text()
     missing = []
     for f in SOURCES:
         if f.name in ("__init__.py", "__main__.py") or "data" in f.parts:

@@ -216,9 +216,10 @@ def test_directed_files_in_the_command_line(tmp_path, hom, capsys):
     assert "directed, eigenvalues of L1 with real parts" in capsys.readouterr().out
 
 
-def test_builtin_directed_example_matches_the_readme():
-    """README, "Directed follower graphs": riccati on paper-directed, gamma
-    1.47363 certified and J 1.47363; J against python-control's full system."""
+def test_builtin_directed_example_matches_the_directed_page():
+    """The directed-graphs page (docs/guide/directed.md): riccati on
+    paper-directed, gamma 1.47363 certified and J 1.47363; J against
+    python-control's full system."""
     p = h2lmi.builtin_problem("paper-directed")
     assert p.graph.directed
     r = design(p, "riccati")
@@ -253,11 +254,12 @@ def test_directed_descent_gradient_and_result(problem, graph):
 
 
 def test_directed_descent_on_the_builtin_example():
-    """README: descent takes paper-directed from 1.47363 (riccati) to 1.39057;
-    J against the full error system in 40-digit arithmetic. Where the
+    """The directed-graphs page: descent takes paper-directed from 1.47363
+    (riccati) to 1.39057; J against the full error system in 40-digit
+    arithmetic. Where the
     search stops depends on the machine's rounding (1.3905741 with
     OpenBLAS's Haswell kernels, 1.3905780 with its Prescott kernels), so
-    J is held to 2e-5 of the README's digits, not to them."""
+    J is held to 2e-5 of the page's digits, not to them."""
     from h2lmi.evaluate.reference import mp_full_cost
     p = h2lmi.builtin_problem("paper-directed")
     d = design(p, "descent")

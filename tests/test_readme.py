@@ -1,8 +1,9 @@
-"""The README's comparison table on the paper's homogeneous example is
-recomputed here, number by number, at the precision it is printed.
+"""The comparison table on the paper's homogeneous example (in the README
+and on the site's methods page) is recomputed here, number by number, at
+the precision it is printed.
 
-Expected values are the README's (the text a user reads); the test fails
-when the code and the README part ways. Independent checks of the same
+Expected values are the documents' (the text a user reads); the test fails
+when the code and the documents part ways. Independent checks of the same
 numbers live elsewhere (the paper's printed values in tests/test_paper.py,
 python-control and 40-digit J in tests/test_h2.py, the lower bound in
 tests/test_mathnotes.py)."""
@@ -14,14 +15,17 @@ import pytest
 
 from h2lmi import builtin_problem, compare
 
-README = Path(__file__).resolve().parents[1] / "README.md"
+ROOT = Path(__file__).resolve().parents[1]
+README = ROOT / "README.md"
+METHODS_PAGE = ROOT / "docs" / "guide" / "methods.md"
+FILES_PAGE = ROOT / "docs" / "guide" / "problem-files.md"
 HEADER = ("| homogeneous | gamma | status | exact J | J / lower bound | a priori "
           "| a posteriori |")
 
 
-def _table():
-    text = README.read_text()
-    assert HEADER in text, "the README's homogeneous comparison table moved"
+def _table(path):
+    text = path.read_text()
+    assert HEADER in text, f"{path.name}'s homogeneous comparison table moved"
     block = text.split(HEADER, 1)[1].split("\n\n", 1)[0]
     rows = {}
     for line in block.strip().splitlines()[1:]:
@@ -56,8 +60,9 @@ def table():
     return compare(builtin_problem("paper-homogeneous"))
 
 
-def test_homogeneous_table_matches_the_readme(table):
-    rows = _table()
+@pytest.mark.parametrize("path", [README, METHODS_PAGE], ids=lambda p: p.name)
+def test_homogeneous_table_matches_the_documents(table, path):
+    rows = _table(path)
     assert set(rows) >= {"riccati", "lmi", "lmi-free", "certified", "descent",
                          "lower bound"}
     lb = table.lower_bound
@@ -84,14 +89,14 @@ def test_homogeneous_table_matches_the_readme(table):
 
 
 def _section_json(marker):
-    text = README.read_text()
+    text = FILES_PAGE.read_text()
     block = text.split(marker, 1)[1].split("```json\n", 1)[1].split("```", 1)[0]
     import json
     return json.loads(block)
 
 
 def test_heterogeneous_worked_example():
-    """The README's two-follower ramp example loads, its regulator solutions
+    """The problem-files page's two-follower ramp example loads, its regulator solutions
     are the ones the README states (Pi_1 = I, Pi_2 = [I; 0], Gamma_i = 0, by
     hand from A_i Pi_i + B_i Gamma_i = Pi_i S, C2_i Pi_i + D2_i Gamma_i = R),
     and the paper's recipe designs for it."""
@@ -108,12 +113,12 @@ def test_heterogeneous_worked_example():
 
 
 def test_typical_costs_of_the_checked_in_sweeps():
-    """'the lower bound runs from 449 to 5.9e6 (10th to 90th percentile,
-    median 2.0e4), ... heterogeneous ones from 4.2e5 to 4.6e9 (median
+    """The sweeps page: 'the lower bound runs from 449 to 5.9e6 (10th to
+    90th percentile, median 2.0e4), ... heterogeneous ones from 4.2e5 to 4.6e9 (median
     1.8e7)': recomputed from the checked-in sweep tables."""
     import numpy as np
     pd = pytest.importorskip("pandas")
-    results = README.parent / "benchmarks" / "results"
+    results = ROOT / "benchmarks" / "results"
     for name, n, (p10, p50, p90) in (("families", 200, (449, 2.0e4, 5.9e6)),
                                      ("heterogeneous", 50, (4.2e5, 1.8e7, 4.6e9))):
         df = pd.read_parquet(results / f"sweep_{name}.parquet")
@@ -126,7 +131,7 @@ def test_typical_costs_of_the_checked_in_sweeps():
 
 
 def test_notebooks_readme_lists_every_notebook():
-    nb = README.parent / "notebooks"
+    nb = ROOT / "notebooks"
     listed = (nb / "README.md").read_text()
     for path in nb.glob("*.ipynb"):
         assert f"`{path.name}`" in listed

@@ -1,10 +1,10 @@
-"""The README's two-mass-spring study, run as written (its Python block, then
-its shell commands through the CLI), and the numbers the README states
-about it.
+"""The interop page's two-mass-spring study (docs/guide/interop.md), run as
+written (its Python block, then its shell commands through the CLI), and the
+numbers the page states about it.
 
-The expected numbers are the README's text; the independent checks of the
+The expected numbers are the page's text; the independent checks of the
 same quantities are python-control's H2 norm of the exported closed loop
-(in the README's own code, asserted there) and the lower bound's own tests
+(in the page's own code, asserted there) and the lower bound's own tests
 (tests/test_mathnotes.py)."""
 
 import re
@@ -15,13 +15,13 @@ import pytest
 
 from h2lmi.cli import main
 
-README = Path(__file__).resolve().parents[1] / "README.md"
-HEADING = "## Your own study: python-control, networkx and MATLAB"
+README = Path(__file__).resolve().parents[1] / "docs" / "guide" / "interop.md"
+HEADING = "# Your own study: python-control, networkx and MATLAB"
 
 
 def _section():
     text = README.read_text()
-    assert HEADING in text, "the README's study section moved"
+    assert HEADING in text, "the interop page's study moved"
     return text.split(HEADING, 1)[1].split("\n## ", 1)[0]
 
 
@@ -39,7 +39,7 @@ def study(tmp_path_factory):
     cwd = os.getcwd()
     os.chdir(where)
     try:
-        exec(compile(code, "README study", "exec"), env)   # noqa: S102
+        exec(compile(code, "interop page study", "exec"), env)   # noqa: S102
     finally:
         os.chdir(cwd)
     return where, env

@@ -352,7 +352,7 @@ def test_cli_errors_are_one_line(argv, match, tmp_path, capsys, monkeypatch):
 
 
 def test_documented_specs_validate():
-    """The README's spec, the module docstring's and the checked-in specs."""
+    """The sweeps page's spec, the module docstring's and the checked-in specs."""
     import textwrap
     import tomllib
     from pathlib import Path
@@ -361,7 +361,7 @@ def test_documented_specs_validate():
     from h2lmi.batch.spec import load_spec
 
     root = Path(__file__).resolve().parents[1]
-    readme = (root / "README.md").read_text()
+    readme = (root / "docs" / "guide" / "sweeps.md").read_text()
     block = readme.split("```toml\n", 1)[1].split("```", 1)[0]
     assert "descent" in spec_from_dict(tomllib.loads(block)).methods
     doc = h2lmi.batch.spec.__doc__.split("::\n\n", 1)[1].split("A scalar is", 1)[0]

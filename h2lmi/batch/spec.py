@@ -54,7 +54,7 @@ HETEROGENEOUS_KEYS = {"n": 3, "m": 1, "r": 1, "leader_dim": 2, "p": 2,
                       "extra_edges": 0.3, "scale": 1.0, "general_weights": True}
 _PER_FOLLOWER = ("n", "m", "r")
 #: Allowed ranges of the numeric instance options (inclusive): sizes a
-#: 2-core machine can hold (10^6 followers as in benchmarks/graph_bounds,
+#: 2-core machine can hold (10^6 followers as in benchmarks/graph_bounds.py,
 #: agents up to n = 100), probabilities in [0, 1], positive finite scales.
 _LIMITS = {"n": (1, 100), "m": (1, 100), "r": (1, 100), "p_state": (1, 100),
            "leader_dim": (1, 100), "p": (1, 100), "followers": (1, 10**6),

@@ -92,7 +92,8 @@ GRID_POINTS = 257
 #: this fraction of the previous one ends the attempts at that degree.
 STAGNATION = 0.8
 
-#: Degree of ``P(l)`` in ``1 / l`` used by default (benchmarks/apriori_degree).
+#: Degree of ``P(l)`` in ``1 / l`` used by default (degrees 3 and 4 compared:
+#: benchmarks/apriori_scaling.py).
 DEFAULT_DEGREE = 3
 #: Highest degree: ``tr(L1^{4-d})`` needs ``d <= 4``.
 MAX_DEGREE = 4

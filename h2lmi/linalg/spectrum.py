@@ -14,7 +14,7 @@ iterative solvers that only multiply by ``L1`` (no dense ``M x M`` matrix):
    ``1e-6`` at ``M = 10^6``: 630 s for ``l_M`` there); the unrestarted
    recurrence needs only ``O(sqrt(spread / gap))`` products and three
    vectors of memory, and was faster than ARPACK on every graph family
-   tried (``benchmarks/graph_bounds``).
+   tried (``benchmarks/graph_bounds.py``).
 2. If Lanczos has not converged in ``LANCZOS_STEPS`` steps: ARPACK's
    shift-invert mode (a sparse LU; cheap on low-fill graphs such as paths,
    grids and trees, hopeless on expanders, which is why it comes second),

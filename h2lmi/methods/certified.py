@@ -250,7 +250,7 @@ CAP_LADDER = (1.0, 0.1)
 #: Above this state dimension the full form (``2n x 2n`` blocks, Gram
 #: matrices of order ``2n (d/2 + 1)``) is certified at degree <= 2 only: one
 #: conic solve at n = 6 takes 1-3 s at degree 2 and more at 3 and 4
-#: (benchmarks/apriori_families).
+#: (benchmarks/apriori_programs.py).
 FULL_DEGREE_N = 4
 #: The recipe's gains are refined by descent when the best certified bound
 #: so far is above this times the lower bound or this times their exact J

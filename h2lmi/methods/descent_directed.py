@@ -1,6 +1,6 @@
 """Method ``descent`` on a directed follower graph (homogeneous problems).
 
-A directed graph has no independent modes. BFGS (:func:`h2lmi.methods.descent.bfgs`)
+A directed graph has no independent modes. BFGS (:func:`h2lmi.methods.bfgs.bfgs`)
 runs on the exact ``J(F, G)`` and its Levine-Athans gradient, through the
 structured Schur-form solves of
 :func:`h2lmi.evaluate.directed.directed_cost_and_gradient` above

@@ -396,7 +396,7 @@ def _mat_numeric(where, value, *, cell_vectors):
 
 def problem_tree_from_mat(tree, where="mat file"):
     """The schema tree of a problem from the variables of a ``.mat`` file
-    (:func:`h2lmi._matlab.load_mat`): counts and scalars become numbers,
+    (``h2lmi._matlab.load_mat``): counts and scalars become numbers,
     char arrays strings, a single follower struct a one-element list.
 
     Raises

@@ -5,7 +5,7 @@ From *Cooperative Control of Multi-Agent Systems* (Li & Duan)::
     v_i' = (A + B K) v_i + c L sum_j a_ij [C1 (v_i - v_j) - (y_i - y_j)]
     u_i  = K v_i                      (leaders carry no observer state)
 
-In the error coordinates ``xi_x = (L1 x) + (L2 x_l)`` the closed loop is
+In the error coordinates ``xi_x = (L1 x) + (L2 x_l)`` the closed loop is::
 
     xi_x' = (I (x) A) xi_x + (L1 (x) B K) v + (L1 (x) E) d
     v'    = (I (x) (A + B K) + c L1 (x) L C1) v - c (I (x) L C1) xi_x
@@ -94,8 +94,9 @@ def closed_loop(problem, K, cL, E=None):
 
 
 def controllers(problem, K, cL):
-    """Each follower's protocol as a :class:`~h2lmi.protocols.base.LocalController`:
-    state ``v_i``, inputs ``zeta_i = sum_j a_ij (y_i - y_j)`` (relative
+    """Each follower's protocol as a :class:`~h2lmi.protocols.base.LocalController`.
+
+    State ``v_i``, inputs ``zeta_i = sum_j a_ij (y_i - y_j)`` (relative
     measurements, leaders included) and ``psi_i = sum_{j in F} a_ij (v_i -
     v_j) + sum_{j in L} a_ij v_i`` (relative observer states)::
 
