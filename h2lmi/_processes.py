@@ -1,12 +1,9 @@
 """Worker processes that share this machine's cores.
 
 Two two-threaded OpenBLAS processes on two cores are slower than two
-one-threaded ones: the 200-instance families sweep on 2 workers took 395 s
-with each worker on OpenBLAS's default threads and 316 s with one thread
-each, every row the same to the bit (benchmarks/results/
-sweep_families_rerun5*.txt); ``paper --figures`` at 100 samples on 2
-workers took 120 s with forked two-threaded workers against 41 s with
-spawned one-threaded ones (benchmarks/README.md, code of that time).
+one-threaded ones, with the same results to the bit: each worker starts on
+one BLAS thread (benchmarks/README.md, "Sweep throughput" and "The paper's
+figures").
 """
 
 from __future__ import annotations

@@ -206,8 +206,8 @@ def _per_follower(name, Xs, shapes):
     model often share one gain object, and the H2 evaluation then solves
     them once); real arrays of the right shapes are checked and copied as
     one stack per shape, others (and any that fail) by :func:`as_matrix`,
-    which gives the precise error. At 10^5 followers one :func:`as_matrix`
-    per gain took 4.3 s of a 9.4 s evaluation (benchmarks/exact_h2.py)."""
+    which gives the precise error. One :func:`as_matrix` per gain would
+    dominate an evaluation of 10^5 followers (benchmarks/exact_h2.py)."""
     index, distinct, where = {}, [], []
     for i, (X, shape) in enumerate(zip(Xs, shapes)):
         key = (id(X), shape)

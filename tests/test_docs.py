@@ -9,12 +9,15 @@ The interop page's study is run, with its numbers checked, by
 tests/test_readme_study.py; the comparison table by tests/test_readme.py."""
 
 import argparse
+import ast
 import inspect
+import io
 import os
 import re
 import shlex
 import subprocess
 import sys
+import tokenize
 from pathlib import Path
 
 import pytest
@@ -209,3 +212,33 @@ def test_docs_build_command_is_the_readme_one():
     text = README.read_text()
     assert "python -m sphinx -W --keep-going -b html docs docs/_build/html" in text
     assert os.path.isfile(DOCS / "conf.py")
+
+
+# A measurement quoted in the library: a time ("4.3 s", "10-30 ms"), a
+# speed ratio ("1.98x the time"), a run on named instances ("instance 33")
+# or a before -> after pair. Rules in the library say what and why and
+# point at the benchmark; the numbers live in benchmarks/README.md.
+_QUOTED_RUN = re.compile(
+    r"\b\d+(?:\.\d+)? (?:ms|s)\b|\b\d+(?:\.\d+)? ?x (?:faster|slower|the time)"
+    r"|\binstances? \d+\b|\d ?-> ?\d|\b\d+ of (?:the )?\d+\b")
+
+
+def _comments_and_docstrings(path):
+    source = path.read_text()
+    for tok in tokenize.generate_tokens(io.StringIO(source).readline):
+        if tok.type == tokenize.COMMENT:
+            yield tok.start[0], tok.string
+    for node in ast.walk(ast.parse(source)):
+        if isinstance(node, ast.Module | ast.ClassDef | ast.FunctionDef
+                      | ast.AsyncFunctionDef):
+            doc = ast.get_docstring(node, clean=False)
+            if doc:
+                yield (node.body[0].lineno if node.body else 0), doc
+
+
+def test_library_quotes_no_benchmark_runs():
+    found = [f"{_rel(path)}:{line}: {m.group(0)!r}"
+             for path in sorted((ROOT / "h2lmi").rglob("*.py"))
+             for line, text in _comments_and_docstrings(path)
+             for m in _QUOTED_RUN.finditer(text)]
+    assert found == []

@@ -111,25 +111,18 @@ FLOOR_ATTEMPTS = 4
 #: the scale with the default ``rel_margin``). The floor is what the bound
 #: pays for: the mode polynomial is ``t^k`` times the inequality, so a floor
 #: uniform on ``[a, 1]`` asks ``a^-k`` times more slack at ``l_1`` than at
-#: ``l_M``. On the full-form certificates of descent's gains on 79 families
-#: instances, gamma / J at degree 4 had median 1.0080 and maximum 720 with
-#: the floor at 1e-7 of the scale, median 1.0005 and maximum 1.30 at 1e-10,
-#: with no more failed proofs (the proof's own margins are separate:
-#: :func:`~h2lmi.evaluate.lukacs.prove_positive`).
+#: ``l_M``, so a small first floor gives much tighter bounds without more
+#: failed proofs (benchmarks/apriori_scaling.py; the proof's own margins are
+#: separate: :func:`~h2lmi.evaluate.lukacs.prove_positive`).
 FIRST_FLOOR = 1e-3
 #: The first floor for SCS, a first-order solver whose solutions are not
 #: accurate enough for the interior-point floor (benchmarks/lmi_scaling.py's
-#: solver comparison, n = 2: 1801 at 1e-3 against Clarabel's 1134.83; 1134.83
-#: at 1e-2 and at 1).
+#: solver comparison).
 FIRST_FLOOR_SCS = 1.0
 #: Modes whose Gramians define the balanced coordinates of the certificate's
 #: program (:func:`_balance`). The mode at ``l_M`` alone left the Gramians
-#: at ``l_1`` with condition numbers up to 1e8 on spread spectra with high
-#: gains, where every solve failed or verified nothing (families instances
-#: 0, 14, 148: no certificate of descent's gains at degrees 2-4; with nine
-#: modes 1.005, 1.025 and 1.74 x J at degree 3, before the smaller
-#: :data:`FIRST_FLOOR`; benchmarks/README.md, "Mode-dependent
-#: certificates").
+#: at ``l_1`` badly conditioned on spread spectra with high gains, where
+#: solves failed or verified nothing (benchmarks/apriori_scaling.py).
 BALANCE_POINTS = 9
 
 
@@ -557,17 +550,15 @@ def stable_on_interval(agent, F, lo, hi, margin=None):
     """Whether ``A + l B F`` is Hurwitz on the :data:`GRID_POINTS`-point
     uniform and geometric grids of ``[lo, hi]`` (necessary for a
     mode-dependent certificate there). The geometric grid resolves the low
-    end of spread spectra: on families instance 33 the interval-stable
-    descent's gains passed the uniform grid (spacing 0.027) with ``A + l B
-    F`` unstable on a narrow band around ``l = 0.41``, and the certificate's
-    program was infeasible. ``margin``: ask for a spectral abscissa below
+    end of spread spectra, where a uniform grid can miss a narrow band of
+    unstable modes (and the certificate's program is then infeasible).
+    ``margin``: ask for a spectral abscissa below
     ``-margin (1 + ||A + l B F||_F)`` instead of the rounding rule
     (:data:`~h2lmi.linalg.checks.STABILITY_RTOL`) of
     :func:`~h2lmi.linalg.checks.hurwitz`. The grid is tested by
     :func:`~h2lmi.linalg.checks.all_hurwitz`, which stops at the first
     chunk with an unstable point: most calls from the interval-stable
-    descent are refusals (1520 of 2578 on families instances 12, 24, 33,
-    44), and they cost about one chunk of the 514 points."""
+    descent are refusals, and they cost about one chunk of the points."""
     ts = np.concatenate([np.linspace(lo, hi, GRID_POINTS),
                          np.geomspace(lo, hi, GRID_POINTS)])
     M = agent.A[None] + ts[:, None, None] * (agent.B @ F)[None]

@@ -19,18 +19,14 @@ the starts of ``descent`` advance in lockstep), because for the small loops
 of this field the cost of numpy calls, not of arithmetic, dominates. A
 pair's numbers in a batch can differ in the last bit from the same pair
 alone (the batched LAPACK calls, e.g. the inverse of the eigenvector
-matrices: 22 of 282 starting pairs on the families spec,
-benchmarks/descent_time.py ``--limits``).
+matrices; benchmarks/descent_time.py ``--limits`` counts them).
 
 Why these coordinates: in the coordinates ``(v + e, e)`` (the tracking
 error and the observer error) the output matrices of a high-gain loop
-are both of the size of ``D2 F`` and the cost's three parts cancel, so the
-value descent optimises was off by ``8.3e-7`` and ``2.1e-7`` of ``J`` at
-the gains where the searches of families instances 23 and 78 ended (in
-these coordinates ``6.1e-8`` and ``2.6e-12``), more than the
-decrease a step is asked for there: the searches stalled at points that
-moved with the last bit (benchmarks/kernel_spread.py, benchmarks/README.md
-"Designs across kernels").
+are both of the size of ``D2 F`` and the cost's three parts cancel: the
+value was then off by more than the decrease a step is asked for, and the
+searches stalled at points that moved with the last bit
+(benchmarks/kernel_spread.py).
 
 This is what ``descent`` optimises on. It is not a certified evaluation:
 its accuracy is that of the eigenvectors (``cond(V) * eps``), so gains whose

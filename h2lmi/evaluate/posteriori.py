@@ -66,9 +66,8 @@ def _certify_stack(A, E, C, weights, rel_gap, what):
     matrices ``X_i`` are kept in ``numpy.longdouble``; the inequality
     ``A X + X A^T + E E^T`` is formed in ``longdouble`` from the double
     data, so its rounding margin is ``MARGIN_FACTOR n eps_ld`` times the
-    terms (plus double rounding of the small result), about 2000x smaller
-    than in double: high-gain loops then verify with an inflation near
-    ``rel_gap`` instead of 100x it.
+    terms (plus double rounding of the small result), far smaller than in
+    double: high-gain loops then verify with an inflation near ``rel_gap``.
     """
     ld = np.longdouble
     if C.ndim == 2:

@@ -2,9 +2,8 @@
 
 The LMI steps of :mod:`h2lmi.methods.alternation` are small semidefinite
 programs whose data change at every step. Modelled in cvxpy, each of them
-costs a compilation (45-60 ms on the paper's 3-state example, 13 scalar
-variables) next to 0.4-4 ms of Clarabel; here the same constraints are
-written with numpy and assembled straight into a
+costs a compilation that takes longer than Clarabel's solve; here the same
+constraints are written with numpy and assembled straight into a
 :class:`~h2lmi.linalg.conic.ConicProblem` (benchmarks/lmi_time.py measures
 both).
 

@@ -11,10 +11,10 @@ The exact H2 evaluation (:mod:`h2lmi.evaluate.h2`) uses it for iterative
 refinement where ``numpy.longdouble`` (11 more bits on x86, none on most
 ARM and Windows builds) is not enough: high-gain loops
 (``||F|| ~ 1e4 .. 1e7``). numpy has no double-double type of its own; the
-one extension that adds it (``xprec``, compiled) multiplied stacks of
-small matrices 4.6x faster than :func:`matmul` here in the run checked in
-(benchmarks/exact_accuracy.py ``--dd-speed``); whether that earns it a
-place as a dependency is not yet measured on whole evaluations.
+one extension that adds it (``xprec``, compiled) multiplies stacks of
+small matrices faster than :func:`matmul` (benchmarks/exact_accuracy.py
+``--dd-speed``); whether that earns it a place as a dependency is not yet
+measured on whole evaluations.
 
 Dekker's splitting overflows for ``|x| > 2^996 ~ 6.7e299``; the callers
 never come near (their Gramians are refused long before).

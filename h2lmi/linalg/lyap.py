@@ -23,8 +23,7 @@ __all__ = ["solve_sylvester_batched", "solve_lyapunov_batched",
 #: Use the batched Kronecker form when ``n * m`` is at most this.
 KRON_LIMIT = 64
 #: Memory budget (bytes) of one batched Kronecker chunk: small enough for the
-#: assembly and the LU of a chunk to stay in cache (10^5 heterogeneous
-#: followers: 4.3 s with 2 MiB, 5.5 s with 64 MiB; benchmarks/exact_h2.py).
+#: assembly and the LU of a chunk to stay in cache (benchmarks/exact_h2.py).
 CHUNK_BYTES = 2 * 2**20
 
 
@@ -33,10 +32,9 @@ def kronecker_sum(A, B):
     ``kron(A_k, I_m) + kron(I_n, B_k^T)``, shape ``(k, n m, n m)``.
 
     Assembled by ``n + m`` strided additions into a zero array rather than
-    by :func:`numpy.einsum` with identity factors, which is up to 27x slower
-    for large stacks (``k = 10^5``, ``n = m = 4``: 4.6 s against 0.17 s)
-    and no faster for small ones (benchmarks/exact_h2.py times the
-    evaluations that use it).
+    by :func:`numpy.einsum` with identity factors, which is much slower for
+    large stacks and no faster for small ones (benchmarks/exact_h2.py times
+    the evaluations that use it).
 
     Parameters
     ----------

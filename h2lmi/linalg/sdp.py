@@ -47,21 +47,15 @@ class SolverSettings:
         ``max_iters``).
     certificate_max_iter : int
         Clarabel's iteration limit on the a-priori certificate programs
-        (:mod:`h2lmi.evaluate.apriori`): on the 306 such programs of the
-        first 30 families instances, 100 instead of 200 verified the same
-        213, in 73.8 s instead of 79.9 s (benchmarks/apriori_programs.py);
-        runs that need more iterations rarely verify.
+        (:mod:`h2lmi.evaluate.apriori`): programs that need more iterations
+        rarely verify, so a lower limit verifies as many, sooner
+        (benchmarks/apriori_programs.py).
     solver_threads : int
         Clarabel's ``max_threads`` (``0``: Clarabel's own choice, every
-        core). One thread by default: the programs here are small, and on
-        the 97 certificate programs of the first 10 families instances one
-        thread took 0.63 x the time of Clarabel's default on this project's
-        2-core machine, with the same solutions to the bit
-        (benchmarks/solver_threads.py); a sweep's workers then do not
-        compete for the cores either. On larger programs the threaded
-        factorisation rounds differently: on the families sweep
-        ``certified``'s gamma moved on 44 of 200 instances, by at most
-        6.9e-5 relative (re-verified either way).
+        core). One thread by default: the programs here are small enough
+        that threads cost more than they save, a sweep's workers then do not
+        compete for the cores, and the threaded factorisation would round
+        differently (benchmarks/solver_threads.py).
     rel_margin : float
         Strictness of the LMIs: ``LMI <= -rel_margin * scale * I`` with
         ``scale`` the 2-norm of the LMI at the starting point.
@@ -141,18 +135,13 @@ class SolverSettings:
         mode ``"min"`` (minimise), ``"feasibility"`` (bisection levels),
         ``"retry"`` (minimise, but not after the solver failed outright on
         the first rung) or ``"rescue"`` (minimise, only while the design
-        has no verified LMI step: the SCS rung, slow next to Clarabel's
-        10-30 ms, verified 4 of the 240 robustness-suite designs' steps, 2
-        of them a design's first; benchmarks/lmi_ladder.py).
+        has no verified LMI step: the SCS rung, slow next to Clarabel and
+        rarely needed).
 
         The ``"retry"`` rungs (Clarabel again with tighter tolerances, and
-        with margins x10) never verified a step whose first rung Clarabel
-        could not solve (0 of 59 such steps on 120 robustness-suite
-        instances and the n = 6..12 scaling instances, where margins x100
-        verified 2 and the feasibility rung 13; benchmarks/lmi_ladder.py
-        ``--outcomes``). SCS, a different algorithm, is not skipped: on 4
-        families instances it verified the first step of ``lmi-free`` after
-        every Clarabel rung had failed."""
+        with margins x10) are skipped after Clarabel failed outright on the
+        first rung, where they were not seen to verify a step; SCS, a
+        different algorithm, is not (benchmarks/lmi_ladder.py ``--outcomes``)."""
         rungs = [(self.solver.lower(), self, 1.0, "min")]
         if not self.retry:
             return rungs
@@ -200,9 +189,8 @@ class SolverSettings:
             raise ParameterError(str(exc)) from None
 
 
-#: Iterations of the SCS rung of the retry ladder (20 000 before: 0.8 s a
-#: solve at n = 8, and as many rescues on the robustness suite with 2 000;
-#: benchmarks/lmi_ladder.py).
+#: Iterations of the SCS rung of the retry ladder: more were slower and
+#: rescued no more steps (benchmarks/lmi_ladder.py).
 SCS_RUNG_ITERATIONS = 2000
 
 
@@ -219,9 +207,9 @@ def _has_scs():
     return _is_installed("SCS")
 
 
-#: Solvers found by their Python module, without importing cvxpy (0.5-1 s:
-#: the LMI steps and certificates go to Clarabel directly, and cvxpy is
-#: imported only when another solver is used).
+#: Solvers found by their Python module, without importing cvxpy (a slow
+#: import: the LMI steps and certificates go to Clarabel directly, and cvxpy
+#: is imported only when another solver is used).
 _MODULES = {"CLARABEL": "clarabel", "SCS": "scs"}
 
 

@@ -11,7 +11,7 @@ iterative solvers that only multiply by ``L1`` (no dense ``M x M`` matrix):
 1. Plain Lanczos without restarts (:func:`lanczos_extreme`). ARPACK's
    restarted Lanczos (``scipy.sparse.linalg.eigsh``) stalls on spectra that
    cluster at the ends (the top of a grid's spectrum has relative gaps of
-   ``1e-6`` at ``M = 10^6``: 630 s for ``l_M`` there); the unrestarted
+   ``1e-6`` at ``M = 10^6``); the unrestarted
    recurrence needs only ``O(sqrt(spread / gap))`` products and three
    vectors of memory, and was faster than ARPACK on every graph family
    tried (``benchmarks/graph_bounds.py``).
@@ -130,9 +130,8 @@ def all_eigenvalues(L1, *, method="auto"):
     return dense_eigenvalues(sp.csr_array(L1).toarray(order="F"))
 
 
-#: From this size on the two-stage driver is used when it is available
-#: (benchmarks/dense_eigenvalues.py: 0.78x the time of ``evr`` at 3000,
-#: 0.61x at 10^4 on 2 threads; no faster below about 2000).
+#: From this size on the two-stage driver is used when it is available: it
+#: is faster than ``evr`` from about there on (benchmarks/dense_eigenvalues.py).
 TWO_STAGE_MIN = 3000
 
 

@@ -48,21 +48,13 @@ FEASIBILITY_LEVELS = (0.5, 0.2, 0.05, 0.01)
 #: the margin its re-verification demands (100 n eps times the sum of its
 #: terms' norms), not only ``rel_margin`` times its norm: when the terms
 #: nearly cancel (``J`` of 1e8 and more), a Q step on the boundary of the
-#: smaller margin cannot pass re-verification. On the 500 robustness-suite
-#: instances the designs with no verified LMI step went from 16 (``lmi``)
-#: and 6 (``lmi-free``) with the previous code (cvxpy models, no floor; 23
-#: and 9 as assembled programs without it) to 1 and 0, and ``lmi``'s bound
-#: was lower on 38 (by up to 1.0e-4) and higher on 5 (by at most 6.8e-6)
-#: than the previous code's; factors 3 and 10 gave the same counts
-#: (benchmarks/README.md, "LMI design time").
+#: smaller margin cannot pass re-verification (benchmarks/lmi_robustness.py
+#: counts the designs left without a verified LMI step).
 VERIFIABLE_MARGIN = 10.0
 
 #: The ladder's SCS rescue rung is tried only for agents with at most this
-#: many states: on the 200 families, 120 robustness-suite and 24 n = 6..12
-#: instances (``lmi`` and ``lmi-free``) it verified 7 of the 46 steps it
-#: was tried on at n <= 3 and none of 178 at n = 4..12, where each attempt
-#: took 0.05-0.3 s; skipping it there changes no design, and the 24 n = 6..12
-#: designs took 6.1 s instead of 10.7 s (benchmarks/lmi_ladder.py
+#: many states: above, it was not seen to verify a step, and skipping it
+#: changes no design and saves its time (benchmarks/lmi_ladder.py
 #: ``--scs-size``).
 SCS_RESCUE_MAX_N = 3
 
@@ -544,12 +536,10 @@ class Alternation:
         wins. The least demanding level is solved first, and the others
         (whose feasible sets are subsets of its) only when its solution
         verified: when the solver calls it infeasible, so are they; when it
-        fails or its solution does not verify, none of them verified in
-        the measurements (0 of 197 such rungs on 120 robustness-suite
-        instances and the n = 6..12 scaling instances, while 46 of the 100
-        verified probes were improved on by a more demanding level;
-        benchmarks/lmi_ladder.py ``--outcomes``). Otherwise the others follow in
-        order, and the first level's result is kept for last."""
+        fails or its solution does not verify, none of them was seen to
+        verify (benchmarks/lmi_ladder.py ``--outcomes``). Otherwise the
+        others follow in order, and the first level's result is kept for
+        last."""
         *demanding, least = FEASIBILITY_LEVELS
         kept, outcome = self._try(f"{rung} ({least:.0%} lower)", st, step,
                                   build(factor, least), candidate, track, tries)

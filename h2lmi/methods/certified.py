@@ -248,14 +248,13 @@ def _kalman_candidate(problem, spectra, node_sets, degree, graphs, st, tried,
 #: gives a slightly higher J but gains whose certificate verifies more often.
 CAP_LADDER = (1.0, 0.1)
 #: Above this state dimension the full form (``2n x 2n`` blocks, Gram
-#: matrices of order ``2n (d/2 + 1)``) is certified at degree <= 2 only: one
-#: conic solve at n = 6 takes 1-3 s at degree 2 and more at 3 and 4
-#: (benchmarks/apriori_programs.py).
+#: matrices of order ``2n (d/2 + 1)``) is certified at degree <= 2 only:
+#: its conic solves grow too slow above (benchmarks/apriori_programs.py).
 FULL_DEGREE_N = 4
 #: The recipe's gains are refined by descent when the best certified bound
-#: so far is above this times the lower bound or this times their exact J
-#: (families instance 88: the refined Kalman gains certified 114 x the lower
-#: bound, descent from the recipe's gains 1.13 x).
+#: so far is above this times the lower bound or this times their exact J:
+#: there the recipe's gains can lead far lower than the Kalman route's
+#: (benchmarks/apriori_certificates.py).
 RICCATI_REFINE = 2.0
 #: A certificate within this relative distance of the a-posteriori bound
 #: (or of the lower bound) is not worth more work.
@@ -280,7 +279,7 @@ class _Options:
     refine_above: float = RICCATI_REFINE
     #: refinement results by refined gains: descents from different
     #: starts share the Riccati-scaled starts and can end at the same gains
-    #: (families instance 23: twice, 12 s of certificates each time)
+    #: (certifying them twice costs seconds)
     refined: dict = field(default_factory=dict)
     #: the Kalman-route and recipe gains, as the routes computed them (the
     #: descent route starts from them)
@@ -298,12 +297,11 @@ def _with_interval_fallback(descend_and_certify, opts):
     ``opts.interval`` when its certificate was not applicable: descent sees
     only the eigenvalues of L1, and when its gains leave ``A + l B F``
     unstable between them it descends again keeping the whole interval
-    stable (families instance 44: 148 -> 1.14 x the lower bound); not by
-    default, since the constraint can steer other runs into worse minima
-    (instance 176: 1.21 -> 202). When the interval-stable descent's gains
-    do not certify either, once more with a stability margin on the
-    interval (:data:`h2lmi.methods.descent.INTERVAL_MARGIN`; instance 33:
-    24 -> 1.30 x the lower bound). ``descend_and_certify(interval,
+    stable; not by default, since the constraint can steer other runs into
+    worse minima. When the interval-stable descent's gains do not certify
+    either, once more with a stability margin on the interval
+    (:data:`h2lmi.methods.descent.INTERVAL_MARGIN`). Each step is measured
+    in benchmarks/apriori_certificates.py. ``descend_and_certify(interval,
     margin)``; returns ``(candidate or None, status)``."""
     from .descent import INTERVAL_MARGIN
 
@@ -351,11 +349,8 @@ def _refine_at_cap(problem, F, G, cap, top, opts, interval, margin=None):
     label = f"refined, cap {cap:.3g}" + _where(", interval-stable descent",
                                                 interval, margin)
     # the halving line search and the Kronecker evaluation, not descent's
-    # interpolation and cascade: the cascade was 1.3x faster on the families
-    # spec but ended 37 refinements higher and 24 lower (instance 172: 5.95 ->
-    # 1.9e4 x the lower bound, the common-P fallback), and with the
-    # interpolation as well 7 of the first 30 rose by more than 1e-4, 3 fell
-    # (benchmarks/certified_time.py, benchmarks/README.md)
+    # interpolation and cascade: faster, but its refinements ended higher
+    # more often than lower, some far higher (benchmarks/certified_time.py)
     return _descend_and_certify(
         problem, [("start", F, G)] + riccati_starts(problem), top, opts, label,
         gain_cap=cap, maxiter=opts.maxiter, line_search="halve", evaluation="kron",
@@ -398,8 +393,7 @@ def _certify_refined(problem, d, top, opts, label):
     if best.gamma > (1 + TIGHT) * d.gamma and top < MAX_DEGREE \
             and problem.agent.n <= FULL_DEGREE_N:
         # degree MAX_DEGREE, without falling back to the degrees just tried
-        # (deterministic programs, the same results: families instances 5,
-        # 20, 21, 28, 29 spent 1.1-4.7 s repeating them)
+        # (deterministic programs: repeating them gives the same results)
         c = a_priori_certificate(problem, d.F, d.G, degree=MAX_DEGREE, form="full",
                                  settings=st, lowest=top + 1)
         if c.certified and c.gamma < best.gamma:
@@ -484,18 +478,16 @@ def certified_homogeneous_design(problem, *, degree=DEFAULT_DEGREE, graphs=None,
         in the full form (degrees ``degree`` and 4); the better certified
         bound is reported.
         On spread spectra the Kalman structure costs a lot (the best
-        common ``F`` with the Kalman ``G`` is several times the lower bound
-        on some of the families instances, descent's free ``G`` 1.0x-1.1x).
+        common ``F`` with the Kalman ``G`` can be several times the lower
+        bound where descent's free ``G`` is near it).
         Not used for graph families.
     refine_above : float
         When the best certified bound so far is above this times the lower
         bound, the recipe's gains are refined as well and method
         ``descent``'s own schedule is certified as one more candidate
-        (module docstring). Lower values search more: 1.05 instead of the
-        default 2 gave bounds lower by more than 1e-4 on 9 of the first 60
-        families instances (20: 1.21 -> 1.01 x the lower bound, 23: 1.33 ->
-        1.14, 48: 1.13 -> 1.01), none higher, in 1.98x the time
-        (benchmarks/README.md, "More search in certified").
+        (module docstring). Lower values search more: lower bounds on some
+        instances, none higher, in about twice the time
+        (benchmarks/certified_time.py ``--variants kron,refine-1.05``).
     settings : SolverSettings, optional
         Conic solver settings (also as keyword options, e.g. ``solver``).
 
@@ -580,8 +572,7 @@ def _kalman_route(problem, spectra, graphs, refine, opts):
     elif max(np.linalg.norm(F), np.linalg.norm(G)) > gain_cap:
         # the Kalman gains are above the refinement's cap, where the
         # full-form SDP fails (Clarabel): the Kalman route again with F
-        # capped, and its refinement (families instance 0: 1.05 -> 1.001
-        # x the lower bound)
+        # capped, and its refinement
         c2, F2, G2, _ = _kalman_candidate(problem, spectra, node_sets, degree,
                                           graphs, st, tried, cap=gain_cap)
         if c2 is not None:
@@ -641,8 +632,7 @@ def _descent_route(problem, opts):
     and line search) with the result certified in the full form, for
     instances still far from the lower bound: its minimum can be lower and
     certifiable where the refinements' (smaller cap, halving line search)
-    are not (families instance 185: 16.4 -> 1.07 x the lower bound, 190:
-    2.99 -> 1.21, 24: 21.1 -> 1.74). When its gains leave ``A + l B F``
+    are not (benchmarks/apriori_certificates.py). When its gains leave ``A + l B F``
     unstable between the eigenvalues, the same descent keeps the interval
     stable."""
     from .descent import riccati_starts

@@ -275,11 +275,9 @@ class _GainVector:
         ``gradients(index)`` computes the gradients of those points only,
         from the Gramians of the same evaluation (:class:`KronModes` solves
         its adjoint equations then). The gradient of a rejected line-search
-        trial is never computed: 18-46 % of the points of a descent on the
-        paper's example and the first 40 families instances
-        (benchmarks/descent_time.py ``--gradients``: 1.08x), about 40 % of
-        those of ``certified``'s refinement on the Kronecker evaluation
-        (benchmarks/certified_time.py ``--variants eager,kron``)."""
+        trial is never computed, and rejected trials are a large share of
+        the points (benchmarks/descent_time.py ``--gradients``,
+        benchmarks/certified_time.py ``--variants eager,kron``)."""
         fs = np.full(len(xs), np.inf)
         pairs = [self.unpack(x) for x in xs]
         if self.evaluation == "cascade":
@@ -357,20 +355,16 @@ KEEP = 3
 #: Relative-decrease stopping tolerance of each BFGS run.
 FTOL = 1e-12
 #: The registered method stops every run once one is within this of the
-#: lower bound (``lb_rtol`` of :func:`descent_homogeneous`): on the paper's
-#: example 181 lockstep rounds instead of 450, J / LB 1.000034 -> 1.000048
-#: (benchmarks/descent_time.py ``--target``); on the families spec 12 of
-#: 200 designs were that close.
+#: lower bound (``lb_rtol`` of :func:`descent_homogeneous`): no gains can
+#: be better by more than this, and the remaining rounds would buy nothing
+#: a user can publish (benchmarks/descent_time.py ``--target``).
 LB_RTOL = 5e-5
 #: The stability margin ``certified`` asks of ``interval_margin=`` when the
 #: interval-stable descent's gains do not certify: those runs can end on the
-#: stability boundary between the grid points (families instance 33: a
-#: spectral abscissa of +1.5e-6 at l = 0.415), where no certificate exists;
-#: with the margin 1e-3 certified's gamma there is 1.30 x the lower bound
-#: (benchmarks/results/apriori_families.txt; the recipe's gains: 24 x); 1e-2
-#: left no start. Not the default of
-#: ``interval=``: on instance 60 it steers descent to 5.0 x the lower bound
-#: instead of 2.2 x.
+#: stability boundary between the grid points, where no certificate exists;
+#: a larger margin left no start, and as the default of ``interval=`` it
+#: steers descent to much worse minima (benchmarks/apriori_certificates.py,
+#: benchmarks/results/apriori_families.txt).
 INTERVAL_MARGIN = 1e-3
 
 

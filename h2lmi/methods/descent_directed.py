@@ -95,15 +95,12 @@ def _starts(problem):
 
 
 #: Default gain cap on directed graphs: on paper-directed the descent ends
-#: lower with it (J 1.39057) than with 1e4 (1.39061), and its design's
-#: structured J needs no refinement as often (at ||F|| ~ 1e4 the structured
-#: parts cancel from 4e8 to 1.39; tests/test_directed.py).
+#: lower with it than with 1e4, and the structured J of its designs needs
+#: refinement less often (its parts cancel at high gains; tests/test_directed.py).
 GAIN_CAP = 1e3
 #: Full error systems up to this many states are evaluated densely, larger
-#: ones by the structured solves (benchmarks/directed_h2.py, gradient rows:
-#: 0.21 s dense against 0.16 s structured at 300 states, 13.8 s against
-#: 1.0 s at 1200; at paper-directed's 36 states the dense one took 1 ms
-#: against 9 ms while developing).
+#: ones by the structured solves, which are faster from about there on
+#: (benchmarks/directed_h2.py, gradient rows).
 DENSE_STATES = 120
 
 

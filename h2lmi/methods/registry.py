@@ -187,8 +187,8 @@ def descent_method(problem, *, starts=DEFAULT_STARTS, initial=None,
             # given designs (a comparison's, a sweep's): certified's is
             # refined and so a local minimum; its Kalman-route gains often
             # lead lower (a certified design's own record of them, from
-            # starts_from, when there is one: the same numbers, 0.15 s a
-            # design not spent again)
+            # starts_from, when there is one: the same numbers, without
+            # designing again)
             initial += [("kalman", F, G) for _, F, G in
                         _descent_starts(problem, ("certified",), settings)]
     return descent.descent_homogeneous(

@@ -76,10 +76,9 @@ def modes_hurwitz(problem, F, G, A_modes):
 
     In the coordinates ``(l x, l x - w)`` each mode system is block
     triangular (docs/theory.md section 1), so its eigenvalues are those of
-    ``A + G C1`` (once per gain pair) and of ``A + l_i B F``, 2.6-4x faster
-    than the ``2n x 2n`` eigenvalues at n = 2..6 (benchmarks/README.md,
-    ``certified_time``). Where the abscissa so found is within
-    :data:`BLOCK_DECISION_BAND` (relative) of the threshold
+    ``A + G C1`` (once per gain pair) and of ``A + l_i B F``, faster than
+    the ``2n x 2n`` eigenvalues (benchmarks/certified_time.py). Where the
+    abscissa so found is within :data:`BLOCK_DECISION_BAND` (relative) of the threshold
     ``-STABILITY_RTOL (1 + ||A_i||_F)``, the ``2n x 2n`` matrix decides, as
     :func:`~h2lmi.linalg.checks.hurwitz` of ``A_modes`` would: the two can
     differ only by the rounding of the eigenvalues, and this keeps every

@@ -181,13 +181,12 @@ def monte_carlo(problem, *, samples=100, seed=0, methods=None, amplitude=0.5,
     options : dict, optional
         Keyword options per method. Default: ``certified`` without the
         descent refinement (``refine=False``, the Kalman-type design with its
-        mode-dependent certificate: 0.1-1 s per sample instead of seconds).
+        mode-dependent certificate: far cheaper per sample).
     workers : int
         Processes for the samples (they are independent; the same numbers
         for any ``workers``: the matrices ``E`` are drawn first, in order).
-        Workers are spawned with one BLAS thread each (``paper --figures``
-        at 100 samples: 41 s on 2 workers, 62 s on one;
-        benchmarks/paper_figures_time.py).
+        Workers are spawned with one BLAS thread each
+        (benchmarks/paper_figures_time.py times both).
 
     Raises
     ------
