@@ -242,3 +242,18 @@ def test_library_quotes_no_benchmark_runs():
              for line, text in _comments_and_docstrings(path)
              for m in _QUOTED_RUN.finditer(text)]
     assert found == []
+
+
+_FUNCTIONS = [n for n in PUBLIC if inspect.isfunction(getattr(h2lmi, n))]
+
+
+@pytest.mark.parametrize("name", _FUNCTIONS)
+def test_public_functions_document_parameters_returns_raises_and_an_example(name):
+    """numpydoc sections of every public function (``help()`` at the prompt
+    is what a user reads first); the examples run as doctests in .ci/run."""
+    from numpydoc.docscrape import FunctionDoc
+    doc = FunctionDoc(getattr(h2lmi, name))
+    missing = [s for s in ("Parameters", "Returns", "Raises", "Examples")
+               if not doc[s]]
+    assert missing == []
+    assert ">>>" in "\n".join(doc["Examples"])

@@ -138,11 +138,28 @@ def read_rows(path, *, incomplete="error"):
         file cut by a crash or a full disk): refuse the table, or leave the
         row out (a resumed sweep recomputes it).
 
+    Returns
+    -------
+    list of dict
+        One dict per row, the values typed by column (:data:`COLUMNS`).
+
     Raises
     ------
     ProblemFileError
         Unreadable file, columns that are not a sweep table's, a malformed
         or (with ``incomplete="error"``) cut row.
+
+    Examples
+    --------
+    >>> import os, tempfile, h2lmi
+    >>> spec = {"sweep": {"name": "tiny", "seed": 1, "instances": 2,
+    ...                   "methods": ["riccati"]},
+    ...         "instance": {"n": 2, "followers": 4}}
+    >>> out = os.path.join(tempfile.mkdtemp(), "rows.csv")
+    >>> _ = h2lmi.run_sweep(spec, out, workers=1, progress=False)
+    >>> rows = h2lmi.read_rows(out)
+    >>> [(r["instance"], r["method"], r["status"]) for r in rows]
+    [(0, 'riccati', 'claimed'), (1, 'riccati', 'claimed')]
     """
     if incomplete not in ("error", "drop"):
         raise ParameterError("incomplete must be 'error' or 'drop'")
@@ -195,12 +212,33 @@ def read_frame(path):
     a missing number, ``inf`` for an unstable loop) and ``bool``, in the
     column order of :data:`COLUMNS`.
 
+    Parameters
+    ----------
+    path : str or Path
+        A ``.csv`` or ``.parquet`` table written by :func:`run_sweep`.
+
+    Returns
+    -------
+    pandas.DataFrame
+
     Raises
     ------
     ImportError
         pandas is not installed (it is not a dependency of h2lmi).
     ProblemFileError
         As :func:`read_rows`.
+
+    Examples
+    --------
+    >>> import os, tempfile, h2lmi
+    >>> spec = {"sweep": {"name": "tiny", "seed": 1, "instances": 2,
+    ...                   "methods": ["riccati"]},
+    ...         "instance": {"n": 2, "followers": 4}}
+    >>> out = os.path.join(tempfile.mkdtemp(), "rows.csv")
+    >>> _ = h2lmi.run_sweep(spec, out, workers=1, progress=False)
+    >>> df = h2lmi.read_frame(out)
+    >>> df[["instance", "method", "status"]].values.tolist()
+    [[0, 'riccati', 'claimed'], [1, 'riccati', 'claimed']]
     """
     try:
         import pandas as pd

@@ -369,12 +369,32 @@ def spec_from_dict(data, *, where="spec"):
 def load_spec(path):
     """Read and validate a sweep spec file (``.toml`` or ``.json``).
 
+    Parameters
+    ----------
+    path : str or Path
+        The spec (its keys: the site's "Batch sweeps" page).
+
+    Returns
+    -------
+    SweepSpec
+
     Raises
     ------
     ProblemFileError
         Unreadable file or syntax error.
     ParameterError
         Invalid content.
+
+    Examples
+    --------
+    >>> import os, tempfile, h2lmi
+    >>> path = os.path.join(tempfile.mkdtemp(), "spec.toml")
+    >>> with open(path, "w") as f:
+    ...     _ = f.write('[sweep]\\nname = "tiny"\\ninstances = 3\\n'
+    ...                 'methods = ["riccati", "descent"]\\n')
+    >>> spec = h2lmi.load_spec(path)
+    >>> spec.instances, spec.methods
+    (3, ('riccati', 'descent'))
     """
     from ..model.io import parse_document, read_capped
 

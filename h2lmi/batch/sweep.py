@@ -512,6 +512,25 @@ def run_sweep(spec, out, *, executor="local", workers=None, scheduler=None,
     ------
     ParameterError
         Bad executor, output name or worker count; a table of another spec.
+
+    Notes
+    -----
+    Workers are spawned processes: a script that calls this needs the
+    ``if __name__ == "__main__":`` guard (a notebook or the command line do
+    not).
+
+    Examples
+    --------
+    >>> import os, tempfile, h2lmi
+    >>> spec = {"sweep": {"name": "tiny", "seed": 1, "instances": 2,
+    ...                   "methods": ["riccati"]},
+    ...         "instance": {"n": 2, "followers": 4}}
+    >>> out = os.path.join(tempfile.mkdtemp(), "rows.csv")
+    >>> run = h2lmi.run_sweep(spec, out, workers=1, progress=False)
+    >>> run.computed, run.reused
+    (2, 0)
+    >>> h2lmi.run_sweep(spec, out, workers=1, progress=False).reused   # resumed
+    2
     """
     t_start = time.perf_counter()
     if isinstance(spec, dict):

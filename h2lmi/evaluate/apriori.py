@@ -874,6 +874,18 @@ def a_priori_certificate(problem, F, G, *, degree=DEFAULT_DEGREE, graphs=None,
         Gains of the wrong shape.
     ParameterError
         A bad degree, form or graph list, or a heterogeneous problem.
+
+    Examples
+    --------
+    The paper's recipe claims 288.26 for gains whose exact cost is 10.867;
+    the mode-dependent certificate proves a bound within 0.01 % of it:
+
+    >>> import h2lmi
+    >>> p = h2lmi.builtin_problem("paper-homogeneous")
+    >>> r = h2lmi.design(p, "riccati")
+    >>> c = h2lmi.a_priori_certificate(p, r.F, r.G)
+    >>> c.status, bool(r.J <= c.gamma <= 1.0001 * r.J)
+    ('certified', True)
     """
     t0 = time.perf_counter()
     if getattr(problem, "kind", None) != "homogeneous":

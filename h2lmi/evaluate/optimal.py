@@ -133,6 +133,11 @@ def _checked(opt, name):
 def lower_bound(problem):
     """The cost no protocol can beat, never above the truth.
 
+    Parameters
+    ----------
+    problem : HomogeneousProblem or HeterogeneousProblem
+        On an undirected follower graph (docs/theory.md section 2).
+
     Returns
     -------
     float
@@ -148,6 +153,14 @@ def lower_bound(problem):
         working accuracy.
     NumericalError
         The error bound of ``J0*`` is as large as ``J0*`` itself.
+    ParameterError
+        Not a problem, or a directed follower graph (no bound is known).
+
+    Examples
+    --------
+    >>> import h2lmi
+    >>> round(h2lmi.lower_bound(h2lmi.builtin_problem("paper-homogeneous")), 4)
+    2.9427
     """
     from ..errors import ParameterError
 

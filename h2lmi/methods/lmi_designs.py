@@ -39,7 +39,7 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from ..errors import CertificateError, RiccatiError
+from ..errors import CertificateError, ParameterError, RiccatiError
 from ..evaluate.inequalities import (
     check_lemma1,
     common_P_checks,
@@ -447,9 +447,26 @@ def lemma1_lmi(agent, *, gain="free", start=None, delta=1e-3, eta=1e-3,
     Returns
     -------
     Lemma1Design
+        ``F``, ``G``, ``P``, ``Q``, the certified bound ``S`` on the
+        system's H2 cost and its ``certificate``.
+
+    Raises
+    ------
+    ParameterError
+        An unknown ``gain`` or solver option.
+    RiccatiError
+        The default start's Riccati equations have no stabilizing solution.
+
+    Examples
+    --------
+    >>> import h2lmi
+    >>> agent = h2lmi.builtin_problem("paper-homogeneous").agent
+    >>> d = h2lmi.lemma1_lmi(agent)
+    >>> d.certificate.passed, bool(d.S > 0)
+    (True, True)
     """
     if gain not in ("free", "riccati"):
-        raise ValueError("gain must be 'free' or 'riccati'")
+        raise ParameterError(f"gain must be 'free' or 'riccati', got {gain!r}")
     st = SolverSettings.from_options(settings, **solver)
     if start is None:
         F0, _, P0, Q0, _, _ = follower_riccati(agent, delta=delta, eta=eta,

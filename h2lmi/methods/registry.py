@@ -239,7 +239,32 @@ METHODS = {
 
 
 def available_methods(kind=None):
-    """Names of the registered methods (supporting ``kind`` if given)."""
+    """Names of the registered methods (supporting ``kind`` if given).
+
+    Parameters
+    ----------
+    kind : {"homogeneous", "heterogeneous"}, optional
+        Only the methods that design for this kind of problem.
+
+    Returns
+    -------
+    tuple of str
+        In display order (the order of :func:`compare`'s rows).
+
+    Raises
+    ------
+    ParameterError
+        An unknown ``kind``.
+
+    Examples
+    --------
+    >>> import h2lmi
+    >>> h2lmi.available_methods("heterogeneous")
+    ('riccati', 'lmi', 'lmi-free', 'certified', 'qin2018', 'descent')
+    """
+    if kind not in (None, "homogeneous", "heterogeneous"):
+        raise ParameterError(f"kind must be 'homogeneous' or 'heterogeneous', "
+                             f"got {kind!r}")
     return tuple(n for n, m in METHODS.items() if kind is None or kind in m.kinds)
 
 

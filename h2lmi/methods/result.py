@@ -402,6 +402,16 @@ def load_gains(path, problem=None):
     ------
     ProblemFileError
         Unreadable file, no ``F`` / ``G``, or gains for the other kind.
+
+    Examples
+    --------
+    >>> import os, tempfile, h2lmi
+    >>> p = h2lmi.builtin_problem("paper-homogeneous")
+    >>> path = os.path.join(tempfile.mkdtemp(), "gains.json")
+    >>> h2lmi.design(p, "riccati").save(path)
+    >>> saved = h2lmi.load_gains(path, p)
+    >>> saved.method, round(h2lmi.h2_cost(p, saved.F, saved.G).J, 3)
+    ('riccati', 10.867)
     """
     from ..model.io import parse_document, read_capped
 

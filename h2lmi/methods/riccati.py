@@ -100,6 +100,13 @@ def paper_homogeneous_design(problem, *, c_p=None, delta=1e-3, eta=1e-3):
         A Riccati equation has no stabilizing solution.
     CertificateError
         The returned solution fails the floating-point checks.
+
+    Examples
+    --------
+    >>> import h2lmi
+    >>> d = h2lmi.paper_homogeneous_design(h2lmi.builtin_problem("paper-homogeneous"))
+    >>> round(d.gamma, 4), d.bound          # the paper prints 288.2621
+    (288.2621, 'claimed')
     """
     ag, gr = problem.agent, problem.graph
     A, B, E, C1, C2 = ag.A, ag.B, ag.E, ag.C1, ag.C2
@@ -218,6 +225,21 @@ def paper_heterogeneous_design(problem, *, delta=1e-3, eta=1e-3):
         ``bounds`` also holds ``"theorem1" = l_M^2 sum_i S_i`` and
         ``"weighted" = sum_i (L1^2)_ii S_i``; ``data`` holds the tuples
         ``P, Q, S`` and ``delta, eta, lambda_max``.
+
+    Raises
+    ------
+    RiccatiError
+        A follower's Riccati equation has no stabilizing solution.
+    CertificateError
+        A solution fails the floating-point checks.
+
+    Examples
+    --------
+    >>> import h2lmi
+    >>> p = h2lmi.builtin_problem("paper-heterogeneous")
+    >>> d = h2lmi.paper_heterogeneous_design(p)
+    >>> round(d.gamma, 2), d.bound
+    (114.59, 'certified')
     """
     Fs, Gs, Ps, Qs, Ss, checks = [], [], [], [], [], []
     for i, ag in enumerate(problem.followers):

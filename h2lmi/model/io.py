@@ -164,6 +164,13 @@ def graph_from_dict(obj, *, n_followers=None):
 def problem_from_dict(obj):
     """Build a validated problem from its schema representation.
 
+    Parameters
+    ----------
+    obj : dict
+        The problem file's tree (``kind``, ``agent`` or ``leader`` and
+        ``followers``, ``graph``, optionally ``name`` and ``simulation``;
+        the schema: the site's "Problem files" page).
+
     Returns
     -------
     HomogeneousProblem or HeterogeneousProblem
@@ -174,6 +181,18 @@ def problem_from_dict(obj):
         Schema violations (unknown or missing keys, wrong kinds).
     InputError
         Any validation error of the data itself (shapes, assumptions, graph).
+
+    Examples
+    --------
+    >>> import h2lmi
+    >>> p = h2lmi.problem_from_dict({
+    ...     "kind": "homogeneous",
+    ...     "agent": {"A": [[0, 1], [0, 0]], "B": [[0], [1]], "E": [[0, 0], [1, 0]],
+    ...               "C1": [[1, 0]], "D1": [[0, 0.1]], "C2": [[1, 0], [0, 0]],
+    ...               "D2": [[0], [1]]},
+    ...     "graph": {"followers": 2, "leaders": 1, "edges": [[1, 2], [3, 1]]}})
+    >>> p.kind, p.graph.n_followers, p.agent.n
+    ('homogeneous', 2, 2)
     """
     _require_mapping("problem", obj)
     kind = obj.get("kind")
@@ -213,9 +232,14 @@ def load_problem(source):
     Parameters
     ----------
     source : str, Path or dict
-        A path ending in ``.json`` or ``.toml``, one of
+        A path ending in ``.json``, ``.toml`` or ``.mat``, one of
         :data:`BUILTIN_PROBLEMS` (``"paper-homogeneous"``,
-        ``"paper-heterogeneous"``), or an already parsed dict.
+        ``"paper-heterogeneous"``, ``"paper-directed"``), or an already
+        parsed dict.
+
+    Returns
+    -------
+    HomogeneousProblem or HeterogeneousProblem
 
     Raises
     ------
@@ -223,6 +247,15 @@ def load_problem(source):
         Unreadable file, syntax errors, unknown extension, schema errors.
     InputError
         Invalid data in a well-formed file.
+    ParameterError
+        ``source`` is neither a path, a built-in name nor a dict.
+
+    Examples
+    --------
+    >>> import h2lmi
+    >>> p = h2lmi.load_problem("paper-heterogeneous")
+    >>> p.kind, p.graph.n_followers
+    ('heterogeneous', 6)
     """
     if isinstance(source, dict):
         return problem_from_dict(source)
@@ -329,6 +362,22 @@ def builtin_problem(name):
     name : {"paper-homogeneous", "paper-heterogeneous", "paper-directed"}
         ``"paper-directed"``: the homogeneous example on its graph made
         directed (docs/theory.md section 11).
+
+    Returns
+    -------
+    HomogeneousProblem or HeterogeneousProblem
+
+    Raises
+    ------
+    ProblemFileError
+        An unknown name (the message lists the known ones).
+
+    Examples
+    --------
+    >>> import h2lmi
+    >>> p = h2lmi.builtin_problem("paper-homogeneous")
+    >>> p.name, p.agent.n, p.graph.n_followers, p.graph.n_leaders
+    ('paper-homogeneous', 3, 6, 3)
     """
     try:
         fname = BUILTIN_PROBLEMS[name]
@@ -341,7 +390,32 @@ def builtin_problem(name):
 
 def save_problem(problem, path):
     """Write ``problem`` as a JSON or MATLAB (``.mat``) problem file (graph in
-    edge form when the leader block is known)."""
+    edge form when the leader block is known).
+
+    Parameters
+    ----------
+    problem : HomogeneousProblem or HeterogeneousProblem
+    path : str or Path
+        Ending in ``.json`` or ``.mat`` (MATLAB v5: ``load`` reads it).
+
+    Returns
+    -------
+    None
+
+    Raises
+    ------
+    ProblemFileError
+        Another file type.
+
+    Examples
+    --------
+    >>> import os, tempfile, h2lmi
+    >>> p = h2lmi.builtin_problem("paper-homogeneous")
+    >>> path = os.path.join(tempfile.mkdtemp(), "p.json")
+    >>> h2lmi.save_problem(p, path)
+    >>> h2lmi.load_problem(path).graph.n_followers
+    6
+    """
     path = Path(path)
     suffix = path.suffix.lower()
     if suffix == ".mat":

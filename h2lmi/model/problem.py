@@ -327,6 +327,15 @@ def solve_regulator_equations(agent, leader, *, rtol=1e-8):
     when it is not unique), accepted only when the residual is below
     ``rtol`` relative to the data.
 
+    Parameters
+    ----------
+    agent : Agent
+        The follower ``(A, B, C2, D2)``.
+    leader : Leader
+        The exosystem ``(S, R)``.
+    rtol : float
+        Largest accepted residual, relative to the norms of the data.
+
     Returns
     -------
     Pi : (n, nl) ndarray
@@ -338,6 +347,19 @@ def solve_regulator_equations(agent, leader, *, rtol=1e-8):
         The equations have no solution (residual too large).
     ShapeError
         The follower's performance output does not match the leader's.
+
+    Examples
+    --------
+    A double integrator tracking a ramp (its position, zero control effort):
+
+    >>> import numpy as np, h2lmi
+    >>> agent = h2lmi.Agent(A=[[0, 1], [0, 0]], B=[[0], [1]], E=[[0, 0], [1, 0]],
+    ...                     C1=[[1, 0]], D1=[[0, 0.1]], C2=[[1, 0], [0, 0]],
+    ...                     D2=[[0], [1]])
+    >>> leader = h2lmi.Leader(S=[[0, 1], [0, 0]], R=[[1, 0], [0, 0]])
+    >>> Pi, Gamma = h2lmi.solve_regulator_equations(agent, leader)
+    >>> bool(np.allclose(Pi, np.eye(2))), bool(np.allclose(Gamma, 0))
+    (True, True)
     """
     A, B, C2, D2 = agent.A, agent.B, agent.C2, agent.D2
     S, R = leader.S, leader.R
