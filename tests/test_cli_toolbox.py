@@ -10,7 +10,8 @@ import numpy as np
 import pytest
 import scipy.io
 
-from h2lmi.cli import _fmt_matrix, build_parser, main
+from h2lmi.cli import build_parser, main
+from h2lmi.cli.format import fmt_matrix
 from h2lmi.model.io import save_problem
 from h2lmi.protocols import ClosedLoop
 from h2lmi.studies.simulate import default_t_final
@@ -169,7 +170,7 @@ def test_tune_text_output(capsys):
 
 
 def test_matrix_printing_aligns_decimal_points():
-    text = _fmt_matrix(np.array([[-1.0005, 12.5], [3.25, -0.125]]), 0)
+    text = fmt_matrix(np.array([[-1.0005, 12.5], [3.25, -0.125]]), 0)
     rows = text.splitlines()
     assert rows == ["[-1.0005  12.5  ]", "[ 3.25    -0.125]"]
     assert rows[0].index(".") == rows[1].index(".")
