@@ -39,6 +39,7 @@ from types import MappingProxyType
 import numpy as np
 
 from ..errors import InputError, ParameterError, ProblemFileError
+from ..methods.registry import available_methods, get_method
 
 __all__ = ["SweepSpec", "load_spec", "spec_from_dict", "Instance",
            "HOMOGENEOUS_KEYS", "HETEROGENEOUS_KEYS"]
@@ -286,22 +287,8 @@ def _check_option_types(where, method, function, options):
                                  f"like its default {d!r}, got {v!r}")
 
 
-def spec_from_dict(data, *, where="spec"):
-    """Validate a parsed spec (see the module docstring).
-
-    Raises
-    ------
-    ParameterError
-        Unknown keys, wrong types, unknown methods or method options.
-    """
-    from ..methods.registry import available_methods, get_method
-
-    if not isinstance(data, dict):
-        raise ParameterError(f"{where}: a spec is a table")
-    unknown = sorted(set(data) - {"sweep", "instance", "options"})
-    if unknown:
-        raise ParameterError(f"{where}: unknown section(s) {', '.join(unknown)} "
-                             f"(allowed: sweep, instance, options)")
+def _sweep_table(where, data):
+    """The validated ``[sweep]`` table and the problem kind."""
     sw = data.get("sweep", {})
     allowed = {"name", "seed", "instances", "kind", "methods", "certificates"}
     if not isinstance(sw, dict) or set(sw) - allowed:
@@ -320,6 +307,15 @@ def spec_from_dict(data, *, where="spec"):
             raise ParameterError(f"{where}: [sweep] {key} must be an integer in "
                                  f"{'1' if key == 'instances' else '0'}..{top}, "
                                  f"got {v!r}")
+    certs = sw.get("certificates", True)
+    if not isinstance(certs, bool):
+        raise ParameterError(f"{where}: [sweep] certificates must be true or "
+                             f"false, got {certs!r}")
+    return sw, kind
+
+
+def _sweep_methods(where, sw, kind):
+    """The ``methods`` of ``[sweep]`` (default: every method for ``kind``)."""
     methods = sw.get("methods", list(available_methods(kind)))
     if isinstance(methods, str):
         methods = [methods]
@@ -328,6 +324,11 @@ def spec_from_dict(data, *, where="spec"):
                              f"repeats")
     for m in methods:
         get_method(m, kind)
+    return tuple(methods)
+
+
+def _instance_table(where, data, kind):
+    """The ``[instance]`` options over their defaults for ``kind``."""
     defaults = HOMOGENEOUS_KEYS if kind == "homogeneous" else HETEROGENEOUS_KEYS
     inst = data.get("instance", {})
     if not isinstance(inst, dict):
@@ -340,7 +341,11 @@ def spec_from_dict(data, *, where="spec"):
     for key, value in inst.items():
         _check_value(key, value, defaults[key])
     _check_family_kind(where, kind, inst.get("family"))
-    instance = {**defaults, **inst}
+    return {**defaults, **inst}
+
+
+def _options_tables(where, data, methods, kind):
+    """The ``[options.METHOD]`` tables, each checked against its method."""
     opts = data.get("options", {})
     if not isinstance(opts, dict):
         raise ParameterError(f"{where}: [options] must be a table of tables")
@@ -350,20 +355,37 @@ def spec_from_dict(data, *, where="spec"):
                                  f"is not in the sweep")
         if not isinstance(o, dict):
             raise ParameterError(f"{where}: [options.{m}] must be a table")
-        allowed_o = get_method(m, kind).options(kind)
-        extra = sorted(set(o) - set(allowed_o))
+        allowed = get_method(m, kind).options(kind)
+        extra = sorted(set(o) - set(allowed))
         if extra:
             raise ParameterError(f"{where}: method {m!r} does not take "
                                  f"{', '.join(extra)} (it takes "
-                                 f"{', '.join(allowed_o) or 'none'})")
+                                 f"{', '.join(allowed) or 'none'})")
         _check_option_types(where, m, get_method(m, kind).function(kind), o)
-    certs = sw.get("certificates", True)
-    if not isinstance(certs, bool):
-        raise ParameterError(f"{where}: [sweep] certificates must be true or "
-                             f"false, got {certs!r}")
+    return opts
+
+
+def spec_from_dict(data, *, where="spec"):
+    """Validate a parsed spec (see the module docstring).
+
+    Raises
+    ------
+    ParameterError
+        Unknown keys, wrong types, unknown methods or method options.
+    """
+    if not isinstance(data, dict):
+        raise ParameterError(f"{where}: a spec is a table")
+    unknown = sorted(set(data) - {"sweep", "instance", "options"})
+    if unknown:
+        raise ParameterError(f"{where}: unknown section(s) {', '.join(unknown)} "
+                             f"(allowed: sweep, instance, options)")
+    sw, kind = _sweep_table(where, data)
+    methods = _sweep_methods(where, sw, kind)
+    instance = _instance_table(where, data, kind)
+    opts = _options_tables(where, data, methods, kind)
     return SweepSpec(str(sw.get("name", "sweep")), int(sw.get("seed", 0)),
-                     int(sw["instances"]), kind, tuple(methods), instance, opts,
-                     certs)
+                     int(sw["instances"]), kind, methods, instance, opts,
+                     sw.get("certificates", True))
 
 
 def load_spec(path):

@@ -533,6 +533,39 @@ def run_sweep(spec, out, *, executor="local", workers=None, scheduler=None,
     2
     """
     t_start = time.perf_counter()
+    spec, workers, limit = _checked_run(spec, executor, workers, scheduler, limit)
+    out = Path(out)
+    table_format(out)
+    with _OutputLock(out):
+        done = _load_done(out, spec)
+        _note_environments(out, done.values())
+        if retry_errors:
+            done = {k: r for k, r in done.items() if r["status"] != "error"}
+        reused = len(done)
+        tasks = _missing_tasks(spec, done, limit)
+        computed = 0
+        order = {m: k for k, m in enumerate(spec.methods)}
+        try:
+            if tasks:
+                results = (_local_results(tasks, workers) if executor == "local" else
+                           _dask_results(tasks, workers, scheduler))
+                computed = _collect(spec, out, results, done,
+                                    _progress_bar(spec, len(tasks), progress))
+        finally:
+            ordered = sorted(done.values(), key=lambda r: (r["instance"],
+                                                           order.get(r["method"], 99)))
+            write_rows(out, ordered)
+            if _journal(out).exists():
+                _journal(out).unlink()
+        wanted = set(spec.methods)
+        outside = sum(1 for r in ordered if r["instance"] >= spec.instances
+                      or r["method"] not in wanted)
+        return SweepRun(out, tuple(ordered), computed, reused,
+                        time.perf_counter() - t_start, outside)
+
+
+def _checked_run(spec, executor, workers, scheduler, limit):
+    """``(spec, workers, limit)`` of a :func:`run_sweep` call, validated."""
     if isinstance(spec, dict):
         spec = spec_from_dict(spec)
     if not isinstance(spec, SweepSpec):
@@ -548,61 +581,48 @@ def run_sweep(spec, out, *, executor="local", workers=None, scheduler=None,
         raise ParameterError(f"workers must be a positive integer, got {workers!r}")
     if limit is not None:
         limit = positive_int("limit", limit)
-    out = Path(out)
-    table_format(out)
-    with _OutputLock(out):
-        done = _load_done(out, spec)
-        _note_environments(out, done.values())
-        if retry_errors:
-            done = {k: r for k, r in done.items() if r["status"] != "error"}
-        reused = len(done)
-        tasks = []
-        spec_dict = spec.to_dict()
-        for i in range(spec.instances):
-            if limit is not None and len(tasks) >= limit:
-                break
-            missing = [m for m in spec.methods if (i, m) not in done]
-            if missing:
-                tasks.append((spec_dict, i, missing))
-        lines = progress is None and not sys.stderr.isatty()
-        if progress is None:
-            progress = not lines
-        computed = 0
-        order = {m: k for k, m in enumerate(spec.methods)}
-        try:
-            if tasks:
-                results = (_local_results(tasks, workers) if executor == "local" else
-                           _dask_results(tasks, workers, scheduler))
-                if lines:
-                    bar = _ProgressLines(len(tasks), spec.name, sys.stderr)
-                else:
-                    from tqdm.auto import tqdm
-                    bar = tqdm(total=len(tasks), unit="instance",
-                               disable=not progress, file=sys.stderr,
-                               desc=spec.name)
-                with bar, open(_journal(out), "a") as journal:
-                    for (_, i, methods), (rows, exc) in results:
-                        if rows is None:
-                            rows = [normalise({"spec": spec.fingerprint, "instance": i,
-                                               "method": m, "kind": spec.kind,
-                                               "status": "error",
-                                               "error": "worker failed: "
-                                                        + _error_text(exc)})
-                                    for m in methods]
-                        for r in rows:
-                            done[row_key(r)] = r
-                            journal.write(json.dumps(r) + "\n")
-                        journal.flush()
-                        computed += len(rows)
-                        bar.update(1)
-        finally:
-            ordered = sorted(done.values(), key=lambda r: (r["instance"],
-                                                           order.get(r["method"], 99)))
-            write_rows(out, ordered)
-            if _journal(out).exists():
-                _journal(out).unlink()
-        wanted = set(spec.methods)
-        outside = sum(1 for r in ordered if r["instance"] >= spec.instances
-                      or r["method"] not in wanted)
-        return SweepRun(out, tuple(ordered), computed, reused,
-                        time.perf_counter() - t_start, outside)
+    return spec, workers, limit
+
+
+def _missing_tasks(spec, done, limit):
+    """``(spec dict, instance, methods)`` for the instances with rows still
+    missing, at most ``limit`` of them."""
+    tasks, spec_dict = [], spec.to_dict()
+    for i in range(spec.instances):
+        if limit is not None and len(tasks) >= limit:
+            break
+        missing = [m for m in spec.methods if (i, m) not in done]
+        if missing:
+            tasks.append((spec_dict, i, missing))
+    return tasks
+
+
+def _progress_bar(spec, total, progress):
+    """A tqdm bar (``progress`` true, or unset on a terminal), lines on
+    stderr (unset, not a terminal) or nothing (``progress=False``)."""
+    if progress is None and not sys.stderr.isatty():
+        return _ProgressLines(total, spec.name, sys.stderr)
+    from tqdm.auto import tqdm
+    return tqdm(total=total, unit="instance", disable=progress is False,
+                file=sys.stderr, desc=spec.name)
+
+
+def _collect(spec, out, results, done, bar):
+    """Journal each instance's rows as they arrive (error rows for a worker
+    that failed) into ``done``; returns the number of rows computed."""
+    computed = 0
+    with bar, open(_journal(out), "a") as journal:
+        for (_, i, methods), (rows, exc) in results:
+            if rows is None:
+                rows = [normalise({"spec": spec.fingerprint, "instance": i,
+                                   "method": m, "kind": spec.kind,
+                                   "status": "error",
+                                   "error": "worker failed: " + _error_text(exc)})
+                        for m in methods]
+            for r in rows:
+                done[row_key(r)] = r
+                journal.write(json.dumps(r) + "\n")
+            journal.flush()
+            computed += len(rows)
+            bar.update(1)
+    return computed
