@@ -586,73 +586,23 @@ def certificate_program(fam, lam_max, a, d, mus, qterm, onorm, floor):
     """
     n, nt = fam.n, triu_count(fam.n)
     k = max(d, 2)
-    D = k + 1
-    sizes, rows = gram_coefficient_rows(n, D, a, 1.0)
+    sizes, rows = gram_coefficient_rows(n, k + 1, a, 1.0)
     sizes2, rows2 = gram_coefficient_rows(n, d, a, 1.0)
     offP = [j * nt for j in range(d + 1)]
     offZ = list((d + 1) * nt + np.cumsum([0] + [triu_count(m) for m in
                                                 sizes + sizes2])[:-1])
     ntau = (d + 1) * nt + sum(triu_count(m) for m in sizes + sizes2)
-    rr, cc, vv, rhs = [], [], [], []
-    # equations between symmetric matrices, off-diagonal rows times sqrt 2
-    # (the residual's Frobenius norm, as Clarabel's cones measure it)
-    w = psd_scaling(n)
-
-    def block(row, lin, grams, goff, b):
-        for off, Mx in lin:
-            i, j = np.nonzero(Mx)
-            rr.append(row + i)
-            cc.append(off + j)
-            vv.append(w[i] * Mx[i, j])
-        for g, r, c, factor in grams:
-            rr.append(row + r)
-            cc.append(offZ[goff + g] + c)
-            vv.append(-factor * w[r])
-        rhs.append(w * b)
-        return row + nt
-
-    # coefficient p of the mode polynomial: the Lyapunov terms of Pt_{d-q}
-    # (p = q + k - d with A0, p + 1 with l_M A1) minus the constant weights
-    LA, LK = -lyapunov_map(fam.A0), -lyapunov_map(lam_max * fam.A1)
-    lin = [[] for _ in range(D + 1)]
-    for q in range(d + 1):
-        lin[q + k - d].append((offP[d - q], LA))
-        lin[q + k - d + 1].append((offP[d - q], LK))
-    const = [np.zeros(nt) for _ in range(D + 1)]
-    const[k - 2] = const[k - 2] + triu_vector(fam.Wm2) / lam_max**2
-    const[k] = const[k] + triu_vector(fam.W0)
-    row = 0
-    for p in range(D + 1):
-        if lin[p] or rows[p] or np.any(const[p]):
-            row = block(row, lin[p], rows[p], 0, const[p])
-    eye = np.eye(nt)
-    for p in range(d + 1):                  # t^d P(t) = sum_p Pt_{d-p} t^p
-        row = block(row, [(offP[d - p], eye)], rows2[p], len(sizes), np.zeros(nt))
-    n_zero = row
-    wmin = triu_vector(fam.Min * (2 - np.eye(n)))     # tr(Min P) on triangles
-    for mu, qt in zip(mus, qterm):
-        for j in range(d + 1):
-            rr.append(np.full(nt, row))
-            cc.append(offP[j] + np.arange(nt))
-            vv.append(mu[4 - j] * wmin / onorm)
-        rr.append([row])
-        cc.append([ntau])
-        vv.append([-1.0])
-        rhs.append([-qt / lam_max**4 / onorm])
-        row += 1
-    for off, m in zip(offZ, sizes + sizes2):
-        scale = psd_scaling(m)
-        t = triu_count(m)
-        rr.append(row + np.arange(t))
-        cc.append(off + np.arange(t))
-        vv.append(-scale)
-        rhs.append(-floor * scale * triu_vector(np.eye(m)))
-        row += t
-    A = sp.csc_matrix((np.concatenate(vv), (np.concatenate(rr), np.concatenate(cc))),
-                      shape=(row, ntau + 1))
+    b = _Rows(n, offZ)
+    _polynomial_identities(b, fam, lam_max, d, k, offP, rows, rows2, len(sizes))
+    n_zero = b.row
+    _objective_rows(b, fam, d, mus, qterm, onorm, lam_max, offP, ntau)
+    _gram_floors(b, offZ, sizes + sizes2, floor)
+    A = sp.csc_matrix((np.concatenate(b.vv), (np.concatenate(b.rr),
+                                              np.concatenate(b.cc))),
+                      shape=(b.row, ntau + 1))
     q = np.zeros(ntau + 1)
     q[ntau] = 1.0
-    problem = ConicProblem(q, A, np.concatenate(rhs), n_zero, len(mus),
+    problem = ConicProblem(q, A, np.concatenate(b.rhs), n_zero, len(mus),
                            tuple(sizes + sizes2))
 
     def unpack(x, s):
@@ -667,6 +617,86 @@ def certificate_program(fam, lam_max, a, d, mus, qterm, onorm, floor):
             r += t
         return Ps, Zs[:len(sizes)], Zs[len(sizes):]
     return problem, unpack
+
+
+class _Rows:
+    """The sparse triplets and right-hand side of a conic program, filled
+    row block by row block (:func:`certificate_program`)."""
+
+    def __init__(self, n, offZ):
+        self.rr, self.cc, self.vv, self.rhs = [], [], [], []
+        self.row, self.nt, self.offZ = 0, triu_count(n), offZ
+        # equations between symmetric matrices, off-diagonal rows times
+        # sqrt 2 (the residual's Frobenius norm, as Clarabel's cones measure it)
+        self.w = psd_scaling(n)
+
+    def identity(self, lin, grams, goff, b):
+        """One matrix equation ``sum lin = sum grams + b`` on upper triangles:
+        ``lin`` are ``(column offset, map)`` pairs, ``grams`` the Lukacs
+        coefficient rows of Gram matrices ``goff + g``."""
+        w, row = self.w, self.row
+        for off, Mx in lin:
+            i, j = np.nonzero(Mx)
+            self.rr.append(row + i)
+            self.cc.append(off + j)
+            self.vv.append(w[i] * Mx[i, j])
+        for g, r, c, factor in grams:
+            self.rr.append(row + r)
+            self.cc.append(self.offZ[goff + g] + c)
+            self.vv.append(-factor * w[r])
+        self.rhs.append(w * b)
+        self.row += self.nt
+
+
+def _polynomial_identities(b, fam, lam_max, d, k, offP, rows, rows2, n_mode_grams):
+    """The equalities: each coefficient ``p`` of the mode polynomial (the
+    Lyapunov terms of ``Pt_{d-q}``, ``p = q + k - d`` with ``A0`` and ``p + 1``
+    with ``l_M A1``, minus the constant weights) equals its Lukacs form, and
+    so does each coefficient of ``t^d P(t) = sum_p Pt_{d-p} t^p``."""
+    nt = b.nt
+    LA, LK = -lyapunov_map(fam.A0), -lyapunov_map(lam_max * fam.A1)
+    lin = [[] for _ in range(k + 2)]
+    for q in range(d + 1):
+        lin[q + k - d].append((offP[d - q], LA))
+        lin[q + k - d + 1].append((offP[d - q], LK))
+    const = [np.zeros(nt) for _ in range(k + 2)]
+    const[k - 2] = const[k - 2] + triu_vector(fam.Wm2) / lam_max**2
+    const[k] = const[k] + triu_vector(fam.W0)
+    for p in range(k + 2):
+        if lin[p] or rows[p] or np.any(const[p]):
+            b.identity(lin[p], rows[p], 0, const[p])
+    eye = np.eye(nt)
+    for p in range(d + 1):
+        b.identity([(offP[d - p], eye)], rows2[p], n_mode_grams, np.zeros(nt))
+
+
+def _objective_rows(b, fam, d, mus, qterm, onorm, lam_max, offP, ntau):
+    """``tau >= (sum_j mu_{4-j} tr(Min Pt_j) + qterm / l_M^4) / onorm``, one
+    row per graph."""
+    nt = b.nt
+    wmin = triu_vector(fam.Min * (2 - np.eye(fam.n)))   # tr(Min P) on triangles
+    for mu, qt in zip(mus, qterm):
+        for j in range(d + 1):
+            b.rr.append(np.full(nt, b.row))
+            b.cc.append(offP[j] + np.arange(nt))
+            b.vv.append(mu[4 - j] * wmin / onorm)
+        b.rr.append([b.row])
+        b.cc.append([ntau])
+        b.vv.append([-1.0])
+        b.rhs.append([-qt / lam_max**4 / onorm])
+        b.row += 1
+
+
+def _gram_floors(b, offZ, sizes, floor):
+    """The cones ``Z - floor I >= 0`` of every Gram matrix."""
+    for off, m in zip(offZ, sizes):
+        scale = psd_scaling(m)
+        t = triu_count(m)
+        b.rr.append(b.row + np.arange(t))
+        b.cc.append(off + np.arange(t))
+        b.vv.append(-scale)
+        b.rhs.append(-floor * scale * triu_vector(np.eye(m)))
+        b.row += t
 
 
 def _control_part(fam, spectra, degree, q_filter, settings):
