@@ -406,7 +406,7 @@ def _filter_part(agent, G, Qt_candidate, settings):
 
     Returns ``(Qt, checks)`` or raises ``_NotApplicable`` / ``CertificateError``.
     """
-    A, C1, E, C2, R1 = agent.A, agent.C1, agent.E, agent.C2, agent.R1
+    A, C1, E, R1 = agent.A, agent.C1, agent.E, agent.R1
     H = -G @ R1
     CH = C1 @ H
     asym = np.linalg.norm(CH - CH.T) / max(np.linalg.norm(C1) * np.linalg.norm(H),
@@ -444,6 +444,13 @@ def _filter_part(agent, G, Qt_candidate, settings):
             return Q0, chk
         raise CertificateError(f"no verified Qt for the filter part "
                                f"({', '.join(c.name for c in chk if not c.passed)})")
+    return _filter_program(agent, Acl, base, Q0, W, settings, checks_for)
+
+
+def _filter_program(agent, Acl, base, Q0, W, settings, checks_for):
+    """``min tr(C2 Qt C2^T)`` over ``Qt = Q0 + W N W^T`` with the filter
+    inequality and ``Qt > 0`` strict by a margin relative to their scale,
+    retried with margins x10 and x100 until the solution verifies."""
     Xs = sla.solve_continuous_lyapunov(Acl, -base)      # the Gramian of e
     scale = max(np.linalg.norm(base, 2), 2 * np.linalg.norm(Acl, 2)
                 * np.linalg.norm(Xs, 2), 1e-300)
@@ -456,7 +463,7 @@ def _filter_part(agent, G, Qt_candidate, settings):
         L = Acl @ Qt + Qt @ Acl.T + base
         prog.psd(-(L + L.T) / 2 - eps * np.eye(agent.n))
         prog.psd(Qt - eps / max(np.linalg.norm(Acl, 2), 1e-300) * np.eye(agent.n))
-        prog.minimise(trace(C2 @ Qt @ C2.T))
+        prog.minimise(trace(agent.C2 @ Qt @ agent.C2.T))
         try:
             sol = conic_solution(prog.conic(), settings,
                                  "a-priori certificate, filter part", cone_point=False)
@@ -707,16 +714,10 @@ def _control_part(fam, spectra, degree, q_filter, settings):
     ``x = T xt`` (where the matrices are well scaled); the verification adds
     the error of the change of coordinates to its margins, so the
     certificate ``P_j = Ti^T Pt_j Ti`` holds for the original system."""
-    n = fam.n
     l1 = min(s.lambda_min for s in spectra)
     lM = max(s.lambda_max for s in spectra)
     a = l1 / lM
-    T, Ti = _balance(fam, l1, lM)
-    ft = fam.transformed(T, Ti)
-    errs = _transform_errors(fam, T, Ti)
-    if errs is None:
-        T, Ti = np.eye(n), np.eye(n)
-        ft, errs = fam, (0.0,) * 5
+    Ti, ft, errs = _balanced(fam, l1, lM)
     mus = [np.array(s.moments) / lM ** np.arange(5) for s in spectra]
     qterm = [s.moments[2] * q_filter for s in spectra]
     d = degree
@@ -768,6 +769,16 @@ def _control_part(fam, spectra, degree, q_filter, settings):
                     for i, c in enumerate(chk[:2]) if not c.passed] + [0.0])
         value = max(8 * value, 4 * need) if np.isfinite(need) else 10 * value
     raise CertificateError(f"no verified P(l) of degree {d} ({last})")
+
+
+def _balanced(fam, l1, lM):
+    """``(Ti, family in balanced coordinates, its transform errors)``; the
+    original coordinates when the balancing transform is unusable."""
+    T, Ti = _balance(fam, l1, lM)
+    errs = _transform_errors(fam, T, Ti)
+    if errs is None:
+        return np.eye(fam.n), fam, (0.0,) * 5
+    return Ti, fam.transformed(T, Ti), errs
 
 
 def _verify_control(fam, Pt, grams, grams_pi, spectra, qterm, l1, lM, errs):
@@ -942,41 +953,18 @@ def a_priori_certificate(problem, F, G, *, degree=DEFAULT_DEGREE, graphs=None,
     if first_unstable(agent.A + G @ agent.C1) is not None:
         return _nothing("not-applicable", degree, "A + G C1 is not Hurwitz",
                         spectra, t0)
-    found, reasons = [], []
     # the requested degree first; when its proof fails, up to two lower ones
     # (cheaper and better conditioned)
     if lowest is not None:
         lowest = positive_int("lowest", lowest, minimum=0, maximum=MAX_DEGREE)
     degrees = [x for x in (degree, degree - 1, degree - 2) if x >= min(degree, 1)
                and (lowest is None or x >= lowest)] or [degree]
+    found, reasons = [], []
     if form in ("auto", "reduction"):
-        try:
-            Qv, fchecks = _filter_part(agent, G, Qt, settings)
-            q = float(np.trace(agent.C2 @ Qv @ agent.C2.T))
-            fam = ModeFamily.reduction(agent, F, G)
-            for d in degrees:
-                try:
-                    Ps, gamma, per, cchecks = _control_part(fam, spectra, d, q,
-                                                            settings)
-                    found.append(("reduction", d, gamma, per, Ps, Qv, q,
-                                  tuple(fchecks) + tuple(cchecks)))
-                    break
-                except (CertificateError, NumericalError) as exc:
-                    reasons.append(("failed", f"reduction, degree {d}: {exc}"))
-        except _NotApplicable as exc:
-            reasons.append(("not-applicable", f"reduction: {exc}"))
-        except (CertificateError, NumericalError) as exc:
-            reasons.append(("failed", f"reduction: {exc}"))
+        _reduction_candidate(agent, F, G, Qt, spectra, degrees, settings, found,
+                             reasons)
     if form == "full" or (form == "auto" and (not found or degree >= 1)):
-        fam = ModeFamily.full(agent, F, G)
-        for d in degrees:
-            try:
-                Ps, gamma, per, cchecks = _control_part(fam, spectra, d, 0.0,
-                                                        settings)
-                found.append(("full", d, gamma, per, Ps, None, 0.0, tuple(cchecks)))
-                break
-            except (CertificateError, NumericalError) as exc:
-                reasons.append(("failed", f"full, degree {d}: {exc}"))
+        _full_candidate(agent, F, G, spectra, degrees, settings, found, reasons)
     if not found:
         status = "failed" if any(s == "failed" for s, _ in reasons) \
             else "not-applicable"
@@ -992,6 +980,41 @@ def a_priori_certificate(problem, F, G, *, degree=DEFAULT_DEGREE, graphs=None,
                               tuple(frozen(P) for P in Ps),
                               None if Qv is None else frozen(Qv), terms,
                               Certificate(checks), time.perf_counter() - t0)
+
+
+def _reduction_candidate(agent, F, G, Qt, spectra, degrees, settings, found,
+                         reasons):
+    """The valid reduction's certificate at the first of ``degrees`` that
+    verifies, appended to ``found`` (why not, to ``reasons``)."""
+    try:
+        Qv, fchecks = _filter_part(agent, G, Qt, settings)
+        q = float(np.trace(agent.C2 @ Qv @ agent.C2.T))
+        fam = ModeFamily.reduction(agent, F, G)
+        for d in degrees:
+            try:
+                Ps, gamma, per, cchecks = _control_part(fam, spectra, d, q, settings)
+                found.append(("reduction", d, gamma, per, Ps, Qv, q,
+                              tuple(fchecks) + tuple(cchecks)))
+                return
+            except (CertificateError, NumericalError) as exc:
+                reasons.append(("failed", f"reduction, degree {d}: {exc}"))
+    except _NotApplicable as exc:
+        reasons.append(("not-applicable", f"reduction: {exc}"))
+    except (CertificateError, NumericalError) as exc:
+        reasons.append(("failed", f"reduction: {exc}"))
+
+
+def _full_candidate(agent, F, G, spectra, degrees, settings, found, reasons):
+    """The full mode system's certificate at the first of ``degrees`` that
+    verifies, appended to ``found`` (why not, to ``reasons``)."""
+    fam = ModeFamily.full(agent, F, G)
+    for d in degrees:
+        try:
+            Ps, gamma, per, cchecks = _control_part(fam, spectra, d, 0.0, settings)
+            found.append(("full", d, gamma, per, Ps, None, 0.0, tuple(cchecks)))
+            return
+        except (CertificateError, NumericalError) as exc:
+            reasons.append(("failed", f"full, degree {d}: {exc}"))
 
 
 def side_certificates(problem, result, *, degree=DEFAULT_DEGREE, settings=None):
