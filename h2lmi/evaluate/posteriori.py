@@ -93,25 +93,7 @@ def _certify_stack(A, E, C, weights, rel_gap, what):
     hurwitz = check_hurwitz(f"{what}: A_i Hurwitz, all", A)
     for _ in range(8):
         Xe = X + ld(eps * scale) * XI
-        worst = None
-        for k in range(A.shape[0]):
-            terms = [Al[k] @ Xe[k], Xe[k] @ Al[k].T, EEl[k]]
-            lhs = (terms[0] + terms[1] + terms[2]).astype(float)
-            if not np.all(np.isfinite(lhs)):
-                raise CertificateError(f"a-posteriori certificate ({what}): the "
-                                       f"inflated Gramian overflows; no bound")
-            try:
-                lam = float(np.linalg.eigvalsh((lhs + lhs.T) / 2)[-1])
-            except np.linalg.LinAlgError as exc:
-                raise CertificateError(f"a-posteriori certificate ({what}): "
-                                       f"{exc}") from None
-            tsum = sum(np.linalg.norm(t.astype(float), 2) for t in terms)
-            margin = (MARGIN_FACTOR * n * (eps_ld * tsum
-                                           + np.finfo(float).eps
-                                           * np.linalg.norm(lhs, 2)))
-            val = (lam, -margin)
-            if worst is None or val[0] - val[1] > worst[0] - worst[1]:
-                worst = val
+        worst = _worst_lyapunov(Al, Xe, EEl, eps_ld, what)
         if worst[0] < worst[1]:
             break
         eps *= 10
@@ -143,6 +125,33 @@ def _certify_stack(A, E, C, weights, rel_gap, what):
                     "largest eigenvalue, worst loop (formed in longdouble)"),
               hurwitz]
     return gamma, J, eps, checks
+
+
+def _worst_lyapunov(Al, Xe, EEl, eps_ld, what):
+    """``(largest eigenvalue, -rounding margin)`` of ``A X + X A^T + E E^T``
+    (formed in longdouble) over the stack, for the loop closest to failing
+    ``eigenvalue < -margin``."""
+    n = Al.shape[-1]
+    worst = None
+    for k in range(Al.shape[0]):
+        terms = [Al[k] @ Xe[k], Xe[k] @ Al[k].T, EEl[k]]
+        lhs = (terms[0] + terms[1] + terms[2]).astype(float)
+        if not np.all(np.isfinite(lhs)):
+            raise CertificateError(f"a-posteriori certificate ({what}): the "
+                                   f"inflated Gramian overflows; no bound")
+        try:
+            lam = float(np.linalg.eigvalsh((lhs + lhs.T) / 2)[-1])
+        except np.linalg.LinAlgError as exc:
+            raise CertificateError(f"a-posteriori certificate ({what}): "
+                                   f"{exc}") from None
+        tsum = sum(np.linalg.norm(t.astype(float), 2) for t in terms)
+        margin = (MARGIN_FACTOR * n * (eps_ld * tsum
+                                       + np.finfo(float).eps
+                                       * np.linalg.norm(lhs, 2)))
+        val = (lam, -margin)
+        if worst is None or val[0] - val[1] > worst[0] - worst[1]:
+            worst = val
+    return worst
 
 
 #: Largest full error system (states) certified on a directed graph: the
