@@ -213,44 +213,7 @@ class Graph:
         """
         M, K = _count("n_followers", n_followers, 1), _count("n_leaders", n_leaders, 0)
         N = M + K
-        try:
-            e = np.asarray(edges, dtype=float)
-        except (TypeError, ValueError):
-            e = _ragged_edges(edges)
-        if e.size == 0:
-            e = e.reshape(0, 2)
-        if M > 10**6 and e.ndim == 2 and e.shape[0] < M:
-            # every follower needs an edge on its path to a leader: refuse a
-            # huge M before allocating anything of its size (small graphs get
-            # the specific diagnosis below)
-            raise GraphError(f"{M} followers need at least {M} edges to be "
-                             f"connected to the leaders (Assumption 1); the "
-                             f"edge list has {e.shape[0]}")
-        if e.ndim != 2 or e.shape[1] not in (2, 3):
-            raise GraphError(f"edges must have shape (E, 2) or (E, 3), got "
-                             f"{e.shape}")
-        if not np.all(np.isfinite(e)):
-            raise GraphError("edges contain NaN or Inf")
-        ij = e[:, :2]
-        if np.any(ij != np.round(ij)):
-            raise GraphError("edge end points must be integers")
-        ij = ij.astype(np.int64) - int(base)
-        w = e[:, 2] if e.shape[1] == 3 else np.ones(len(e))
-        viol = []
-        out = np.flatnonzero((ij < 0).any(axis=1) | (ij >= N).any(axis=1))
-        if out.size:
-            raise GraphError(f"edge {out[0] + 1} ({e[out[0], 0]:.0f}, "
-                             f"{e[out[0], 1]:.0f}) names a node outside "
-                             f"{base}..{N - 1 + base}")
-        if np.any(w <= 0):
-            k = int(np.flatnonzero(w <= 0)[0])
-            viol.append(("negative-weight", f"edge {k + 1} has weight {w[k]:g} "
-                                            f"(weights must be > 0)"))
-        loops = np.flatnonzero(ij[:, 0] == ij[:, 1])
-        if loops.size:
-            viol.append(("self-loop",
-                         f"edge {loops[0] + 1} is a self-loop at node "
-                         f"{ij[loops[0], 0] + base}"))
+        ij, w, viol = _edge_array(edges, M, N, base)
         is_leader = ij >= M
         if directed:
             return cls._directed_edges(ij, w, M, K, base, viol)
@@ -730,30 +693,83 @@ def _block_violations(L1, L2, directed=False):
                          f"the follower graph is disconnected ({ncomp} "
                          f"components)"))
     if L2 is not None:
-        coo2 = L2.tocoo()
-        pos2 = np.flatnonzero(coo2.data > 0)
-        if pos2.size:
-            viol.append(("negative-weight",
-                         f"L2 entry ({coo2.row[pos2[0]] + 1}, "
-                         f"{coo2.col[pos2[0]] + 1}) is positive (a negative "
-                         f"edge weight)"))
-        mism = np.abs(leader_links + np.asarray(L2.sum(axis=1)).ravel())
-        badrow = np.flatnonzero(mism > 1e-12 * scale * max(M, 1))
-        if badrow.size:
-            viol.append(("not-laplacian",
-                         f"row {badrow[0] + 1} of [L1 L2] does not sum to zero"))
-        talks = np.diff(sp.csc_array(L2).indptr)
-        silent = np.flatnonzero(talks == 0)
-        if silent.size:
-            viol.append(("leader-isolated",
-                         "leader" + ("s " if silent.size > 1 else " ")
-                         + ", ".join(str(M + k + 1) for k in silent[:5])
-                         + (" ..." if silent.size > 5 else "")
-                         + " talk" + ("" if silent.size > 1 else "s")
-                         + " to no follower"))
-        if L2.shape[1] == 0:
-            viol.append(("no-leader-link", "the graph has no leaders"))
+        viol += _leader_block_violations(L2, leader_links, scale, M)
     if not viol and not np.any(leader_links > 1e-12 * scale):
         viol.append(("no-leader-link",
                      "no follower receives from a leader, so L1 is singular"))
     return viol
+
+
+def _leader_block_violations(L2, leader_links, scale, M):
+    """Assumption 1 on the leader block ``L2``: nonnegative weights, rows of
+    ``[L1 L2]`` summing to zero, every leader talking to some follower."""
+    viol = []
+    coo2 = L2.tocoo()
+    pos2 = np.flatnonzero(coo2.data > 0)
+    if pos2.size:
+        viol.append(("negative-weight",
+                     f"L2 entry ({coo2.row[pos2[0]] + 1}, "
+                     f"{coo2.col[pos2[0]] + 1}) is positive (a negative "
+                     f"edge weight)"))
+    mism = np.abs(leader_links + np.asarray(L2.sum(axis=1)).ravel())
+    badrow = np.flatnonzero(mism > 1e-12 * scale * max(M, 1))
+    if badrow.size:
+        viol.append(("not-laplacian",
+                     f"row {badrow[0] + 1} of [L1 L2] does not sum to zero"))
+    talks = np.diff(sp.csc_array(L2).indptr)
+    silent = np.flatnonzero(talks == 0)
+    if silent.size:
+        viol.append(("leader-isolated",
+                     "leader" + ("s " if silent.size > 1 else " ")
+                     + ", ".join(str(M + k + 1) for k in silent[:5])
+                     + (" ..." if silent.size > 5 else "")
+                     + " talk" + ("" if silent.size > 1 else "s")
+                     + " to no follower"))
+    if L2.shape[1] == 0:
+        viol.append(("no-leader-link", "the graph has no leaders"))
+    return viol
+
+
+def _edge_array(edges, M, N, base):
+    """``(ij, w, violations)`` of an edge list: 0-based end points, weights
+    (1 when not given) and the weight and self-loop violations; malformed
+    lists raise :class:`GraphError`."""
+    try:
+        e = np.asarray(edges, dtype=float)
+    except (TypeError, ValueError):
+        e = _ragged_edges(edges)
+    if e.size == 0:
+        e = e.reshape(0, 2)
+    if M > 10**6 and e.ndim == 2 and e.shape[0] < M:
+        # every follower needs an edge on its path to a leader: refuse a
+        # huge M before allocating anything of its size (small graphs get
+        # the specific diagnosis below)
+        raise GraphError(f"{M} followers need at least {M} edges to be "
+                         f"connected to the leaders (Assumption 1); the "
+                         f"edge list has {e.shape[0]}")
+    if e.ndim != 2 or e.shape[1] not in (2, 3):
+        raise GraphError(f"edges must have shape (E, 2) or (E, 3), got "
+                         f"{e.shape}")
+    if not np.all(np.isfinite(e)):
+        raise GraphError("edges contain NaN or Inf")
+    ij = e[:, :2]
+    if np.any(ij != np.round(ij)):
+        raise GraphError("edge end points must be integers")
+    ij = ij.astype(np.int64) - int(base)
+    w = e[:, 2] if e.shape[1] == 3 else np.ones(len(e))
+    viol = []
+    out = np.flatnonzero((ij < 0).any(axis=1) | (ij >= N).any(axis=1))
+    if out.size:
+        raise GraphError(f"edge {out[0] + 1} ({e[out[0], 0]:.0f}, "
+                         f"{e[out[0], 1]:.0f}) names a node outside "
+                         f"{base}..{N - 1 + base}")
+    if np.any(w <= 0):
+        k = int(np.flatnonzero(w <= 0)[0])
+        viol.append(("negative-weight", f"edge {k + 1} has weight {w[k]:g} "
+                                        f"(weights must be > 0)"))
+    loops = np.flatnonzero(ij[:, 0] == ij[:, 1])
+    if loops.size:
+        viol.append(("self-loop",
+                     f"edge {loops[0] + 1} is a self-loop at node "
+                     f"{ij[loops[0], 0] + base}"))
+    return ij, w, viol
