@@ -67,13 +67,19 @@ def _long_functions(tree, limit):
                 yield node.name, node.lineno, length
 
 
-def test_no_long_functions_in_methods():
-    """Functions of the design methods stay readable: at most 60 lines of
-    code (docstrings not counted)."""
-    found = [f"{_rel(f)}:{line} {name} ({n} lines)"
-             for f in sorted((PKG / "methods").glob("*.py"))
+def test_no_long_functions():
+    """Functions stay readable: at most 60 lines of code (docstrings not
+    counted), everywhere in the package, the command-line parser included."""
+    found = [f"{_rel(f)}:{line} {name} ({n} lines)" for f in SOURCES
              for name, line, n in _long_functions(ast.parse(f.read_text()), 60)]
     assert found == []
+
+
+def test_long_function_rule_counts_code_not_docstrings():
+    body = '    """A docstring\n' + "    of many lines\n" * 30 + '    """\n'
+    short = "def f():\n" + body + "    x = 1\n" * 60
+    long_ = "def g():\n" + body + "    x = 1\n" * 61
+    assert [n for n, _, _ in _long_functions(ast.parse(short + long_), 60)] == ["g"]
 
 
 @pytest.mark.parametrize("path", [p for p in SOURCES

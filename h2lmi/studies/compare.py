@@ -252,6 +252,30 @@ class Comparison:
         return f"<table><tr>{head}</tr>{body}</table><p>{foot}</p>"
 
 
+def _selected_methods(methods, kind, directed):
+    """The registry entries of ``methods`` (default: every method for
+    ``kind`` and the graph's direction), refused when malformed."""
+    if methods is None:
+        methods = directed_methods() if directed else available_methods(kind)
+    if isinstance(methods, str):
+        methods = [methods]
+    try:
+        names = list(methods)
+    except TypeError:
+        raise ParameterError(f"methods must be a sequence of method names, got "
+                             f"{methods!r}") from None
+    if any(not isinstance(n, str) or not n for n in names):
+        raise ParameterError(f"methods must be non-empty method names, got "
+                             f"{names!r}")
+    if not names:
+        raise ParameterError("methods is empty: name at least one method "
+                             f"({', '.join(available_methods(kind))})")
+    dup = sorted({n for n in names if names.count(n) > 1})
+    if dup:
+        raise ParameterError(f"method(s) named twice: {', '.join(map(str, dup))}")
+    return [get_method(n, kind) for n in names]
+
+
 def compare(problem: Problem, methods: Sequence[str] | None = None, *,
             progress: Callable[[str], object] | None = None,
             certificates: bool = True, **options: object) -> Comparison:
@@ -296,25 +320,7 @@ def compare(problem: Problem, methods: Sequence[str] | None = None, *,
     """
     kind = problem_kind(problem, "compare")
     directed = kind == "homogeneous" and problem.graph.directed
-    if methods is None:
-        methods = directed_methods() if directed else available_methods(kind)
-    if isinstance(methods, str):
-        methods = [methods]
-    try:
-        names = list(methods)
-    except TypeError:
-        raise ParameterError(f"methods must be a sequence of method names, got "
-                             f"{methods!r}") from None
-    if any(not isinstance(n, str) or not n for n in names):
-        raise ParameterError(f"methods must be non-empty method names, got "
-                             f"{names!r}")
-    if not names:
-        raise ParameterError("methods is empty: name at least one method "
-                             f"({', '.join(available_methods(kind))})")
-    dup = sorted({n for n in names if names.count(n) > 1})
-    if dup:
-        raise ParameterError(f"method(s) named twice: {', '.join(map(str, dup))}")
-    ms = [get_method(n, problem.kind) for n in names]
+    ms = _selected_methods(methods, kind, directed)
     options = {k: v for k, v in options.items() if v is not None}
     accepted = set().union(*(m.options(problem.kind, directed) for m in ms)) \
         if ms else set()

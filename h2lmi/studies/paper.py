@@ -134,20 +134,10 @@ class Reproduction:
         return "\n".join(lines)
 
 
-def reproduce(*, delta=1e-3, eta=1e-3):
-    """Recompute Section 5 of the paper.
-
-    Returns
-    -------
-    Reproduction
-    """
-    hom = builtin_problem("paper-homogeneous")
-    het = builtin_problem("paper-heterogeneous")
-    ho = design(hom, "riccati", delta=delta, eta=eta)
-    he = design(het, "riccati", delta=delta, eta=eta)
+def _homogeneous_rows(ho):
+    """Section 5.1's printed numbers next to the recipe's design ``ho``."""
     d = ho.design.data
-    l6 = he.design.data["lambda_max"]
-    rows = [
+    return [
         Row("homogeneous", "lambda_1", "0.6856", d["lambda_min"], 0.6856),
         Row("homogeneous", "lambda_6", "5.8245", d["lambda_max"], 5.8245),
         Row("homogeneous", "c_p", "0.0089", d["c_p"], 0.0089),
@@ -162,8 +152,13 @@ def reproduce(*, delta=1e-3, eta=1e-3):
         Row("homogeneous", "||T||_H2", "3.2966", ho.h2_norm, 3.2966),
         Row("homogeneous", "||T||_H2 below sqrt(289)", "17", ho.h2_norm, 17.0,
             relation="<"),
-        Row("heterogeneous", "lambda_6", "5.8245", l6, 5.8245),
     ]
+
+def _heterogeneous_rows(he, het):
+    """Section 5.2's printed numbers next to the recipe's design ``he`` of
+    the problem ``het``."""
+    l6 = he.design.data["lambda_max"]
+    rows = [Row("heterogeneous", "lambda_6", "5.8245", l6, 5.8245)]
     het_reg = het.regulation
     rows.append(Row("heterogeneous", "Pi_i (all i)", "[[1 0] [0 1] [0 0]]",
                     np.array([pg[0] for pg in het_reg]),
@@ -207,6 +202,21 @@ def reproduce(*, delta=1e-3, eta=1e-3):
         Row("heterogeneous", "||T||_H2 below sqrt(115)", "10.7238", he.h2_norm,
             10.7238, relation="<"),
     ]
+    return rows
+
+
+def reproduce(*, delta=1e-3, eta=1e-3):
+    """Recompute Section 5 of the paper.
+
+    Returns
+    -------
+    Reproduction
+    """
+    hom = builtin_problem("paper-homogeneous")
+    het = builtin_problem("paper-heterogeneous")
+    ho = design(hom, "riccati", delta=delta, eta=eta)
+    he = design(het, "riccati", delta=delta, eta=eta)
+    rows = _homogeneous_rows(ho) + _heterogeneous_rows(he, het)
     rep = Reproduction(tuple(rows), ho, he)
     object.__setattr__(rep, "_het_problem", het)
     return rep
