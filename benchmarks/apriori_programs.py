@@ -2,7 +2,8 @@
 
 Run ``python -m benchmarks.apriori_programs [--instances 30] [--save STEM]``.
 
-Collects every control-part program (:func:`h2lmi.evaluate.apriori._control_part`
+Collects every control-part program
+(:func:`h2lmi.evaluate.apriori_program._control_part`
 calls) that ``certified`` and the side certificates of ``riccati``,
 ``lmi-free`` and ``descent`` solve on the first ``--instances`` instances of
 ``benchmarks/specs/families.toml``, then solves each, with its floor
@@ -11,7 +12,7 @@ attempts and re-verification unchanged, by
 - ``cvxpy``: the previous formulation, kept here: symmetric cvxpy variables,
   ``Z >> floor I`` on PSD-typed Gram variables, the coefficient identities
   as full ``n x n`` equalities, compiled by cvxpy for Clarabel;
-- ``direct / 200``: :func:`h2lmi.evaluate.apriori.certificate_program`
+- ``direct / 200``: :func:`h2lmi.evaluate.apriori_program.certificate_program`
   (upper-triangle equalities, off-diagonal rows times ``sqrt 2``, one PSD
   cone per Gram matrix) passed to Clarabel directly, at most 200
   iterations (``SolverSettings.max_iter``);
@@ -47,6 +48,7 @@ def collect(instances, first=0):
     from h2lmi import design
     from h2lmi.batch.spec import load_spec
     from h2lmi.errors import H2LMIError
+    from h2lmi.studies.certificates import side_certificates
 
     cases = []
     orig = ap._control_part
@@ -66,7 +68,7 @@ def collect(instances, first=0):
                 try:
                     r = design(problem, method)
                     if method != "certified":
-                        ap.side_certificates(problem, r)
+                        side_certificates(problem, r)
                 except H2LMIError:
                     pass
     finally:
@@ -78,8 +80,8 @@ def previous_program(ft, lM, a, d, mus, qterm, onorm, floor):
     """The previous cvxpy formulation: ``(problem, unpack)``."""
     import cvxpy as cp
 
-    from h2lmi.evaluate.apriori import _pi_polynomial, mode_polynomial
     from h2lmi.evaluate.lukacs import gram_sizes, lukacs_coefficients
+    from h2lmi.evaluate.mode_family import _pi_polynomial, mode_polynomial
 
     n = ft.n
     D = max(d, 2) + 1
@@ -109,7 +111,7 @@ def previous_program(ft, lM, a, d, mus, qterm, onorm, floor):
 
 def _solve_with(variant, monkey):
     """Patch the control part's program and solver for one variant."""
-    import h2lmi.evaluate.apriori as ap
+    import h2lmi.evaluate.apriori_program as ap
     from h2lmi.errors import SolverError
     from h2lmi.linalg.conic import solve_conic
     from h2lmi.linalg.sdp import solve

@@ -6,11 +6,12 @@ STEM]``.
 For each families instance (``benchmarks/specs/families.toml``) whose
 ``descent`` design keeps ``A + l B F`` stable on the whole interval, the
 full-form control part of the certificate of its gains
-(:func:`h2lmi.evaluate.apriori._control_part`) at degrees 3 and 4, under
+(:func:`h2lmi.evaluate.apriori_program._control_part`) at degrees 3 and 4, under
 each variant of :data:`VARIANTS`:
 
-- ``balance``: ``"interval"`` (the current :func:`h2lmi.evaluate.apriori._balance`:
-  Gramians of :data:`~h2lmi.evaluate.apriori.BALANCE_POINTS` modes of
+- ``balance``: ``"interval"`` (the current
+  :func:`h2lmi.evaluate.apriori_program._balance`:
+  Gramians of :data:`~h2lmi.evaluate.apriori_program.BALANCE_POINTS` modes of
   ``[l_1, l_M]``) or ``"l_M"`` (the previous one: the mode at ``l_M`` only);
 - ``floor``: the first Gram floor relative to the program's scale (the
   current default is ``FIRST_FLOOR * rel_margin = 1e-10``; the previous one
@@ -47,7 +48,7 @@ DEGREES = (3, 4)
 def _variant(balance):
     """``_balance`` of the variant: the current one, or the mode at ``l_M``
     only (the previous one)."""
-    import h2lmi.evaluate.apriori as ap
+    import h2lmi.evaluate.apriori_program as ap
     real = ap._balance
     if balance == "l_M":
         ap._balance = lambda fam, l1, lM: real(fam, l1, lM, points=1)
@@ -81,7 +82,7 @@ def cases(first=0, count=40):
 
 def run(first=0, count=40, variants=VARIANTS, degrees=DEGREES, out=print):
     """One summary row per (variant, degree)."""
-    import h2lmi.evaluate.apriori as ap
+    import h2lmi.evaluate.apriori_program as ap
     from h2lmi.errors import H2LMIError
     from h2lmi.linalg.sdp import SolverSettings
 

@@ -29,7 +29,7 @@ line search asks for. ``--variants full-eig,kron``: the stability of every
 mode decided from the eigenvalues of its ``2n x 2n`` matrix (the code
 before :func:`h2lmi.protocols.paper.modes_hurwitz` used the triangular
 blocks; a test double) against the code. ``--variants full-grid,kron``: the
-interval grid of :func:`h2lmi.evaluate.apriori.stable_on_interval` tested
+interval grid of :func:`h2lmi.evaluate.mode_family.stable_on_interval` tested
 whole (the code before :func:`h2lmi.linalg.checks.all_hurwitz` stopped at
 the first unstable chunk; a test double) against the code. These doubles
 give the same numbers to the bit, so gamma must not move.
@@ -78,8 +78,8 @@ def _variant(name):
     if name == "full-eig":
         return patch.object(descent, "modes_hurwitz", _full_eig)
     if name == "full-grid":
-        from h2lmi.evaluate import apriori
-        return patch.object(apriori, "all_hurwitz", _whole_grid)
+        from h2lmi.evaluate import mode_family
+        return patch.object(mode_family, "all_hurwitz", _whole_grid)
     current = descent.descent_homogeneous
 
     def cascade(problem, initial, **options):

@@ -3,7 +3,7 @@
 Run ``python -m benchmarks.solver_threads [--families 10] [--dims]``.
 
 - Certificate programs: the conic programs of the side certificates
-  (:func:`h2lmi.evaluate.apriori.side_certificates`) of the ``riccati`` and
+  (:func:`h2lmi.studies.certificates.side_certificates`) of the ``riccati`` and
   ``lmi-free`` designs of the first ``--families`` instances of
   ``benchmarks/specs/families.toml`` (reduction and full form, every Gram
   floor tried) and those ``certified`` solves on them, each solved by
@@ -49,7 +49,7 @@ def certificate_programs(count=10):
     instances and of ``certified``'s own certificates (recorded as they are
     solved)."""
     from h2lmi.batch.spec import load_spec
-    from h2lmi.evaluate.apriori import side_certificates
+    from h2lmi.studies.certificates import side_certificates
 
     spec = load_spec(SPEC)
     seen, original = [], conic._clarabel

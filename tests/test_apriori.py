@@ -366,7 +366,7 @@ def test_stable_on_interval_margin():
     """A scalar agent x' = x + l u with F = -1/l0: A + l B F = 1 - l / l0 is
     stable exactly for l > l0; a margin asks 1 - l / l0 < -margin (1 + |1 -
     l / l0|)."""
-    from h2lmi.evaluate.apriori import stable_on_interval
+    from h2lmi.evaluate.mode_family import stable_on_interval
     agent = types.SimpleNamespace(A=np.array([[1.0]]), B=np.array([[1.0]]))
     F = np.array([[-1.0 / 0.5]])                      # stable for l > 0.5
     assert stable_on_interval(agent, F, 0.51, 2.0)

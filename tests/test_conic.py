@@ -9,8 +9,9 @@ from hypothesis import given, settings
 from hypothesis import strategies as st
 
 from h2lmi.errors import SolverError
-from h2lmi.evaluate.apriori import ModeFamily, certificate_program, mode_polynomial
+from h2lmi.evaluate.apriori_program import certificate_program
 from h2lmi.evaluate.lukacs import gram_sizes, lukacs_coefficients
+from h2lmi.evaluate.mode_family import ModeFamily, mode_polynomial
 from h2lmi.linalg.conic import (
     ConicProblem,
     _via_cvxpy,

@@ -133,10 +133,10 @@ def run_instance(spec_data, index, methods):
     list of dict
         One row per method, never raising for a failing design.
     """
-    from ..evaluate.apriori import side_certificates
     from ..evaluate.optimal import lower_bound
     from ..methods.registry import METHODS, design
     from ..methods.result import ratio_to_lower_bound
+    from ..studies.certificates import side_certificates
 
     spec = spec_from_dict(spec_data)
     inst = spec.instance_at(index)

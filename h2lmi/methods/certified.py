@@ -51,6 +51,7 @@ from ..errors import (
     RiccatiError,
 )
 from ..evaluate.apriori import DEFAULT_DEGREE, MAX_DEGREE, a_priori_certificate
+from ..evaluate.enclosure import spectra_of
 from ..linalg.are import control_are, control_gain, observer_gain, solve_fare
 from ..linalg.checks import first_unstable
 from ..linalg.lyap import solve_lyapunov_batched
@@ -194,7 +195,6 @@ def kalman_gains(problem):
         No filter regularisation of :data:`ETA_LADDER` gives a stabilizing
         ``F``.
     """
-    from ..evaluate.apriori import spectra_of
 
     agent = problem.agent
     node_sets = [spectral_nodes(s) for s in spectra_of(problem, None)]
@@ -501,7 +501,6 @@ def certified_homogeneous_design(problem, *, degree=DEFAULT_DEGREE, graphs=None,
         the candidates' bounds, the
         optimisation record and what was tried.
     """
-    from ..evaluate.apriori import spectra_of
     from ..linalg.sdp import SolverSettings
 
     degree = _check_degree(degree)

@@ -36,9 +36,9 @@ import numpy as np
 
 from .._validation import positive_int, positive_scalar
 from ..errors import CertificateError, H2LMIError, NumericalError, ParameterError
-from ..evaluate.apriori import stable_on_interval
 from ..evaluate.cascade import CascadeModes
 from ..evaluate.h2 import h2_cost
+from ..evaluate.mode_family import stable_on_interval
 from ..evaluate.optimal import agent_optimum, lower_bound
 from ..evaluate.posteriori import a_posteriori_certificate
 from ..linalg.are import control_gain, observer_gain, solve_care, solve_fare
@@ -488,7 +488,7 @@ def descent_homogeneous(problem, initial, *, max_starts=None, gain_cap=1e4,
     interval_margin : float, optional
         With ``interval``: ask for a spectral abscissa of ``A + l B F`` below
         ``-interval_margin (1 + ||A + l B F||_F)`` on the interval's grids
-        (:func:`h2lmi.evaluate.apriori.stable_on_interval`); starts without
+        (:func:`h2lmi.evaluate.mode_family.stable_on_interval`); starts without
         it are skipped like unstable ones.
     lb_rtol : float, optional
         Stop every run as soon as one reaches ``J <= (1 + lb_rtol) LB``

@@ -25,11 +25,11 @@ from ..errors import (
     ProblemFileError,
     os_error_text,
 )
-from ..evaluate.apriori import side_certificates
 from ..evaluate.optimal import lower_bound
 from ..methods.registry import available_methods, design, directed_methods, get_method
 from ..methods.result import ratio_to_lower_bound
 from ..model.problem import Problem
+from .certificates import side_certificates
 
 __all__ = ["Comparison", "Row", "compare"]
 
@@ -290,7 +290,7 @@ def compare(problem: Problem, methods: Sequence[str] | None = None, *,
         Called as ``progress(method)`` before each method runs.
     certificates : bool
         Also certify every homogeneous design's gains a priori (from the
-        graph's moments, :func:`h2lmi.evaluate.apriori.side_certificates`) and a
+        graph's moments, :func:`h2lmi.studies.certificates.side_certificates`) and a
         posteriori (from all eigenvalues): the ``a_priori_gamma`` and
         ``a_posteriori_gamma`` of each row.
     **options
