@@ -67,17 +67,19 @@ autosummary_context = {"public": [n for n in h2lmi.__all__ if n != "errors"]}
 
 
 def _public_alias(app, env, node, contnode):
-    """Resolve ``h2lmi.<module>.<name>`` of a public name to ``h2lmi.<name>``,
-    where the API reference documents it."""
+    """Resolve ``h2lmi.<module>.<name>[.<member>]`` of a public name to
+    ``h2lmi.<name>[.<member>]``, where the API reference documents it."""
     target = node.get("reftarget", "")
     if node.get("refdomain") != "py" or not target.startswith("h2lmi."):
         return None
-    head, _, name = target.rpartition(".")
-    if name not in autosummary_context["public"] or head == "h2lmi":
+    parts = target.split(".")[1:]
+    public = [i for i, p in enumerate(parts) if p in autosummary_context["public"]]
+    if not public or public[0] == 0:
         return None
     domain = env.get_domain("py")
     return domain.resolve_xref(env, node["refdoc"], app.builder, node["reftype"],
-                               f"h2lmi.{name}", node, contnode)
+                               "h2lmi." + ".".join(parts[public[0]:]), node,
+                               contnode)
 
 
 def setup(app):

@@ -13,18 +13,19 @@ dense copies are made only where an algorithm needs them (all eigenvalues).
 
 from __future__ import annotations
 
-import numbers
 from dataclasses import dataclass
 from functools import cached_property
 
 import numpy as np
 import scipy.sparse as sp
-import scipy.sparse.csgraph as csgraph
 import scipy.sparse.linalg as spla
 
 from .._validation import as_matrix, frozen
 from ..errors import GraphError, ParameterError
 from ..linalg.spectrum import all_eigenvalues, extreme_eigenvalue
+from .assumptions import block_violations, leader_row_violations
+from .edge_list import count, distinct_edges, edge_array, n_followers_of
+from .networkx_io import networkx_edges, networkx_order, to_networkx
 
 __all__ = ["Graph"]
 
@@ -103,7 +104,7 @@ class Graph:
         object.__setattr__(self, "directed", bool(self.directed))
         object.__setattr__(self, "L1", L1)
         object.__setattr__(self, "L2", L2)
-        violations = _block_violations(L1, L2, self.directed)
+        violations = block_violations(L1, L2, self.directed)
         if violations:
             raise GraphError(violations)
         _freeze_csr(L1)
@@ -134,7 +135,7 @@ class Graph:
         N = L.shape[0]
         if L.shape[1] != N:
             raise GraphError(f"the Laplacian must be square, got shape {L.shape}")
-        M = _n_followers(L, n_followers, "Laplacian")
+        M = n_followers_of(L, n_followers, "Laplacian")
         viol = []
         rows = np.abs(np.asarray(L.sum(axis=1)).ravel())
         scale = max(1.0, float(abs(L).max()) if L.nnz else 1.0)
@@ -150,7 +151,7 @@ class Graph:
             viol.append(("negative-weight",
                          f"Laplacian entry ({i + 1}, {j + 1}) is positive "
                          f"(a negative edge weight)"))
-        viol += _leader_row_violations(L[M:], M)
+        viol += leader_row_violations(L[M:], M)
         if viol:
             raise GraphError(viol)
         return cls(L[:M, :M], L[:M, M:], directed)
@@ -168,7 +169,7 @@ class Graph:
         if Adj.shape[1] != N:
             raise GraphError(f"the adjacency matrix must be square, got shape "
                              f"{Adj.shape}")
-        M = _n_followers(Adj, n_followers, "adjacency matrix")
+        M = n_followers_of(Adj, n_followers, "adjacency matrix")
         viol = []
         coo = Adj.tocoo()
         neg = np.flatnonzero(coo.data < 0)
@@ -179,7 +180,7 @@ class Graph:
         loops = np.flatnonzero(Adj.diagonal() != 0)
         if loops.size:
             viol.append(("self-loop", f"node {loops[0] + 1} has a self-loop"))
-        viol += _leader_row_violations(Adj[M:], M)
+        viol += leader_row_violations(Adj[M:], M)
         if viol:
             raise GraphError(viol)
         deg = np.asarray(Adj.sum(axis=1)).ravel()
@@ -211,9 +212,9 @@ class Graph:
             follower]`` is an error); both orientations of a pair may be
             given, with different weights.
         """
-        M, K = _count("n_followers", n_followers, 1), _count("n_leaders", n_leaders, 0)
+        M, K = count("n_followers", n_followers, 1), count("n_leaders", n_leaders, 0)
         N = M + K
-        ij, w, viol = _edge_array(edges, M, N, base)
+        ij, w, viol = edge_array(edges, M, N, base)
         is_leader = ij >= M
         if directed:
             return cls._directed_edges(ij, w, M, K, base, viol)
@@ -229,7 +230,7 @@ class Graph:
         # (follower, leader) = "follower receives from leader"
         lo = ij.min(axis=1)
         hi = ij.max(axis=1)
-        first = _distinct_edges(lo * N + hi, w, N, base)
+        first = distinct_edges(lo * N + hi, w, N, base)
         lo, hi, w = lo[first], hi[first], w[first]
         ff = hi < M
         rows = np.concatenate([lo[ff], hi[ff]])
@@ -252,7 +253,7 @@ class Graph:
         if viol:
             raise GraphError(viol)
         N = M + K
-        first = _distinct_edges(ij[:, 0] * N + ij[:, 1], w, N, base)
+        first = distinct_edges(ij[:, 0] * N + ij[:, 1], w, N, base)
         i, j, w = ij[first, 0], ij[first, 1], w[first]
         ff = j < M
         Aff = sp.csr_array((w[ff], (i[ff], j[ff])), shape=(M, M))
@@ -305,24 +306,7 @@ class Graph:
                [-1.,  2., -1.],
                [ 0., -1.,  2.]])
         """
-        followers, leaders = cls.networkx_order(G, leaders)
-        index = {v: k for k, v in enumerate(followers + leaders)}
-        lead = set(leaders)
-        rows = []
-        for u, v, data in G.edges(data=True):
-            if u == v:
-                raise GraphError(f"node {u!r} has a self-loop")
-            if u in lead and v in lead:
-                raise GraphError(f"edge ({u!r}, {v!r}) joins two leaders (leaders "
-                                 f"receive no information)")
-            w = 1.0 if weight is None else data.get(weight, 1.0)
-            if isinstance(w, (bool, np.bool_)) or not isinstance(w, numbers.Real):
-                raise GraphError(f"edge ({u!r}, {v!r}): weight {w!r} is not a "
-                                 f"number")
-            w = float(w)
-            rows.append((index[u], index[v], w))
-        edges = np.array(rows, dtype=float).reshape(-1, 3)
-        return cls.from_edges(edges, len(followers), len(leaders), base=0)
+        return cls.from_edges(*networkx_edges(G, leaders, weight), base=0)
 
     @staticmethod
     def networkx_order(G, leaders):
@@ -335,28 +319,7 @@ class Graph:
             ``G`` is not an undirected simple networkx graph, or a leader is
             not a node of ``G`` or is listed twice.
         """
-        nx = _networkx()
-        if not isinstance(G, nx.Graph):
-            raise GraphError(f"from_networkx needs a networkx.Graph, got "
-                             f"{type(G).__name__}")
-        if G.is_directed():
-            raise GraphError("the networkx graph is directed; h2lmi's follower "
-                             "graphs are undirected (use nx.Graph, or "
-                             "G.to_undirected() if every arc has its reverse)")
-        if G.is_multigraph():
-            raise GraphError("the networkx graph is a multigraph; merge parallel "
-                             "edges into one weighted edge first")
-        if isinstance(leaders, (str, bytes)) or not hasattr(leaders, "__iter__"):
-            leaders = [leaders]
-        leaders = list(leaders)
-        missing = [v for v in leaders if v not in G]
-        if missing:
-            raise GraphError(f"leader(s) {', '.join(map(repr, missing[:3]))} are "
-                             f"not nodes of the graph")
-        if len(set(leaders)) != len(leaders):
-            raise GraphError("a leader is listed twice")
-        lead = set(leaders)
-        return [v for v in G.nodes if v not in lead], leaders
+        return networkx_order(G, leaders)
 
     def to_networkx(self, labels=None):
         """The graph as an undirected :class:`networkx.Graph` (needs ``L2``).
@@ -366,26 +329,12 @@ class Graph:
         ``weight`` is ``a_ij``. ``Graph.from_networkx(G, leaders=[v for v, r
         in G.nodes(data="role") if r == "leader"])`` gives this graph back.
         """
-        nx = _networkx()
         self._need_L2("to_networkx")
         if self.directed:
             raise GraphError("to_networkx exports undirected graphs; this one is "
                              "directed (a networkx.DiGraph export is not "
                              "implemented yet)")
-        M, K = self.n_followers, self.n_leaders
-        labels = list(range(M + K)) if labels is None else list(labels)
-        if len(labels) != M + K or len(set(labels)) != M + K:
-            raise GraphError(f"labels must be {M + K} distinct node names")
-        G = nx.Graph()
-        G.add_nodes_from(labels[:M], role="follower")
-        G.add_nodes_from(labels[M:], role="leader")
-        up = sp.triu(-self.L1, k=1).tocoo()
-        G.add_weighted_edges_from((labels[i], labels[j], float(w)) for i, j, w in
-                                  zip(up.row, up.col, up.data))
-        lf = (-self.L2).tocoo()
-        G.add_weighted_edges_from((labels[M + j], labels[i], float(w)) for i, j, w in
-                                  zip(lf.row, lf.col, lf.data))
-        return G
+        return to_networkx(self.L1, self.L2, labels)
 
     # ----------------------------------------------------------- properties
     @property
@@ -541,16 +490,6 @@ class Graph:
                              f"Laplacian), but the graph was given by L1 only")
 
 
-# ------------------------------------------------------------------ helpers
-def _networkx():
-    try:
-        import networkx
-    except ImportError:
-        raise ImportError("networkx graphs need the optional networkx: pip "
-                          "install 'h2lmi[graphs]'") from None
-    return networkx
-
-
 def _freeze_csr(X):
     """Make a CSR array immutable in place: its data, indices and indptr
     move to ``bytes`` buffers that cannot be made writeable again, so a
@@ -559,217 +498,3 @@ def _freeze_csr(X):
     X.data = frozen(X.data)
     X.indices = frozen(X.indices, X.indices.dtype)
     X.indptr = frozen(X.indptr, X.indptr.dtype)
-
-
-#: Most nodes a graph may have (sparse arrays of this size still fit in a
-#: few GB).
-MAX_NODES = 10**8
-
-
-def _count(name, value, minimum):
-    if isinstance(value, bool) or not isinstance(value, (int, np.integer)):
-        raise GraphError(f"{name} must be an integer, got {value!r}")
-    if value < minimum:
-        raise GraphError(f"{name} must be >= {minimum}, got {value}")
-    if value > MAX_NODES:
-        raise GraphError(f"{name} = {value} is more than h2lmi handles "
-                         f"({MAX_NODES:.0e} nodes)")
-    return int(value)
-
-
-def _ragged_edges(edges):
-    """Rows mixing ``[i, j]`` and ``[i, j, w]`` (weight 1 where omitted)."""
-    rows = []
-    try:
-        for row in edges:
-            row = list(row)
-            if len(row) not in (2, 3):
-                raise ValueError
-            rows.append([float(x) for x in row] + ([1.0] if len(row) == 2 else []))
-    except (TypeError, ValueError):
-        raise GraphError("edges must be a list of [i, j] or [i, j, weight] "
-                         "rows") from None
-    return np.array(rows).reshape(-1, 3)
-
-
-def _n_followers(L, n_followers, what):
-    N = L.shape[0]
-    if n_followers is not None:
-        M = _count("followers", n_followers, 1)
-        if M > N:
-            raise GraphError(f"{M} followers but the {what} has only {N} nodes")
-        return M
-    nnz_rows = np.diff(L.indptr)
-    nonzero = np.flatnonzero(nnz_rows)
-    M = int(nonzero[-1]) + 1 if nonzero.size else 0
-    if M == 0:
-        raise GraphError(f"the {what} is zero: no follower receives anything")
-    return M
-
-
-def _distinct_edges(key, w, N, base):
-    """Indices of the first occurrence of each edge ``key = a N + b``; an
-    edge given twice with different weights is a :class:`GraphError`."""
-    uniq, first = np.unique(key, return_index=True)
-    if uniq.size < key.size:
-        order = np.argsort(key, kind="stable")
-        ks, ws = key[order], w[order]
-        clash = np.flatnonzero((ks[1:] == ks[:-1]) & (ws[1:] != ws[:-1]))
-        if clash.size:
-            a, b = divmod(int(ks[clash[0]]), N)
-            raise GraphError(f"edge ({a + base}, {b + base}) is given twice "
-                             f"with different weights")
-    return first
-
-
-def _leader_row_violations(rows, M):
-    out = []
-    coo = rows.tocoo()
-    if coo.nnz:
-        k = int(np.argmin(coo.row))
-        out.append(("leader-receives",
-                    f"leader {coo.row[k] + M + 1} receives information from "
-                    f"node {coo.col[k] + 1}"))
-    return out
-
-
-def _unreachable(off, leader_links, scale):
-    """Followers with no directed path from a leader (information flows from
-    j to i where ``L1[i, j] < 0``)."""
-    M = off.shape[0]
-    rooted = leader_links > 1e-12 * scale
-    flow = sp.csr_array(sp.block_array(
-        [[sp.csr_array((1, 1)), sp.csr_array(rooted[None, :].astype(float))],
-         [sp.csr_array((M, 1)), sp.csr_array((off.T != 0).astype(float))]]))
-    seen = csgraph.breadth_first_order(flow, 0, directed=True,
-                                       return_predecessors=False)
-    reached = np.zeros(M + 1, bool)
-    reached[seen] = True
-    return np.flatnonzero(~reached[1:])
-
-
-def _block_violations(L1, L2, directed=False):
-    M = L1.shape[0]
-    viol = []
-    scale = max(1.0, float(abs(L1).max()) if L1.nnz else 1.0)
-    asym = (L1 - L1.T).tocoo()
-    big = np.flatnonzero(np.abs(asym.data) > 1e-12 * scale)
-    if big.size and not directed:
-        i, j = asym.row[big[0]], asym.col[big[0]]
-        viol.append(("follower-directed",
-                     f"the follower graph is directed: a_{{{i + 1},{j + 1}}} != "
-                     f"a_{{{j + 1},{i + 1}}} (follower {i + 1} and follower "
-                     f"{j + 1}); declare it directed (directed=True, "
-                     f"\"directed\": true in a problem file) if it is"))
-    off = sp.csr_array(L1 - sp.diags_array(L1.diagonal()))
-    off.eliminate_zeros()
-    coo = off.tocoo()
-    pos = np.flatnonzero(coo.data > 0)
-    if pos.size:
-        viol.append(("negative-weight",
-                     f"L1 entry ({coo.row[pos[0]] + 1}, {coo.col[pos[0]] + 1}) "
-                     f"is positive (a negative edge weight)"))
-    leader_links = np.asarray(L1.sum(axis=1)).ravel()
-    neg = np.flatnonzero(leader_links < -1e-12 * scale * M)
-    if neg.size:
-        viol.append(("not-laplacian",
-                     f"row {neg[0] + 1} of L1 sums to {leader_links[neg[0]]:g} < 0 "
-                     f"(diagonal smaller than the neighbour weights)"))
-    if directed:
-        lost = _unreachable(off, leader_links, scale)
-        if lost.size and np.any(leader_links > 1e-12 * scale):
-            viol.append(("follower-unreachable",
-                         "follower" + ("s " if lost.size > 1 else " ")
-                         + ", ".join(str(k + 1) for k in lost[:5])
-                         + (" ..." if lost.size > 5 else "")
-                         + (" receive" if lost.size > 1 else " receives")
-                         + " from no leader, directly or through other followers "
-                           "(a directed path from a leader to every follower is "
-                           "needed: otherwise L1 is singular)"))
-    elif M > 1:
-        ncomp, _ = csgraph.connected_components(off, directed=False)
-        if ncomp > 1:
-            viol.append(("follower-disconnected",
-                         f"the follower graph is disconnected ({ncomp} "
-                         f"components)"))
-    if L2 is not None:
-        viol += _leader_block_violations(L2, leader_links, scale, M)
-    if not viol and not np.any(leader_links > 1e-12 * scale):
-        viol.append(("no-leader-link",
-                     "no follower receives from a leader, so L1 is singular"))
-    return viol
-
-
-def _leader_block_violations(L2, leader_links, scale, M):
-    """Assumption 1 on the leader block ``L2``: nonnegative weights, rows of
-    ``[L1 L2]`` summing to zero, every leader talking to some follower."""
-    viol = []
-    coo2 = L2.tocoo()
-    pos2 = np.flatnonzero(coo2.data > 0)
-    if pos2.size:
-        viol.append(("negative-weight",
-                     f"L2 entry ({coo2.row[pos2[0]] + 1}, "
-                     f"{coo2.col[pos2[0]] + 1}) is positive (a negative "
-                     f"edge weight)"))
-    mism = np.abs(leader_links + np.asarray(L2.sum(axis=1)).ravel())
-    badrow = np.flatnonzero(mism > 1e-12 * scale * max(M, 1))
-    if badrow.size:
-        viol.append(("not-laplacian",
-                     f"row {badrow[0] + 1} of [L1 L2] does not sum to zero"))
-    talks = np.diff(sp.csc_array(L2).indptr)
-    silent = np.flatnonzero(talks == 0)
-    if silent.size:
-        viol.append(("leader-isolated",
-                     "leader" + ("s " if silent.size > 1 else " ")
-                     + ", ".join(str(M + k + 1) for k in silent[:5])
-                     + (" ..." if silent.size > 5 else "")
-                     + " talk" + ("" if silent.size > 1 else "s")
-                     + " to no follower"))
-    if L2.shape[1] == 0:
-        viol.append(("no-leader-link", "the graph has no leaders"))
-    return viol
-
-
-def _edge_array(edges, M, N, base):
-    """``(ij, w, violations)`` of an edge list: 0-based end points, weights
-    (1 when not given) and the weight and self-loop violations; malformed
-    lists raise :class:`GraphError`."""
-    try:
-        e = np.asarray(edges, dtype=float)
-    except (TypeError, ValueError):
-        e = _ragged_edges(edges)
-    if e.size == 0:
-        e = e.reshape(0, 2)
-    if M > 10**6 and e.ndim == 2 and e.shape[0] < M:
-        # every follower needs an edge on its path to a leader: refuse a
-        # huge M before allocating anything of its size (small graphs get
-        # the specific diagnosis below)
-        raise GraphError(f"{M} followers need at least {M} edges to be "
-                         f"connected to the leaders (Assumption 1); the "
-                         f"edge list has {e.shape[0]}")
-    if e.ndim != 2 or e.shape[1] not in (2, 3):
-        raise GraphError(f"edges must have shape (E, 2) or (E, 3), got "
-                         f"{e.shape}")
-    if not np.all(np.isfinite(e)):
-        raise GraphError("edges contain NaN or Inf")
-    ij = e[:, :2]
-    if np.any(ij != np.round(ij)):
-        raise GraphError("edge end points must be integers")
-    ij = ij.astype(np.int64) - int(base)
-    w = e[:, 2] if e.shape[1] == 3 else np.ones(len(e))
-    viol = []
-    out = np.flatnonzero((ij < 0).any(axis=1) | (ij >= N).any(axis=1))
-    if out.size:
-        raise GraphError(f"edge {out[0] + 1} ({e[out[0], 0]:.0f}, "
-                         f"{e[out[0], 1]:.0f}) names a node outside "
-                         f"{base}..{N - 1 + base}")
-    if np.any(w <= 0):
-        k = int(np.flatnonzero(w <= 0)[0])
-        viol.append(("negative-weight", f"edge {k + 1} has weight {w[k]:g} "
-                                        f"(weights must be > 0)"))
-    loops = np.flatnonzero(ij[:, 0] == ij[:, 1])
-    if loops.size:
-        viol.append(("self-loop",
-                     f"edge {loops[0] + 1} is a self-loop at node "
-                     f"{ij[loops[0], 0] + base}"))
-    return ij, w, viol
