@@ -138,7 +138,7 @@ def test_devices_and_huge_files_are_refused(tmp_path, capsys):
     link.symlink_to("/dev/urandom")
     assert "not a regular file" in _one_line_exit(capsys, ["check", str(link)])
     from h2lmi.errors import ProblemFileError
-    from h2lmi.model.io import read_capped
+    from h2lmi.model.documents import read_capped
     big = tmp_path / "big.json"
     big.write_bytes(b" " * 2048)
     with pytest.raises(ProblemFileError, match="larger than"):

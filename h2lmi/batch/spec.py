@@ -418,7 +418,7 @@ def load_spec(path):
     >>> spec.instances, spec.methods
     (3, ('riccati', 'descent'))
     """
-    from ..model.io import parse_document, read_capped
+    from ..model.documents import parse_document, read_capped
 
     path = Path(path)
     raw = read_capped(path, "spec file")

@@ -413,7 +413,7 @@ def load_gains(path, problem=None):
     >>> saved.method, round(h2lmi.h2_cost(p, saved.F, saved.G).J, 3)
     ('riccati', 10.867)
     """
-    from ..model.io import parse_document, read_capped
+    from ..model.documents import parse_document, read_capped
 
     path = Path(path)
     raw = read_capped(path, "gains file", MAX_GAINS_BYTES)

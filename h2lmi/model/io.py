@@ -54,19 +54,16 @@ all or one per follower), ``"noise_amplitude"``, ``"t_final"`` and
 
 from __future__ import annotations
 
-import json
 import os
-import re
-import tomllib
 from importlib import resources
 from pathlib import Path
-
-import numpy as np
 
 from .._json import dumps
 from .._matlab import load_mat, save_mat
 from ..errors import InputError, ParameterError, ProblemFileError
+from .documents import parse_document, read_capped
 from .graph import Graph
+from .mat_tree import problem_tree_from_mat
 from .problem import Agent, HeterogeneousProblem, HomogeneousProblem, Leader
 
 __all__ = ["load_problem", "problem_from_dict", "save_problem", "problem_tree_from_mat",
@@ -283,77 +280,6 @@ def load_problem(source):
         raise
 
 
-#: Largest problem, spec or gains file read (a 10^6-follower edge list in
-#: JSON is about 40 MB).
-MAX_FILE_BYTES = 256 * 2**20
-#: Deepest nesting of arrays / tables accepted in a file (a problem file
-#: needs 4: document, agent, matrix, row).
-MAX_NESTING = 64
-
-
-def read_capped(path, what="file", limit=MAX_FILE_BYTES):
-    """The bytes of ``path``, refusing more than ``limit`` (reads at most
-    ``limit + 1`` bytes, so a device such as ``/dev/urandom`` or a FIFO
-    cannot make it run forever or exhaust memory).
-
-    Raises
-    ------
-    ProblemFileError
-        Unreadable, not a regular file, or too large.
-    """
-    path = Path(path)
-    try:
-        if path.exists() and not path.is_file():
-            raise ProblemFileError(f"{what} {path} is not a regular file")
-        with open(path, "rb") as fh:
-            data = fh.read(limit + 1)
-    except OSError as exc:
-        raise ProblemFileError(f"cannot read {path} ({what}): "
-                               f"{exc.strerror or exc}") from None
-    if len(data) > limit:
-        raise ProblemFileError(f"{what} {path} is larger than {limit // 2**20} MiB")
-    return data
-
-
-def _nesting(data):
-    """Deepest bracket nesting of JSON/TOML text, ignoring strings (a cheap
-    scan, so a deep document is refused before a recursive parser overflows
-    the stack)."""
-    text = data.decode("utf-8", errors="replace") if isinstance(data, bytes) else data
-    text = re.sub(r'"(?:[^"\\\n]|\\.)*"' + r"|'[^'\n]*'", "", text)
-    b = np.frombuffer(text.encode("utf-8"), dtype=np.uint8)
-    step = (np.isin(b, (ord("["), ord("{"))).astype(np.int64)
-            - np.isin(b, (ord("]"), ord("}"))))
-    return int(np.cumsum(step).max(initial=0))
-
-
-def parse_document(data, suffix, where):
-    """Parse JSON (``suffix == ".json"``) or TOML bytes.
-
-    Raises
-    ------
-    ProblemFileError
-        Syntax errors (with line and column), not UTF-8, nested deeper than
-        :data:`MAX_NESTING`.
-    """
-    if _nesting(data) > MAX_NESTING:
-        raise ProblemFileError(f"{where}: nested deeper than {MAX_NESTING} levels")
-    try:
-        if suffix == ".json":
-            return json.loads(data)
-        return tomllib.loads(data.decode("utf-8"))
-    except json.JSONDecodeError as exc:
-        raise ProblemFileError(f"{where}: invalid JSON at line {exc.lineno}, "
-                               f"column {exc.colno}: {exc.msg}") from None
-    except tomllib.TOMLDecodeError as exc:
-        raise ProblemFileError(f"{where}: invalid TOML: {exc}") from None
-    except UnicodeDecodeError:
-        raise ProblemFileError(f"{where}: not UTF-8 text") from None
-    except RecursionError:
-        raise ProblemFileError(f"{where}: nested too deeply") from None
-
-
-
 def builtin_problem(name):
     """One of the built-in problems (the paper's Section 5 examples).
 
@@ -424,81 +350,3 @@ def save_problem(problem, path):
     if suffix != ".json":
         raise ProblemFileError(f"{path}: problems are written as .json or .mat")
     path.write_text(dumps(problem.to_dict()) + "\n")
-
-
-_MAT_STRINGS = ("kind", "name", "description")
-_MAT_COUNTS = ("followers", "leaders")
-_MAT_SCALARS = ("noise_amplitude", "t_final", "sample_time")
-
-
-def _not_numbers(value):
-    """A MATLAB value that is not numeric: text, a logical, a struct or cell
-    of them (the schema never turns those into numbers)."""
-    if isinstance(value, list):
-        return any(_not_numbers(v) for v in value)
-    return (isinstance(value, (str, bool, dict))
-            or (isinstance(value, np.ndarray) and value.dtype.kind not in "iuf"))
-
-
-def _mat_number(where, value, integer):
-    x = None
-    if not _not_numbers(value) and not isinstance(value, list):
-        arr = np.asarray(value, dtype=float)
-        x = float(arr.ravel()[0]) if arr.size == 1 else None
-    if x is None or not np.isfinite(x) or (integer and x != round(x)):
-        raise ProblemFileError(f"{where} must be one "
-                               f"{'integer' if integer else 'number'}")
-    return int(x) if integer else x
-
-
-def _mat_numeric(where, value, *, cell_vectors):
-    """A numeric MATLAB value in schema form: a matrix as nested lists, or a
-    cell array as a list of matrices (``cell_vectors=False``: per-follower
-    ``E``) or of vectors (``True``: initial states, one per agent)."""
-    as_2d = lambda v: np.atleast_2d(np.asarray(v, dtype=float))  # noqa: E731
-    if _not_numbers(value):
-        raise ProblemFileError(f"{where} must be numeric (not text or a MATLAB "
-                               f"logical)")
-    try:
-        if isinstance(value, list):
-            return [np.ravel(as_2d(v)).tolist() if cell_vectors else as_2d(v).tolist()
-                    for v in value]
-        return as_2d(value).tolist()
-    except (TypeError, ValueError):
-        raise ProblemFileError(f"{where} must be numeric") from None
-
-
-def problem_tree_from_mat(tree, where="mat file"):
-    """The schema tree of a problem from the variables of a ``.mat`` file
-    (``h2lmi._matlab.load_mat``): counts and scalars become numbers,
-    char arrays strings, a single follower struct a one-element list.
-
-    Raises
-    ------
-    ProblemFileError
-        A variable of the wrong MATLAB type.
-    """
-    out = dict(tree)
-    for k in _MAT_STRINGS:
-        if k in out and not isinstance(out[k], str):
-            raise ProblemFileError(f"{where}: '{k}' must be a char array")
-    graph = out.get("graph")
-    if isinstance(graph, dict):
-        graph = dict(graph)
-        for k in _MAT_COUNTS:
-            if k in graph:
-                graph[k] = _mat_number(f"{where}: graph.{k}", graph[k], True)
-        out["graph"] = graph
-    if isinstance(out.get("followers"), dict):
-        out["followers"] = [out["followers"]]
-    sim = out.get("simulation")
-    if isinstance(sim, dict):
-        sim = dict(sim)
-        for k, v in sim.items():
-            here = f"{where}: simulation.{k}"
-            if k in _MAT_SCALARS:
-                sim[k] = _mat_number(here, v, False)
-            else:
-                sim[k] = _mat_numeric(here, v, cell_vectors=k != "E")
-        out["simulation"] = sim
-    return out
