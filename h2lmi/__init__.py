@@ -24,7 +24,7 @@ from .evaluate.h2cost import H2Cost
 from .evaluate.optimal import lower_bound
 from .evaluate.posteriori import a_posteriori_certificate
 from .linalg.sdp import SolverSettings
-from .methods.lmi_designs import lemma1_lmi
+from .methods.lmi_followers import lemma1_lmi
 from .methods.registry import available_methods, design
 from .methods.result import Design, Result, SavedGains, load_gains
 from .methods.riccati import paper_heterogeneous_design, paper_homogeneous_design

@@ -16,7 +16,7 @@ from .._validation import problem_kind
 from ..errors import H2LMIError, ParameterError
 from ..evaluate.h2 import h2_cost
 from ..model.problem import Problem
-from . import certified, descent, lmi_designs, peers
+from . import certified, descent, lmi_designs, lmi_followers, peers
 from .descent_directed import descent_directed
 from .result import Result
 from .riccati import (
@@ -209,17 +209,17 @@ METHODS = {
         "lmi", ("homogeneous", "heterogeneous"),
         "the paper's inequalities as LMIs, bound minimised over P, Q (and c_p)",
         homogeneous=lmi_designs.lmi_homogeneous_design,
-        heterogeneous=lmi_designs.lmi_heterogeneous_design),
+        heterogeneous=lmi_followers.lmi_heterogeneous_design),
     "lmi-free": Method(
         "lmi-free", ("homogeneous", "heterogeneous"),
         "the paper's bound with a free gain F = Z X^-1",
         homogeneous=lmi_designs.lmi_free_homogeneous_design,
-        heterogeneous=lmi_designs.lmi_free_heterogeneous_design),
+        heterogeneous=lmi_followers.lmi_free_heterogeneous_design),
     "certified": Method(
         "certified", ("homogeneous", "heterogeneous"),
         "the best a-priori certified bound: mode-dependent P(l), Kalman-type G",
         homogeneous=certified.certified_homogeneous_design,
-        heterogeneous=lmi_designs.certified_heterogeneous_design,
+        heterogeneous=lmi_followers.certified_heterogeneous_design,
         start=certified.kalman_gains),
     "li2017": Method(
         "li2017", ("homogeneous",),
