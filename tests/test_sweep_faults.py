@@ -102,14 +102,14 @@ def test_interrupt_stops_the_workers_and_keeps_finished_rows(tmp_path):
     no worker left behind, finished rows written."""
     import h2lmi.batch.sweep as sw
     out = tmp_path / "i.csv"
-    real = sw._local_results
+    real = sw.local_results
 
     def interrupted(tasks, workers):
         gen = real(tasks, workers)
         yield next(gen)
         gen.close()
         raise KeyboardInterrupt
-    sw._local_results = interrupted
+    sw.local_results = interrupted
     try:
         t0 = time.monotonic()
         with pytest.raises(KeyboardInterrupt):
@@ -117,7 +117,7 @@ def test_interrupt_stops_the_workers_and_keeps_finished_rows(tmp_path):
                       progress=False)
         assert time.monotonic() - t0 < 120
     finally:
-        sw._local_results = real
+        sw.local_results = real
     assert not _pool_workers()
     from h2lmi.batch.results import read_rows
     assert len(read_rows(out)) == 2
@@ -224,9 +224,9 @@ def test_dask_without_workers_ends_in_error_rows_not_a_hang(tmp_path, monkeypatc
     """The watchdog: when the scheduler reports no worker for
     WORKERLESS_SECONDS, the remaining tasks become error rows."""
     distributed = pytest.importorskip("distributed")
-    import h2lmi.batch.sweep as sw
-    monkeypatch.setattr(sw, "WORKERLESS_SECONDS", 0.3)
-    monkeypatch.setattr(sw, "POLL_SECONDS", 0.1)
+    import h2lmi.batch.executors as ex
+    monkeypatch.setattr(ex, "WORKERLESS_SECONDS", 0.3)
+    monkeypatch.setattr(ex, "POLL_SECONDS", 0.1)
     monkeypatch.setattr(distributed.Client, "scheduler_info",
                         lambda self, **k: {"workers": {}})
     t0 = time.monotonic()

@@ -30,7 +30,6 @@ another spec is refused rather than mixed.
 from __future__ import annotations
 
 import json
-import math
 import os
 import sys
 import time
@@ -38,17 +37,18 @@ from dataclasses import dataclass
 from pathlib import Path
 
 from .._environment import environment_key
-from .._processes import single_threaded_children
 from .._validation import positive_int
 from .._version import __version__
 from ..errors import (
-    ExecutorError,
-    H2LMIError,
     ParameterError,
     ProblemFileError,
     os_error_text,
 )
-from ..methods.details import summarise_reasons
+from .executors import (
+    dask_results,
+    local_results,
+)
+from .instance import error_text, run_instance
 from .results import normalise, read_rows, row_key, table_format, write_rows
 from .spec import SweepSpec, spec_from_dict
 
@@ -91,252 +91,6 @@ class SweepRun:
     def errors(self):
         """Rows with ``status == "error"``."""
         return tuple(r for r in self.rows if r["status"] == "error")
-
-
-# ------------------------------------------------------------------ workers
-def _nan_if_none(x):
-    return math.nan if x is None else x
-
-
-def _base_row(spec, inst):
-    p = dict(inst.params)
-    if spec.kind == "homogeneous":
-        n = int(p.get("n", -1))
-    else:
-        n = max((d[0] for d in p.get("dims", [])), default=-1)
-    return {"spec": spec.fingerprint, "h2lmi_version": __version__,
-            "environment": environment_key(), "instance": inst.index, "kind": spec.kind,
-            "family": p.get("family", ""), "followers": p.get("followers", -1),
-            "leaders": p.get("leaders", -1), "n": n,
-            "params": json.dumps(p, sort_keys=True)}
-
-
-def _error_text(exc):
-    text = " ".join(str(exc).split())
-    if isinstance(exc, H2LMIError):
-        return f"{type(exc).__name__}: {text}"
-    return f"internal error {type(exc).__name__}: {text}"
-
-
-def run_instance(spec_data, index, methods):
-    """Rows of instance ``index`` for ``methods`` (what a worker runs).
-
-    Parameters
-    ----------
-    spec_data : dict
-        :meth:`SweepSpec.to_dict` (plain data travels to workers).
-    index : int
-    methods : sequence of str
-
-    Returns
-    -------
-    list of dict
-        One row per method, never raising for a failing design.
-    """
-    from ..evaluate.optimal import lower_bound
-    from ..methods.registry import METHODS, design
-    from ..methods.result import ratio_to_lower_bound
-    from ..studies.certificates import side_certificates
-
-    spec = spec_from_dict(spec_data)
-    inst = spec.instance_at(index)
-    base = _base_row(spec, inst)
-    if inst.problem is None:
-        return [normalise({**base, "method": m, "status": "error",
-                           "error": inst.error}) for m in methods]
-    try:
-        lb = float(lower_bound(inst.problem))
-    except H2LMIError:
-        lb = math.nan
-    rows, done = [], []
-    for m in methods:
-        row = {**base, "method": m, "lower_bound": lb}
-        t0 = time.perf_counter()
-        # a method that takes starting gains starts from the designs this
-        # instance already has (as compare does)
-        opts = METHODS[m].with_starts(spec.kind, spec.options.get(m, {}), done)
-        try:
-            res = design(inst.problem, m, **opts)
-        except (KeyboardInterrupt, SystemExit):
-            raise
-        except BaseException as exc:  # a failing design is a row, not a crash
-            row.update(status="error", error=_error_text(exc),
-                       seconds=time.perf_counter() - t0)
-            rows.append(normalise(row))
-            continue
-        done.append(res)
-        data = res.design.data
-        J = res.J
-        row.update(status=res.status, gamma=res.gamma, J=J, h2_norm=res.h2_norm,
-                   J_rel_error=res.cost.rel_error, stable=res.stable,
-                   seconds=res.seconds,
-                   eval_seconds=res.eval_seconds,
-                   J_over_lower_bound=_nan_if_none(ratio_to_lower_bound(J, lb)),
-                   gamma_over_J=(res.gamma / J if 0 < J < math.inf else math.nan),
-                   solver_status=summarise_reasons(data.get("solver_statuses") or ()),
-                   stop_reason=str(data.get("stop_reason") or ""))
-        if spec.certificates:
-            try:
-                extra = side_certificates(inst.problem, res)
-            except (KeyboardInterrupt, SystemExit):
-                raise
-            except BaseException:   # the design row stands without them
-                extra = {}
-            row.update(a_priori_gamma=extra.get("a_priori_gamma"),
-                       a_posteriori_gamma=extra.get("a_posteriori_gamma"))
-        rows.append(normalise(row))
-    return rows
-
-
-# ---------------------------------------------------------------- executors
-#: Rounds of the local pool: all tasks; those lost with a crashed worker
-#: again in a fresh pool; then each remaining one alone (a task that kills
-#: its worker on its own is then the one that gets the error rows).
-POOL_ROUNDS = 3
-
-
-def _worker_init():  # pragma: no cover  (runs in the worker processes)
-    """Die with the parent (Linux ``PR_SET_PDEATHSIG``): a sweep killed with
-    ``kill -9`` leaves no orphaned workers behind."""
-    try:
-        import ctypes
-        import signal
-        ctypes.CDLL("libc.so.6", use_errno=True).prctl(1, signal.SIGKILL)
-    except (OSError, AttributeError):
-        pass
-
-
-def _stop_pool(pool):
-    """Shut ``pool`` down without waiting for running tasks (a Ctrl-C must
-    not wait for a long design to finish)."""
-    procs = list(getattr(pool, "_processes", {}).values())
-    pool.shutdown(wait=False, cancel_futures=True)
-    for p in procs:
-        if p.is_alive():
-            p.terminate()
-    for p in procs:
-        p.join(timeout=5)
-
-
-def _local_results(tasks, workers):
-    """Yield ``(task, (rows, exc))``; a worker that dies (killed, out of
-    memory) loses only its tasks, which run again in a fresh pool."""
-    import multiprocessing as mp
-    from concurrent.futures import ProcessPoolExecutor, as_completed
-    from concurrent.futures.process import BrokenProcessPool
-
-    pending = list(tasks)
-    for round_ in range(POOL_ROUNDS):
-        if not pending:
-            return
-        alone = round_ == POOL_ROUNDS - 1 and round_ > 0
-        batches = [[t] for t in pending] if alone else [pending]
-        lost = []
-        for batch in batches:
-            # spawn: no forked copies of BLAS or solver threads
-            pool = ProcessPoolExecutor(max_workers=1 if alone else workers,
-                                       mp_context=mp.get_context("spawn"),
-                                       initializer=_worker_init)
-            try:
-                # the pool spawns its workers at the first submit: one BLAS
-                # thread each when they share the cores (_processes)
-                with single_threaded_children(workers > 1):
-                    futures = {pool.submit(run_instance, *t): t for t in batch}
-                for fut in as_completed(futures):
-                    try:
-                        result = fut.result(), None
-                    except BrokenProcessPool as exc:
-                        if round_ < POOL_ROUNDS - 1:
-                            lost.append(futures[fut])
-                            continue
-                        result = None, exc
-                    except Exception as exc:   # pragma: no cover
-                        result = None, exc
-                    yield futures[fut], result
-            finally:
-                _stop_pool(pool)
-        pending = lost
-
-
-#: A Dask sweep gives up the remaining tasks (error rows) after this long
-#: without any worker.
-WORKERLESS_SECONDS = 60.0
-#: How often a Dask sweep checks on its workers while waiting.
-POLL_SECONDS = 2.0
-
-
-def _dask_results(tasks, workers, scheduler):
-    """Yield ``(task, (rows, exc))`` from dask.distributed. Every wait is
-    bounded: a task whose workers keep dying ends as KilledWorker (Dask's
-    ``allowed-failures``), and with no worker for WORKERLESS_SECONDS the
-    remaining tasks end as error rows instead of a hang."""
-    try:
-        from distributed import Client, LocalCluster, wait
-    except ImportError:
-        raise ParameterError("the dask executor needs dask.distributed (pip "
-                             "install distributed)") from None
-    cluster = None
-    try:
-        if scheduler:
-            try:
-                client = Client(scheduler, timeout="10s")
-            except (OSError, TimeoutError) as exc:
-                raise ParameterError(f"cannot reach the Dask scheduler "
-                                     f"{scheduler}: {exc}") from None
-        else:
-            try:
-                with single_threaded_children(workers > 1):
-                    cluster = LocalCluster(n_workers=workers, threads_per_worker=1,
-                                           processes=True, host="127.0.0.1",
-                                           dashboard_address=None)
-            except (KeyboardInterrupt, SystemExit):
-                raise
-            except Exception as exc:   # e.g. "Nanny failed to start."
-                raise ExecutorError(f"cannot start a local Dask cluster "
-                                    f"({type(exc).__name__}: {exc}); try "
-                                    f"--executor local") from None
-            client = Client(cluster)
-        with client:
-            futures = [client.submit(run_instance, *t, pure=False) for t in tasks]
-            where = {f.key: t for f, t in zip(futures, tasks)}
-            pending = set(futures)
-            last_worker = time.monotonic()
-            try:
-                while pending:
-                    try:
-                        done, pending = wait(pending, timeout=POLL_SECONDS,
-                                             return_when="FIRST_COMPLETED")
-                    except TimeoutError:     # nothing finished in POLL_SECONDS
-                        done = set()
-                    for fut in done:
-                        yield where[fut.key], _result_or_error(fut)
-                    if done:
-                        continue
-                    try:
-                        alive = bool(client.scheduler_info()["workers"])
-                    except Exception:  # the scheduler itself is gone
-                        alive = False
-                    now = time.monotonic()
-                    if alive:
-                        last_worker = now
-                    elif now - last_worker > WORKERLESS_SECONDS:
-                        exc = ExecutorError(f"no Dask worker for "
-                                            f"{WORKERLESS_SECONDS:.0f} s")
-                        for fut in list(pending):
-                            yield where[fut.key], (None, exc)
-                        pending = set()
-            finally:
-                client.cancel(futures)
-    finally:
-        if cluster is not None:
-            cluster.close()
-
-
-def _result_or_error(fut):
-    try:
-        return fut.result(), None
-    except Exception as exc:  # a crashed worker: record it per row
-        return None, exc
 
 
 # -------------------------------------------------------------------- sweep
@@ -547,8 +301,8 @@ def run_sweep(spec, out, *, executor="local", workers=None, scheduler=None,
         order = {m: k for k, m in enumerate(spec.methods)}
         try:
             if tasks:
-                results = (_local_results(tasks, workers) if executor == "local" else
-                           _dask_results(tasks, workers, scheduler))
+                results = (local_results(tasks, workers) if executor == "local" else
+                           dask_results(tasks, workers, scheduler))
                 computed = _collect(spec, out, results, done,
                                     _progress_bar(spec, len(tasks), progress))
         finally:
@@ -617,7 +371,7 @@ def _collect(spec, out, results, done, bar):
                 rows = [normalise({"spec": spec.fingerprint, "instance": i,
                                    "method": m, "kind": spec.kind,
                                    "status": "error",
-                                   "error": "worker failed: " + _error_text(exc)})
+                                   "error": "worker failed: " + error_text(exc)})
                         for m in methods]
             for r in rows:
                 done[row_key(r)] = r
