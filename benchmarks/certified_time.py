@@ -7,7 +7,7 @@ Run ``python -m benchmarks.certified_time [--first 0] [--count 30]
 ``certified`` refines its Kalman-route (and recipe) gains by a descent on
 the exact J with the halving line search, then certifies them. That descent
 evaluates J and its gradient with the ``2n x 2n`` Kronecker solve of every
-mode (:func:`h2lmi.methods.descent.cost_and_gradient`); the "cascade"
+mode (:func:`h2lmi.evaluate.kron.cost_and_gradient`); the "cascade"
 variant (a test double of ``descent_homogeneous`` that drops
 ``evaluation="kron"`` where the refinement asks for it) uses the batched
 eigen-decomposition cascade (:class:`h2lmi.evaluate.cascade.CascadeModes`)
@@ -20,7 +20,7 @@ one process, alternately). The cascade is faster; it stays out of
 than fell, one of them to the common-``P`` fallback (benchmarks/README.md).
 
 ``--variants one-by-one,kron``: the Kronecker evaluation one gain pair per
-call (the code before :class:`h2lmi.methods.descent.KronModes` batched the
+call (the code before :class:`h2lmi.evaluate.kron.KronModes` batched the
 pairs a lockstep round evaluates; a test double) against the code.
 ``--variants eager,kron``: every evaluated pair's gradient solved with its
 ``J`` (the code before the adjoint solves were made lazy; a test double)
@@ -76,7 +76,8 @@ def _variant(name):
     if name == "eager":
         return patch.object(descent, "KronModes", _Eager)
     if name == "full-eig":
-        return patch.object(descent, "modes_hurwitz", _full_eig)
+        from h2lmi.evaluate import kron
+        return patch.object(kron, "modes_hurwitz", _full_eig)
     if name == "full-grid":
         from h2lmi.evaluate import mode_family
         return patch.object(mode_family, "all_hurwitz", _whole_grid)
@@ -95,7 +96,7 @@ _KRON_MODES = descent.KronModes
 
 
 class _OneByOne:
-    """:class:`~h2lmi.methods.descent.KronModes` of each pair on its own."""
+    """:class:`~h2lmi.evaluate.kron.KronModes` of each pair on its own."""
 
     def __init__(self, problem, Fs, Gs):
         self._each = [_KRON_MODES(problem, F[None], G[None]) for F, G in zip(Fs, Gs)]
@@ -106,7 +107,7 @@ class _OneByOne:
 
 
 class _Eager(_KRON_MODES):
-    """:class:`~h2lmi.methods.descent.KronModes` with the gradient of every
+    """:class:`~h2lmi.evaluate.kron.KronModes` with the gradient of every
     stable pair solved at once with ``J``."""
 
     def __init__(self, problem, Fs, Gs):

@@ -9,7 +9,7 @@ or ``python -m benchmarks.descent_time --gradients 20``, ``--target 40`` or
   certificate) as now, and of the previous version's path in the same run:
   starts from ``certified``, ``lmi-free``, ``riccati`` and ``lmi``, each
   start run alone with the Kronecker ``J`` + gradient
-  (:func:`h2lmi.methods.descent.cost_and_gradient`) and the halving line
+  (:func:`h2lmi.evaluate.kron.cost_and_gradient`) and the halving line
   search (``line_search="halve", evaluation="kron"`` reproduce the
   previous version's iterates). Also the probe schedule (``probe=60,
   keep=3``) and J / lower bound of each.

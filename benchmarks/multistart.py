@@ -10,9 +10,9 @@ is above ``threshold`` times the lower bound in
 starts than it uses: its own design, ``perturbed`` random multiplicative
 perturbations of it (each entry times ``1 + 0.5 N(0, 1)``, seeded by the
 instance), 10 Riccati scalings ``F0 / l`` with ``l`` from ``0.3 l_1`` to
-``3 l_M`` (:func:`h2lmi.methods.descent.riccati_starts`) and ``random`` starts
+``3 l_M`` (:func:`h2lmi.methods.descent_starts.riccati_starts`) and ``random`` starts
 independent of every design: LQG gains of random weights
-(:func:`h2lmi.methods.descent.random_lqg_starts`, seeded by the instance;
+(:func:`h2lmi.methods.descent_starts.random_lqg_starts`, seeded by the instance;
 what ``descent``'s ``random_starts`` option adds). Reported per instance:
 descent's J / lower bound, the best J / lower bound of any start, the best
 of the checked-in sweep (``results/sweep_families.parquet``, every method),

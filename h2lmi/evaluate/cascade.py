@@ -32,7 +32,7 @@ This is what ``descent`` optimises on. It is not a certified evaluation:
 its accuracy is that of the eigenvectors (``cond(V) * eps``), so gains whose
 eigenvector matrices are worse conditioned than :data:`COND_LIMIT` are
 flagged (``ok`` False) and the caller uses the Kronecker evaluation
-(:func:`h2lmi.methods.descent.cost_and_gradient`). The design's reported
+(:func:`h2lmi.evaluate.kron.cost_and_gradient`). The design's reported
 ``J`` and its certificate are always recomputed by :mod:`h2lmi.evaluate.h2`
 and :mod:`h2lmi.evaluate.posteriori` (tests/test_descent.py compares the
 two evaluations; benchmarks/descent_time.py times them).

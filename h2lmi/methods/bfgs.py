@@ -133,7 +133,7 @@ def bfgs_many(fg_many, x0s, **options):
         One :func:`bfgs` result per start, in order: the same iterates as
         :func:`bfgs` from each start alone when ``fg_many`` evaluates a
         point in a batch as ``fg`` does alone
-        (:class:`~h2lmi.methods.descent.KronModes` does, to the bit; the
+        (:class:`~h2lmi.evaluate.kron.KronModes` does, to the bit; the
         batched cascade can differ in the last bit, which moves some long
         runs: benchmarks/README.md, "What bounds descent"), except that
         once one run has reached ``target`` (an option) the others stop

@@ -344,7 +344,7 @@ def _refined_candidate(problem, F, G, opts):
 def _refine_at_cap(problem, F, G, cap, top, opts, interval, margin=None):
     """One refinement: descent from ``(F, G)`` and the Riccati-scaled starts
     under the gain cap ``cap`` (see :func:`_descend_and_certify`)."""
-    from .descent import riccati_starts
+    from .descent_starts import riccati_starts
 
     label = f"refined, cap {cap:.3g}" + _where(", interval-stable descent",
                                                 interval, margin)
@@ -634,7 +634,7 @@ def _descent_route(problem, opts):
     are not (benchmarks/apriori_certificates.py). When its gains leave ``A + l B F``
     unstable between the eigenvalues, the same descent keeps the interval
     stable."""
-    from .descent import riccati_starts
+    from .descent_starts import riccati_starts
     from .lmi_designs import lmi_free_homogeneous_design
 
     # the Kalman-route and recipe gains as those routes computed them

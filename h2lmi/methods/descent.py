@@ -8,15 +8,17 @@ section 1, and each ``J_i = tr(C X_i C^T)`` has the Levine-Athans gradient
 form of each mode (:class:`h2lmi.evaluate.cascade.CascadeModes`: ``n x n``
 Sylvester solves by eigen-decomposition, batched over modes and over
 starts), falling back on the ``2n x 2n`` Kronecker solve of
-:func:`cost_and_gradient` where eigenvectors are ill-conditioned. A BFGS
-iteration with a backtracking line search descends on ``J`` from every
-start, all starts advanced in lockstep (:func:`bfgs_many`); steps that make
-any mode unstable (``J = inf``) or push a gain beyond the gain-norm cap are
-rejected by backtracking. The infimum can need growing gains, so the result
+:func:`~h2lmi.evaluate.kron.cost_and_gradient` where eigenvectors are
+ill-conditioned. A BFGS iteration with a backtracking line search descends on
+``J`` from every start, all starts advanced in lockstep
+(:func:`~h2lmi.methods.bfgs.bfgs_many`); steps that make any mode unstable
+(``J = inf``) or push a gain beyond the gain-norm cap are rejected by
+backtracking. The infimum can need growing gains, so the result
 says when the cap is active. The function here takes its starting gains;
 the registered method (:func:`h2lmi.methods.registry.descent_method`)
-supplies the designs of other methods, and :func:`riccati_starts` adds
-Riccati-based scalings. The reported ``J`` is recomputed by the exact
+supplies the designs of other methods, and
+:func:`~h2lmi.methods.descent_starts.riccati_starts` adds Riccati-based
+scalings. The reported ``J`` is recomputed by the exact
 evaluation (:mod:`h2lmi.evaluate.h2`), never taken from the optimiser.
 
 Heterogeneous problems: ``J = sum_i (L1^2)_ii J_i(F_i, G_i)`` and each
@@ -38,13 +40,12 @@ from .._validation import positive_int, positive_scalar
 from ..errors import CertificateError, H2LMIError, NumericalError, ParameterError
 from ..evaluate.cascade import CascadeModes
 from ..evaluate.h2 import h2_cost
+from ..evaluate.kron import KronModes, cost_and_gradient, cost_and_gradient_many
 from ..evaluate.mode_family import stable_on_interval
 from ..evaluate.optimal import agent_optimum, lower_bound
 from ..evaluate.posteriori import a_posteriori_certificate
-from ..linalg.are import control_gain, observer_gain, solve_care, solve_fare
-from ..linalg.lyap import solve_lyapunov_batched
-from ..protocols.paper import mode_systems, modes_hurwitz
 from .bfgs import bfgs, bfgs_many
+from .descent_starts import random_lqg_starts, riccati_starts
 from .details import DescentDetails, OptimalFollowersDetails
 from .result import Design
 
@@ -52,195 +53,6 @@ __all__ = ["cost_and_gradient", "cost_and_gradient_many", "KronModes",
            "descent_homogeneous",
            "descent_heterogeneous", "riccati_starts", "random_lqg_starts", "bfgs",
            "bfgs_many"]
-
-
-def cost_and_gradient(problem, F, G):
-    """Exact ``J(F, G)`` and its gradient (homogeneous problems).
-
-    Returns
-    -------
-    J : float
-        ``inf`` when a mode is unstable (the gradient is then ``None``).
-    dF : (m, n) ndarray
-    dG : (n, r) ndarray
-
-    See Also
-    --------
-    cost_and_gradient_many : several gain pairs in one call.
-    KronModes : the same evaluation, gradients on request.
-    """
-    F, G = np.asarray(F, float), np.asarray(G, float)
-    return cost_and_gradient_many(problem, F[None], G[None])[0]
-
-
-def cost_and_gradient_many(problem, Fs, Gs):
-    """:func:`cost_and_gradient` of several gain pairs in one
-    :class:`KronModes` evaluation (the same numbers, to the bit, as one
-    pair at a time; tests/test_descent.py).
-
-    Parameters
-    ----------
-    Fs : (S, m, n) array_like
-    Gs : (S, n, r) array_like
-
-    Returns
-    -------
-    list of (J, dF, dG)
-        One :func:`cost_and_gradient` result per pair.
-    """
-    modes = KronModes(problem, Fs, Gs)
-    stable = np.flatnonzero(np.isfinite(modes.costs))
-    out = [(np.inf, None, None)] * len(modes.costs)
-    for s, (dF, dG) in zip(stable, modes.gradients(stable)):
-        out[s] = (float(modes.costs[s]), dF, dG)
-    return out
-
-
-class KronModes:
-    """The mode systems of several gain pairs by ``2n x 2n`` Kronecker
-    solves: ``J`` of every pair at once, gradients on request.
-
-    The stability test (from the triangular blocks,
-    :func:`h2lmi.protocols.paper.modes_hurwitz`) and the controllability
-    Gramians are batched LAPACK calls over the modes of all pairs; the
-    observability Gramians (the adjoint solves, half of the Kronecker work)
-    are solved only for the pairs whose gradient is asked for, so a rejected
-    line-search trial costs one solve per mode, not two
-    (benchmarks/certified_time.py ``--variants eager,kron``). Each matrix of
-    a stack is factored on its own, so every number is the same, to the bit,
-    as one pair at a time and as computing every gradient
-    (tests/test_descent.py).
-
-    Parameters
-    ----------
-    problem : HomogeneousProblem
-    Fs : (S, m, n) array_like
-    Gs : (S, n, r) array_like
-
-    Attributes
-    ----------
-    costs : (S,) ndarray
-        ``J`` of each pair, ``inf`` where a mode is unstable.
-    """
-
-    def __init__(self, problem, Fs, Gs):
-        Fs, Gs = np.asarray(Fs, float), np.asarray(Gs, float)
-        self._problem = problem
-        A, E, C = mode_systems(problem, Fs, Gs)          # (S, M, ..), C (S, p, 2n)
-        S, M = A.shape[:2]
-        idx = np.flatnonzero(np.all(modes_hurwitz(problem, Fs, Gs, A), axis=1))
-        self.costs = np.full(S, np.inf)
-        self._row = {int(s): j for j, s in enumerate(idx)}
-        self._A, self._E, self._C = A[idx], E[idx], C[idx]
-        if idx.size == 0:
-            return
-        k, nn = idx.size, A.shape[-1]
-        Ek = self._E.reshape(k * M, nn, -1)
-        X = solve_lyapunov_batched(self._A.reshape(k * M, nn, nn),
-                                   Ek @ np.swapaxes(Ek, -1, -2))
-        self._X = X.reshape(k, M, nn, nn)
-        for j, s in enumerate(idx):
-            Cs = self._C[j]
-            self.costs[s] = float(np.einsum("kii->", Cs @ self._X[j] @ Cs.T))
-
-    def gradients(self, index):
-        """``[(dF, dG)]`` of the pairs ``index`` (batch positions of stable
-        pairs): one batched adjoint solve for all of them."""
-        rows = [self._row[int(s)] for s in index]
-        if not rows:
-            return []
-        ag = self._problem.agent
-        n = ag.n
-        A, E, C, X = self._A[rows], self._E[rows], self._C[rows], self._X[rows]
-        k, M, nn = A.shape[0], A.shape[1], A.shape[-1]
-        Ck = np.repeat(C, M, axis=0)
-        Y = solve_lyapunov_batched(np.swapaxes(A.reshape(k * M, nn, nn), -1, -2),
-                                   np.swapaxes(Ck, -1, -2) @ Ck).reshape(k, M, nn, nn)
-        l = np.asarray(self._problem.graph.eigenvalues)[:, None, None]
-        B, C1, D1, D2 = ag.B, ag.C1, ag.D1, ag.D2
-        out = []
-        for j in range(k):
-            Gam = 2 * Y[j] @ X[j]                 # d J / d A_i
-            YE = 2 * Y[j] @ E[j]                  # d J / d E_i
-            CX = 2 * C[j] @ X[j]                  # d J / d C (per mode)
-            dF = (B.T @ (Gam[:, :n, n:] + l * Gam[:, n:, n:])).sum(axis=0) \
-                + D2.T @ CX[:, :, n:].sum(axis=0)
-            dG = ((Gam[:, n:, n:] - l * Gam[:, n:, :n]) @ C1.T
-                  - l**2 * YE[:, n:, :] @ D1.T).sum(axis=0)
-            out.append((dF, dG))
-        return out
-
-
-def riccati_starts(problem, count=4, span=(1.0, 1.0)):
-    """The Riccati-based starting gains ``F = -R2^{-1} B^T P0 / l``,
-    ``G = -Q0 C1^T R1^{-1}`` (``count`` values of ``l`` geometrically from
-    ``span[0] l_1`` to ``span[1] l_M``, and ``sqrt(mean l_i^2)``) as
-    ``(name, F, G)``; none when the single-agent Riccati equations have no
-    stabilizing solution."""
-    gr = problem.graph
-    try:
-        opt = agent_optimum(problem.agent)
-    except H2LMIError:
-        return []
-    lam = np.asarray(gr.eigenvalues)
-    ells = sorted(set(np.geomspace(span[0] * gr.lambda_min, span[1] * gr.lambda_max,
-                                   count).tolist()
-                      + [float(np.sqrt(np.mean(lam**2)))]))
-    return [(f"are/l={ell:.4g}", opt.F / ell, opt.G) for ell in ells]
-
-
-def random_lqg_starts(problem, count, seed=0):
-    """``count`` starting gain pairs that depend on no design: LQG gains of
-    random weights, for a wider search than the designs' neighbourhoods.
-
-    Draw ``k``: ``F = -(s_r R2)^{-1} B^T P / l`` with ``P`` the stabilizing
-    solution of the control Riccati equation with state weight ``C2^T C2 +
-    s_w W W^T`` and input weight ``s_r R2``, and ``G = -Q C1^T (s_q R1)^{-1}``
-    with ``Q`` that of the filter Riccati equation with ``E E^T + s_v V V^T``
-    and ``s_q R1``; ``W``, ``V`` standard normal ``n x n``, the four scales
-    log-uniform in ``[1e-2, 1e2]``, ``l`` log-uniform in ``[l_1, l_M]``. Draws
-    whose Riccati equations have no stabilizing solution are left out, so
-    fewer than ``count`` pairs may come back. On the families instances
-    whose best design is far from the lower bound, most such starts end at
-    the best minimum known and a few at lower ones than the designs' starts
-    reach (benchmarks/README.md, "Many starts on the hard families
-    instances").
-
-    Parameters
-    ----------
-    problem : HomogeneousProblem
-    count : int
-        Number of draws (>= 0).
-    seed : int
-        Seed of the draws (>= 0): the same seed, the same starts.
-
-    Returns
-    -------
-    list of (str, ndarray, ndarray)
-        ``("random k", F, G)``.
-    """
-    count = positive_int("random_starts", count, minimum=0)
-    seed = positive_int("seed", seed, minimum=0)
-    ag = problem.agent
-    rng = np.random.default_rng(seed)
-    lam = np.asarray(problem.graph.eigenvalues, dtype=float)
-    lo, hi = np.log(lam.min()), np.log(lam.max())
-    out = []
-    for k in range(count):
-        W = rng.standard_normal((ag.n, ag.n))
-        V = rng.standard_normal((ag.n, ag.n))
-        sw, sv, sr, sq = 10.0 ** rng.uniform(-2, 2, 4)
-        ell = float(np.exp(rng.uniform(lo, hi)))
-        try:
-            P = solve_care(ag.A, ag.B, ag.C2.T @ ag.C2 + sw * W @ W.T, sr * ag.R2,
-                           name="random start: P").X
-            Q = solve_fare(ag.A, ag.C1, ag.E @ ag.E.T + sv * V @ V.T, sq * ag.R1,
-                           name="random start: Q").X
-        except H2LMIError:
-            continue
-        out.append((f"random {k}", control_gain(ag.B, sr * ag.R2, P) / ell,
-                    observer_gain(ag.C1, sq * ag.R1, Q)))
-    return out
 
 
 class _GainVector:
@@ -269,8 +81,8 @@ class _GainVector:
 
     def fg_lazy(self, xs):
         """``(fs, gradients)`` for a list of points (the ``fg_many`` of
-        :func:`bfgs_many`, gradients on request): one batched cascade
-        evaluation, the Kronecker one for points whose eigenvectors are
+        :func:`~h2lmi.methods.bfgs.bfgs_many`, gradients on request): one
+        batched cascade evaluation, the Kronecker one for points whose eigenvectors are
         ill-conditioned (or all, with ``evaluation="kron"``);
         ``gradients(index)`` computes the gradients of those points only,
         from the Gramians of the same evaluation (:class:`KronModes` solves
@@ -370,7 +182,7 @@ INTERVAL_MARGIN = 1e-3
 
 def _run_starts(gv, cands, gain_cap, maxiter, probe, keep, options):
     """``[(name, bfgs result)]``: every start probed, the best continued
-    (all runs of a stage in lockstep, :func:`bfgs_many`)."""
+    (all runs of a stage in lockstep, :func:`~h2lmi.methods.bfgs.bfgs_many`)."""
     options = dict(options, cap=gain_cap, norms=gv.norms, project=gv.project,
                    precise=gv.precise if options.pop("precise", False) else None)
     run = lambda starts: bfgs_many(gv.fg_lazy, starts, **options)  # noqa: E731
@@ -455,8 +267,9 @@ def descent_homogeneous(problem, initial, *, max_starts=None, gain_cap=1e4,
     problem : HomogeneousProblem
     initial : sequence of (name, F, G)
         The starting gains (the registered method ``descent`` passes the
-        designs of other methods and :func:`riccati_starts`); unstable ones
-        and ones above ``gain_cap`` are skipped.
+        designs of other methods and
+        :func:`~h2lmi.methods.descent_starts.riccati_starts`); unstable ones and
+        ones above ``gain_cap`` are skipped.
     max_starts : int, optional
         Run from only this many of the lowest-cost candidates (default: all;
         the lowest starting cost is a poor predictor of the final one).
@@ -476,10 +289,10 @@ def descent_homogeneous(problem, initial, *, max_starts=None, gain_cap=1e4,
     evaluation : {"cascade", "kron"}
         What the optimiser evaluates: the batched cascade
         (:class:`~h2lmi.evaluate.cascade.CascadeModes`) or the Kronecker
-        solve of :func:`cost_and_gradient` for every point (the previous
-        version's; ``line_search="halve", evaluation="kron"`` repeat its
-        iterates). The result's ``gamma`` and ``J`` do not depend on it
-        beyond the iterates it leads to.
+        solve of :func:`~h2lmi.evaluate.kron.cost_and_gradient` for every
+        point (the previous version's; ``line_search="halve",
+        evaluation="kron"`` repeat its iterates). The result's ``gamma`` and
+        ``J`` do not depend on it beyond the iterates it leads to.
     interval : (float, float), optional
         Also keep ``A + l B F`` Hurwitz on a grid of this interval, not only
         at the eigenvalues of ``L1`` (a step leaving it is rejected like an

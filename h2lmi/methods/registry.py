@@ -16,7 +16,7 @@ from .._validation import problem_kind
 from ..errors import H2LMIError, ParameterError
 from ..evaluate.h2 import h2_cost
 from ..model.problem import Problem
-from . import certified, descent, lmi_designs, lmi_followers, peers
+from . import certified, descent, descent_starts, lmi_designs, lmi_followers, peers
 from .descent_directed import descent_directed
 from .result import Result
 from .riccati import (
@@ -105,7 +105,7 @@ class Method:
 #: Methods whose designs may seed ``descent``.
 START_METHODS = ("certified", "lmi-free", "riccati", "lmi")
 #: Those it starts from by default (plus the Riccati-based scalings of
-#: :func:`h2lmi.methods.descent.riccati_starts`); ``lmi`` is left out: on 60
+#: :func:`h2lmi.methods.descent_starts.riccati_starts`); ``lmi`` is left out: on 60
 #: families instances the best J from the other starts was within 7e-6 of
 #: the best from all (measured while developing the lockstep descent;
 #: ``benchmarks/descent_time.py --families`` compares the whole change with
@@ -157,14 +157,14 @@ def descent_method(problem, *, starts=DEFAULT_STARTS, initial=None,
     (:func:`h2lmi.methods.descent.descent_homogeneous`) from the designs of the
     ``starts`` methods, or from ``initial`` gains ``[(name, F, G), ...]``
     when given (plus the Kalman-route gains of ``certified``), plus
-    :func:`h2lmi.methods.descent.riccati_starts`.
+    :func:`h2lmi.methods.descent_starts.riccati_starts`.
 
     ``settings`` (a :class:`~h2lmi.linalg.sdp.SolverSettings`) goes to the LMI
     starting designs; the other options to the descent itself (``lb_rtol``:
     stop once a run is within this of the lower bound, 0 to run every
     start to the end). ``random_starts``: this many more starts that depend
     on no design, LQG gains of random weights drawn with ``seed``
-    (:func:`h2lmi.methods.descent.random_lqg_starts`): a wider, slower
+    (:func:`h2lmi.methods.descent_starts.random_lqg_starts`): a wider, slower
     search for instances whose designs all end far from the lower bound.
     ``precise``: a run whose line search the fast evaluation's rounding
     stops goes on with the refined ``J`` (slower; see
@@ -178,7 +178,7 @@ def descent_method(problem, *, starts=DEFAULT_STARTS, initial=None,
                              f"{', '.join(sorted(unknown))} (choose from "
                              f"{', '.join(START_METHODS)})")
     # validated (and drawn) before any starting design is computed
-    extra = descent.random_lqg_starts(problem, random_starts, seed)
+    extra = descent_starts.random_lqg_starts(problem, random_starts, seed)
     if initial is None:
         initial = _descent_starts(problem, starts, settings)
     else:
@@ -192,7 +192,7 @@ def descent_method(problem, *, starts=DEFAULT_STARTS, initial=None,
             initial += [("kalman", F, G) for _, F, G in
                         _descent_starts(problem, ("certified",), settings)]
     return descent.descent_homogeneous(
-        problem, list(initial) + descent.riccati_starts(problem) + extra,
+        problem, list(initial) + descent_starts.riccati_starts(problem) + extra,
         max_starts=max_starts, gain_cap=gain_cap, maxiter=maxiter, rel_gap=rel_gap,
         probe=probe, keep=keep, lb_rtol=lb_rtol, precise=precise)
 

@@ -1,6 +1,6 @@
 """Reading a document safely: files capped in size (devices and FIFOs refused),
 JSON and TOML parsed with a bounded nesting depth, every failure one
-ProblemFileError."""
+:class:`~h2lmi.errors.ProblemFileError`."""
 
 from __future__ import annotations
 

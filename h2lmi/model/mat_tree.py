@@ -1,4 +1,4 @@
-"""MATLAB problem files: the variables of a .mat file as the problem tree of the
+"""MATLAB problem files: the variables of a ``.mat`` file as the problem tree of the
 JSON / TOML schema (counts and scalars as numbers, cell arrays and struct
 arrays as lists, char arrays as strings)."""
 

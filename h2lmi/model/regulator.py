@@ -1,5 +1,6 @@
-"""The regulator equations of a heterogeneous follower: A Pi + B Gamma = Pi S,
-C2 Pi + D2 Gamma = R, solved and checked to a stated residual."""
+"""The regulator equations of a heterogeneous follower, ``A Pi + B Gamma =
+Pi S`` and ``C2 Pi + D2 Gamma = R``, solved and checked to a stated
+residual."""
 
 from __future__ import annotations
 
