@@ -166,7 +166,7 @@ def _balance(fam, lam_min, lam_max, points=BALANCE_POINTS):
     ``points`` geometrically spaced ``l`` in ``[l_1, l_M]`` (``points = 1``:
     ``l_M`` only) for the output weight and for ``Min`` (dual), each
     normalised to norm 1 and summed, then balanced as in
-    :meth:`h2lmi.methods.alternation.AgentView.balanced`. Identity when that
+    :meth:`h2lmi.methods.formulation.AgentView.balanced`. Identity when that
     fails."""
     n = fam.n
     modes = np.geomspace(lam_min, lam_max, points) if points > 1 else [lam_max]

@@ -123,7 +123,7 @@ class RiccatiFollowersDetails(Details):
 class AlternationDetails(Details):
     """An LMI alternation (``lmi``, ``lmi-free``, the common-``P`` bound):
     the best verified ``P``, ``Q`` and the alternation's record
-    (:meth:`h2lmi.methods.alternation.AlternationResult.info`)."""
+    (:meth:`h2lmi.methods.formulation.AlternationResult.info`)."""
 
     P: np.ndarray
     Q: np.ndarray
@@ -143,7 +143,7 @@ class AlternationDetails(Details):
 
     @classmethod
     def from_result(cls, res, graph, **extra):
-        """From an :class:`~h2lmi.methods.alternation.AlternationResult`."""
+        """From an :class:`~h2lmi.methods.formulation.AlternationResult`."""
         info = res.info()
         return cls(res.P, res.Q, info["iterations"], tuple(info["history"]),
                    info["decrease"], info["stop_reason"],

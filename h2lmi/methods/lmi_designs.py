@@ -50,8 +50,9 @@ from ..linalg.affine import bmat
 from ..linalg.are import control_are, control_gain, filter_are, observer_gain
 from ..linalg.checks import sym
 from ..linalg.sdp import SolverSettings
-from .alternation import Alternation, Formulation
+from .alternation import Alternation
 from .details import AlternationDetails
+from .formulation import Formulation
 from .result import Design
 from .riccati import (
     lemma9_sum,

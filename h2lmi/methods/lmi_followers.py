@@ -17,8 +17,9 @@ from ..linalg.affine import bmat
 from ..linalg.are import control_gain
 from ..linalg.checks import Certificate
 from ..linalg.sdp import SolverSettings
-from .alternation import Alternation, Formulation
+from .alternation import Alternation
 from .details import FollowersLMIDetails, summarise_reasons
+from .formulation import Formulation
 from .lmi_designs import inv_sym
 from .result import Design
 from .riccati import (
