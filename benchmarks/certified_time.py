@@ -88,7 +88,8 @@ def _variant(name):
             options = {k: v for k, v in options.items() if k != "evaluation"}
         return current(problem, initial, **options)
 
-    return patch.object(descent, "descent_homogeneous", cascade)
+    from h2lmi.methods import refinement
+    return patch.object(refinement, "descent_homogeneous", cascade)
 
 
 #: The code's evaluation (the doubles below wrap it while it is patched).

@@ -540,8 +540,8 @@ def test_interval_keeps_the_closed_loops_stable_between_the_eigenvalues():
     grid the certificate checks (``certified`` descends again so when its
     refinement's certificate is not applicable)."""
     from h2lmi.linalg.checks import first_unstable
-    from h2lmi.methods.certified import kalman_gains
     from h2lmi.methods.descent import descent_homogeneous, riccati_starts
+    from h2lmi.methods.reduction import kalman_gains
 
     problem = families_instance(44)
     g = problem.graph
@@ -567,7 +567,7 @@ def test_descent_reuses_the_kalman_gains_a_certified_design_records(hom):
     that design (as compare and sweeps do) starts from them instead of
     computing them again, and ends where it ends when it computes them
     (the same numbers, to the bit)."""
-    from h2lmi.methods.certified import kalman_gains
+    from h2lmi.methods.reduction import kalman_gains
     from h2lmi.methods.registry import METHODS
 
     cert = design(hom, "certified")

@@ -52,163 +52,36 @@ from ..errors import (
 )
 from ..evaluate.apriori import DEFAULT_DEGREE, MAX_DEGREE, a_priori_certificate
 from ..evaluate.enclosure import spectra_of
-from ..linalg.are import control_are, control_gain, observer_gain, solve_fare
-from ..linalg.checks import first_unstable
-from ..linalg.lyap import solve_lyapunov_batched
+from ..evaluate.h2 import h2_cost
+from ..evaluate.optimal import lower_bound
+from ..linalg.sdp import SolverSettings
+from ..model.graph import DENSE_EIG_LIMIT
+from .descent_starts import riccati_starts
 from .details import CertifiedDetails
+from .lmi_designs import certified_common_P_design, lmi_free_homogeneous_design
+from .reduction import (
+    ETA_LADDER,
+    KALMAN_GAIN_CAP,
+    optimise_reduction,
+    regularised_kalman_gain,
+    spectral_nodes,
+)
+from .refinement import (
+    TIGHT,
+    _descend_and_certify,
+    _refined_candidate,
+    _top_degree,
+    _where,
+    _with_interval_fallback,
+)
 from .result import Design
+from .riccati import paper_homogeneous_design
 
-__all__ = ["certified_homogeneous_design", "kalman_gains", "regularised_kalman_gain",
-           "reduction_cost", "optimise_reduction", "spectral_nodes"]
-
-#: Filter regularisations tried, relative to max(||E E^T||, ||A|| ||Q0||).
-ETA_LADDER = (1e-9, 1e-7, 1e-5, 1e-3)
-
-
-def regularised_kalman_gain(agent, eta_rel):
-    """``(G, Qe)`` of the filter Riccati equation with ``E E^T + eta I``."""
-    EE = agent.E @ agent.E.T
-    base = max(np.linalg.norm(EE, 2), 1e-300)
-    try:
-        Q0 = solve_fare(agent.A, agent.C1, EE, agent.R1, name="Q0").X
-        base = max(base, np.linalg.norm(agent.A, 2) * np.linalg.norm(Q0, 2))
-    except RiccatiError:
-        pass
-    eta = eta_rel * base
-    Qe = solve_fare(agent.A, agent.C1, EE + eta * np.eye(agent.n), agent.R1,
-                    name="Qt").X
-    G = observer_gain(agent.C1, agent.R1, Qe)
-    return G, Qe
-
-
-def spectral_nodes(spectrum):
-    """Nodes and weights standing for the eigenvalues of ``L1`` in the
-    reduction's cost: all eigenvalues (weight 1) when known, otherwise the
-    two-node Gauss rule of the moments (exact for polynomials of degree 3
-    in ``l``) plus ``l_1`` and ``l_M`` with zero weight (so stability is
-    enforced at the ends)."""
-    if spectrum.eigenvalues is not None:
-        lam = np.asarray(spectrum.eigenvalues, float)
-        return lam, np.ones_like(lam)
-    m = np.asarray(spectrum.moments[:4], float)
-    s = spectrum.lambda_max
-    mu = m / s ** np.arange(4)                    # moments of t = l / l_M
-    a0 = mu[1] / mu[0]
-    b1 = max(mu[2] / mu[0] - a0**2, 0.0)
-    if b1 <= 1e-14 * a0**2:
-        nodes, weights = np.array([a0]), np.array([mu[0]])
-    else:
-        a1 = (mu[3] - 2 * a0 * mu[2] + a0**2 * mu[1]) / (mu[0] * b1)
-        J = np.array([[a0, np.sqrt(b1)], [np.sqrt(b1), a1]])
-        nodes, V = np.linalg.eigh(J)
-        weights = mu[0] * V[0] ** 2
-    nodes = np.concatenate([nodes * s, [spectrum.lambda_min, spectrum.lambda_max]])
-    return nodes, np.concatenate([weights, [0.0, 0.0]])
-
-
-def reduction_cost(agent, M_, F, lam, w):
-    """``f(F) = sum_i w_i l_i^4 tr(M_ P_i)`` and its gradient.
-
-    ``P_i`` solves ``(A + l_i B F)^T P + P (A + l_i B F) + C2^T C2 / l_i^2 +
-    F^T R2 F = 0``; ``inf`` (and ``None``) when some ``A + l_i B F`` is not
-    Hurwitz."""
-    A, B, C2, R2 = agent.A, agent.B, agent.C2, agent.R2
-    Ai = A[None] + lam[:, None, None] * (B @ F)[None]
-    if first_unstable(Ai) is not None:
-        return np.inf, None
-    Wp = (C2.T @ C2)[None] / lam[:, None, None] ** 2 + (F.T @ R2 @ F)[None]
-    P = solve_lyapunov_batched(np.swapaxes(Ai, 1, 2), Wp)
-    X = solve_lyapunov_batched(Ai, np.broadcast_to(M_, Ai.shape))
-    c = w * lam**4
-    f = float(c @ np.einsum("ij,kji->k", M_, P))
-    PX = P @ X
-    grad = (2 * np.einsum("k,kij->ij", c * lam, B.T[None] @ PX)
-            + 2 * np.einsum("k,kij->ij", c, (R2 @ F)[None] @ X))
-    return f, grad
-
-
-def optimise_reduction(agent, M_, node_sets, *, gain_cap=1e4, maxiter=500):
-    """``F`` minimising the sum over ``node_sets`` (``(l, w)`` pairs) of the
-    reduction's cost, by BFGS from ``F = -R2^-1 B^T P0 / ell`` for several
-    ``ell`` (``P0`` the control Riccati solution); returns ``(F, f, info)``."""
-    from .descent import bfgs
-
-    m, n = agent.m, agent.n
-
-    def fg(x):
-        F = x.reshape(m, n)
-        tot, grad = 0.0, np.zeros((m, n))
-        for lam, w in node_sets:
-            f, g = reduction_cost(agent, M_, F, lam, w)
-            if not np.isfinite(f):
-                return np.inf, None
-            tot, grad = tot + f, grad + g
-        return tot, grad.ravel()
-
-    P0 = control_are(agent.A, agent.B, agent.C2.T @ agent.C2 + 1e-12 * np.eye(n)
-                     * max(np.linalg.norm(agent.C2, 2) ** 2, 1e-300), agent.R2,
-                     name="P0")
-    F0 = control_gain(agent.B, agent.R2, P0)
-    lam_all = np.concatenate([lam[w > 0] if np.any(w > 0) else lam
-                              for lam, w in node_sets])
-    ells = sorted(set(np.geomspace(lam_all.min(), lam_all.max(), 5).tolist()
-                      + [float(np.sqrt(np.mean(lam_all**2)))]))
-    starts = []
-    for ell in ells:
-        x0 = (F0 / ell).ravel()
-        f0 = fg(x0)[0]
-        if np.isfinite(f0) and np.linalg.norm(x0) <= gain_cap:
-            starts.append((f0, ell, x0))
-    if not starts:
-        raise CertificateError("certified: no stabilizing start F = -R2^-1 B^T "
-                               "P0 / l for the reduction")
-    starts.sort(key=lambda s: s[0])
-    best = None
-    for _, ell, x0 in starts[:2]:
-        res = bfgs(fg, x0, cap=gain_cap, norms=lambda x: (np.linalg.norm(x),),
-                   maxiter=maxiter, ftol=1e-13, gtol=1e-10, line_search="halve")
-        if best is None or res["f"] < best[1]["f"]:
-            best = (ell, res)
-    ell, res = best
-    return res["x"].reshape(m, n), res["f"], {
-        "iterations": res["iterations"], "stop_reason": res["stop_reason"],
-        "start_ell": ell, "history": res["history"]}
+__all__ = ["certified_homogeneous_design"]
 
 
 def _check_degree(degree):
     return positive_int("degree", degree, minimum=0, maximum=MAX_DEGREE)
-
-
-#: Gain cap of the reduction's optimisation of F (Kalman route).
-KALMAN_GAIN_CAP = 1e4
-
-
-def kalman_gains(problem):
-    """The Kalman route's gains without their certificate: ``G`` of the
-    (least regularised solvable) filter Riccati equation and ``F``
-    minimising the reduction's exact cost over the eigenvalues of ``L1``
-    (the gains ``certified`` starts from; a cheap start for ``descent``).
-
-    Raises
-    ------
-    CertificateError or RiccatiError
-        No filter regularisation of :data:`ETA_LADDER` gives a stabilizing
-        ``F``.
-    """
-
-    agent = problem.agent
-    node_sets = [spectral_nodes(s) for s in spectra_of(problem, None)]
-    last = None
-    for eta_rel in ETA_LADDER:
-        try:
-            G, _ = regularised_kalman_gain(agent, eta_rel)
-            M_ = (G @ agent.R1 @ G.T + (G @ agent.R1 @ G.T).T) / 2
-            F, _, _ = optimise_reduction(agent, M_, node_sets,
-                                         gain_cap=KALMAN_GAIN_CAP)
-            return F, G
-        except (CertificateError, RiccatiError) as exc:
-            last = exc
-    raise last
 
 
 def _kalman_candidate(problem, spectra, node_sets, degree, graphs, st, tried,
@@ -244,21 +117,11 @@ def _kalman_candidate(problem, spectra, node_sets, degree, graphs, st, tried,
     return None, None, None, None
 
 
-#: Gain caps of the refinement, relative to ``gain_cap``: a smaller cap
-#: gives a slightly higher J but gains whose certificate verifies more often.
-CAP_LADDER = (1.0, 0.1)
-#: Above this state dimension the full form (``2n x 2n`` blocks, Gram
-#: matrices of order ``2n (d/2 + 1)``) is certified at degree <= 2 only:
-#: its conic solves grow too slow above (benchmarks/apriori_programs.py).
-FULL_DEGREE_N = 4
 #: The recipe's gains are refined by descent when the best certified bound
 #: so far is above this times the lower bound or this times their exact J:
 #: there the recipe's gains can lead far lower than the Kalman route's
 #: (benchmarks/apriori_certificates.py).
 RICCATI_REFINE = 2.0
-#: A certificate within this relative distance of the a-posteriori bound
-#: (or of the lower bound) is not worth more work.
-TIGHT = 1e-3
 
 
 @dataclass(frozen=True)
@@ -286,125 +149,9 @@ class _Options:
     gains: dict = field(default_factory=dict)
 
 
-def _top_degree(problem, degree):
-    """The highest degree certified in the full form: ``degree``, at most 2
-    above :data:`FULL_DEGREE_N` states."""
-    return degree if problem.agent.n <= FULL_DEGREE_N else min(degree, 2)
-
-
-def _with_interval_fallback(descend_and_certify, opts):
-    """``descend_and_certify(interval)`` without an interval, and again with
-    ``opts.interval`` when its certificate was not applicable: descent sees
-    only the eigenvalues of L1, and when its gains leave ``A + l B F``
-    unstable between them it descends again keeping the whole interval
-    stable; not by default, since the constraint can steer other runs into
-    worse minima. When the interval-stable descent's gains do not certify
-    either, once more with a stability margin on the interval
-    (:data:`h2lmi.methods.descent.INTERVAL_MARGIN`). Each step is measured
-    in benchmarks/apriori_certificates.py. ``descend_and_certify(interval,
-    margin)``; returns ``(candidate or None, status)``."""
-    from .descent import INTERVAL_MARGIN
-
-    found, status = descend_and_certify(None, None)
-    if status == "not-applicable" and opts.interval is not None:
-        found, status = descend_and_certify(opts.interval, None)
-        if found is None and status != "descent-failed":
-            found, status = descend_and_certify(opts.interval, INTERVAL_MARGIN)
-    return found, status
-
-
-def _where(what, interval, margin):
-    """The record's words for a descent with ``interval`` and ``margin``."""
-    if interval is None:
-        return ""
-    return what + ("" if margin is None else f", margin {margin:g}")
-
-
-def _refined_candidate(problem, F, G, opts):
-    """Descent on the exact J from ``(F, G)`` under decreasing gain caps; each
-    result is certified in the full form at ``degree`` (or the lower degrees
-    :func:`h2lmi.evaluate.apriori.a_priori_certificate` falls back to); a verified
-    but loose one gets one try at degree 4. The first cap with a verified
-    certificate gives the candidate."""
-    degree, gain_cap = opts.degree, opts.gain_cap
-    base = 1.01 * float(max(np.linalg.norm(F), np.linalg.norm(G)))
-    top = _top_degree(problem, degree)
-    for rel in CAP_LADDER:
-        cap = max(gain_cap * rel, base)
-        found, _ = _with_interval_fallback(
-            lambda interval, margin, cap=cap: _refine_at_cap(
-                problem, F, G, cap, top, opts, interval, margin), opts)
-        if found is not None:
-            return found
-        if cap == base:
-            break
-    return None
-
-
-def _refine_at_cap(problem, F, G, cap, top, opts, interval, margin=None):
-    """One refinement: descent from ``(F, G)`` and the Riccati-scaled starts
-    under the gain cap ``cap`` (see :func:`_descend_and_certify`)."""
-    from .descent_starts import riccati_starts
-
-    label = f"refined, cap {cap:.3g}" + _where(", interval-stable descent",
-                                                interval, margin)
-    # the halving line search and the Kronecker evaluation, not descent's
-    # interpolation and cascade: faster, but its refinements ended higher
-    # more often than lower, some far higher (benchmarks/certified_time.py)
-    return _descend_and_certify(
-        problem, [("start", F, G)] + riccati_starts(problem), top, opts, label,
-        gain_cap=cap, maxiter=opts.maxiter, line_search="halve", evaluation="kron",
-        interval=interval, interval_margin=margin)
-
-
-def _descend_and_certify(problem, starts, top, opts, label, **options):
-    """:func:`~h2lmi.methods.descent.descent_homogeneous` from ``starts``
-    with ``options``, and the full-form certificate of its gains, once per
-    gains (``opts.refined``: descents from different starts can end at the
-    same gains). Returns ``(("refined", cert, F, G), "certified")`` or
-    ``(None, status)`` (``"descent-failed"``, or the certificate's status);
-    what failed is recorded in ``opts.tried`` under ``label``."""
-    from .descent import descent_homogeneous
-
-    try:
-        d = descent_homogeneous(problem, starts, **options)
-    except (CertificateError, NumericalError) as exc:
-        opts.tried.append(f"{label}: {exc}")
-        return None, "descent-failed"
-    key = (np.asarray(d.F).tobytes(), np.asarray(d.G).tobytes(), top)
-    if key in opts.refined:
-        opts.tried.append(f"{label}: the gains of an earlier refinement (its "
-                          f"result reused)")
-        return opts.refined[key]
-    opts.refined[key] = out = _certify_refined(problem, d, top, opts, label)
-    return out
-
-
-def _certify_refined(problem, d, top, opts, label):
-    """The full-form certificate of the refined design ``d`` (see
-    :func:`_descend_and_certify`)."""
-    st = opts.settings
-    # a_priori_certificate itself falls back to lower degrees
-    c = a_priori_certificate(problem, d.F, d.G, degree=top, form="full", settings=st)
-    if not c.certified:
-        opts.tried.append(f"{label}, degree {top}: {c.status}: {c.reason}")
-        return None, c.status
-    best = c
-    if best.gamma > (1 + TIGHT) * d.gamma and top < MAX_DEGREE \
-            and problem.agent.n <= FULL_DEGREE_N:
-        # degree MAX_DEGREE, without falling back to the degrees just tried
-        # (deterministic programs: repeating them gives the same results)
-        c = a_priori_certificate(problem, d.F, d.G, degree=MAX_DEGREE, form="full",
-                                 settings=st, lowest=top + 1)
-        if c.certified and c.gamma < best.gamma:
-            best = c
-    return ("refined", best, np.asarray(d.F), np.asarray(d.G)), "certified"
-
-
 def _riccati_gains(problem, tried):
     """The paper's recipe gains ``(F, G)`` (Theorem 8 with Remark 4), or
     ``None``."""
-    from .riccati import paper_homogeneous_design
     try:
         d = paper_homogeneous_design(problem)
     except (RiccatiError, CertificateError, NumericalError) as exc:
@@ -429,8 +176,6 @@ def _riccati_candidate(problem, F, G, degree, st, tried):
 def _exact_cost_or_none(problem, F, G):
     """The exact ``J`` of the gains when the graph is small enough for all
     eigenvalues (a screen: no certificate of the gains is below it)."""
-    from ..evaluate.h2 import h2_cost
-    from ..model.graph import DENSE_EIG_LIMIT
     if problem.graph.n_followers > DENSE_EIG_LIMIT:
         return None
     try:
@@ -441,7 +186,6 @@ def _exact_cost_or_none(problem, F, G):
 
 
 def _lower_bound_or_none(problem):
-    from ..evaluate.optimal import lower_bound
     try:
         return lower_bound(problem)
     except (RiccatiError, NumericalError):
@@ -501,7 +245,6 @@ def certified_homogeneous_design(problem, *, degree=DEFAULT_DEGREE, graphs=None,
         the candidates' bounds, the
         optimisation record and what was tried.
     """
-    from ..linalg.sdp import SolverSettings
 
     degree = _check_degree(degree)
     gain_cap = positive_scalar("gain_cap", gain_cap)
@@ -527,7 +270,6 @@ def certified_homogeneous_design(problem, *, degree=DEFAULT_DEGREE, graphs=None,
     common = None
     if not cands and graphs is None:
         # neither worked: the common-P LMI design, and descent from its gains
-        from .lmi_designs import certified_common_P_design
         common = certified_common_P_design(problem, settings=st)
         if refine:
             ref = _refined_candidate(problem, np.asarray(common.F),
@@ -634,8 +376,6 @@ def _descent_route(problem, opts):
     are not (benchmarks/apriori_certificates.py). When its gains leave ``A + l B F``
     unstable between the eigenvalues, the same descent keeps the interval
     stable."""
-    from .descent_starts import riccati_starts
-    from .lmi_designs import lmi_free_homogeneous_design
 
     # the Kalman-route and recipe gains as those routes computed them
     starts = [(name, *opts.gains[name]) for name in ("kalman", "riccati")

@@ -217,7 +217,7 @@ class CertifiedDetails(Details):
     tried: tuple
     design_seconds: float
     #: The Kalman route's gains ``(F, G)`` before certification or
-    #: refinement (:func:`h2lmi.methods.certified.kalman_gains`; ``None`` for
+    #: refinement (:func:`h2lmi.methods.reduction.kalman_gains`; ``None`` for
     #: graph families or when none exist): ``descent`` starts from them.
     kalman_gains: tuple | None = None
 

@@ -16,7 +16,15 @@ from .._validation import problem_kind
 from ..errors import H2LMIError, ParameterError
 from ..evaluate.h2 import h2_cost
 from ..model.problem import Problem
-from . import certified, descent, descent_starts, lmi_designs, lmi_followers, peers
+from . import (
+    certified,
+    descent,
+    descent_starts,
+    lmi_designs,
+    lmi_followers,
+    peers,
+    reduction,
+)
 from .descent_directed import descent_directed
 from .result import Result
 from .riccati import (
@@ -116,7 +124,7 @@ DEFAULT_STARTS = ("certified", "lmi-free", "riccati")
 def _descent_starts(problem, methods, settings):
     """``(name, F, G)`` of ``methods`` (failures skipped): each method's
     :attr:`Method.start` gains, or its design's (``certified``'s are its
-    Kalman-route gains, :func:`h2lmi.methods.certified.kalman_gains`: the
+    Kalman-route gains, :func:`h2lmi.methods.reduction.kalman_gains`: the
     certificate is not needed to start from them)."""
     out = []
     for name in methods:
@@ -220,7 +228,7 @@ METHODS = {
         "the best a-priori certified bound: mode-dependent P(l), Kalman-type G",
         homogeneous=certified.certified_homogeneous_design,
         heterogeneous=lmi_followers.certified_heterogeneous_design,
-        start=certified.kalman_gains),
+        start=reduction.kalman_gains),
     "li2017": Method(
         "li2017", ("homogeneous",),
         "peer: Li & Duan's observer-type protocol (LQR K, Riccati L, c = 1/l_1)",
