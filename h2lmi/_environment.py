@@ -32,8 +32,6 @@ def _blas():
     by owner: ``{"owner", "library", "version", "core",
     "threads"}``; ``None`` without threadpoolctl."""
     try:
-        import numpy  # noqa: F401  (load both BLAS libraries: threadpoolctl
-        import scipy.linalg  # noqa: F401  lists only what is loaded)
         from threadpoolctl import threadpool_info
     except ImportError:
         return None

@@ -19,11 +19,14 @@ variable.
 from __future__ import annotations
 
 import dataclasses
+import io
 import re
+import warnings
 from collections.abc import Mapping
 from pathlib import Path
 
 import numpy as np
+import scipy.sparse as sp
 
 from .errors import ProblemFileError, os_error_text
 
@@ -115,7 +118,6 @@ def _from_matlab(x, logical, where):
     reader is not used for the values: it casts complex data to real);
     ``where`` names the value in messages (``file: variable.field``)."""
     import scipy.io.matlab as smat
-    import scipy.sparse as sp
 
     if isinstance(x, smat.mat_struct):
         return {k: _from_matlab(getattr(x, k), getattr(logical, k), f"{where}.{k}")
@@ -157,8 +159,6 @@ def load_mat(path, data=None):
     ProblemFileError
         Not a MATLAB v4-v7.2 file (v7.3 files are HDF5: save with ``-v7``).
     """
-    import io
-    import warnings
 
     import scipy.io
 

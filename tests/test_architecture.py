@@ -123,3 +123,38 @@ def test_layout_page_names_every_module():
         if not re.search(rf"\b{re.escape(f.stem)}\b", layout):
             missing.append(str(rel))
     assert sorted(set(missing)) == []
+
+
+#: The imports allowed inside functions, and why: optional extras (pandas,
+#: pyarrow, networkx, mpmath, distributed), heavy libraries a command may
+#: never need (cvxpy, python-control, matplotlib, Clarabel, tqdm, scipy.io),
+#: and platform or run-time probes (fcntl, ctypes, scipy's bundled BLAS,
+#: threadpoolctl). Everything else, h2lmi's own modules above all, is
+#: imported at module level, where import-linter sees the layering.
+LAZY_IMPORTS = {
+    "pandas": "optional", "pyarrow": "optional", "pyarrow.parquet": "optional",
+    "networkx": "optional", "mpmath": "optional", "distributed": "optional",
+    "cvxpy": "heavy", "control": "heavy", "matplotlib": "heavy",
+    "matplotlib.figure": "heavy", "matplotlib.ticker": "heavy", "clarabel": "heavy",
+    "tqdm": "heavy", "tqdm.auto": "heavy", "scipy.io": "heavy",
+    "scipy.io.matlab": "heavy", "fcntl": "platform", "ctypes": "platform",
+    "scipy": "probe", "threadpoolctl": "probe",
+}
+
+
+def test_imports_inside_functions_are_optional_or_heavy():
+    found = []
+    for f in SOURCES:
+        for fn in ast.walk(ast.parse(f.read_text())):
+            if not isinstance(fn, ast.FunctionDef | ast.AsyncFunctionDef):
+                continue
+            for n in ast.walk(fn):
+                if isinstance(n, ast.ImportFrom):
+                    names = ["." * n.level + (n.module or "")]
+                elif isinstance(n, ast.Import):
+                    names = [a.name for a in n.names]
+                else:
+                    continue
+                found += [f"{_rel(f)}:{n.lineno} {m}" for m in names
+                          if m not in LAZY_IMPORTS]
+    assert found == []

@@ -4,7 +4,11 @@ every wait bounded."""
 
 from __future__ import annotations
 
+import multiprocessing as mp
+import signal
 import time
+from concurrent.futures import ProcessPoolExecutor, as_completed
+from concurrent.futures.process import BrokenProcessPool
 
 from .._processes import single_threaded_children
 from ..errors import (
@@ -29,7 +33,6 @@ def _worker_init():  # pragma: no cover  (runs in the worker processes)
     ``kill -9`` leaves no orphaned workers behind."""
     try:
         import ctypes
-        import signal
         ctypes.CDLL("libc.so.6", use_errno=True).prctl(1, signal.SIGKILL)
     except (OSError, AttributeError):
         pass
@@ -50,9 +53,6 @@ def _stop_pool(pool):
 def local_results(tasks, workers):
     """Yield ``(task, (rows, exc))``; a worker that dies (killed, out of
     memory) loses only its tasks, which run again in a fresh pool."""
-    import multiprocessing as mp
-    from concurrent.futures import ProcessPoolExecutor, as_completed
-    from concurrent.futures.process import BrokenProcessPool
 
     pending = list(tasks)
     for round_ in range(POOL_ROUNDS):

@@ -13,7 +13,11 @@ from .._version import __version__
 from ..errors import (
     H2LMIError,
 )
+from ..evaluate.optimal import lower_bound
 from ..methods.details import summarise_reasons
+from ..methods.registry import METHODS, design
+from ..methods.result import ratio_to_lower_bound
+from ..studies.certificates import side_certificates
 from .results import normalise
 from .spec import spec_from_dict
 
@@ -60,10 +64,6 @@ def run_instance(spec_data, index, methods):
     list of dict
         One row per method, never raising for a failing design.
     """
-    from ..evaluate.optimal import lower_bound
-    from ..methods.registry import METHODS, design
-    from ..methods.result import ratio_to_lower_bound
-    from ..studies.certificates import side_certificates
 
     spec = spec_from_dict(spec_data)
     inst = spec.instance_at(index)

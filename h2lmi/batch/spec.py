@@ -30,6 +30,7 @@ every machine and independent of the other instances and of the executor.
 from __future__ import annotations
 
 import hashlib
+import inspect
 import json
 import math
 from dataclasses import dataclass, field
@@ -40,6 +41,9 @@ import numpy as np
 
 from ..errors import InputError, ParameterError, ProblemFileError
 from ..methods.registry import available_methods, get_method
+from ..model import generate
+from ..model.documents import parse_document, read_capped
+from ..model.generate import GRAPH_FAMILIES, SWEEP_FAMILIES
 
 __all__ = ["SweepSpec", "load_spec", "spec_from_dict", "Instance",
            "HOMOGENEOUS_KEYS", "HETEROGENEOUS_KEYS"]
@@ -162,7 +166,6 @@ class SweepSpec:
     def instance_at(self, index):
         """Generate instance ``index``; an instance the generator cannot
         draw is returned with its error text instead of a problem."""
-        from ..model import generate
 
         params, rng = self.draw_params(index)
         kw = dict(params)
@@ -232,7 +235,6 @@ def _check_value(key, value, default):
             raise ParameterError(f"{where}: must be in [{lo:g}, {hi:g}], got "
                                  f"{value!r}")
     if key == "family":
-        from ..model.generate import SWEEP_FAMILIES
         if value not in SWEEP_FAMILIES:
             raise ParameterError(f"{where}: unknown graph family {value!r} "
                                  f"(choose from {', '.join(SWEEP_FAMILIES)})")
@@ -241,7 +243,6 @@ def _check_value(key, value, default):
 def _check_family_kind(where, kind, family):
     """Directed graph families make homogeneous problems only (the
     heterogeneous theory needs an undirected follower graph)."""
-    from ..model.generate import GRAPH_FAMILIES
     choices = family if isinstance(family, list) else [family]
     directed = [f for f in choices if f is not None and f not in GRAPH_FAMILIES]
     if kind == "heterogeneous" and directed:
@@ -257,7 +258,6 @@ def _check_option_types(where, method, function, options):
     and not be negative where the default is a number >= 0 (counts, seeds,
     tolerances, caps, regularisations: no method takes a negative one), so a
     bad value is refused before any instance runs, not once per instance."""
-    import inspect
     defaults = {k: p.default for k, p in inspect.signature(function).parameters.items()
                 if p.default is not inspect.Parameter.empty}
     for k, v in options.items():
@@ -418,7 +418,6 @@ def load_spec(path):
     >>> spec.instances, spec.methods
     (3, ('riccati', 'descent'))
     """
-    from ..model.documents import parse_document, read_capped
 
     path = Path(path)
     raw = read_capped(path, "spec file")

@@ -9,6 +9,8 @@ import numpy as np
 
 from .._validation import frozen
 from ..errors import ParameterError
+from ..linalg.spectrum import eigenvalues_below, low_fill
+from ..model.graph import DENSE_EIG_LIMIT, Graph
 
 __all__ = ["Spectrum", "spectra_of", "SPECTRUM_WIDENING"]
 
@@ -63,7 +65,6 @@ class Spectrum:
         """The spectrum data of a :class:`~h2lmi.model.graph.Graph` (no dense
         matrix; all eigenvalues only when ``eigenvalues`` is True, or by
         default when ``M <= DENSE_EIG_LIMIT``)."""
-        from ..model.graph import DENSE_EIG_LIMIT
 
         M = graph.n_followers
         l1, lM = graph.lambda_min, graph.lambda_max
@@ -90,7 +91,6 @@ def _proved_enclosure(L1, lo, hi):
     """``(lo, hi, how)``: the estimates proved by inertia counts on low-fill
     graphs (lowered / raised until the counts prove them), else unchanged
     with ``how = "lanczos"``."""
-    from ..linalg.spectrum import eigenvalues_below, low_fill
 
     M = L1.shape[0]
     if not low_fill(L1):
@@ -121,7 +121,6 @@ def _proved_enclosure(L1, lo, hi):
 def spectra_of(problem, graphs=None):
     """The :class:`Spectrum` of ``problem``'s graph, or of each graph (or
     ready spectrum) of a family ``graphs``."""
-    from ..model.graph import Graph
 
     if graphs is None:
         return [Spectrum.of(problem.graph)]

@@ -13,6 +13,7 @@ from __future__ import annotations
 
 import numpy as np
 
+from ..errors import CertificateError
 from ..linalg.checks import (
     Certificate,
     check_hurwitz,
@@ -194,7 +195,6 @@ def require(method, what, checks):
     CertificateError
         Naming each failed check with its value and threshold.
     """
-    from ..errors import CertificateError
 
     cert = Certificate(tuple(checks))
     if not cert.passed:

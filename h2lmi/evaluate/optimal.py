@@ -21,7 +21,7 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from ..errors import NumericalError
+from ..errors import NumericalError, ParameterError
 from ..linalg.are import control_gain, observer_gain, solve_care, solve_fare
 
 __all__ = ["AgentOptimum", "agent_optimum", "lower_bound"]
@@ -162,7 +162,6 @@ def lower_bound(problem):
     >>> round(h2lmi.lower_bound(h2lmi.builtin_problem("paper-homogeneous")), 4)
     2.9427
     """
-    from ..errors import ParameterError
 
     kind = getattr(problem, "kind", None)
     if kind not in ("homogeneous", "heterogeneous"):

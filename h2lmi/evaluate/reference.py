@@ -11,6 +11,9 @@ start, so the double-precision start only saves iterations.
 from __future__ import annotations
 
 import numpy as np
+import scipy.linalg as sla
+
+from ..protocols import get_protocol
 
 __all__ = ["mp_loop_cost", "mp_cost", "mp_full_cost", "mp_care", "mp_agent_optimum"]
 
@@ -54,7 +57,6 @@ def mp_cost(problem, F, G, *, protocol="paper", dps=40):
     through its Kronecker form. Other protocols use their double-precision
     mode systems (so their rounding, up to ``1e-9`` relative at gains
     ``~1e7``, stays in the reference)."""
-    from ..protocols import get_protocol
 
     proto = get_protocol(protocol, problem.kind)
     if problem.kind == "homogeneous" and proto.name == "paper":
@@ -193,9 +195,7 @@ def mp_full_cost(problem, F, G, *, protocol="paper", dps=40, max_states=80):
         Lyapunov operator is too ill-conditioned for a double-precision
         solve to be a contraction).
     """
-    import scipy.linalg as sla
 
-    from ..protocols import get_protocol
 
     mp = _mp()
     proto = get_protocol(protocol, problem.kind)
@@ -284,7 +284,6 @@ def mp_agent_optimum(agent, *, dps=60):
     ``mpmath.mpf``): Newton-refined Riccati solutions of the control and
     filter equations and ``tr(C2 Q C2^T) + tr(C1 Q P Q C1^T R1^{-1})``.
     The double-precision starts come from scipy, not from h2lmi."""
-    import scipy.linalg as sla
 
     mp = _mp()
     a = agent

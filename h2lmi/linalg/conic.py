@@ -25,7 +25,7 @@ import numpy as np
 import scipy.sparse as sp
 
 from ..errors import SolverError
-from .sdp import solver_panics
+from .sdp import solve, solver_panics
 
 __all__ = ["ConicProblem", "ConicSolution", "conic_solution", "triu_count",
            "triu_index", "triu_entries", "sym_from_triu", "triu_vector", "psd_scaling",
@@ -215,7 +215,6 @@ def _clarabel(prob, settings, what):
 def _via_cvxpy(prob, settings, what, cone_point=True):
     import cvxpy as cp
 
-    from .sdp import solve
 
     x = cp.Variable(prob.A.shape[1])
     r = prob.zero

@@ -11,6 +11,7 @@ from __future__ import annotations
 
 import contextlib
 import functools
+import importlib.util
 import warnings
 from dataclasses import dataclass, fields, replace
 
@@ -216,7 +217,6 @@ _MODULES = {"CLARABEL": "clarabel", "SCS": "scs"}
 def _is_installed(name):
     """Whether the solver ``name`` is available."""
     if name in _MODULES:
-        import importlib.util
         if importlib.util.find_spec(_MODULES[name]) is not None:
             return True
     return name in _installed_solvers()

@@ -24,6 +24,8 @@ iterative solvers that only multiply by ``L1`` (no dense ``M x M`` matrix):
 from __future__ import annotations
 
 import functools
+import glob
+import os
 
 import numpy as np
 import scipy.linalg as sla
@@ -179,8 +181,6 @@ def _two_stage():
     """``LAPACKE_dsyevd_2stage`` of the OpenBLAS bundled with scipy (32-bit
     integers), or ``None`` when this scipy build has no such library."""
     import ctypes
-    import glob
-    import os
 
     import scipy
 

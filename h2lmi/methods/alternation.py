@@ -33,7 +33,7 @@ from dataclasses import dataclass, field, replace
 import numpy as np
 
 from ..errors import NumericalError, SolverError
-from ..evaluate.inequalities import strictness_margin, trace_bound
+from ..evaluate.inequalities import require, strictness_margin, trace_bound
 from ..linalg.affine import Program, bmat, trace
 from ..linalg.are import observer_gain
 from ..linalg.checks import Certificate, sym
@@ -99,7 +99,6 @@ class Alternation:
         SolverError
             No LMI step could be verified and ``settings.fallback == "raise"``.
         """
-        from ..evaluate.inequalities import require
 
         t0 = time.perf_counter()
         ag0 = self.agent

@@ -21,7 +21,9 @@ from __future__ import annotations
 import numpy as np
 
 from .._validation import as_matrix, positive_scalar
+from ..errors import CertificateError
 from ..evaluate.h2 import h2_cost
+from ..evaluate.posteriori import a_posteriori_certificate
 from ..linalg.are import control_are, control_gain, filter_are, observer_gain
 from ..linalg.checks import Certificate, check_hurwitz
 from .details import Li2017Details, Qin2018Details
@@ -44,8 +46,6 @@ def _weight(name, value, default, agent):
 
 
 def _posteriori(problem, F, G, protocol, method):
-    from ..errors import CertificateError
-    from ..evaluate.posteriori import a_posteriori_certificate
     try:
         return a_posteriori_certificate(problem, F, G, protocol=protocol)
     except CertificateError as exc:

@@ -14,6 +14,7 @@ from ..evaluate.enclosure import spectra_of
 from ..linalg.are import control_are, control_gain, observer_gain, solve_fare
 from ..linalg.checks import first_unstable
 from ..linalg.lyap import solve_lyapunov_batched
+from .descent import bfgs
 
 __all__ = ["ETA_LADDER", "regularised_kalman_gain", "spectral_nodes",
            "reduction_cost", "optimise_reduction", "KALMAN_GAIN_CAP", "kalman_gains"]
@@ -89,7 +90,6 @@ def optimise_reduction(agent, M_, node_sets, *, gain_cap=1e4, maxiter=500):
     """``F`` minimising the sum over ``node_sets`` (``(l, w)`` pairs) of the
     reduction's cost, by BFGS from ``F = -R2^-1 B^T P0 / ell`` for several
     ``ell`` (``P0`` the control Riccati solution); returns ``(F, f, info)``."""
-    from .descent import bfgs
 
     m, n = agent.m, agent.n
 

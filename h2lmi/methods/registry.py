@@ -10,11 +10,12 @@ from __future__ import annotations
 import inspect
 import textwrap
 import time
-from dataclasses import dataclass
+from dataclasses import dataclass, fields
 
 from .._validation import problem_kind
 from ..errors import H2LMIError, ParameterError
 from ..evaluate.h2 import h2_cost
+from ..linalg.sdp import SolverSettings
 from ..model.problem import Problem
 from . import (
     certified,
@@ -103,9 +104,7 @@ class Method:
             self.function(kind, directed)).parameters.values())[1:]
         names = [p.name for p in params if p.kind is not p.VAR_KEYWORD]
         if any(p.kind is p.VAR_KEYWORD for p in params):
-            from dataclasses import fields
 
-            from ..linalg.sdp import SolverSettings
             names += [f.name for f in fields(SolverSettings)]
         return tuple(names)
 

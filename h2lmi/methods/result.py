@@ -37,6 +37,7 @@ from ..errors import (
 )
 from ..evaluate.h2cost import H2Cost
 from ..linalg.checks import Certificate
+from ..model.documents import parse_document, read_capped
 from ..protocols import PROTOCOLS, get_protocol
 from .details import Details
 
@@ -413,7 +414,6 @@ def load_gains(path, problem=None):
     >>> saved.method, round(h2lmi.h2_cost(p, saved.F, saved.G).J, 3)
     ('riccati', 10.867)
     """
-    from ..model.documents import parse_document, read_capped
 
     path = Path(path)
     raw = read_capped(path, "gains file", MAX_GAINS_BYTES)

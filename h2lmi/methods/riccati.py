@@ -36,6 +36,7 @@ from ..evaluate.inequalities import (
     theorem8_checks,
     trace_bound,
 )
+from ..evaluate.posteriori import a_posteriori_certificate
 from ..linalg.are import control_are, control_gain, filter_are, observer_gain
 from ..model.graph import DENSE_EIG_LIMIT
 from .details import DirectedRiccatiDetails, RiccatiDetails, RiccatiFollowersDetails
@@ -163,7 +164,6 @@ def directed_homogeneous_design(problem, *, delta=1e-3, eta=1e-3):
     full error system (:func:`h2lmi.evaluate.posteriori.a_posteriori_certificate`),
     re-verified.
     """
-    from ..evaluate.posteriori import a_posteriori_certificate
 
     delta = positive_scalar("delta", delta)
     eta = positive_scalar("eta", eta)

@@ -12,6 +12,8 @@ from __future__ import annotations
 
 import numpy as np
 import scipy.linalg as sla
+import scipy.sparse as sp
+from scipy.sparse.csgraph import connected_components
 
 from .._validation import random_generator
 from ..errors import AssumptionError, ParameterError
@@ -122,8 +124,6 @@ def _random_pairs(rng, M, p):
 def _connected(M, edges):
     if M == 1:
         return True
-    import scipy.sparse as sp
-    from scipy.sparse.csgraph import connected_components
     e = np.asarray(edges, dtype=np.int64).reshape(-1, 2)
     A = sp.coo_array((np.ones(len(e)), (e[:, 0], e[:, 1])), shape=(M, M))
     return connected_components(A, directed=False)[0] == 1

@@ -65,6 +65,7 @@ from .documents import parse_document, read_capped
 from .graph import Graph
 from .mat_tree import problem_tree_from_mat
 from .problem import Agent, HeterogeneousProblem, HomogeneousProblem, Leader
+from .scenario import Scenario
 
 __all__ = ["load_problem", "problem_from_dict", "save_problem", "problem_tree_from_mat",
            "graph_from_dict", "builtin_problem", "BUILTIN_PROBLEMS"]
@@ -204,7 +205,6 @@ def problem_from_dict(obj):
         raise ProblemFileError("'name' must be a string")
     scenario = None
     if "simulation" in obj:
-        from .scenario import Scenario
         scenario = Scenario.from_dict(_require_mapping("simulation", obj["simulation"]))
     if kind == "homogeneous":
         agent = _agent("agent", obj["agent"])

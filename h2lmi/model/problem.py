@@ -20,6 +20,7 @@ from dataclasses import dataclass, field
 from typing import ClassVar
 
 import numpy as np
+import scipy.linalg as sla
 
 from .._validation import DEFAULT_RTOL, as_matrix, tolerance
 from ..errors import (
@@ -438,7 +439,6 @@ class HeterogeneousProblem:
             ``A, B, E, C1, D1, C2, D2`` and the regulator solutions ``Pi``,
             ``Gamma`` as block-diagonal arrays.
         """
-        import scipy.linalg as sla
         out = {k: sla.block_diag(*[getattr(f, k) for f in self.followers])
                for k in _FIELDS}
         out["Pi"] = sla.block_diag(*[pg[0] for pg in self.regulation])

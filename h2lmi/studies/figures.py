@@ -11,6 +11,8 @@ from __future__ import annotations
 
 import contextlib
 import multiprocessing
+from concurrent.futures import ProcessPoolExecutor
+from concurrent.futures.process import BrokenProcessPool
 from dataclasses import dataclass
 from pathlib import Path
 
@@ -18,6 +20,15 @@ import numpy as np
 
 from .._processes import single_threaded_children
 from .._validation import positive_int, random_generator
+from ..errors import ExecutorError, H2LMIError
+from ..evaluate.h2 import h2_cost
+from ..evaluate.optimal import lower_bound
+from ..methods.registry import design
+from ..methods.riccati import directed_riccati_gains
+from ..model.io import builtin_problem
+from ..model.problem import HeterogeneousProblem, HomogeneousProblem
+from .compare import compare
+from .simulate import simulate
 from .style import (
     TIME_LABEL,
     decimate,
@@ -137,10 +148,6 @@ def _mc_sample(task):
     """One Monte Carlo sample: ``(sqrt(lower bound), {method: ||T||})``,
     ``nan`` where something failed (a top-level function: it runs in worker
     processes too)."""
-    from ..errors import H2LMIError
-    from ..evaluate.optimal import lower_bound
-    from ..methods.registry import design
-    from ..model.problem import HeterogeneousProblem, HomogeneousProblem
 
     problem, E, methods, options = task
     norms = dict.fromkeys(methods, np.nan)
@@ -193,10 +200,7 @@ def monte_carlo(problem, *, samples=100, seed=0, methods=None, amplitude=0.5,
     ExecutorError
         A worker process died (e.g. the main script is not importable).
     """
-    from concurrent.futures import ProcessPoolExecutor
-    from concurrent.futures.process import BrokenProcessPool
 
-    from ..errors import ExecutorError
 
     samples = positive_int("samples", samples)
     workers = positive_int("workers", workers)
@@ -274,8 +278,6 @@ def directed_figure(problem, descent=None, *, scales=None, title=None):
     plane, and the exact ``J`` of the directed Riccati recipe as its coupling
     gain ``c`` is scaled (the recipe's ``c = 1 / (2 min Re lambda)`` marked,
     ``descent``'s J as a line when given)."""
-    from ..evaluate.h2 import h2_cost
-    from ..methods.riccati import directed_riccati_gains
 
     lam = problem.graph.complex_eigenvalues
     F, G, _, _, c, re_min = directed_riccati_gains(problem)
@@ -376,10 +378,6 @@ def paper_figures(outdir, *, samples=100, seed=0, progress=None, workers=1,
         otherwise ``progress`` gets a line before the samples start (the
         command line shows the bar only on a terminal).
     """
-    from ..methods.registry import design
-    from ..model.io import builtin_problem
-    from .compare import compare
-    from .simulate import simulate
 
     samples = positive_int("samples", samples)
     random_generator(seed)              # a bad seed fails before any figure
