@@ -196,14 +196,14 @@ def tree(followers=1_000_000, leaders=3, share=0.3, degree=3, seed=0, exact=Fals
     t_graph = time.perf_counter() - t0
     p = HomogeneousProblem(ag, g)
     # gains: the Riccati recipe at this graph's l_1, l_M (Theorem 8)
-    from h2lmi.linalg.are import control_are, filter_are
+    from h2lmi.linalg.are import solve_care, solve_fare
     from h2lmi.methods.riccati import cp_star, theorem8_gains
     l1, lM = spec.lambda_min, spec.lambda_max
     c = cp_star(l1, lM)
     r_p = 2 * c * l1 - c**2 * l1**4
     I = np.eye(ag.n)
-    P = control_are(ag.A, ag.B, lM**4 * ag.C2.T @ ag.C2 + 1e-3 * I, ag.R2 / r_p)
-    Q = filter_are(ag.A, ag.C1, ag.E @ ag.E.T / l1**2 + 1e-3 * I, ag.R1)
+    P = solve_care(ag.A, ag.B, lM**4 * ag.C2.T @ ag.C2 + 1e-3 * I, ag.R2 / r_p).X
+    Q = solve_fare(ag.A, ag.C1, ag.E @ ag.E.T / l1**2 + 1e-3 * I, ag.R1).X
     F, G = theorem8_gains(ag, P, Q, c)
     t0 = time.perf_counter()
     cert = a_priori_certificate(p, F, G, degree=degree, graphs=[spec])

@@ -10,7 +10,7 @@ from hypothesis import strategies as st
 from h2lmi import Agent, Graph, HomogeneousProblem, design, h2_cost
 from h2lmi.errors import NumericalError
 from h2lmi.evaluate.optimal import agent_optimum, lower_bound
-from h2lmi.linalg.are import control_are, filter_are
+from h2lmi.linalg.are import solve_care, solve_fare
 
 from .reference_values import REFS, approx
 from .strategies import heterogeneous_problems, homogeneous_problems, moderate
@@ -25,7 +25,7 @@ def separation_terms(problem, F):
     (E, not E / l_1) and P_i the observability Gramians."""
     a = problem.agent
     R1inv = np.linalg.inv(a.R1)
-    Qt = filter_are(a.A, a.C1, a.E @ a.E.T, a.R1)
+    Qt = solve_fare(a.A, a.C1, a.E @ a.E.T, a.R1).X
     G = -Qt @ a.C1.T @ R1inv
     total = 0.0
     for li in problem.graph.eigenvalues:
@@ -133,7 +133,7 @@ def test_section_5_feasibility_by_construction(problem, stretch):
     a = problem.agent
     l1 = problem.graph.lambda_min
     try:
-        P0 = control_are(a.A, a.B, np.eye(a.n), a.R2)
+        P0 = solve_care(a.A, a.B, np.eye(a.n), a.R2).X
     except NumericalError:
         assume(False)
     K = P0 @ a.B @ np.linalg.solve(a.R2, a.B.T @ P0)
@@ -186,7 +186,7 @@ def test_section_8_corrected_P_equation_reproduces_printed_gains(het):
     """The printed P equation (A^T P + P A^T ... + C2 C2^T) does not give the
     printed F_i; the corrected one does."""
     a = het.followers[0]
-    P = control_are(a.A, a.B, a.C2.T @ a.C2 + 1e-3 * np.eye(3), a.R2)
+    P = solve_care(a.A, a.B, a.C2.T @ a.C2 + 1e-3 * np.eye(3), a.R2).X
     assert np.allclose(np.round(-a.B.T @ P, 4), [[-1.0005, -1.7329, -0.7326]])
 
 
@@ -198,7 +198,7 @@ def test_section_5_free_gain_valid_bound_one_shot(hom):
 
     from h2lmi.evaluate.inequalities import valid_bound
     a, g = hom.agent, hom.graph
-    Qt = filter_are(a.A, a.C1, a.E @ a.E.T, a.R1)
+    Qt = solve_fare(a.A, a.C1, a.E @ a.E.T, a.R1).X
     n, eps = a.n, 1e-9
     X = cp.Variable((n, n), symmetric=True)
     Z = cp.Variable((a.m, n))

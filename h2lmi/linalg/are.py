@@ -29,9 +29,9 @@ very ill-conditioned (a design's weights of 1e8), and a design's solution is
 re-verified afterwards anyway. :func:`h2lmi.evaluate.optimal.lower_bound` subtracts
 its effect.
 
-:func:`control_are` and :func:`filter_are` return the matrix;
-:func:`solve_care` / :func:`solve_fare` return a :class:`RiccatiSolution`
-with the bound.
+:func:`solve_care` (the control equation) and :func:`solve_fare` (the filter
+equation) are the one function per equation; each returns a
+:class:`RiccatiSolution`: the matrix ``X`` with its bound.
 """
 
 from __future__ import annotations
@@ -44,7 +44,7 @@ import scipy.linalg as sla
 from ..errors import RiccatiError
 from .checks import spectral_abscissa, sym
 
-__all__ = ["RiccatiSolution", "solve_care", "solve_fare", "control_are", "filter_are",
+__all__ = ["RiccatiSolution", "solve_care", "solve_fare",
            "care_residual", "stability_margin", "ARE_RTOL", "control_gain",
            "observer_gain"]
 
@@ -263,43 +263,10 @@ def solve_care(A, B, Q, R, *, name="P"):
     return RiccatiSolution(X, Y, error, rel_res, alpha, steps)
 
 
-def control_are(A, B, Q, R, *, name="P"):
-    """Stabilizing solution of ``A^T X + X A - X B R^{-1} B^T X + Q = 0``.
-
-    Parameters
-    ----------
-    A : (n, n) array
-    B : (n, m) array
-    Q : (n, n) symmetric array
-    R : (m, m) symmetric positive definite array
-    name : str
-        Used in error messages.
-
-    Returns
-    -------
-    X : (n, n) ndarray
-        Symmetric solution with ``A - B R^{-1} B^T X`` Hurwitz, refined by
-        Newton's method (see :func:`solve_care`).
-
-    Raises
-    ------
-    RiccatiError
-        See :func:`solve_care`.
-    """
-    return solve_care(A, B, Q, R, name=name).X
-
-
-def filter_are(A, C, W, R, *, name="Q"):
-    """Stabilizing solution of ``A Y + Y A^T - Y C^T R^{-1} C Y + W = 0``.
-
-    The dual of :func:`control_are`; ``A - Y C^T R^{-1} C`` is Hurwitz.
-    """
-    return control_are(np.asarray(A, float).T, np.asarray(C, float).T, W, R,
-                       name=name)
-
-
 def solve_fare(A, C, W, R, *, name="Q"):
-    """:func:`solve_care` for the filter equation (see :func:`filter_are`)."""
+    """Stabilizing solution of ``A Y + Y A^T - Y C^T R^{-1} C Y + W = 0``, the
+    dual of :func:`solve_care` (``A - Y C^T R^{-1} C`` Hurwitz), as a
+    :class:`RiccatiSolution` with its error bound."""
     return solve_care(np.asarray(A, float).T, np.asarray(C, float).T, W, R,
                       name=name)
 

@@ -47,7 +47,7 @@ from ..evaluate.inequalities import (
     valid_weights,
 )
 from ..linalg.affine import bmat
-from ..linalg.are import control_are, control_gain, filter_are, observer_gain
+from ..linalg.are import control_gain, observer_gain, solve_care, solve_fare
 from ..linalg.checks import sym
 from ..linalg.sdp import SolverSettings
 from .alternation import Alternation
@@ -256,13 +256,13 @@ def constructive_start(problem, *, alpha_factor=2.0, eta=None):
     """
     ag, gr = problem.agent, problem.graph
     l1 = gr.lambda_min
-    P0 = control_are(ag.A, ag.B, np.eye(ag.n), ag.R2, name="P0")
+    P0 = solve_care(ag.A, ag.B, np.eye(ag.n), ag.R2, name="P0").X
     F = -np.linalg.solve(ag.R2, ag.B.T @ P0) / l1
     alpha = alpha_factor * max(np.linalg.norm(ag.C2, 2)**2, 1.0) / l1**2
     EE = ag.E @ ag.E.T
     if eta is None:
         eta = 1e-6 * max(np.linalg.norm(EE, 2), 1e-12)
-    Qt = filter_are(ag.A, ag.C1, EE + eta * np.eye(ag.n), ag.R1, name="Qt")
+    Qt = solve_fare(ag.A, ag.C1, EE + eta * np.eye(ag.n), ag.R1, name="Qt").X
     return alpha * P0, Qt, F
 
 

@@ -24,7 +24,7 @@ from .._validation import as_matrix, positive_scalar
 from ..errors import CertificateError
 from ..evaluate.h2 import h2_cost
 from ..evaluate.posteriori import a_posteriori_certificate
-from ..linalg.are import control_are, control_gain, filter_are, observer_gain
+from ..linalg.are import control_gain, observer_gain, solve_care, solve_fare
 from ..linalg.checks import Certificate, check_hurwitz
 from .details import Li2017Details, Qin2018Details
 from .result import Design
@@ -85,9 +85,9 @@ def li2017_design(problem, *, c=None, Q_K=None, R_K=None, Q_L=None, R_L=None):
     R_K = _weight("R_K", R_K, np.eye(m), ag)
     Q_L = _weight("Q_L", Q_L, np.eye(n), ag)
     R_L = _weight("R_L", R_L, np.eye(r), ag)
-    P = control_are(ag.A, ag.B, Q_K, R_K, name="li2017: K")
+    P = solve_care(ag.A, ag.B, Q_K, R_K, name="li2017: K").X
     K = control_gain(ag.B, R_K, P)
-    Y = filter_are(ag.A, ag.C1, Q_L, R_L, name="li2017: L")
+    Y = solve_fare(ag.A, ag.C1, Q_L, R_L, name="li2017: L").X
     L = observer_gain(ag.C1, R_L, Y)
     cL = c * L
     post = _posteriori(problem, K, cL, "li2017", "li2017")
@@ -127,8 +127,8 @@ def qin2018_design(problem, *, Q=None, R=None, W=None, V=None):
         Rw = _weight("R", R, np.eye(a.m), a)
         Ww = _weight("W", W, np.eye(a.n), a)
         Vw = _weight("V", V, np.eye(a.r), a)
-        P = control_are(a.A, a.B, Qw, Rw, name=f"qin2018: {a.name}: P")
-        Qf = filter_are(a.A, a.C1, Ww, Vw, name=f"qin2018: {a.name}: Q")
+        P = solve_care(a.A, a.B, Qw, Rw, name=f"qin2018: {a.name}: P").X
+        Qf = solve_fare(a.A, a.C1, Ww, Vw, name=f"qin2018: {a.name}: Q").X
         Fs.append(control_gain(a.B, Rw, P))
         Gs.append(observer_gain(a.C1, Vw, Qf))
     F, G = tuple(Fs), tuple(Gs)

@@ -11,7 +11,7 @@ from ..errors import (
     RiccatiError,
 )
 from ..evaluate.enclosure import spectra_of
-from ..linalg.are import control_are, control_gain, observer_gain, solve_fare
+from ..linalg.are import control_gain, observer_gain, solve_care, solve_fare
 from ..linalg.checks import first_unstable
 from ..linalg.lyap import solve_lyapunov_batched
 from .descent import bfgs
@@ -103,9 +103,9 @@ def optimise_reduction(agent, M_, node_sets, *, gain_cap=1e4, maxiter=500):
             tot, grad = tot + f, grad + g
         return tot, grad.ravel()
 
-    P0 = control_are(agent.A, agent.B, agent.C2.T @ agent.C2 + 1e-12 * np.eye(n)
+    P0 = solve_care(agent.A, agent.B, agent.C2.T @ agent.C2 + 1e-12 * np.eye(n)
                      * max(np.linalg.norm(agent.C2, 2) ** 2, 1e-300), agent.R2,
-                     name="P0")
+                     name="P0").X
     F0 = control_gain(agent.B, agent.R2, P0)
     lam_all = np.concatenate([lam[w > 0] if np.any(w > 0) else lam
                               for lam, w in node_sets])

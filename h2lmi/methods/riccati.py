@@ -37,7 +37,7 @@ from ..evaluate.inequalities import (
     trace_bound,
 )
 from ..evaluate.posteriori import a_posteriori_certificate
-from ..linalg.are import control_are, control_gain, filter_are, observer_gain
+from ..linalg.are import control_gain, observer_gain, solve_care, solve_fare
 from ..model.graph import DENSE_EIG_LIMIT
 from .details import DirectedRiccatiDetails, RiccatiDetails, RiccatiFollowersDetails
 from .result import Design
@@ -120,8 +120,8 @@ def paper_homogeneous_design(problem, *, c_p=None, delta=1e-3, eta=1e-3):
     l_case = l1 if case == 1 else lM
     r_p = 2 * c * l_case - c**2 * l_case**4
     I = np.eye(ag.n)
-    P = control_are(A, B, lM**4 * C2.T @ C2 + delta * I, ag.R2 / r_p, name="P")
-    Q = filter_are(A, C1, E @ E.T / l1**2 + eta * I, ag.R1, name="Q")
+    P = solve_care(A, B, lM**4 * C2.T @ C2 + delta * I, ag.R2 / r_p, name="P").X
+    Q = solve_fare(A, C1, E @ E.T / l1**2 + eta * I, ag.R1, name="Q").X
     F, G = theorem8_gains(ag, P, Q, c)
     cert = theorem8_certificate(problem, P, Q, F, G, c, "riccati")
     gamma = paper_bound(problem, P, Q)
@@ -139,8 +139,8 @@ def directed_riccati_gains(problem, delta=1e-3, eta=1e-3):
     (no certificate)."""
     ag = problem.agent
     I = np.eye(ag.n)
-    P = control_are(ag.A, ag.B, ag.C2.T @ ag.C2 + delta * I, ag.R2, name="P")
-    Q = filter_are(ag.A, ag.C1, ag.E @ ag.E.T + eta * I, ag.R1, name="Q")
+    P = solve_care(ag.A, ag.B, ag.C2.T @ ag.C2 + delta * I, ag.R2, name="P").X
+    Q = solve_fare(ag.A, ag.C1, ag.E @ ag.E.T + eta * I, ag.R1, name="Q").X
     re_min = float(problem.graph.complex_eigenvalues.real.min())
     c = 1.0 / (2.0 * re_min)
     F, G = theorem8_gains(ag, P, Q, c)
@@ -191,8 +191,8 @@ def follower_riccati(agent, *, delta=1e-3, eta=1e-3, name="follower"):
     eta = positive_scalar("eta", eta)
     A, B, E, C1, C2 = agent.A, agent.B, agent.E, agent.C1, agent.C2
     I = np.eye(agent.n)
-    P = control_are(A, B, C2.T @ C2 + delta * I, agent.R2, name=f"{name}: P")
-    Q = filter_are(A, C1, E @ E.T + eta * I, agent.R1, name=f"{name}: Q")
+    P = solve_care(A, B, C2.T @ C2 + delta * I, agent.R2, name=f"{name}: P").X
+    Q = solve_fare(A, C1, E @ E.T + eta * I, agent.R1, name=f"{name}: Q").X
     F = control_gain(B, agent.R2, P)
     G = observer_gain(C1, agent.R1, Q)
     return F, G, P, Q, lemma1_trace(agent, P, Q), check_lemma1(agent, P, Q, F, G,
