@@ -132,7 +132,7 @@ class AprioriCertificate:
         return d
 
 
-def _nothing(status, degree, reason, spectra, t0):
+def _no_certificate(status, degree, reason, spectra, t0):
     return AprioriCertificate(None, status, degree, reason, tuple(spectra),
                               seconds=time.perf_counter() - t0)
 
@@ -213,15 +213,15 @@ def a_priori_certificate(problem, F, G, *, degree=DEFAULT_DEGREE, graphs=None,
     l1 = min(s.lambda_min for s in spectra)
     lM = max(s.lambda_max for s in spectra)
     if not l1 > 0:
-        return _nothing("failed", degree, f"the spectrum enclosure [{l1:.3g}, "
-                        f"{lM:.3g}] reaches 0", spectra, t0)
+        return _no_certificate("failed", degree, f"the spectrum enclosure "
+                               f"[{l1:.3g}, {lM:.3g}] reaches 0", spectra, t0)
     # stability on the whole interval is necessary for P(l) to exist
     if not stable_on_interval(agent, F, l1, lM):
-        return _nothing("not-applicable", degree, "A + l B F is not Hurwitz for "
-                        "some l in [l_1, l_M]", spectra, t0)
+        return _no_certificate("not-applicable", degree, "A + l B F is not "
+                               "Hurwitz for some l in [l_1, l_M]", spectra, t0)
     if first_unstable(agent.A + G @ agent.C1) is not None:
-        return _nothing("not-applicable", degree, "A + G C1 is not Hurwitz",
-                        spectra, t0)
+        return _no_certificate("not-applicable", degree,
+                               "A + G C1 is not Hurwitz", spectra, t0)
     # the requested degree first; when its proof fails, up to two lower ones
     # (cheaper and better conditioned)
     if lowest is not None:
@@ -237,7 +237,8 @@ def a_priori_certificate(problem, F, G, *, degree=DEFAULT_DEGREE, graphs=None,
     if not found:
         status = "failed" if any(s == "failed" for s, _ in reasons) \
             else "not-applicable"
-        return _nothing(status, degree, "; ".join(r for _, r in reasons), spectra, t0)
+        return _no_certificate(status, degree, "; ".join(r for _, r in reasons),
+                               spectra, t0)
     kind, used, gamma, per, Ps, Qv, q, checks = min(found, key=lambda f: f[2])
     worst = int(np.argmax(per))
     filt = spectra[worst].moments[2] * q

@@ -231,17 +231,36 @@ def _transform_errors(fam, T, Ti):
             dual(fam.Minf))
 
 
-def certificate_program(fam, lam_max, a, d, mus, qterm, onorm, floor):
+def certificate_program(family, lam_max, low, degree, moments, filter_terms,
+                        objective_scale, gram_floor):
     """The conic program of the control part for one Gram floor.
 
     Variables: ``Pt_0..Pt_d`` (multiplying ``t^-j``, ``t = l / l_M``), the
     Gram matrices of the mode inequality's Lukacs form (degree ``D = max(d,
-    2) + 1`` on ``[a, 1]``) and of ``t^d P(t)``'s (degree ``d``), and the
+    2) + 1`` on ``[low, 1]``) and of ``t^d P(t)``'s (degree ``d``), and the
     objective ``tau``. Equalities: the upper triangles of every coefficient
     of :func:`mode_polynomial` and of ``t^d P(t)`` equal their Lukacs forms;
-    inequalities ``tau >= (sum_j mu_{4-j} tr(Min Pt_j) + qterm / l_M^4) /
-    onorm`` per graph (``mus`` the moments of ``t``); cones ``Z - floor I >=
-    0`` for every Gram matrix.
+    inequalities ``tau >= (sum_j mu_{4-j} tr(Min Pt_j) + q / l_M^4) / s``
+    per graph; cones ``Z - gram_floor I >= 0`` for every Gram matrix.
+
+    Parameters
+    ----------
+    family : ModeFamily
+        The mode systems (in the program's balanced coordinates).
+    lam_max : float
+        ``l_M``, the upper end of the spectrum enclosure (``t = l / l_M``).
+    low : float
+        ``l_1 / l_M``: the interval is ``[low, 1]`` in ``t``.
+    degree : int
+        ``d``, the degree of ``P`` in ``1 / t``.
+    moments : sequence of (5,) arrays
+        Per graph, the moments ``mu_k = tr(L1^k) / l_M^k``, ``k = 0..4``.
+    filter_terms : sequence of float
+        Per graph, ``q = tr(L1^2) tr(C2 Qt C2^T)`` (the filter part's share).
+    objective_scale : float
+        ``s``, dividing the objective (the reduction's value at the start).
+    gram_floor : float
+        The Gram matrices' floor.
 
     Returns
     -------
@@ -250,25 +269,27 @@ def certificate_program(fam, lam_max, a, d, mus, qterm, onorm, floor):
         ``(x, s) -> (Pts, grams, grams_pi)`` as symmetric matrices, from the
         solver's point ``x`` and cone point ``s``.
     """
-    n, nt = fam.n, triu_count(fam.n)
-    k = max(d, 2)
-    sizes, rows = gram_coefficient_rows(n, k + 1, a, 1.0)
-    sizes2, rows2 = gram_coefficient_rows(n, d, a, 1.0)
-    offP = [j * nt for j in range(d + 1)]
-    offZ = list((d + 1) * nt + np.cumsum([0] + [triu_count(m) for m in
+    n, nt = family.n, triu_count(family.n)
+    k = max(degree, 2)
+    sizes, rows = gram_coefficient_rows(n, k + 1, low, 1.0)
+    sizes2, rows2 = gram_coefficient_rows(n, degree, low, 1.0)
+    offP = [j * nt for j in range(degree + 1)]
+    offZ = list((degree + 1) * nt + np.cumsum([0] + [triu_count(m) for m in
                                                 sizes + sizes2])[:-1])
-    ntau = (d + 1) * nt + sum(triu_count(m) for m in sizes + sizes2)
+    ntau = (degree + 1) * nt + sum(triu_count(m) for m in sizes + sizes2)
     b = _Rows(n, offZ)
-    _polynomial_identities(b, fam, lam_max, d, k, offP, rows, rows2, len(sizes))
+    _polynomial_identities(b, family, lam_max, degree, k, offP, rows, rows2,
+                           len(sizes))
     n_zero = b.row
-    _objective_rows(b, fam, d, mus, qterm, onorm, lam_max, offP, ntau)
-    _gram_floors(b, offZ, sizes + sizes2, floor)
+    _objective_rows(b, family, degree, moments, filter_terms, objective_scale,
+                    lam_max, offP, ntau)
+    _gram_floors(b, offZ, sizes + sizes2, gram_floor)
     A = sp.csc_matrix((np.concatenate(b.vv), (np.concatenate(b.rr),
                                               np.concatenate(b.cc))),
                       shape=(b.row, ntau + 1))
     q = np.zeros(ntau + 1)
     q[ntau] = 1.0
-    problem = ConicProblem(q, A, np.concatenate(b.rhs), n_zero, len(mus),
+    problem = ConicProblem(q, A, np.concatenate(b.rhs), n_zero, len(moments),
                            tuple(sizes + sizes2))
 
     def unpack(x, s):
@@ -276,10 +297,11 @@ def certificate_program(fam, lam_max, a, d, mus, qterm, onorm, floor):
         matrices from the cone point ``s`` (positive semidefinite up to
         rounding; the equations' residual is what the proof bounds)."""
         Ps = [sym_from_triu(x[o:o + nt], n) for o in offP]
-        Zs, r = [], n_zero + len(mus)
+        Zs, r = [], n_zero + len(moments)
         for m in sizes + sizes2:
             t = triu_count(m)
-            Zs.append(floor * np.eye(m) + sym_from_triu(s[r:r + t] / psd_scaling(m), m))
+            Zs.append(gram_floor * np.eye(m)
+                      + sym_from_triu(s[r:r + t] / psd_scaling(m), m))
             r += t
         return Ps, Zs[:len(sizes)], Zs[len(sizes):]
     return problem, unpack

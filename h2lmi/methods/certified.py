@@ -19,7 +19,7 @@ Three steps (docs/theory.md, "Mode-dependent certificates"):
    mode-dependent ``P(l)`` of degree ``d``; ``gamma`` needs only ``M``,
    ``l_1``, ``l_M`` and ``tr(L1^k)``, ``k <= 4``.
 
-Unless a candidate is already within :data:`TIGHT` of the lower bound, the
+Unless a candidate is already within :data:`TIGHT_RTOL` of the lower bound, the
 gains of the paper's recipe (``riccati``) are certified too (on spread
 spectra they can be far better than the Kalman structure) unless their
 exact ``J`` is already above the best certified bound (no certificate of
@@ -67,11 +67,11 @@ from .reduction import (
     spectral_nodes,
 )
 from .refinement import (
-    TIGHT,
+    TIGHT_RTOL,
     _descend_and_certify,
+    _descent_label,
     _refined_candidate,
     _top_degree,
-    _where,
     _with_interval_fallback,
 )
 from .result import Design
@@ -95,9 +95,9 @@ def _kalman_candidate(problem, spectra, node_sets, degree, graphs, st, tried,
         except RiccatiError as exc:
             tried.append(f"kalman, eta {eta_rel:.0e}: {exc}")
             continue
-        M_ = (G @ agent.R1 @ G.T + (G @ agent.R1 @ G.T).T) / 2
+        gain_weight = (G @ agent.R1 @ G.T + (G @ agent.R1 @ G.T).T) / 2
         try:
-            F, f, info = optimise_reduction(agent, M_, node_sets, gain_cap=cap)
+            F, f, info = optimise_reduction(agent, gain_weight, node_sets, gain_cap=cap)
         except CertificateError as exc:
             tried.append(f"kalman, eta {eta_rel:.0e}: {exc}")
             continue
@@ -193,11 +193,11 @@ def _lower_bound_or_none(problem):
 
 
 def _near_optimal(opts, cert):
-    """True when ``cert`` is within :data:`TIGHT` of the lower bound (no
+    """True when ``cert`` is within :data:`TIGHT_RTOL` of the lower bound (no
     refinement can gain more than that)."""
     if cert is None or opts.lower_bound is None:
         return False
-    return cert.gamma <= (1 + TIGHT) * opts.lower_bound
+    return cert.gamma <= (1 + TIGHT_RTOL) * opts.lower_bound
 
 
 def certified_homogeneous_design(problem, *, degree=DEFAULT_DEGREE, graphs=None,
@@ -265,7 +265,7 @@ def certified_homogeneous_design(problem, *, degree=DEFAULT_DEGREE, graphs=None,
             opts, min((c[1] for c in cands), key=lambda c: c.gamma,
                          default=None)):
         cands += _riccati_route(problem, cands, refine, opts)
-    if graphs is None and refine and _far(cands, opts):
+    if graphs is None and refine and _far_from_lower_bound(cands, opts):
         cands += _descent_route(problem, opts)
     common = None
     if not cands and graphs is None:
@@ -349,7 +349,7 @@ def _riccati_route(problem, cands, refine, opts):
     # descent from the recipe's gains when they are the best candidate, or
     # when the best bound so far is far from the lower bound or from the
     # recipe gains' own J (descent can move far from either start)
-    far = _far(cands + out, opts) or best[0] == "riccati" or (
+    far = _far_from_lower_bound(cands + out, opts) or best[0] == "riccati" or (
         J is not None and RICCATI_REFINE * J < best[1].gamma)
     if refine and far:
         ref = _refined_candidate(problem, *gains, opts)
@@ -358,7 +358,7 @@ def _riccati_route(problem, cands, refine, opts):
     return out
 
 
-def _far(cands, opts):
+def _far_from_lower_bound(cands, opts):
     """Nothing certified yet, or the best bound is more than
     ``opts.refine_above`` (default :data:`RICCATI_REFINE`) times the lower
     bound."""
@@ -389,7 +389,7 @@ def _descent_route(problem, opts):
     top = _top_degree(problem, opts.degree)
 
     def descend_and_certify(interval, margin):
-        label = "descent route, descent's schedule" + _where(
+        label = "descent route, descent's schedule" + _descent_label(
             ", interval-stable", interval, margin)
         return _descend_and_certify(problem, starts, top, opts, label,
                                     interval=interval, interval_margin=margin)

@@ -162,7 +162,7 @@ class _GainVector:
 
 #: BFGS iterations every start gets before the schedule keeps the best
 #: :data:`KEEP` (benchmarks/descent_time.py).
-PROBE = None
+PROBE_ITERATIONS = None
 KEEP = 3
 #: Relative-decrease stopping tolerance of each BFGS run.
 FTOL = 1e-12
@@ -256,7 +256,7 @@ def _best_certified(problem, gv, results, rel_gap):
 
 
 def descent_homogeneous(problem, initial, *, max_starts=None, gain_cap=1e4,
-                        maxiter=1000, rel_gap=1e-7, probe=PROBE, keep=KEEP,
+                        maxiter=1000, rel_gap=1e-7, probe=PROBE_ITERATIONS, keep=KEEP,
                         ftol=FTOL, line_search="interpolate", evaluation="cascade",
                         interval=None, interval_margin=None, lb_rtol=None,
                         precise=False):

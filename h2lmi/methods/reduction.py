@@ -65,8 +65,9 @@ def spectral_nodes(spectrum):
     return nodes, np.concatenate([weights, [0.0, 0.0]])
 
 
-def reduction_cost(agent, M_, F, lam, w):
-    """``f(F) = sum_i w_i l_i^4 tr(M_ P_i)`` and its gradient.
+def reduction_cost(agent, gain_weight, F, lam, w):
+    """``f(F) = sum_i w_i l_i^4 tr(W P_i)`` (``W = gain_weight``, the
+    observer gain's ``G R1 G^T``) and its gradient.
 
     ``P_i`` solves ``(A + l_i B F)^T P + P (A + l_i B F) + C2^T C2 / l_i^2 +
     F^T R2 F = 0``; ``inf`` (and ``None``) when some ``A + l_i B F`` is not
@@ -77,16 +78,16 @@ def reduction_cost(agent, M_, F, lam, w):
         return np.inf, None
     Wp = (C2.T @ C2)[None] / lam[:, None, None] ** 2 + (F.T @ R2 @ F)[None]
     P = solve_lyapunov_batched(np.swapaxes(Ai, 1, 2), Wp)
-    X = solve_lyapunov_batched(Ai, np.broadcast_to(M_, Ai.shape))
+    X = solve_lyapunov_batched(Ai, np.broadcast_to(gain_weight, Ai.shape))
     c = w * lam**4
-    f = float(c @ np.einsum("ij,kji->k", M_, P))
+    f = float(c @ np.einsum("ij,kji->k", gain_weight, P))
     PX = P @ X
     grad = (2 * np.einsum("k,kij->ij", c * lam, B.T[None] @ PX)
             + 2 * np.einsum("k,kij->ij", c, (R2 @ F)[None] @ X))
     return f, grad
 
 
-def optimise_reduction(agent, M_, node_sets, *, gain_cap=1e4, maxiter=500):
+def optimise_reduction(agent, gain_weight, node_sets, *, gain_cap=1e4, maxiter=500):
     """``F`` minimising the sum over ``node_sets`` (``(l, w)`` pairs) of the
     reduction's cost, by BFGS from ``F = -R2^-1 B^T P0 / ell`` for several
     ``ell`` (``P0`` the control Riccati solution); returns ``(F, f, info)``."""
@@ -97,7 +98,7 @@ def optimise_reduction(agent, M_, node_sets, *, gain_cap=1e4, maxiter=500):
         F = x.reshape(m, n)
         tot, grad = 0.0, np.zeros((m, n))
         for lam, w in node_sets:
-            f, g = reduction_cost(agent, M_, F, lam, w)
+            f, g = reduction_cost(agent, gain_weight, F, lam, w)
             if not np.isfinite(f):
                 return np.inf, None
             tot, grad = tot + f, grad + g
@@ -156,8 +157,8 @@ def kalman_gains(problem):
     for eta_rel in ETA_LADDER:
         try:
             G, _ = regularised_kalman_gain(agent, eta_rel)
-            M_ = (G @ agent.R1 @ G.T + (G @ agent.R1 @ G.T).T) / 2
-            F, _, _ = optimise_reduction(agent, M_, node_sets,
+            gain_weight = (G @ agent.R1 @ G.T + (G @ agent.R1 @ G.T).T) / 2
+            F, _, _ = optimise_reduction(agent, gain_weight, node_sets,
                                          gain_cap=KALMAN_GAIN_CAP)
             return F, G
         except (CertificateError, RiccatiError) as exc:

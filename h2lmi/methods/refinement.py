@@ -14,7 +14,7 @@ from ..evaluate.apriori import MAX_DEGREE, a_priori_certificate
 from .descent import INTERVAL_MARGIN, descent_homogeneous
 from .descent_starts import riccati_starts
 
-__all__ = ["CAP_LADDER", "FULL_DEGREE_N", "TIGHT"]
+__all__ = ["CAP_LADDER", "FULL_DEGREE_N", "TIGHT_RTOL"]
 
 
 #: Gain caps of the refinement, relative to ``gain_cap``: a smaller cap
@@ -30,7 +30,7 @@ FULL_DEGREE_N = 4
 
 #: A certificate within this relative distance of the a-posteriori bound
 #: (or of the lower bound) is not worth more work.
-TIGHT = 1e-3
+TIGHT_RTOL = 1e-3
 
 
 def _top_degree(problem, degree):
@@ -59,7 +59,7 @@ def _with_interval_fallback(descend_and_certify, opts):
     return found, status
 
 
-def _where(what, interval, margin):
+def _descent_label(what, interval, margin):
     """The record's words for a descent with ``interval`` and ``margin``."""
     if interval is None:
         return ""
@@ -91,7 +91,7 @@ def _refine_at_cap(problem, F, G, cap, top, opts, interval, margin=None):
     """One refinement: descent from ``(F, G)`` and the Riccati-scaled starts
     under the gain cap ``cap`` (see :func:`_descend_and_certify`)."""
 
-    label = f"refined, cap {cap:.3g}" + _where(", interval-stable descent",
+    label = f"refined, cap {cap:.3g}" + _descent_label(", interval-stable descent",
                                                 interval, margin)
     # the halving line search and the Kronecker evaluation, not descent's
     # interpolation and cascade: faster, but its refinements ended higher
@@ -134,7 +134,7 @@ def _certify_refined(problem, d, top, opts, label):
         opts.tried.append(f"{label}, degree {top}: {c.status}: {c.reason}")
         return None, c.status
     best = c
-    if best.gamma > (1 + TIGHT) * d.gamma and top < MAX_DEGREE \
+    if best.gamma > (1 + TIGHT_RTOL) * d.gamma and top < MAX_DEGREE \
             and problem.agent.n <= FULL_DEGREE_N:
         # degree MAX_DEGREE, without falling back to the degrees just tried
         # (deterministic programs: repeating them gives the same results)

@@ -158,8 +158,9 @@ def _checked_starts(initial):
 
 def descent_method(problem, *, starts=DEFAULT_STARTS, initial=None,
                    max_starts=None, gain_cap=1e4, maxiter=1000, rel_gap=1e-7,
-                   probe=descent.PROBE, keep=descent.KEEP, lb_rtol=descent.LB_RTOL,
-                   random_starts=0, seed=0, precise=False, settings=None):
+                   probe=descent.PROBE_ITERATIONS, keep=descent.KEEP,
+                   lb_rtol=descent.LB_RTOL, random_starts=0, seed=0, precise=False,
+                   settings=None):
     """Method ``descent`` for homogeneous problems: BFGS on the exact cost
     (:func:`h2lmi.methods.descent.descent_homogeneous`) from the designs of the
     ``starts`` methods, or from ``initial`` gains ``[(name, F, G), ...]``
