@@ -24,53 +24,18 @@ from __future__ import annotations
 import time
 
 import numpy as np
-import scipy.linalg as sla
 
 from .._validation import positive_int, positive_scalar
 from ..errors import CertificateError, NumericalError
 from ..evaluate.directed import directed_cost_and_gradient, directed_schur
+from ..evaluate.gradient import full_cost_and_gradient
 from ..evaluate.posteriori import DIRECTED_STATES_LIMIT, a_posteriori_certificate
-from ..linalg.checks import first_unstable
-from ..protocols.paper import homogeneous_error_system
 from .descent import bfgs
 from .details import DescentDetails
 from .result import Design
 from .riccati import directed_riccati_gains
 
 __all__ = ["full_cost_and_gradient", "descent_directed"]
-
-
-def full_cost_and_gradient(problem, F, G):
-    """Exact ``J(F, G)`` and its gradient from the full error system.
-
-    Returns
-    -------
-    J : float
-        ``inf`` when the error system is not Hurwitz (gradient ``None``).
-    dF : (m, n) ndarray
-    dG : (n, r) ndarray
-    """
-    ag = problem.agent
-    F, G = np.asarray(F, float), np.asarray(G, float)
-    Ao, Eo, Co = homogeneous_error_system(problem, F, G)
-    if first_unstable(Ao) is not None:
-        return np.inf, None, None
-    X = sla.solve_continuous_lyapunov(Ao, -Eo @ Eo.T)
-    Y = sla.solve_continuous_lyapunov(Ao.T, -Co.T @ Co)
-    J = float(np.trace(Co @ X @ Co.T))
-    n, M = ag.n, problem.graph.n_followers
-    L1 = problem.graph.L1_dense()
-    B, C1, D1, D2 = ag.B, ag.C1, ag.D1, ag.D2
-    Gam = (2 * Y @ X).reshape(2, M, n, 2, M, n)          # (Y X) in blocks
-    YE = (2 * Y @ Eo).reshape(2, M, n, M, -1)            # (Y E_o) blocks
-    CX = (2 * Co @ X).reshape(M, -1, 2, M, n)            # (C_o X) blocks
-    diag = lambda T4: np.einsum("iaib->ab", T4)          # noqa: E731  sum_i T[i, i]
-    weigh = lambda W, T4: np.einsum("ij,iajb->ab", W, T4)  # noqa: E731
-    dF = (B.T @ (diag(Gam[0, :, :, 1]) + weigh(L1, Gam[1, :, :, 1]))
-          + D2.T @ diag(CX[:, :, 1]))
-    dG = ((diag(Gam[1, :, :, 1]) - weigh(L1, Gam[1, :, :, 0])) @ C1.T
-          - weigh(L1 @ L1, YE[1]) @ D1.T)
-    return J, dF, dG
 
 
 def _best_certified(problem, runs, unpack, rel_gap):
