@@ -93,3 +93,11 @@ PAPER_HET_F = {0: [-1.0005, -1.7329, -0.7326], 1: [-1.0005, -1.2345, -0.4951],
 PAPER_HET_G = {0: [0.3051, 0.0433, 0.0157], 1: [0.2712, 0.0265, 0.0121],
                2: [0.2534, 0.0187, 0.0111]}
 PAPER_HET_S = [0.5630, 0.3917, 0.3350]
+
+# Gains of method descent on paper-homogeneous as designed on the machine the
+# cascade-accuracy test was written on (OpenBLAS Haswell kernels). Where a
+# nonconvex search ends depends on the kernel (with Prescott's it ends at
+# ||F|| = 2527 instead of 181), so tests of the evaluation at "descent's
+# gains" use these fixed ones, not a fresh design.
+DESCENT_HOM_F = [[-166.84811036615864, -70.3032122450869, -1.3157178182243374]]
+DESCENT_HOM_G = [[0.38056876069053613], [-0.9181973957665657], [0.788171086500357]]

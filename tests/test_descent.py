@@ -26,7 +26,7 @@ from h2lmi.methods.descent import (
 from h2lmi.protocols import paper
 from h2lmi.protocols.paper import mode_systems, modes_hurwitz
 
-from .reference_values import REFS, approx
+from .reference_values import DESCENT_HOM_F, DESCENT_HOM_G, REFS, approx
 from .strategies import (
     families_instance,
     fd_gradient,
@@ -149,16 +149,18 @@ def test_cascade_evaluation_matches_the_kronecker_one(problem):
     assert np.linalg.norm(cG - dG) <= 1e-8 * scale
 
 
-@pytest.mark.parametrize("scale, tol", [(1.0, 1e-8), (10.0, 3e-7)])
-def test_cascade_is_accurate_at_high_gains(hom, hom_descent, scale, tol):
+@pytest.mark.parametrize("scale, tol", [(1.0, 2e-9), (10.0, 5e-7), (100.0, 5e-5)])
+def test_cascade_is_accurate_at_high_gains(hom, scale, tol):
     """The cascade descent optimises on, against 40-digit arithmetic
-    (mpmath, h2lmi.evaluate.reference.mp_cost) at the paper's descent design
-    and with its F x 10. In the coordinates (v + e, e) the cost's parts
-    cancel and the errors were 1.9e-7 and 1.6e-5; in (v, e) 8.9e-10 and
-    3.6e-8 were measured (one decade of margin for other kernels)."""
+    (mpmath, h2lmi.evaluate.reference.mp_cost) at fixed descent gains of the
+    paper's example (||F|| = 181; tests/reference_values.py) and at F x 10
+    and x 100. Measured under the Haswell, Sandybridge and Prescott kernels:
+    at most 1.3e-10, 4.5e-8 and 3.5e-6; the tolerances keep about a decade
+    of margin. In the old (v + e, e) coordinates, whose parts cancel, the
+    errors at such gains were 1.9e-7 and 1.6e-5."""
     from h2lmi.evaluate.reference import mp_cost
 
-    F, G = scale * np.array(hom_descent.F), np.array(hom_descent.G)
+    F, G = scale * np.array(DESCENT_HOM_F), np.array(DESCENT_HOM_G)
     modes = CascadeModes(hom, F, G)
     assert modes.ok
     exact = float(mp_cost(hom, F, G, dps=40))
