@@ -601,3 +601,17 @@ def test_kernel_spread_small(tmp_path):
     assert s["instances"] == 2 and s["identical"] == 2 and s["within_0.0001"] == 2
     med = kernel_spread.medians(alone, ["descent"])["descent"]
     assert med["J_over_lb"] >= 1 and med["errors"] == 0
+
+
+def test_same_designs_small():
+    """The refactor check in a small form: the designs of the paper's
+    examples and one families instance, compared with themselves (equal)
+    and with one gamma nudged by 1e-9 (caught at rtol 1e-12)."""
+    from benchmarks import same_designs
+    rows = same_designs.designs(count=1, out=lambda *_: None)
+    assert {"paper-homogeneous / descent", "paper-directed / descent",
+            "families 0 / certified"} <= set(rows)
+    assert same_designs.compare(rows, rows, out=lambda *_: None) == 0
+    key = "paper-homogeneous / certified"
+    nudged = {**rows, key: {**rows[key], "gamma": rows[key]["gamma"] * (1 + 1e-9)}}
+    assert same_designs.compare(rows, nudged, out=lambda *_: None) == 1
