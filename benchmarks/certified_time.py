@@ -51,6 +51,7 @@ from unittest.mock import patch
 import numpy as np
 
 from h2lmi import design
+from h2lmi.evaluate import gradient
 from h2lmi.evaluate.optimal import lower_bound
 from h2lmi.linalg.checks import hurwitz
 from h2lmi.methods import descent
@@ -72,9 +73,9 @@ def _variant(name):
     if name == "kron" or name in OPTIONS:
         return nullcontext()
     if name == "one-by-one":
-        return patch.object(descent, "KronModes", _OneByOne)
+        return patch.object(gradient, "KronModes", _OneByOne)
     if name == "eager":
-        return patch.object(descent, "KronModes", _Eager)
+        return patch.object(gradient, "KronModes", _Eager)
     if name == "full-eig":
         from h2lmi.evaluate import kron
         return patch.object(kron, "modes_hurwitz", _full_eig)

@@ -19,9 +19,11 @@ from ..linalg.checks import first_unstable
 from ..protocols.paper import homogeneous_error_system
 from .cascade import CascadeModes
 from .directed import directed_cost_and_gradient
+from .kron import KronModes
 from .kron import cost_and_gradient as kron_cost_and_gradient
 
-__all__ = ["cost_and_gradient", "full_cost_and_gradient", "METHODS"]
+__all__ = ["cost_and_gradient", "cost_and_gradients_lazy", "full_cost_and_gradient",
+           "METHODS"]
 
 #: The implementations :func:`cost_and_gradient` switches between.
 METHODS = ("cascade", "kron", "full", "directed")
@@ -123,3 +125,71 @@ def full_cost_and_gradient(problem, F, G):
     dG = ((diag(Gam[1, :, :, 1]) - weigh(L1, Gam[1, :, :, 0])) @ C1.T
           - weigh(L1 @ L1, YE[1]) @ D1.T)
     return J, dF, dG
+
+
+def cost_and_gradients_lazy(problem, Fs, Gs, *, method="cascade"):
+    """``J`` of a batch of gain pairs now, their gradients on request: what an
+    optimiser over many points needs (the gradient of a rejected line-search
+    trial is never computed).
+
+    Parameters
+    ----------
+    problem : HomogeneousProblem
+        On an undirected follower graph.
+    Fs : (S, m, n) ndarray
+    Gs : (S, n, r) ndarray
+        Validated gains (internal callers; :func:`cost_and_gradient` is the
+        checked entry point).
+    method : {"cascade", "kron"}
+        ``"cascade"``: one batched cascade evaluation, the Kronecker one for
+        the points whose eigenvectors are ill-conditioned; ``"kron"``: the
+        Kronecker one for all.
+
+    Returns
+    -------
+    fs : (S,) ndarray
+        ``J`` of each pair (``inf`` where a loop is unstable).
+    gradients : callable
+        ``gradients(index) -> [(dF, dG) or None, ...]`` for the pairs
+        ``index``, from the Gramians of the same evaluation.
+
+    Raises
+    ------
+    ParameterError
+        A method other than ``"cascade"`` or ``"kron"``.
+    """
+    if method not in ("cascade", "kron"):
+        raise ParameterError(f"batched evaluation is 'cascade' or 'kron', got "
+                             f"{method!r}")
+    fs = np.full(len(Fs), np.inf)
+    if method == "cascade":
+        modes = CascadeModes(problem, Fs, Gs)
+        good = np.flatnonzero(modes.ok)
+        others = np.flatnonzero(modes.stable & ~modes.ok)
+    else:
+        good, others = np.empty(0, int), np.arange(len(Fs))
+    sub = kron = None
+    if good.size:
+        sub = modes.take(good)
+        fs[good] = sub.cost()
+    if others.size:
+        kron = KronModes(problem, Fs[others], Gs[others])
+        fs[others] = kron.costs
+    position = {int(k): j for j, k in enumerate(good)}
+    position_kron = {int(k): j for j, k in enumerate(others)}
+
+    def gradients(index):
+        index = [int(k) for k in index]
+        out = [None] * len(index)
+        wanted = [(i, k) for i, k in enumerate(index) if np.isfinite(fs[k])]
+        cascade = [(i, position[k]) for i, k in wanted if k in position]
+        if cascade:
+            dF, dG = sub.take([j for _, j in cascade]).gradient()
+            for (i, _), a, b in zip(cascade, dF, dG):
+                out[i] = (a, b)
+        solved = [(i, position_kron[k]) for i, k in wanted if k in position_kron]
+        if solved:
+            for (i, _), pair in zip(solved, kron.gradients([j for _, j in solved])):
+                out[i] = pair
+        return out
+    return fs, gradients

@@ -38,7 +38,7 @@ import numpy as np
 
 from .._validation import positive_int, positive_scalar
 from ..errors import CertificateError, H2LMIError, NumericalError, ParameterError
-from ..evaluate.cascade import CascadeModes
+from ..evaluate.gradient import cost_and_gradients_lazy
 from ..evaluate.h2 import h2_cost
 from ..evaluate.kron import KronModes, cost_and_gradient, cost_and_gradient_many
 from ..evaluate.mode_family import stable_on_interval
@@ -90,47 +90,23 @@ class _GainVector:
         trial is never computed, and rejected trials are a large share of
         the points (benchmarks/descent_time.py ``--gradients``,
         benchmarks/certified_time.py ``--variants eager,kron``)."""
-        fs = np.full(len(xs), np.inf)
         pairs = [self.unpack(x) for x in xs]
-        if self.evaluation == "cascade":
-            modes = CascadeModes(self.problem, np.stack([F for F, _ in pairs]),
-                                 np.stack([G for _, G in pairs]))
-            good = np.flatnonzero(modes.ok)
-            others = np.flatnonzero(modes.stable & ~modes.ok)
-        else:
-            good, others = np.empty(0, int), np.arange(len(xs))
-        sub = None
-        if good.size:
-            sub = modes.take(good)
-            fs[good] = sub.cost()
-        kron = None
-        if others.size:
-            kron = KronModes(self.problem, np.stack([pairs[k][0] for k in others]),
-                             np.stack([pairs[k][1] for k in others]))
-            fs[others] = kron.costs
+        fs, pair_gradients = cost_and_gradients_lazy(
+            self.problem, np.stack([F for F, _ in pairs]),
+            np.stack([G for _, G in pairs]), method=self.evaluation)
         if self.interval is not None:
             for k in np.flatnonzero(np.isfinite(fs)):
                 if not stable_on_interval(self.problem.agent, pairs[k][0],
                                           *self.interval, margin=self.margin):
                     fs[k] = np.inf
-        position = {int(k): j for j, k in enumerate(good)}
-        position_kron = {int(k): j for j, k in enumerate(others)}
 
         def gradients(index):
             index = [int(k) for k in index]
-            out = [None] * len(index)
-            wanted = [(i, k) for i, k in enumerate(index) if np.isfinite(fs[k])]
-            cascade = [(i, position[k]) for i, k in wanted if k in position]
-            if cascade:
-                dF, dG = sub.take([j for _, j in cascade]).gradient()
-                for (i, _), a, b in zip(cascade, dF, dG):
-                    out[i] = np.concatenate([a.ravel(), b.ravel()])
-            solved = [(i, position_kron[k]) for i, k in wanted if k in position_kron]
-            if solved:
-                grads = kron.gradients([j for _, j in solved])
-                for (i, _), (a, b) in zip(solved, grads):
-                    out[i] = np.concatenate([a.ravel(), b.ravel()])
-            return out
+            wanted = [k for k in index if np.isfinite(fs[k])]
+            found = dict(zip(wanted, pair_gradients(wanted)))
+            return [None if k not in found else
+                    np.concatenate([found[k][0].ravel(), found[k][1].ravel()])
+                    for k in index]
         return fs, gradients
 
     def precise(self, x):
