@@ -5,8 +5,10 @@ eigen-decomposition: :mod:`h2lmi.evaluate.cascade`), ``"kron"`` (per mode,
 ``2n``-state Kronecker solves: :mod:`h2lmi.evaluate.kron`), ``"full"`` (the
 dense full error system of the paper) and ``"directed"`` (the Schur form of
 ``L1``: :mod:`h2lmi.evaluate.directed`, any follower graph). They agree to
-rounding (tests/test_gradient.py); the methods and benchmarks call the one
-that suits their batch and graph."""
+rounding (tests/test_gradient.py). Optimisers call the engine too: ``descent``
+(and ``certified``'s refinement through it) evaluates its batches with
+:func:`cost_and_gradients_lazy`, directed descent with
+:func:`validated_cost_and_gradient`."""
 
 from __future__ import annotations
 
@@ -22,8 +24,8 @@ from .directed import directed_cost_and_gradient
 from .kron import KronModes
 from .kron import cost_and_gradient as kron_cost_and_gradient
 
-__all__ = ["cost_and_gradient", "cost_and_gradients_lazy", "full_cost_and_gradient",
-           "METHODS"]
+__all__ = ["cost_and_gradient", "validated_cost_and_gradient",
+           "cost_and_gradients_lazy", "full_cost_and_gradient", "METHODS"]
 
 #: The implementations :func:`cost_and_gradient` switches between.
 METHODS = ("cascade", "kron", "full", "directed")
@@ -80,10 +82,18 @@ def cost_and_gradient(problem, F, G, *, method="cascade"):
         raise ParameterError(f"method {method!r} needs an undirected follower "
                              f"graph; use 'directed' or 'full'")
     F, G = (np.array(X, float) for X in gains(problem, F, G))
+    return validated_cost_and_gradient(problem, F, G, method=method)
+
+
+def validated_cost_and_gradient(problem, F, G, *, method, schur=None):
+    """:func:`cost_and_gradient` for gains already validated (an optimiser's
+    inner loop): no checks. ``schur``: the Schur form of ``L1`` for
+    ``method="directed"`` (:func:`~h2lmi.evaluate.directed.directed_schur`),
+    computed once by the caller."""
     if method == "full":
         return full_cost_and_gradient(problem, F, G)
     if method == "directed":
-        return directed_cost_and_gradient(problem, F, G)
+        return directed_cost_and_gradient(problem, F, G, schur=schur)
     if method == "cascade":
         modes = CascadeModes(problem, F, G)
         if not modes.stable:

@@ -27,8 +27,8 @@ import numpy as np
 
 from .._validation import positive_int, positive_scalar
 from ..errors import CertificateError, NumericalError
-from ..evaluate.directed import directed_cost_and_gradient, directed_schur
-from ..evaluate.gradient import full_cost_and_gradient
+from ..evaluate.directed import directed_schur
+from ..evaluate.gradient import full_cost_and_gradient, validated_cost_and_gradient
 from ..evaluate.posteriori import DIRECTED_STATES_LIMIT, a_posteriori_certificate
 from .descent import bfgs
 from .details import DescentDetails
@@ -107,16 +107,12 @@ def descent_directed(problem, *, initial=None, gain_cap=GAIN_CAP, maxiter=500,
     def unpack(x):
         return x[:split].reshape(ag.m, ag.n), x[split:].reshape(ag.n, ag.r)
 
-    if states <= DENSE_STATES:
-        evaluate = full_cost_and_gradient
-    else:
-        schur = directed_schur(problem.graph)
-
-        def evaluate(problem, F, G):
-            return directed_cost_and_gradient(problem, F, G, schur=schur)
+    method = "full" if states <= DENSE_STATES else "directed"
+    schur = None if method == "full" else directed_schur(problem.graph)
 
     def fg(x):
-        J, dF, dG = evaluate(problem, *unpack(x))
+        J, dF, dG = validated_cost_and_gradient(problem, *unpack(x), method=method,
+                                                schur=schur)
         if not np.isfinite(J):
             return np.inf, None
         return J, np.concatenate([dF.ravel(), dG.ravel()])
