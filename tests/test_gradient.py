@@ -30,9 +30,12 @@ def _rel(a, b):
 @given(homogeneous_problems(max_followers=5))
 def test_methods_agree_on_random_problems(problem):
     """cascade, kron, full and directed (an undirected graph is a directed
-    one with symmetric arcs) give the same J and the same gradient to 1e-10
-    (measured at most 2.3e-12 and 8.0e-12 over 127 random problems of these
-    sizes with moderate Riccati gains)."""
+    one with symmetric arcs) give the same J to 1e-10 and the same gradient
+    to 1e-8. Measured: at most 2.3e-12 and 8.0e-12 over 127 random problems
+    of these sizes with the native kernel, but hypothesis found a gradient
+    1.8e-9 apart (kron against full, gradient entries ~1e4) under the
+    Sandybridge kernel: the gradient is a difference of Gramian products,
+    which rounds more than J."""
     r = moderate_design(problem)
     ref = cost_and_gradient(problem, r.F, r.G, method="full")
     assert np.isfinite(ref[0])
@@ -40,7 +43,7 @@ def test_methods_agree_on_random_problems(problem):
         J, dF, dG = cost_and_gradient(problem, r.F, r.G, method=method)
         assert abs(J / ref[0] - 1) < 1e-10, method
         assert _rel(np.concatenate([dF.ravel(), dG.ravel()]),
-                    np.concatenate([ref[1].ravel(), ref[2].ravel()])) < 1e-10, method
+                    np.concatenate([ref[1].ravel(), ref[2].ravel()])) < 1e-8, method
 
 
 def test_gradient_matches_finite_differences_on_the_paper_example():
