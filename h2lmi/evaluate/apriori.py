@@ -52,7 +52,8 @@ from ..linalg.checks import (
     first_unstable,
 )
 from ..linalg.sdp import SolverSettings
-from .apriori_program import _control_part, _filter_part, _NotApplicable
+from .apriori_filter import NotApplicable, filter_part
+from .apriori_program import _control_part
 from .enclosure import SPECTRUM_WIDENING, Spectrum, spectra_of
 from .mode_family import GRID_POINTS, ModeFamily, mode_polynomial, stable_on_interval
 
@@ -257,7 +258,7 @@ def _reduction_candidate(agent, F, G, Qt, spectra, degrees, settings, found,
     """The valid reduction's certificate at the first of ``degrees`` that
     verifies, appended to ``found`` (why not, to ``reasons``)."""
     try:
-        Qv, fchecks = _filter_part(agent, G, Qt, settings)
+        Qv, fchecks = filter_part(agent, G, Qt, settings)
         q = float(np.trace(agent.C2 @ Qv @ agent.C2.T))
         fam = ModeFamily.reduction(agent, F, G)
         for d in degrees:
@@ -268,7 +269,7 @@ def _reduction_candidate(agent, F, G, Qt, spectra, degrees, settings, found,
                 return
             except (CertificateError, NumericalError) as exc:
                 reasons.append(("failed", f"reduction, degree {d}: {exc}"))
-    except _NotApplicable as exc:
+    except NotApplicable as exc:
         reasons.append(("not-applicable", f"reduction: {exc}"))
     except (CertificateError, NumericalError) as exc:
         reasons.append(("failed", f"reduction: {exc}"))
