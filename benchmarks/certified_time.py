@@ -94,7 +94,7 @@ def _variant(name):
 
 
 #: The code's evaluation (the doubles below wrap it while it is patched).
-_KRON_MODES = descent.KronModes
+_KRON_MODES = gradient.KronModes
 
 
 class _OneByOne:

@@ -58,9 +58,11 @@ import numpy as np
 
 from h2lmi import builtin_problem, design, h2_cost
 from h2lmi.evaluate.cascade import CascadeModes
+from h2lmi.evaluate.kron import cost_and_gradient
 from h2lmi.evaluate.optimal import lower_bound
 from h2lmi.methods import descent
-from h2lmi.methods.descent import cost_and_gradient, descent_homogeneous, riccati_starts
+from h2lmi.methods.descent import descent_homogeneous
+from h2lmi.methods.descent_starts import riccati_starts
 from h2lmi.methods.registry import START_METHODS, _descent_starts
 
 from .record import Recorder

@@ -62,7 +62,7 @@ def run_gradient(sizes=(50, 200), out=print, seed=2026):
     import numpy as np
 
     from h2lmi.evaluate.directed import directed_cost_and_gradient
-    from h2lmi.methods.descent_directed import full_cost_and_gradient
+    from h2lmi.evaluate.gradient import full_cost_and_gradient
     base = builtin_problem("paper-homogeneous")
     rows = []
     out(f"{'M':>6} {'structured s':>13} {'dense s':>9} {'ratio':>7} {'grad diff':>10}")

@@ -47,7 +47,7 @@ from h2lmi.evaluate.h2 import _mode_loops
 from h2lmi.evaluate.reference import mp_cost, mp_full_cost
 from h2lmi.linalg.doubledouble import DD
 from h2lmi.linalg.lyap import solve_lyapunov_batched, solve_sylvester_batched
-from h2lmi.methods.descent import random_lqg_starts
+from h2lmi.methods.descent_starts import random_lqg_starts
 from h2lmi.model.generate import GRAPH_FAMILIES, random_homogeneous
 
 from .record import Recorder

@@ -38,11 +38,8 @@ from h2lmi import design
 from h2lmi.batch.results import read_rows
 from h2lmi.batch.spec import load_spec
 from h2lmi.evaluate.optimal import lower_bound
-from h2lmi.methods.descent import (
-    descent_homogeneous,
-    random_lqg_starts,
-    riccati_starts,
-)
+from h2lmi.methods.descent import descent_homogeneous
+from h2lmi.methods.descent_starts import random_lqg_starts, riccati_starts
 
 from .record import Recorder
 

@@ -12,17 +12,12 @@ import h2lmi
 from h2lmi import compare, design, h2_cost
 from h2lmi.errors import CertificateError, NumericalError, ParameterError
 from h2lmi.evaluate.cascade import CascadeModes
+from h2lmi.evaluate.kron import KronModes, cost_and_gradient, cost_and_gradient_many
 from h2lmi.evaluate.posteriori import a_posteriori_certificate
 from h2lmi.linalg import lyap
 from h2lmi.linalg.checks import hurwitz
-from h2lmi.methods import descent
-from h2lmi.methods.descent import (
-    KronModes,
-    bfgs,
-    bfgs_many,
-    cost_and_gradient,
-    cost_and_gradient_many,
-)
+from h2lmi.methods import descent, descent_starts
+from h2lmi.methods.bfgs import bfgs, bfgs_many
 from h2lmi.protocols import paper
 from h2lmi.protocols.paper import mode_systems, modes_hurwitz
 
@@ -519,7 +514,7 @@ def test_descent_reports_the_best_run_that_certifies(hom, monkeypatch):
 
     monkeypatch.setattr(descent_module, "a_posteriori_certificate", first_fails)
     r = design(hom, "riccati")
-    starts = [("riccati", r.F, r.G)] + descent_module.riccati_starts(hom)
+    starts = [("riccati", r.F, r.G)] + descent_starts.riccati_starts(hom)
     des = descent_module.descent_homogeneous(hom, starts, maxiter=30)
     runs = sorted(des.data["starts"], key=lambda r: r["J"])
     skipped = des.data["uncertified_runs"]
@@ -542,7 +537,8 @@ def test_interval_keeps_the_closed_loops_stable_between_the_eigenvalues():
     grid the certificate checks (``certified`` descends again so when its
     refinement's certificate is not applicable)."""
     from h2lmi.linalg.checks import first_unstable
-    from h2lmi.methods.descent import descent_homogeneous, riccati_starts
+    from h2lmi.methods.descent import descent_homogeneous
+    from h2lmi.methods.descent_starts import riccati_starts
     from h2lmi.methods.reduction import kalman_gains
 
     problem = families_instance(44)
@@ -612,8 +608,8 @@ def test_random_lqg_starts_are_lqg_gains(problem):
     margin [1/2, inf) for a positive definite state weight), in particular
     at l_M. The same seed gives the same starts to the bit, another seed
     others."""
-    starts = descent.random_lqg_starts(problem, 6, seed=3)
-    again = descent.random_lqg_starts(problem, 6, seed=3)
+    starts = descent_starts.random_lqg_starts(problem, 6, seed=3)
+    again = descent_starts.random_lqg_starts(problem, 6, seed=3)
     assert len(starts) == len(again) <= 6
     for (na, Fa, Ga), (nb, Fb, Gb) in zip(starts, again):
         assert na == nb and np.array_equal(Fa, Fb) and np.array_equal(Ga, Gb)
@@ -622,10 +618,10 @@ def test_random_lqg_starts_are_lqg_gains(problem):
     for _, F, G in starts:
         assert hurwitz(ag.A + G @ ag.C1).all()
         assert hurwitz(ag.A + l_M * ag.B @ F).all()
-    other = descent.random_lqg_starts(problem, 6, seed=4)
+    other = descent_starts.random_lqg_starts(problem, 6, seed=4)
     if starts and other:
         assert not np.array_equal(starts[0][1], other[0][1])
-    assert descent.random_lqg_starts(problem, 0) == []
+    assert descent_starts.random_lqg_starts(problem, 0) == []
 
 
 @pytest.mark.parametrize("option", [{"random_starts": -1}, {"random_starts": 2.5},

@@ -235,7 +235,7 @@ def test_directed_descent_gradient_and_result(problem, graph):
     """Its gradient against central finite differences (1e-6), its J
     against the structured directed J, never above the Riccati start, and
     a re-verified certificate."""
-    from h2lmi.methods.descent_directed import full_cost_and_gradient
+    from h2lmi.evaluate.gradient import full_cost_and_gradient
     p = dataclasses.replace(problem, graph=graph)
     r = moderate_design(p, errors=H2LMIError)
     F, G = np.array(r.F), np.array(r.G)
@@ -299,7 +299,7 @@ def test_structured_directed_gradient_matches_the_dense_one(problem, graph):
     """The Schur-form gradient (observability Gramian by block-reversed
     solves, contractions with T) against the dense full-system Gramians."""
     from h2lmi.evaluate.directed import directed_cost_and_gradient
-    from h2lmi.methods.descent_directed import full_cost_and_gradient
+    from h2lmi.evaluate.gradient import full_cost_and_gradient
     p = dataclasses.replace(problem, graph=graph)
     r = moderate_design(p, errors=H2LMIError)
     a = directed_cost_and_gradient(p, r.F, r.G)
@@ -320,7 +320,8 @@ def test_directed_descent_uses_the_structured_gradient_on_larger_graphs(hom,
 
     def dense(*_):
         raise AssertionError("the dense full-system gradient was used")
-    monkeypatch.setattr(dd, "full_cost_and_gradient", dense)
+    import h2lmi.evaluate.gradient as engine
+    monkeypatch.setattr(engine, "full_cost_and_gradient", dense)
     p = dataclasses.replace(hom, graph=random_directed_graph(4, followers=25, leaders=2,
                                                              family="ring"))
     assert 2 * 25 * hom.agent.n > dd.DENSE_STATES

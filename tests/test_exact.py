@@ -25,7 +25,7 @@ from h2lmi import Graph, design, h2_cost
 from h2lmi.errors import NumericalError
 from h2lmi.evaluate.loops import EXACT_RTOL
 from h2lmi.evaluate.reference import mp_cost, mp_full_cost
-from h2lmi.methods.descent import random_lqg_starts
+from h2lmi.methods.descent_starts import random_lqg_starts
 
 from .strategies import homogeneous_problems
 

@@ -40,19 +40,15 @@ from .._validation import positive_int, positive_scalar
 from ..errors import CertificateError, H2LMIError, NumericalError, ParameterError
 from ..evaluate.gradient import cost_and_gradients_lazy
 from ..evaluate.h2 import h2_cost
-from ..evaluate.kron import KronModes, cost_and_gradient, cost_and_gradient_many
 from ..evaluate.mode_family import stable_on_interval
 from ..evaluate.optimal import agent_optimum, lower_bound
 from ..evaluate.posteriori import a_posteriori_certificate
-from .bfgs import bfgs, bfgs_many
-from .descent_starts import random_lqg_starts, riccati_starts
+from .bfgs import bfgs_many
 from .details import DescentDetails, OptimalFollowersDetails
 from .result import Design
 
-__all__ = ["cost_and_gradient", "cost_and_gradient_many", "KronModes",
-           "descent_homogeneous",
-           "descent_heterogeneous", "riccati_starts", "random_lqg_starts", "bfgs",
-           "bfgs_many"]
+__all__ = ["descent_homogeneous", "descent_heterogeneous", "PROBE_ITERATIONS",
+           "KEEP", "FTOL", "LB_RTOL", "INTERVAL_MARGIN"]
 
 
 class _GainVector:

@@ -28,14 +28,14 @@ import numpy as np
 from .._validation import positive_int, positive_scalar
 from ..errors import CertificateError, NumericalError
 from ..evaluate.directed import directed_schur
-from ..evaluate.gradient import full_cost_and_gradient, validated_cost_and_gradient
+from ..evaluate.gradient import validated_cost_and_gradient
 from ..evaluate.posteriori import DIRECTED_STATES_LIMIT, a_posteriori_certificate
-from .descent import bfgs
+from .bfgs import bfgs
 from .details import DescentDetails
 from .result import Design
 from .riccati import directed_riccati_gains
 
-__all__ = ["full_cost_and_gradient", "descent_directed"]
+__all__ = ["descent_directed"]
 
 
 def _best_certified(problem, runs, unpack, rel_gap):

@@ -14,7 +14,7 @@ from ..evaluate.enclosure import spectra_of
 from ..linalg.are import control_gain, observer_gain, solve_care, solve_fare
 from ..linalg.checks import first_unstable
 from ..linalg.lyap import solve_lyapunov_batched
-from .descent import bfgs
+from .bfgs import bfgs
 
 __all__ = ["ETA_LADDER", "regularised_kalman_gain", "spectral_nodes",
            "reduction_cost", "optimise_reduction", "KALMAN_GAIN_CAP", "kalman_gains"]

@@ -26,13 +26,14 @@ def _networkx():
 
 def networkx_order(G, leaders):
     """``(followers, leaders)``: the nodes of ``G`` in the order
-        :meth:`from_networkx` numbers them (lists of node labels).
+    :meth:`Graph.from_networkx <h2lmi.model.graph.Graph.from_networkx>`
+    numbers them (lists of node labels).
 
-        Raises
-        ------
-        GraphError
-            ``G`` is not an undirected simple networkx graph, or a leader is
-            not a node of ``G`` or is listed twice.
+    Raises
+    ------
+    GraphError
+        ``G`` is not an undirected simple networkx graph, or a leader is not
+        a node of ``G`` or is listed twice.
     """
     nx = _networkx()
     if not isinstance(G, nx.Graph):
